@@ -15,12 +15,19 @@ Shared input rules (applied here, before a filter's own step):
 - ``dt`` is the real time between samples. A step of 0 or longer than ``max_dt`` (the sketch
   ignores dt over 200 ms) is not integrated; time going backwards is a new run: re-initialise.
 - NaN, inf or a zero-norm vector never reaches a filter's arithmetic: a bad gyro skips the sample,
-  a bad accelerometer or magnetometer is ignored for that sample. Flags say which.
+  a bad accelerometer or magnetometer is ignored for that sample. Flags say which. This is *the*
+  boundary where non-finite input stops (docs/DESIGN.md, "Where bad numbers stop"): a decoder may
+  pass on a sample with ``nan`` in it (the device said so), but ``_step`` never sees one, nor a
+  vector whose squared norm overflows, nor a dt outside [0, max_dt].
+- A step that breaks the state anyway (a non-finite attitude, or an arithmetic error on absurd but
+  finite input) is not repaired in place: the filter re-initialises from the next usable sample,
+  with ``initialising`` set and the reason saying so. The output is never NaN.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -56,6 +63,12 @@ def _usable(v) -> bool:
         return False
     n = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
     return bool(np.isfinite(n) and n > 1e-18)
+
+
+def _finite_rate(gyr) -> bool:
+    """A gyro reading the arithmetic can take: finite, and so is its squared norm."""
+    x, y, z = float(gyr[0]), float(gyr[1]), float(gyr[2])  # Python floats overflow to inf without a warning
+    return math.isfinite(x * x + y * y + z * z)
 
 
 class Filter:
@@ -114,7 +127,7 @@ class Filter:
         acc_ok = _usable(acc)
         mag_ok = _usable(mag) and bool(getattr(self.params, "use_mag", True))
         t = float(t)
-        if not np.all(np.isfinite(gyr)) or not np.isfinite(t):
+        if not _finite_rate(gyr) or not np.isfinite(t):
             f.skipped = True
             f.reason = "gyroscope or time not finite: sample skipped"
             return self.quaternion
@@ -141,18 +154,22 @@ class Filter:
             f.gap = True
             f.reason = f"dt of {dt:.3g} s not integrated"
             dt = 0.0
-        self._step(dt, gyr, acc if acc_ok else None, mag if mag_ok else None)
+        try:
+            self._step(dt, gyr, acc if acc_ok else None, mag if mag_ok else None)
+            broken = "state became non-finite" if not np.all(np.isfinite(self._attitude())) else ""
+        except (ArithmeticError, ValueError) as e:  # absurd but finite input (math.sin(inf), a singular matrix)
+            broken = f"{type(e).__name__} in the step"
         if not acc_ok:
             f.accel_ignored = True
             f.reason = f.reason or "accelerometer not usable"
         if not mag_ok:
             f.mag_ignored = True
-        if not np.all(np.isfinite(self._attitude())):
+        if broken:
             # Numerical breakdown cannot be repaired in place: start again from the next sample.
             self._reset_state()
             self.initialised = False
             f.initialising = True
-            f.reason = "state became non-finite: re-initialising"
+            f.reason = f"{broken}: re-initialising"
         return self.quaternion
 
     def run(self, t, gyr, acc, mag=None) -> np.ndarray:

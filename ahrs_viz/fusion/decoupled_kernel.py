@@ -687,7 +687,7 @@ def run(S, P, t, gyr, acc, mag, has_mag, use_mag, max_dt, start, out, info):
         info[I_SKIPPED] = 0.0
         info[I_GAP] = 0.0
         info[I_DT] = 0.0
-        if not (math.isfinite(g0) and math.isfinite(g1) and math.isfinite(g2) and math.isfinite(ti)):
+        if not (math.isfinite(g0 * g0 + g1 * g1 + g2 * g2) and math.isfinite(ti)):  # as base._finite_rate
             info[I_SKIPPED] = 1.0
             info[I_ACC_BAD] = 0.0
             info[I_MAG_BAD] = 0.0
