@@ -8,6 +8,8 @@ this, so a recording replays to the estimates the live session showed.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from . import rotation as rot
@@ -19,6 +21,14 @@ def _finite(v) -> bool:
     return v is not None and bool(np.all(np.isfinite(v)))
 
 
+def _attitude(q) -> bool:
+    """A device attitude that can be normalised: finite and not (near) zero."""
+    if not _finite(q):
+        return False
+    n = sum(float(x) * float(x) for x in q)  # Python floats: overflow is inf, no warning
+    return math.isfinite(n) and n > 1e-12
+
+
 class Estimator:
     def __init__(self, filt) -> None:
         self.filter = filt
@@ -28,7 +38,7 @@ class Estimator:
     def update(self, t, gyr, acc, mag=None, device_q=None) -> np.ndarray:
         if _finite(gyr):
             q, self.source = self.filter.update(t, gyr, acc, mag), FILTER
-        elif _finite(device_q):
+        elif _attitude(device_q):
             q, self.source = rot.quat_normalize(device_q), DEVICE
         elif self.last is not None:
             q = self.last

@@ -151,3 +151,14 @@ def test_an_absurd_gyro_rate_is_skipped_not_integrated():
         q0 = f.quaternion
         q = f.update(0.01, np.array([1e200, 0.0, 0.0]), LEVEL, FIELD)
         assert f.flags.skipped and np.array_equal(q, q0), name
+
+
+def test_the_estimator_ignores_a_device_attitude_it_cannot_normalise():
+    from ahrs_viz.estimator import DEVICE, Estimator
+
+    e = Estimator(fusion.create("dcm"))
+    q1 = rot.euler_to_quat(0.1, 0.2, 0.3)
+    assert np.allclose(e.update(0.0, None, None, None, q1), q1) and e.source == DEVICE
+    for bad in (np.zeros(4), np.full(4, 1e200), np.array([np.nan, 1, 0, 0]), np.array([np.inf, 0, 0, 0])):
+        q = e.update(0.01, None, None, None, bad)
+        assert np.array_equal(q, q1)  # the last estimate holds

@@ -61,8 +61,9 @@ class Flags:
 def _usable(v) -> bool:
     if v is None:
         return False
-    n = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
-    return bool(np.isfinite(n) and n > 1e-18)
+    x, y, z = float(v[0]), float(v[1]), float(v[2])  # Python floats: overflow is inf, no warning
+    n = x * x + y * y + z * z
+    return math.isfinite(n) and n > 1e-18
 
 
 def _finite_rate(gyr) -> bool:

@@ -33,6 +33,7 @@ from typing import Callable, Iterator, NamedTuple
 import numpy as np
 
 from ..errors import UserError
+from .protocols.base import BoundedCounter
 
 log = logging.getLogger(__name__)
 
@@ -143,7 +144,7 @@ class NmeaDecoder:
         self.bad = 0
         self.no_fix = 0
         self.ignored = 0
-        self.reasons: collections.Counter[str] = collections.Counter()
+        self.reasons: collections.Counter[str] = BoundedCounter()  # quoting values: kept bounded
         self.last_reason: str | None = None
         self.state = GpsState()
         self._date: _dt.date | None = None

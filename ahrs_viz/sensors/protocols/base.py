@@ -19,24 +19,43 @@ class LineResult(NamedTuple):
 
 _NUMBER = re.compile(rb"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 # What Arduino's Print::printFloat writes for values it cannot print as digits.
-_NOT_FINITE = {b"nan": math.nan, b"-nan": math.nan, b"inf": math.inf, b"-inf": -math.inf, b"ovf": math.nan}
+_NOT_FINITE = (b"nan", b"-nan", b"inf", b"-inf", b"ovf")
+# No device prints a larger magnitude (Arduino prints "ovf" above 4294967040; a millisecond clock
+# wraps at 2^32): larger numbers are line noise. Beyond it even sums of squares stay finite.
+MAX_ABS = 1e12
+MAX_REASONS = 64  # distinct rejection reasons (or notes) a decoder keeps apart; the rest are "other"
 
 
 def parse_numbers(fields: list[bytes]) -> list[float] | None:
-    """The fields as floats (``nan``, ``inf`` and ``ovf`` accepted), or None if any is not a number.
+    """The fields as floats, or None if any is not a number.
 
-    Stricter than ``float()``: no spaces, underscores or words, so line noise (a wrong baud rate)
-    does not pass for data.
+    ``nan``, ``inf``, ``ovf`` and numbers beyond :data:`MAX_ABS` are values the device could not
+    read: they become NaN (never inf), so nothing downstream overflows. Stricter than ``float()``:
+    no spaces, underscores or words, so line noise (a wrong baud rate) does not pass for data.
     """
     out = []
     for f in fields:
         if _NUMBER.fullmatch(f):
-            out.append(float(f))
+            x = float(f)
+            out.append(x if -MAX_ABS <= x <= MAX_ABS else math.nan)
         elif f.lower() in _NOT_FINITE:
-            out.append(_NOT_FINITE[f.lower()])
+            out.append(math.nan)
         else:
             return None
     return out
+
+
+class BoundedCounter(Counter):
+    """A Counter that keeps at most ``MAX_REASONS`` distinct keys; later new keys count under
+    :attr:`OTHER`. Reasons may quote what they rejected, so a stream of distinct garbage must not
+    grow the counter for as long as a session runs."""
+
+    OTHER = f"other reasons (more than {MAX_REASONS} kinds)"
+
+    def __setitem__(self, key, value) -> None:
+        if key not in self and len(self) >= MAX_REASONS and key != self.OTHER:
+            key, value = self.OTHER, self.get(self.OTHER, 0) + value
+        super().__setitem__(key, value)
 
 
 class Decoder:
@@ -62,8 +81,8 @@ class Decoder:
         self.samples = 0
         self.bad = 0
         self.nan_lines = 0
-        self.reasons: Counter[str] = Counter()
-        self.notes: Counter[str] = Counter()
+        self.reasons: Counter[str] = BoundedCounter()
+        self.notes: Counter[str] = BoundedCounter()
         self.last_reason: str | None = None
 
     def feed(self, line: bytes, t_host: float) -> LineResult:
