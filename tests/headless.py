@@ -146,16 +146,19 @@ class Chromium:
 
     def __enter__(self) -> "Chromium":
         self._dir = tempfile.mkdtemp(prefix="ahrs-viz-chromium-")
+        # chromium's stderr into a file: it writes a lot there, and a pipe nobody reads fills and blocks it
+        self._stderr = open(os.path.join(self._dir, "stderr.txt"), "wb")
         self.proc = subprocess.Popen(
             [self.executable, *CHROMIUM_FLAGS, f"--user-data-dir={self._dir}",
              f"--window-size={self.width},{self.height}", "--remote-debugging-port=0", "about:blank"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            stdout=subprocess.DEVNULL, stderr=self._stderr)
         try:
             port_file = os.path.join(self._dir, "DevToolsActivePort")
             deadline = time.monotonic() + self.timeout
             while not os.path.exists(port_file) or os.path.getsize(port_file) == 0:
                 if self.proc.poll() is not None:
-                    err = self.proc.stderr.read().decode(errors="replace")[-2000:]
+                    with open(os.path.join(self._dir, "stderr.txt"), "rb") as f:
+                        err = f.read().decode(errors="replace")[-2000:]
                     raise ChromiumError(f"chromium exited with {self.proc.returncode}: {err.strip()}")
                 if time.monotonic() > deadline:
                     raise ChromiumError("chromium did not open its DevTools port")
@@ -195,6 +198,5 @@ class Chromium:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait(5)
-        if self.proc.stderr:
-            self.proc.stderr.close()
+        self._stderr.close()
         shutil.rmtree(self._dir, ignore_errors=True)

@@ -1,10 +1,7 @@
 """The dashboard serves, follows its source, and stops cleanly; ``demo`` starts."""
 
-import os
 import signal
 import socket
-import subprocess
-import sys
 import threading
 import time
 import urllib.request
@@ -15,6 +12,7 @@ import pytest
 from ahrs_viz.dashboard.app import Dashboard, view_model
 from ahrs_viz.pipeline import Pipeline
 from ahrs_viz.sources.replay import ReplaySource
+from cli_proc import Cli, one_line_error, run_cli
 from dashboard_data import still_data
 
 
@@ -58,22 +56,11 @@ def test_dashboard_serves_updates_and_stops_cleanly():
 
 
 def _start_cli(*args):
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    return subprocess.Popen([sys.executable, "-m", "ahrs_viz", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+    return Cli(*args)
 
 
-def _wait_for_url(proc, timeout=30.0):
-    lines = []
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if not line:
-            break
-        lines.append(line)
-        if "dashboard at http" in line:
-            return line.split("dashboard at ")[1].split()[0], lines
-    raise AssertionError(f"no URL printed: {lines!r} {proc.stderr.read() if proc.poll() is not None else ''}")
+def _wait_for_url(cli, timeout=60.0):
+    return cli.url(timeout), cli.out
 
 
 def _free_port():
@@ -84,18 +71,13 @@ def _free_port():
 
 def test_demo_starts_serves_and_stops_on_ctrl_c():
     port = _free_port()
-    proc = _start_cli("--no-browser", "--port", str(port))  # no command: the demo
-    try:
+    with _start_cli("--no-browser", "--port", str(port)) as proc:  # no command: the demo
         url, _ = _wait_for_url(proc)
         assert url == f"http://127.0.0.1:{port}/"
         with urllib.request.urlopen(url, timeout=10) as r:
             assert r.status == 200
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=15) == 0
-        assert "Traceback" not in proc.stderr.read()
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+        assert proc.stop(signal.SIGINT) == 0
+        assert "Traceback" not in proc.stderr
 
 
 def test_taken_port_is_reported_and_the_next_one_used():
@@ -103,16 +85,11 @@ def test_taken_port_is_reported_and_the_next_one_used():
         s.bind(("127.0.0.1", 0))
         s.listen()
         taken = s.getsockname()[1]
-        proc = _start_cli("demo", "--no-browser", "--port", str(taken))
-        try:
+        with _start_cli("demo", "--no-browser", "--port", str(taken)) as proc:
             url, _ = _wait_for_url(proc)
             assert not url.endswith(f":{taken}/")
-            proc.send_signal(signal.SIGINT)
-            proc.wait(timeout=15)
-            assert f"port {taken} is taken" in proc.stderr.read()
-        finally:
-            if proc.poll() is None:
-                proc.kill()
+            proc.stop(signal.SIGINT)
+            assert f"port {taken} is taken" in proc.stderr
 
 
 def _wait(cond, timeout=10.0):
@@ -211,7 +188,5 @@ def test_camera_presets():
 @pytest.mark.parametrize("args,message", [(["--compare", "nope"], "unknown filter 'nope'"),
                                           (["--declination", "200"], "--declination 200.0: must be between")])
 def test_bad_dashboard_options_are_one_line_errors(args, message):
-    proc = _start_cli("demo", "--no-browser", "--port", "0", *args)
-    out, err = proc.communicate(timeout=30)
-    assert proc.returncode == 1
-    assert message in err and "Traceback" not in err
+    r = run_cli("demo", "--no-browser", "--port", "0", *args, timeout=60)
+    assert message in one_line_error(r, status=1)

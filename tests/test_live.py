@@ -2,7 +2,6 @@
 pipeline, shown by the dashboard, recorded, replayed. Each test runs a few seconds of real time."""
 
 import contextlib
-import os
 import signal
 import subprocess
 import sys
@@ -11,6 +10,8 @@ import urllib.request
 
 import numpy as np
 import pytest
+
+from cli_proc import Cli
 
 from ahrs_viz import cli, formats, recording
 from ahrs_viz.batch import run_filter
@@ -218,31 +219,20 @@ def test_dashboard_page_and_view_model_follow_the_board(tmp_path):
 
 
 def _cli(*args):
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    return subprocess.Popen([sys.executable, "-m", "ahrs_viz", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+    return Cli(*args)
 
 
 def test_live_headless_records_prints_status_and_stops_cleanly_on_ctrl_c(tmp_path):
     link, rec = tmp_path / "tty", tmp_path / "h.rec"
     with FakeDevice(encoder("pololu"), motion(euler0=np.radians((10.0, 0.0, 90.0))), link):
-        proc = _cli("live", "--serial", str(link), "--headless", "--record", str(rec))
-        try:
-            lines = []
-            while not any("roll" in ln for ln in lines):
-                line = proc.stdout.readline()
-                assert line, proc.stderr.read()
-                lines.append(line)
-            assert "connected" in lines[-1] and "pololu" in lines[-1]
-            roll = float(lines[-1].split("roll ")[1].split()[0])
+        with _cli("live", "--serial", str(link), "--headless", "--record", str(rec)) as proc:
+            line = proc.wait_for_text("roll", timeout=60)
+            assert "connected" in line and "pololu" in line
+            roll = float(line.split("roll ")[1].split()[0])
             assert roll == pytest.approx(10.0, abs=0.5)
-            proc.send_signal(signal.SIGINT)
-            assert proc.wait(timeout=15) == 0
-            err = proc.stderr.read()
+            assert proc.stop(signal.SIGINT) == 0
+            err = proc.stderr
             assert "Traceback" not in err and f"recording to {rec}" in err
-        finally:
-            if proc.poll() is None:
-                proc.kill()
     text = rec.read_bytes()
     assert text.endswith(b"\n") and b" E stopped\n" in text
     assert len(recording.read_recording(rec).warnings) == 0
@@ -286,8 +276,7 @@ def test_fake_device_from_the_simulator_or_a_clear_error(tmp_path):
                             "--link", str(tmp_path / "tty")], capture_output=True, text=True, timeout=60)
         assert r.returncode == 1 and "simulator" in r.stderr and len(r.stderr.strip().splitlines()) == 1
         return
-    proc = _cli("fake-device", "--protocol", "raw", "--source", "sim", "--link", str(tmp_path / "tty"))
-    try:
+    with _cli("fake-device", "--protocol", "raw", "--source", "sim", "--link", str(tmp_path / "tty")) as proc:
         wait_for(lambda: (tmp_path / "tty").is_symlink(), timeout=60, what="the fake device's link")
         source = SerialSource(str(tmp_path / "tty"), "auto")
         pipeline = Pipeline(source, "dcm").start()
@@ -296,11 +285,7 @@ def test_fake_device_from_the_simulator_or_a_clear_error(tmp_path):
             assert source.status()["protocol"] == "raw" and source.status()["profile"] == "minimu9-v5"
         finally:
             pipeline.stop()
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=15) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+        assert proc.stop(signal.SIGINT) == 0
 
 
 def test_devices_command_and_auto_port_preference(monkeypatch, capsys):
@@ -323,18 +308,13 @@ def test_live_dashboard_command_serves_the_page_and_stops_on_ctrl_c(tmp_path):
 
     link, port = tmp_path / "tty", _free_port()
     with FakeDevice(encoder("razor"), motion(), link) as fake:
-        proc = _cli("live", "--serial", str(link), "--no-browser", "--port", str(port), "--no-record")
-        try:
+        with _cli("live", "--serial", str(link), "--no-browser", "--port", str(port), "--no-record") as proc:
             url, _ = _wait_for_url(proc)
             with urllib.request.urlopen(url, timeout=10) as r:
                 assert r.status == 200
             wait_for(lambda: fake.opens >= 1, what="the port opened")
-            proc.send_signal(signal.SIGINT)
-            assert proc.wait(timeout=15) == 0
-            assert "Traceback" not in proc.stderr.read()
-        finally:
-            if proc.poll() is None:
-                proc.kill()
+            assert proc.stop(signal.SIGINT) == 0
+            assert "Traceback" not in proc.stderr
 
 
 def test_razor_output_mode_commands_from_the_profile_are_sent_and_obeyed(tmp_path):

@@ -1,0 +1,136 @@
+"""The real CLI in a subprocess, for tests that must never hang.
+
+Its stdout and stderr are read by two threads into lists, so the process never blocks on a full pipe
+and a test never blocks on a ``readline`` (a suite once hung 12 minutes there): every wait has a
+deadline and fails with what the process printed so far. Leaving the ``with`` block kills the process
+if it is still running.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+
+def run_cli(*args, timeout: float = 120.0, cwd=None, env=None) -> subprocess.CompletedProcess:
+    """``ahrs-viz ARGS`` to its end (at most ``timeout`` s, then it is killed and the test fails)."""
+    return subprocess.run([sys.executable, "-m", "ahrs_viz", *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, cwd=cwd, env=env)
+
+
+class Cli:
+    def __init__(self, *args, cwd=None, env=None) -> None:
+        env = dict(os.environ if env is None else env, PYTHONUNBUFFERED="1")
+        self.args = [str(a) for a in args]
+        self.proc = subprocess.Popen([sys.executable, "-m", "ahrs_viz", *self.args], stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True, env=env, cwd=cwd)
+        self.out: list[str] = []
+        self.err: list[str] = []
+        self._cond = threading.Condition()
+        self._readers = [threading.Thread(target=self._read, args=(s, lst), daemon=True)
+                         for s, lst in ((self.proc.stdout, self.out), (self.proc.stderr, self.err))]
+        for r in self._readers:
+            r.start()
+
+    def _read(self, stream, lines: list[str]) -> None:
+        for line in stream:
+            with self._cond:
+                lines.append(line)
+                self._cond.notify_all()
+        with self._cond:
+            self._cond.notify_all()
+
+    # -- reading
+
+    @property
+    def stdout(self) -> str:
+        with self._cond:
+            return "".join(self.out)
+
+    @property
+    def stderr(self) -> str:
+        with self._cond:
+            return "".join(self.err)
+
+    def wait_for(self, pred, timeout: float = 30.0, stream: str = "out", start: int = 0) -> str:
+        """The first line (from index ``start``) of stdout (or ``stream="err"``) for which ``pred(line)``
+        is true; fails when the deadline passes or the process ends without one."""
+        lines = self.out if stream == "out" else self.err
+        deadline = time.monotonic() + timeout
+        i = start
+        with self._cond:
+            while True:
+                while i < len(lines):
+                    if pred(lines[i]):
+                        return lines[i]
+                    i += 1
+                if self.proc.poll() is not None and not any(r.is_alive() for r in self._readers):
+                    break
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                self._cond.wait(min(left, 0.2))
+        raise AssertionError(f"ahrs-viz {' '.join(self.args)}: no such line within {timeout} s "
+                             f"(exit status {self.proc.poll()});\nstdout: {self.stdout[-3000:]}\n"
+                             f"stderr: {self.stderr[-3000:]}")
+
+    def wait_for_text(self, text: str, timeout: float = 30.0, stream: str = "out") -> str:
+        return self.wait_for(lambda line: text in line, timeout, stream)
+
+    def url(self, timeout: float = 60.0) -> str:
+        """The dashboard URL the command prints."""
+        line = self.wait_for_text("dashboard at http", timeout)
+        return line.split("dashboard at ")[1].split()[0]
+
+    # -- ending
+
+    def stop(self, sig=signal.SIGINT, timeout: float = 15.0) -> int:
+        """Send ``sig`` and wait for the exit status; a process that does not end is killed (and fails)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        return self.wait(timeout)
+
+    def wait(self, timeout: float = 30.0) -> int:
+        try:
+            rc = self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            raise AssertionError(f"ahrs-viz {' '.join(self.args)} did not end within {timeout} s;\n"
+                                 f"stderr: {self.stderr[-3000:]}") from None
+        for r in self._readers:
+            r.join(5)
+        return rc
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(10)
+        for r in self._readers:
+            r.join(5)
+
+    def __enter__(self) -> "Cli":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.kill()
+        for s in (self.proc.stdout, self.proc.stderr):
+            if s:
+                s.close()
+
+
+def one_line_error(r, *, status: int | None = None) -> str:
+    """The error line of a CLI run that failed as a user error should: non-zero exit, one line on
+    stderr starting ``ahrs-viz: error:``, no traceback. Returns the line."""
+    err = r.stderr if isinstance(r.stderr, str) else r.stderr.decode()
+    assert r.returncode != 0, f"exit status 0; stderr: {err}"
+    if status is not None:
+        assert r.returncode == status, (r.returncode, err)
+    assert "Traceback" not in err, err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1, err
+    assert lines[0].startswith("ahrs-viz: error: "), err
+    return lines[0]
