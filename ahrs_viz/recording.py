@@ -19,7 +19,7 @@ since ``start`` (monotonic clock, microseconds), and ``kind`` is
 
 The payload is the line exactly as received, without its CR/LF: printable ASCII stays as is, a
 backslash is written ``\\\\`` and every other byte ``\\xHH``, so the file is lossless for any bytes.
-Appending costs one short write; the writer flushes at least every 0.5 s. A file cut off mid-line
+Appending costs one short write; the writer flushes at least every 0.25 s. A file cut off mid-line
 (a crash, a full disk) still opens up to its last whole line, with a warning naming where.
 """
 
@@ -39,7 +39,9 @@ from .samples import ImuData
 MAGIC = "# ahrs-viz recording"
 VERSION = 1
 KINDS = ("L", "B", "E")
-FLUSH_INTERVAL = 0.5  # s
+# s: a killed process loses at most this much (plus what the OS had not handed over yet); the
+# promise is 0.5 s, so the writer flushes twice as often
+FLUSH_INTERVAL = 0.25
 
 _PRINTABLE = bytes(range(0x20, 0x7F))
 _ESCAPE = {b: (chr(b) if b in _PRINTABLE and b != 0x5C else f"\\x{b:02x}") for b in range(256)}
@@ -112,7 +114,7 @@ class RecordingWriter:
         except FileExistsError:
             raise UserError(f"{self.path}: recording exists already; choose another --record name") from None
         except OSError as e:
-            raise UserError(f"{self.path}: cannot create the recording ({e.strerror or e})") from None
+            raise UserError(f"{self.path}: cannot create the recording ({_why(e)})") from None
         header = {
             "protocol": protocol,
             "profile": profile or "",
@@ -167,6 +169,19 @@ class RecordingWriter:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _why(e: OSError) -> str:
+    import errno
+
+    return {errno.ENOSPC: "the disk is full", errno.EROFS: "the file system is read-only",
+            errno.EDQUOT: "the disk quota is used up", errno.EACCES: "permission denied",
+            errno.EIO: "an I/O error (the disk or stick went away?)"}.get(e.errno, e.strerror or str(e))
+
+
+def recording_stopped(path, e: OSError) -> str:
+    """The message for a recording that a write error ended (disk full, read-only, gone)."""
+    return f"recording stopped: {path}: {_why(e)}; what was written before is kept"
 
 
 def looks_like_recording(path: str | Path) -> bool:

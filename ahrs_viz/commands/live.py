@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import datetime as _dt
+import os
 import time
 from pathlib import Path
 
 from ..errors import UserError
-from . import add_filter_flag, add_server_flags, check_filter, info, stop_on_sigterm
+from . import add_filter_flag, add_server_flags, check_filter, info, stop_on_sigterm, warn
 
 PROTOCOL_CHOICES = ("auto", "pololu", "razor", "raw")
 RECORDINGS = "recordings"  # under the current folder
@@ -46,14 +47,21 @@ def default_recording(now: _dt.datetime | None = None, folder: Path = Path(RECOR
     return path
 
 
-def check_recording(path: Path) -> Path:
+def check_recording(path: Path) -> tuple[Path | None, str]:
+    """``(path, "")`` when the recording can be made there; ``(None, why)`` when its folder cannot be
+    made or written (read-only, no permission): the live view then runs without recording. An
+    existing file is refused outright (never overwritten)."""
     if path.exists():
         raise UserError(f"{path}: exists already; choose another --record name")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        raise UserError(f"{path.parent}: cannot create the folder for the recording ({e.strerror or e})") from None
-    return path
+        return None, f"cannot create the folder {path.parent} for the recording ({e.strerror or e})"
+    if not os.access(path.parent, os.W_OK):
+        read_only = os.statvfs(path.parent).f_flag & os.ST_RDONLY if hasattr(os, "statvfs") else False
+        why = "the file system is read-only" if read_only else "no permission to write there"
+        return None, f"cannot record to {path}: {why}"
+    return path, ""
 
 
 def run(args) -> int:
@@ -65,12 +73,15 @@ def run(args) -> int:
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration {args.duration}: must be greater than 0")
     profile = load_profile(args.config) if args.config else None
-    record = None
+    record, not_recording = None, ""
     if not args.no_record:
-        record = check_recording(Path(args.record) if args.record else default_recording())
+        record, not_recording = check_recording(Path(args.record) if args.record else default_recording())
     source = SerialSource(args.serial, args.protocol, baud=args.baud, profile=profile, record=record)
     if record is not None:
         info(f"recording to {record}")
+    elif not_recording:
+        warn(f"{not_recording}; the live view goes on without recording")
+        source.recording_error = f"not recording: {not_recording}"
     stop_on_sigterm()
     if args.headless:
         return headless(source, args)

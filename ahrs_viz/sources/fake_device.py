@@ -43,6 +43,11 @@ MAX_PENDING = 1 << 16  # bytes waiting for the host before lines are dropped
 TIOCPKT_FLUSHREAD = 0x01
 
 
+def _waiting(fd: int) -> int:
+    """Bytes in the pty waiting for the host to read them."""
+    return struct.unpack("i", fcntl.ioctl(fd, termios.FIONREAD, b"\0\0\0\0"))[0]
+
+
 def resample(data: ImuData, rate: float | None) -> ImuData:
     """``data`` at ``rate`` Hz (nearest earlier sample), or as it is when ``rate`` is None."""
     if rate is None or len(data) < 2:
@@ -73,7 +78,8 @@ def with_board_attitude(data: ImuData) -> ImuData:
 
 class FakeDevice:
     def __init__(self, encoder, data: ImuData, link: str | Path, *, rate: float | None = None, loop: bool = True,
-                 reset_on_open: bool = True, garbage: float = 0.0, seed: int = 0, clock=time.monotonic) -> None:
+                 reset_on_open: bool = True, garbage: float = 0.0, seed: int = 0, clock=time.monotonic,
+                 keep_sent: bool = False) -> None:
         if len(data) < 2:
             raise UserError("the fake device needs at least two samples to send")
         self.encoder = encoder
@@ -89,6 +95,9 @@ class FakeDevice:
         self.slave: int | None = None
         self.lines_sent = 0
         self.lines_dropped = 0
+        # keep_sent: every byte handed to the port since a host last opened it, per plug-in (tests check
+        # the host recorded them all)
+        self.sent: list[bytearray] | None = [] if keep_sent else None
         self.opens = 0  # times a host opened the port
         self.boots = 0
         self._out = bytearray()
@@ -123,8 +132,18 @@ class FakeDevice:
     def plugged(self) -> bool:
         return self.master is not None
 
-    def unplug(self) -> None:
-        """Pull the cable: the pty goes away (a reader gets an I/O error) and so does the path."""
+    def unplug(self, drain: float = 0.0) -> None:
+        """Pull the cable: the pty goes away (a reader gets an I/O error) and so does the path.
+
+        ``drain`` (s): first wait up to that long for the host to read what is in the port, so every
+        byte :attr:`sent` records has reached it (a real unplug loses what is in flight).
+        """
+        deadline = self.clock() + drain
+        while drain and self.plugged and self.clock() < deadline:
+            with self._lock:
+                if self.slave is None or (not self._out and _waiting(self.slave) == 0):
+                    break
+            time.sleep(TICK)
         with self._lock:
             for fd in (self.master, self.slave):
                 if fd is not None:
@@ -155,6 +174,8 @@ class FakeDevice:
             os.symlink(os.ttyname(slave), tmp)
             os.replace(tmp, self.link)
             self.master, self.slave = master, slave
+            if self.sent is not None:
+                self.sent.append(bytearray())
             self.boot()
 
     def boot(self) -> None:
@@ -223,6 +244,8 @@ class FakeDevice:
                 return
             except OSError:
                 return
+            if self.sent is not None:
+                self.sent[-1] += self._out[:k]
             del self._out[:k]
 
     def _read_host(self) -> None:
@@ -239,6 +262,8 @@ class FakeDevice:
                     self._send(reply)
             elif packet[0] & TIOCPKT_FLUSHREAD:
                 self.opens += 1
+                if self.sent is not None:
+                    self.sent[-1] = bytearray()  # what was in the port before is flushed by the opening
                 if self.reset_on_open:
                     self._out.clear()
                     self.boot()

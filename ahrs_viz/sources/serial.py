@@ -31,7 +31,7 @@ from typing import Iterator
 import numpy as np
 
 from ..errors import UserError
-from ..recording import RecordingWriter
+from ..recording import RecordingWriter, recording_stopped
 from ..samples import ImuSample
 from ..sensors import profiles
 from ..sensors.device import Device
@@ -124,18 +124,44 @@ def auto_port() -> str | None:
     return ports[0].device if ports else None
 
 
+NO_PYSERIAL = "pyserial is not installed (pip install pyserial): no serial port can be opened"
+
+
 def _missing(path: str) -> bool:
-    """A device file that is not there (yet). Windows' COM ports and pyserial URLs are not files."""
-    return os.name == "posix" and path.startswith("/") and not os.path.exists(path)
+    """A device file that is not there (yet): nothing at the path, or a symlink to nothing.
+
+    Only "not found" counts: a path that cannot be looked at (a folder on the way without
+    permission) is not missing, so the open is tried and its error shown instead of "waiting"
+    forever. Windows' COM ports and pyserial URLs are not files.
+    """
+    if os.name != "posix" or not path.startswith("/"):
+        return False
+    try:
+        os.stat(path)
+    except FileNotFoundError:
+        return True
+    except OSError:
+        return False
+    return False
 
 
-def _open_error(path: str, e: Exception) -> str:
+def _open_error(path: str, e: BaseException) -> str:
+    """What the status says when ``path`` cannot be opened (anything but "not found")."""
+    if isinstance(e, ImportError):
+        return NO_PYSERIAL
     text = str(e)
-    if "Permission denied" in text or getattr(e, "errno", None) == 13:
+    errno = getattr(e, "errno", None)
+    if "Permission denied" in text or errno == 13:
         return f"permission denied on {path} (on Linux: add yourself to the 'dialout' group, then log in again)"
-    if "exclusively lock" in text or "busy" in text.lower():
+    if "exclusively lock" in text or "busy" in text.lower() or errno == 16:
         return f"{path} is in use by another program"
+    if "No such file" in text or errno == 2:
+        return f"{path} went away while opening"
     return f"cannot open {path}: {text}"
+
+
+class _CannotOpen(Exception):
+    """No port can be opened at all (pyserial missing); the text is the state."""
 
 
 # --------------------------------------------------------------------------- the source
@@ -173,6 +199,7 @@ class SerialSource(Source):
         self._pending_lines: collections.deque = collections.deque(maxlen=256)  # before the protocol is known
         self._pending_events: list[tuple[float, str]] = []  # before the recording is open
         self._last_line_t: float | None = None
+        self._reconnected = False  # the port came back: the next line gets a gap marker before it
         self._baud_index = 0
 
     # -- Source
@@ -196,8 +223,7 @@ class SerialSource(Source):
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(5.0)
         with self._lock:
-            if self.writer is not None and not self.writer.closed:
-                self.writer.close()
+            self._record(lambda w: w.close())
             self.state = "stopped"
 
     def status(self) -> dict:
@@ -235,7 +261,12 @@ class SerialSource(Source):
         last_error = ""
         while not self._stop.is_set():
             try:
-                path = self._port_path()
+                try:
+                    path = self._port_path()
+                except _CannotOpen as e:
+                    self._set_state(f"{e}; retrying in {RETRY_MAX:.0f} s")
+                    self._stop.wait(RETRY_MAX)
+                    continue
                 if path is None:
                     self._set_state("waiting for a serial device (auto: none plugged in)")
                     self._stop.wait(READ_TIMEOUT * 5)
@@ -247,7 +278,7 @@ class SerialSource(Source):
                 baud = self._next_baud()
                 try:
                     ser = self._open(path, baud)
-                except Exception as e:  # SerialException, OSError, ValueError: all mean "not now"
+                except (Exception, ImportError) as e:  # SerialException, OSError, ValueError: all mean "not now"
                     error = _open_error(path, e)
                     if error != last_error:
                         self._event(f"open failed: {error}")
@@ -275,7 +306,10 @@ class SerialSource(Source):
 
     def _port_path(self) -> str | None:
         if self.path is None:  # auto: choose once, then keep to that path across reconnects
-            self.path = auto_port()
+            try:
+                self.path = auto_port()
+            except ImportError:
+                raise _CannotOpen(NO_PYSERIAL) from None
         return self.path
 
     def _next_baud(self) -> int:
@@ -302,6 +336,7 @@ class SerialSource(Source):
         with self._lock:
             self.baud = baud
             self.connects += 1
+            self._reconnected = self.connects > 1
         self._event(f"connected {path} at {baud} baud")
         self._set_state("connected" if self.protocol else f"connected at {baud} baud; recognising the protocol")
         framer = LineFramer()
@@ -385,7 +420,7 @@ class SerialSource(Source):
             except UserError as e:
                 with self._lock:
                     self.recording_error = f"not recording: {e}"
-                log.error("%s", e)
+                log.error("%s; the live view goes on without recording", e)
                 return
             for t, text in self._pending_events:
                 writer.write_event(t, text)
@@ -395,8 +430,10 @@ class SerialSource(Source):
 
     def _handle(self, line: bytes, t_abs: float) -> None:
         t = self._t(t_abs)
-        if self._last_line_t is not None and t - self._last_line_t > GAP_SECONDS:
-            self._event(f"gap: {t - self._last_line_t:.2f} s without data", t_abs)
+        if self._last_line_t is not None and (self._reconnected or t - self._last_line_t > GAP_SECONDS):
+            why = " (the port was gone)" if self._reconnected else ""
+            self._event(f"gap: {t - self._last_line_t:.2f} s without data{why}", t_abs)
+        self._reconnected = False
         self._last_line_t = t
         with self._lock:
             r = self.device.feed(line, t)
@@ -440,8 +477,8 @@ class SerialSource(Source):
         try:
             write(w)
         except OSError as e:
-            self.recording_error = f"recording stopped: {e.strerror or e}"
-            log.error("%s: %s", w.path, self.recording_error)
+            self.recording_error = recording_stopped(w.path, e)
+            log.error("%s; the live view goes on", self.recording_error)
             try:
                 w.close()
             except OSError:
