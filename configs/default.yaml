@@ -1,4 +1,5 @@
-# ahrs-viz defaults. A user's file given with --config overlays these keys (unknown keys are refused).
+# ahrs-viz defaults. A user's file given with --settings FILE overlays these keys (demo, replay, live;
+# an unknown key, a wrong type or a value out of range is refused, naming the file, the key and the value).
 
 # Filter used unless --filter says otherwise; "default" is the recommended one (see `ahrs-viz filters`).
 filter: default

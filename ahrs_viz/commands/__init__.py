@@ -54,6 +54,8 @@ def add_server_flags(p: argparse.ArgumentParser) -> None:
                    help="also run this filter, shown as a translucent ghost (repeatable; see 'ahrs-viz filters')")
     g.add_argument("--declination", type=float, default=None, metavar="DEG",
                    help="magnetic declination in degrees east: the compass adds the true heading")
+    g.add_argument("--settings", default=None, metavar="FILE.yaml",
+                   help="a YAML file overlaying the shipped configs/default.yaml (filter, dashboard keys)")
 
 
 def add_filter_flag(p: argparse.ArgumentParser, many: bool = False) -> None:

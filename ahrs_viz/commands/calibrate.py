@@ -70,7 +70,22 @@ def add_parser(sub) -> None:
     q.set_defaults(func=run_accel)
 
 
+def _check_output(path) -> None:
+    """A profile to write into must be readable, and its folder there, before the (long) fit runs."""
+    from pathlib import Path
+
+    from ..config import read_yaml
+
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        read_yaml(p)
+    if not p.parent.is_dir():
+        raise UserError(f"{p}: the folder {p.parent} does not exist")
+
+
 def _data(args):
+    if args.output is not None:
+        _check_output(args.output)
     data = load(args.file, calibrated=False)  # fit from what the decoder gives, as the stage applies it
     t0 = data.t[0] if len(data) else 0.0
     lo = -math.inf if args.start is None else t0 + args.start

@@ -112,7 +112,7 @@ def headless(source, args) -> int:
     from ..config import load_settings
     from ..pipeline import Pipeline
 
-    settings = load_settings()
+    settings = load_settings(getattr(args, "settings", None))
     pipeline = Pipeline(source, args.filter or settings.filter).start()
     start = time.monotonic()
     try:

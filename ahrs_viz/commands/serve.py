@@ -17,7 +17,7 @@ def serve(source, args) -> int:
 
     if not 0 <= args.port <= 65535:
         raise UserError(f"--port {args.port}: not a port number (0 to 65535)")
-    settings = load_settings()
+    settings = load_settings(getattr(args, "settings", None))
     ds = settings.dashboard
     declination = getattr(args, "declination", None)
     if declination is None:

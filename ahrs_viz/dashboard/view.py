@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import html
 import math
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -142,6 +143,19 @@ def _human_bytes(n) -> str:
     return f"{n:.1f} GB"
 
 
+MAX_CELL = 300  # characters of one status value shown
+
+
+def md_cell(text) -> str:
+    """``text`` as one markdown table cell that shows as plain text. viser renders markdown's raw HTML
+    unsanitised, and status values come from outside (a port name, a file name, what a device says,
+    an error message), so HTML is escaped, and so are the table's pipes and the markdown that would
+    turn text into links or images."""
+    t = " ".join(str(text).split())[:MAX_CELL]
+    t = html.escape(t, quote=False)
+    return re.sub(r"([\\`*_\[\]|!#~])", r"\\\1", t)
+
+
 def status_rows(s: Snapshot) -> list[tuple[str, str]]:
     """The status panel: what the source reports (the keys of docs/INTERFACES) and the pipeline."""
     src = s.source or {}
@@ -230,7 +244,7 @@ def view_model(s: Snapshot, display: Display | None = None) -> ViewModel:
     true_heading = None if d.declination_deg is None else _wrap360(heading + d.declination_deg)
     rows = status_rows(s)
     flags = _flags(s)
-    md = "\n".join(["| | |", "|---|---|"] + [f"| {k} | {v} |" for k, v in rows])  # flags: the lamps
+    md = "\n".join(["| | |", "|---|---|"] + [f"| {md_cell(k)} | {md_cell(v)} |" for k, v in rows])  # flags: lamps
     return ViewModel(
         wxyz=tuple(float(x) for x in q),
         roll_deg=math.degrees(roll),

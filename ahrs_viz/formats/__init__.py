@@ -6,6 +6,7 @@ signature), an ahrs-viz recording (by its first line) or plain CSV (by its heade
 
 from __future__ import annotations
 
+import zlib
 from pathlib import Path
 
 from ..errors import FormatError, UserError
@@ -42,10 +43,15 @@ def load(path: str | Path, config=None, calibrated: bool = True) -> ImuData:
     """Read any supported file. ``config`` (a device profile) decodes recordings of raw devices;
     ``calibrated=False`` reads a recording without its profile's calibration stage."""
     kind = detect_format(path)
-    if kind == "broad":
-        return broad.read_broad(path)
-    if kind == "recording":
-        from .. import recording
+    try:
+        if kind == "broad":
+            return broad.read_broad(path)
+        if kind == "recording":
+            from .. import recording
 
-        return recording.load_recording(path, config=config, calibrated=calibrated)
-    return plain_csv.read_csv(path)
+            return recording.load_recording(path, config=config, calibrated=calibrated)
+        return plain_csv.read_csv(path)
+    except (EOFError, zlib.error, OSError, UnicodeDecodeError) as e:
+        # a cut .gz, a disk error, bytes that are no text: the file's fault, said in one line
+        why = getattr(e, "strerror", None) or str(e) or type(e).__name__
+        raise FormatError(f"{path}: cannot read it as {kind} ({why})") from None

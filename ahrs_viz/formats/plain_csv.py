@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import gzip
 import io
+import warnings as _warnings
 from pathlib import Path
 
 import numpy as np
@@ -115,7 +116,9 @@ def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int]):
         lines = lines[:-1]
     body = lines[header_line:]
     try:
-        table = np.loadtxt(body, delimiter=",", comments="#", usecols=idx, ndmin=2)
+        with _warnings.catch_warnings():
+            _warnings.simplefilter("ignore", UserWarning)  # "input contained no data": said below, in one line
+            table = np.loadtxt(body, delimiter=",", comments="#", usecols=idx, ndmin=2)
         return table.reshape(-1, len(idx)), warnings, bad
     except ValueError:
         pass

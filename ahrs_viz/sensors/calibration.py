@@ -38,7 +38,10 @@ class CalibrationError(UserError):
 
 
 def _vec3(values, where: str) -> tuple[float, float, float]:
-    a = np.asarray(values, dtype=float).reshape(-1)
+    try:
+        a = np.asarray(values, dtype=float).reshape(-1)
+    except (ValueError, TypeError):  # text, a mapping, ragged lists
+        a = np.empty(0)
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise ValueError(f"{where}: expected three finite numbers, found {values!r}")
     return (float(a[0]), float(a[1]), float(a[2]))
@@ -128,12 +131,19 @@ class MagCalibration:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hard_iron", _vec3(self.hard_iron, "magnetometer.hard_iron"))
-        S = np.asarray(self.soft_iron, dtype=float)
+        try:
+            S = np.asarray(self.soft_iron, dtype=float)
+        except (ValueError, TypeError):
+            S = np.empty(0)
         if S.shape != (3, 3) or not np.all(np.isfinite(S)):
             raise ValueError(f"magnetometer.soft_iron: expected a 3×3 matrix of finite numbers, found {self.soft_iron!r}")
         if abs(np.linalg.det(S)) < 1e-9:
             raise ValueError(f"magnetometer.soft_iron: the matrix is singular ({self.soft_iron!r})")
         object.__setattr__(self, "soft_iron", tuple(tuple(float(v) for v in row) for row in S))
+        for key, ok in (("field", lambda v: v > 0), ("residual", lambda v: v >= 0), ("coverage", lambda v: 0 <= v <= 1)):
+            v = getattr(self, key)
+            if not (math.isnan(v) or ok(v)):  # NaN: not known
+                raise ValueError(f"magnetometer.{key}: {v!r} is out of range")
 
     @property
     def h(self) -> np.ndarray:

@@ -101,6 +101,7 @@ class FakeDevice:
         self.opens = 0  # times a host opened the port
         self.boots = 0
         self._out = bytearray()
+        self._holding = False  # unplug(drain=...) holds new lines back
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -138,13 +139,18 @@ class FakeDevice:
         ``drain`` (s): first wait up to that long for the host to read what is in the port, so every
         byte :attr:`sent` records has reached it (a real unplug loses what is in flight).
         """
-        deadline = self.clock() + drain
-        while drain and self.plugged and self.clock() < deadline:
-            with self._lock:
-                if self.slave is None or (not self._out and _waiting(self.slave) == 0):
-                    break
-            time.sleep(TICK)
+        if drain:
+            self._holding = True  # no new lines while the host reads the last ones
+            deadline = time.monotonic() + drain
+            quiet = 0
+            while self.plugged and time.monotonic() < deadline and quiet < 3:
+                time.sleep(0.01)
+                with self._lock:
+                    # the pty hands written bytes to the reader's queue a moment later: wait until it has
+                    # been empty a few times in a row
+                    quiet = quiet + 1 if self.slave is not None and not self._out and _waiting(self.slave) == 0 else 0
         with self._lock:
+            self._holding = False
             for fd in (self.master, self.slave):
                 if fd is not None:
                     try:
@@ -219,7 +225,7 @@ class FakeDevice:
             self._stop.wait(TICK)
 
     def _frame(self, sample, now: float) -> None:
-        if not self.plugged:
+        if not self.plugged or self._holding:
             return
         for line in self.encoder.frame(now - self._boot_time, sample):
             self._send(line)
