@@ -49,6 +49,23 @@ class WireClient:
         self._stop.set()
         self._thread.join(5)
 
+    def drop(self) -> None:
+        """Vanish like a tab on a laptop that lost its network: the TCP connection is cut, no
+        websocket close handshake."""
+        import socket
+
+        sock = self.ws.socket
+        try:
+            sock.shutdown(socket.SHUT_RDWR)
+        except OSError:
+            pass
+        self._stop.set()
+        self._thread.join(5)
+
+    def send(self, message) -> None:
+        """Any viser message, as a (possibly hostile) client would send it."""
+        self.ws.send(msgspec.msgpack.encode(message.as_serializable_dict()))
+
     def set_gui(self, handle, value) -> None:
         """What a browser sends when the user changes a control (or clicks a button group)."""
         msg = GuiUpdateMessage(uuid=handle._impl.uuid, updates={"value": value})

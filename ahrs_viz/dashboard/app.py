@@ -27,7 +27,7 @@ from .. import rotation as rot
 from ..errors import UserError
 from ..pipeline import MAX_COMPARE, Pipeline
 from ..resources import data_file
-from . import plots, theory
+from . import plots, security, theory
 from .view import FRD_TO_FLU, Display, ViewModel, legend_html, render_instruments, view_model
 
 log = logging.getLogger(__name__)
@@ -137,6 +137,7 @@ class Dashboard:
         self._build_main_panel()
         server.on_client_connect(self._on_connect)
         server.on_client_disconnect(self._on_disconnect)
+        self.guard = security.lock_down(server)  # browsers: watch and use the controls, nothing else
 
     def _build_scene(self) -> None:
         scene = self.server.scene

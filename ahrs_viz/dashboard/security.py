@@ -1,0 +1,169 @@
+"""What a browser may do to the dashboard: watch, and use the controls as they are shown. Nothing else.
+
+viser trusts its clients: a websocket client (not only the page viser serves) can send any message.
+:func:`lock_down` puts a check in front of the messages that change something:
+
+- **Control updates** (``GuiUpdateMessage``): only the ``value`` of an enabled control, of the
+  control's own type, finite, inside its ``min``/``max``, one of its ``options``, text of bounded
+  length. Anything else (``disabled``, ``options``, ``label``..., a dropdown value it does not offer,
+  ``"../../etc/passwd"`` as a model name, NaN for a slider) is refused and logged; the control keeps
+  its value. Every callback therefore sees only values the page itself could have sent.
+- **Uploads** (``FileTransferStartUpload``): only to an upload button, at most
+  :data:`MAX_UPLOAD_BYTES`.
+- **The share tunnel** (``ShareUrlRequest``): refused and logged. viser opens a public tunnel through
+  share.viser.studio for any client that asks, whether or not the share button is shown; ahrs-viz
+  never exposes a session to the internet.
+
+Refusals are logged at WARNING level, the first :data:`LOG_FIRST` per client in full, then counted.
+"""
+
+from __future__ import annotations
+
+import collections
+import inspect
+import logging
+import math
+
+log = logging.getLogger(__name__)
+
+MAX_TEXT = 1000  # characters of a text control's value
+MAX_UPLOAD_BYTES = 64 * 1024 * 1024
+LOG_FIRST = 20
+
+
+class Guard:
+    def __init__(self, server) -> None:
+        self.server = server
+        self.refused: collections.Counter[int] = collections.Counter()  # client id -> refusals
+
+    # -- logging
+
+    def refuse(self, client_id, what: str) -> None:
+        self.refused[client_id] += 1
+        n = self.refused[client_id]
+        if n <= LOG_FIRST:
+            log.warning("refused from browser client %s: %s", client_id, what)
+        elif n % 1000 == 0:
+            log.warning("refused %d messages from browser client %s", n, client_id)
+
+    # -- control updates
+
+    def check_update(self, handle, updates: dict) -> str:
+        """Why ``updates`` to ``handle`` are refused, or "" when they are what the page can send."""
+        from viser._gui_handles import (GuiButtonGroupHandle, GuiButtonHandle, GuiCheckboxHandle,
+                                        GuiDropdownHandle, GuiTextHandle, GuiUploadButtonHandle)
+
+        if set(updates) != {"value"}:
+            return f"changes {sorted(updates)} (a browser changes only a control's value)"
+        if getattr(handle, "disabled", False):
+            return "the control is disabled"
+        if getattr(handle, "visible", True) is False:
+            return "the control is hidden"
+        v = updates["value"]
+        if isinstance(handle, GuiUploadButtonHandle):
+            return "an upload button's value is set by an upload"
+        if isinstance(handle, GuiButtonHandle):
+            return "" if isinstance(v, bool) else f"{v!r:.80} for a button"
+        if isinstance(handle, (GuiDropdownHandle, GuiButtonGroupHandle)):
+            options = tuple(getattr(handle, "options", ()))
+            return "" if isinstance(v, str) and v in options else f"{v!r:.80} is not one of its options"
+        if isinstance(handle, GuiCheckboxHandle):
+            return "" if isinstance(v, bool) else f"{v!r:.80} for a checkbox"
+        if isinstance(handle, GuiTextHandle):
+            if not isinstance(v, str):
+                return f"{v!r:.80} for a text field"
+            return "" if len(v) <= MAX_TEXT else f"{len(v)} characters (at most {MAX_TEXT})"
+        current = handle.value
+        if isinstance(current, (int, float)) and not isinstance(current, bool):
+            return _number_problem(v, getattr(handle, "min", None), getattr(handle, "max", None))
+        if isinstance(current, tuple):
+            if not isinstance(v, (list, tuple)) or len(v) != len(current):
+                return f"{v!r:.80}: expected {len(current)} values"
+            lo, hi = getattr(handle, "min", None), getattr(handle, "max", None)
+            for i, x in enumerate(v):
+                why = _number_problem(x, _at(lo, i), _at(hi, i))
+                if why:
+                    return why
+            return ""
+        return f"{type(handle).__name__} takes no updates here"
+
+    def gui_update_ok(self, client_id, message) -> bool:
+        handle = self.server.gui._gui_input_handle_from_uuid.get(message.uuid)
+        if handle is None:
+            return False
+        why = self.check_update(handle, dict(message.updates))
+        if why:
+            self.refuse(client_id, f"control {getattr(handle, 'label', '?')!r}: {why}")
+        return not why
+
+    # -- uploads
+
+    def upload_ok(self, client_id, message) -> bool:
+        from viser._gui_handles import GuiUploadButtonHandle
+
+        handle = self.server.gui._gui_input_handle_from_uuid.get(message.source_component_uuid)
+        if not isinstance(handle, GuiUploadButtonHandle):
+            self.refuse(client_id, "an upload to something that is not an upload button")
+            return False
+        size = message.size_bytes
+        if not isinstance(size, int) or not 0 <= size <= MAX_UPLOAD_BYTES:
+            self.refuse(client_id, f"an upload of {size!r} bytes (at most {MAX_UPLOAD_BYTES})")
+            return False
+        return True
+
+    # -- the share tunnel
+
+    def on_share_request(self, client_id, message) -> None:
+        self.refuse(client_id, "a share-tunnel request (ahrs-viz never opens one)")
+
+
+def _at(bound, i):
+    return None if bound is None else bound[i]
+
+
+def _number_problem(v, lo, hi) -> str:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return f"{v!r:.80} is not a number"
+    if not math.isfinite(v):
+        return f"{v!r} is not finite"
+    if (lo is not None and v < lo) or (hi is not None and v > hi):
+        return f"{v!r} is outside [{lo}, {hi}]"
+    return ""
+
+
+def _checked(original, check):
+    """``original`` (viser calls it plain or awaits it) run only when ``check(client_id, message)``."""
+    if inspect.iscoroutinefunction(original):
+        async def handler(client_id, message):
+            if check(client_id, message):
+                await original(client_id, message)
+    else:
+        def handler(client_id, message):
+            if check(client_id, message):
+                original(client_id, message)
+    return handler
+
+
+def _replace_handler(conn, message_cls, check) -> None:
+    handlers = conn._incoming_handlers.get(message_cls, [])
+    conn._incoming_handlers[message_cls] = [_checked(h, check) for h in handlers]
+
+
+def lock_down(server) -> Guard:
+    """Install the checks on ``server`` (a :class:`viser.ViserServer`); returns the guard (its
+    ``refused`` counts per client)."""
+    from viser import _messages
+
+    guard = Guard(server)
+    conn = server._websock_server
+    _replace_handler(conn, _messages.GuiUpdateMessage, guard.gui_update_ok)
+    _replace_handler(conn, _messages.FileTransferStartUpload, guard.upload_ok)
+    conn._incoming_handlers[_messages.ShareUrlRequest] = [guard.on_share_request]
+    conn._incoming_handlers[_messages.ShareUrlDisconnect] = []
+
+    def no_share_url(*args, **kwargs):
+        log.warning("refused to open a share tunnel (ahrs-viz never exposes a session to the internet)")
+        return None
+
+    server.request_share_url = no_share_url  # also for code in this process that would ask
+    return guard
