@@ -6,7 +6,6 @@ The rate each client gets is a figure for benchmarks/load.py; here: correctness 
 
 import os
 import threading
-import time
 
 import numpy as np
 from test_live import motion, wait_for

@@ -33,6 +33,7 @@ class WireClient:
         self.last_wxyz = None
         self.message_types: set[str] = set()
         self.camera_positions: list[tuple] = []  # SetCameraPositionMessage sent to this client
+        self.theme: dict | None = None  # the last ThemeConfigurationMessage
         self.bytes = 0
         self._stop = threading.Event()
         self._ready = threading.Event()
@@ -99,6 +100,8 @@ class WireClient:
                             self.last_wxyz = tuple(m["wxyz"])
                         elif m["type"] == "SetCameraPositionMessage":
                             self.camera_positions.append(tuple(m["position"]))
+                        elif m["type"] == "ThemeConfigurationMessage":
+                            self.theme = m
         except BaseException as e:  # reported by __enter__ or the test
             self.error = e
             self._ready.set()

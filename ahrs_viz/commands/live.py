@@ -113,9 +113,10 @@ def headless(source, args) -> int:
     from ..pipeline import Pipeline
 
     settings = load_settings(getattr(args, "settings", None))
-    pipeline = Pipeline(source, args.filter or settings.filter).start()
+    pipeline = Pipeline(source, args.filter or settings.filter)
     start = time.monotonic()
-    try:
+    try:  # Ctrl-C (or SIGTERM) at any moment from here stops cleanly: port closed, recording flushed
+        pipeline.start()
         while args.duration is None or time.monotonic() - start < args.duration:
             time.sleep(1.0 if args.duration is None else max(0.0, min(1.0, args.duration - (time.monotonic() - start))))
             print(status_line(pipeline.latest(), time.monotonic() - start), flush=True)

@@ -37,17 +37,17 @@ def serve(source, args) -> int:
         raise UserError(f"cannot serve on {args.host}:{args.port}: {e.strerror or e}") from None
     if dash.port != args.port and args.port != 0:
         info(f"port {args.port} is taken; using {dash.port}")
-    pipeline.start()
-    dash.start()
-    print(f"ahrs-viz: dashboard at {dash.url}  (Ctrl-C stops)", flush=True)
-    if not args.no_browser:
-        import webbrowser
+    try:  # Ctrl-C (or SIGTERM) at any moment from here stops cleanly: port closed, recording flushed
+        pipeline.start()
+        dash.start()
+        print(f"ahrs-viz: dashboard at {dash.url}  (Ctrl-C stops)", flush=True)
+        if not args.no_browser:
+            import webbrowser
 
-        try:
-            webbrowser.open(dash.url)
-        except Exception:
-            pass
-    try:
+            try:
+                webbrowser.open(dash.url)
+            except Exception:
+                pass
         while True:
             time.sleep(0.5)
     except KeyboardInterrupt:

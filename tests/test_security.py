@@ -1,0 +1,197 @@
+"""Who can connect and what they can do: the dashboard binds 127.0.0.1 unless told otherwise (and warns
+when told), never opens a share tunnel, and a browser (or anything speaking viser's websocket) can
+only watch and use the controls as they are shown. Nothing it sends reads or writes a file, nor
+breaks the session for the others."""
+
+import logging
+import re
+import socket
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cli_proc import Cli
+from test_live import motion, wait_for
+from viser import _messages
+from viser_wire import WireClient
+
+from ahrs_viz.dashboard import security
+from ahrs_viz.dashboard.app import Dashboard
+from ahrs_viz.dashboard.view import view_model
+from ahrs_viz.pipeline import Pipeline, Snapshot
+from ahrs_viz.sensors.device import Device
+from ahrs_viz.sources.replay import ReplaySource
+
+ROOT = Path(__file__).resolve().parent.parent
+HOSTILE = [None, True, -1, 1e308, -1e308, float("nan"), float("inf"), "x" * 5000, "../../../../etc/passwd",
+           "/etc/passwd", "a\x00b", [1, 2, 3], {"a": 1}, "default", "board", 0.5]
+
+
+@pytest.fixture
+def dash():
+    pipeline = Pipeline(ReplaySource(motion(seconds=10.0, omega=(0.2, 0.1, 0.3))), "dcm").start()
+    d = Dashboard(pipeline, host="127.0.0.1", port=0).start()
+    yield d
+    d.stop()
+    pipeline.stop()
+
+
+def listening(port: int) -> list[str]:
+    """Local addresses listening on ``port`` (Linux /proc/net/tcp and tcp6)."""
+    out = []
+    for name in ("tcp", "tcp6"):
+        try:
+            rows = Path(f"/proc/net/{name}").read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for row in rows:
+            local, state = row.split()[1], row.split()[3]
+            addr, p = local.split(":")
+            if int(p, 16) == port and state == "0A":  # LISTEN
+                out.append(addr)
+    return out
+
+
+def test_the_dashboard_listens_on_127_0_0_1_only_by_default(dash):
+    addrs = listening(dash.port)
+    if not addrs:
+        pytest.skip("no /proc/net/tcp here")
+    assert addrs == ["0100007F"]  # 127.0.0.1, little-endian hex
+    assert dash.url.startswith("http://127.0.0.1:")
+
+
+def test_binding_elsewhere_warns_who_can_connect_and_hostile_requests_print_no_traceback():
+    with Cli("demo", "--host", "0.0.0.0", "--port", "0", "--no-browser") as proc:
+        port = int(proc.url(timeout=60).rstrip("/").rsplit(":", 1)[1])
+        for path in TRAVERSALS:
+            assert b"root:" not in http_get(port, path)
+        with WireClient(f"http://127.0.0.1:{port}/") as c:
+            c.send(_messages.ShareUrlRequest())
+            c.send(_messages.GuiUpdateMessage(uuid="no-such-control", updates={"value": "../../x"}))
+            time.sleep(0.5)
+        assert proc.stop() == 0
+        err = proc.stderr
+    assert "warning: binding 0.0.0.0: anyone who can reach this machine" in err
+    assert "Traceback" not in err and "Traceback" not in proc.stdout
+    assert "share-tunnel request" in err  # logged
+
+
+def test_no_share_button_and_no_tunnel_for_a_client_that_asks(dash, monkeypatch, caplog):
+    import viser._viser
+
+    made = []
+    monkeypatch.setattr(viser._viser, "ViserTunnel", lambda *a, **kw: made.append(a))
+    with caplog.at_level(logging.WARNING), WireClient(dash.url) as c:
+        wait_for(lambda: c.theme is not None, what="the theme")
+        assert c.theme["show_share_button"] is False
+        c.send(_messages.ShareUrlRequest())  # what the hidden button would send
+        wait_for(lambda: dash.guard.refused, what="the refusal")
+        assert dash.server.request_share_url() is None  # nor from inside the process
+    assert not made
+    assert any("share-tunnel request" in r.getMessage() for r in caplog.records)
+
+
+def test_no_code_path_asks_for_a_share_url():
+    hits = [f"{p.relative_to(ROOT)}:{i}" for p in (ROOT / "ahrs_viz").rglob("*.py")
+            for i, line in enumerate(p.read_text().splitlines(), 1)
+            if re.search(r"request_share_url\(|share\s*=\s*True|ViserTunnel|show_share_button\s*=\s*True", line)]
+    assert all(h.startswith("ahrs_viz/dashboard/security.py:") for h in hits), hits  # (where it is refused)
+
+
+def test_hostile_control_updates_are_refused_logged_and_change_nothing(dash, caplog):
+    gui = dash.server.gui
+    handles = list(gui._gui_input_handle_from_uuid.values())
+    before = {id(h): (h.value, h.disabled, h.label) for h in handles}
+    filter_name, model = dash.pipeline.filter_name, dash.model
+    with caplog.at_level(logging.WARNING), WireClient(dash.url) as c:
+        wait_for(lambda: len(dash.server.get_clients()) == 1, what="the client")
+        for h in handles:
+            for v in HOSTILE:
+                if security.Guard(dash.server).check_update(h, {"value": v}) == "":
+                    continue  # a value the page itself could send: allowed
+                c.set_gui(h, v)
+            c.send(_messages.GuiUpdateMessage(uuid=h._impl.uuid, updates={"disabled": True}))
+            c.send(_messages.GuiUpdateMessage(uuid=h._impl.uuid, updates={"value": 1, "label": "hacked"}))
+        c.send(_messages.FileTransferStartUpload(source_component_uuid=dash.filter_dd._impl.uuid,
+                                                 transfer_uuid="t1", filename="../../x", mime_type="x",
+                                                 part_count=1000, size_bytes=10 ** 9))
+        n = 2 * len(handles) + 1
+        wait_for(lambda: dash.guard.refused[min(dash.guard.refused)] >= n, timeout=30, what="every refusal")
+        updates = dash.updates
+        wait_for(lambda: dash.updates > updates + 5, what="the refresh going on")
+    for h in handles:
+        value, disabled, label = before[id(h)]
+        assert (h.disabled, h.label) == (disabled, label)
+        assert h.value == value or isinstance(value, bool), label  # (a checkbox may take True or False)
+    assert dash.pipeline.filter_name == filter_name and dash.model == model
+    assert dash.pipeline.running and dash._thread.is_alive()
+    assert not dash.server.gui._current_file_upload_states
+    logged = [r.getMessage() for r in caplog.records if r.name == security.log.name]
+    assert any("is not one of its options" in m for m in logged) and any("is not finite" in m for m in logged)
+
+
+def test_allowed_updates_still_work(dash):
+    with WireClient(dash.url) as c:
+        c.set_gui(dash.filter_dd, "mahony")
+        wait_for(lambda: dash.pipeline.filter_name == "mahony", what="the filter switched")
+        c.set_gui(dash.model_dd, "board")
+        wait_for(lambda: dash.model == "board", what="the model switched")
+    assert not dash.guard.refused
+
+
+def http_get(port: int, path: bytes) -> bytes:
+    """A raw HTTP request, the path sent exactly as given (urllib would normalise it)."""
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+        s.sendall(b"GET " + path + b" HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")
+        data = b""
+        while True:
+            chunk = s.recv(65536)
+            if not chunk:
+                return data
+            data += chunk
+
+
+TRAVERSALS = [b"/../../../../etc/passwd", b"/%2e%2e/%2e%2e/%2e%2e/etc/passwd",
+                                  b"/..%2f..%2f..%2fetc%2fpasswd", b"//etc/passwd", b"/static/../../../etc/passwd",
+                                  b"/..\\..\\..\\etc\\passwd", b"/index.html%00.png", b"/" + b"a" * 5000,
+                                  b"/assets/%2e%2e/%2e%2e/pyproject.toml"]
+
+
+@pytest.mark.parametrize("path", TRAVERSALS)
+def test_the_web_server_serves_no_file_outside_its_own(dash, path):
+    reply = http_get(dash.port, path)
+    assert b"root:" not in reply and b"[project]" not in reply
+    status = reply.split(b"\r\n", 1)[0]
+    assert re.match(rb"HTTP/1\.[01] ([45]\d\d|200)", status), status  # (viser: 500 for a name too long)
+    if b" 200" in status:  # viser answers unknown paths with its page
+        assert b"<html" in reply.lower()
+
+
+def test_status_text_from_outside_cannot_inject_html_or_markdown():
+    evil = "<img src=x onerror=alert(1)>|[click](http://evil.example)![t](http://evil.example/t.png)\n| row |"
+    src = {k: evil for k in ("kind", "name", "port", "protocol", "state", "last_bad_reason", "recording", "note")}
+    src.update(bad_lines=3, baud=evil)
+    vm = view_model(Snapshot(source=src, filter_name="dcm"))
+    md = vm.status_md
+    assert "<img" not in md and not re.search(r"(?<!\\)\]\(", md) and not re.search(r"(?<!\\)!(?<!\\)\[", md)
+    assert all(line.count("|") - line.count("\\|") == 3 for line in md.splitlines())  # one row per line
+
+
+def test_a_device_cannot_name_a_file_as_its_profile():
+    d = Device("raw", None, explicit=False)
+    for board in ("../../../../etc/passwd", "/etc/passwd", "minimu9-v5/../../x", "a\x00b"):
+        d.feed(b"#ahrs-viz-raw v1 board=" + board.encode(), 0.0)
+        assert d.profile is None and "not a shipped profile" in d.status()["note"]
+    r = d.feed(b"$RAW,1,0,0,0,0,0,-9.8,20,0,40", 0.01)
+    assert r.sample is not None and np.allclose(r.sample.acc, [0, 0, -9.8])
+
+
+def test_refusals_from_a_flooding_client_are_counted_not_logged_without_end(dash, caplog):
+    with caplog.at_level(logging.WARNING), WireClient(dash.url) as c:
+        for _ in range(300):
+            c.set_gui(dash.filter_dd, "nope")
+        wait_for(lambda: sum(dash.guard.refused.values()) >= 300, timeout=30, what="the refusals")
+        time.sleep(0.2)
+    logged = [r for r in caplog.records if r.name == security.log.name]
+    assert len(logged) <= security.LOG_FIRST + 1
