@@ -53,7 +53,8 @@ def test_ten_clients_all_get_updates_and_vanished_ones_are_cleaned_up():
             for c in clients[6:]:
                 c.__exit__(None, None, None)  # a tab closed properly
             wait_for(lambda: len(dash.server.get_clients()) == 0, what="every client gone")
-            assert not dash._cameras and not dash._chase_heading
+            # (the disconnect callbacks run in viser's pool, a moment after)
+            wait_for(lambda: not dash._cameras and not dash._chase_heading, what="the dashboard forgetting them")
             wait_for(lambda: own_threads() <= threads0 and open_fds() <= fds0, timeout=20,
                      what=f"threads and file handles back to {threads0}, {fds0} "
                           f"(now {own_threads()}, {open_fds()})")

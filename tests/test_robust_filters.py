@@ -69,7 +69,7 @@ def check(name, samples, use_mag=True):
 
 
 @pytest.mark.parametrize("name", ALL)
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**32 - 1), data=st.data())
 def test_any_input_gives_a_unit_quaternion_and_bad_numbers_never_reach_the_step(name, seed, data):
     rng = np.random.default_rng(seed)

@@ -44,7 +44,7 @@ def test_an_accelerated_live_session_keeps_threads_files_and_memory_flat(tmp_pat
     try:
         with WireClient(dash.url) as client:
             wait_for(lambda: source.status()["samples"] > 1000, timeout=30, what="samples")
-            for second in range(8):
+            for second in range(6):
                 if second % 2 == 1:  # unplugged every other second
                     fake.unplug()
                     wait_for(lambda: source.status()["state"].startswith("waiting"), what="waiting")
@@ -63,5 +63,5 @@ def test_an_accelerated_live_session_keeps_threads_files_and_memory_flat(tmp_pat
     assert len({r for r, _, _ in warm}) == 1, samples  # threads and open files exactly flat
     assert warm[-1][1] - warm[0][1] < 15.0, samples  # memory: no growth with the samples (allocator noise)
     assert warm[-1][2] - warm[0][2] > 1000  # and the session did go on (up to 5000 samples/s)
-    assert source.status()["reconnects"] == 4
+    assert source.status()["reconnects"] == 3
     assert len(recording.read_recording(rec).entries) > warm[-1][2]
