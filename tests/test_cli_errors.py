@@ -22,7 +22,9 @@ BAD_FILES = {
     "header_only.csv": b"t,gx,gy,gz,ax,ay,az\n",
     "columns.csv": b"a,b,c\n1,2,3\n",
     "text.csv": b"t,gx,gy,gz,ax,ay,az\n0,x,y,z,1,2,3\n",
-    "cut.csv.gz": gzip.compress(b"t,gx,gy,gz,ax,ay,az\n" + b"0,0,0,0,0,0,-9.8\n" * 100)[:60],
+    "broken.csv.gz": gzip.compress(b"t,gx,gy,gz,ax,ay,az\n")[:10] + bytes(range(256)),
+    "one_instant.csv.gz": gzip.compress(b"t,gx,gy,gz,ax,ay,az\n" + b"0,0,0,0,0,0,-9.8\n" * 100)[:60],
+    "data.csv": b"t,gx,gy,gz,ax,ay,az\n" + b"".join(b"%g,0,0,0,0,0,-9.8\n" % (i / 100) for i in range(300)),
     "bad.hdf5": b"\x89HDF\r\n\x1a\n" + b"\x00" * 100,
     "v9.rec": b"# ahrs-viz recording v9\n# protocol: raw\n0.1 L $RAW,1,0,0,0,0,0,-9.8,1,0,0\n",
     "noproto.rec": b"# ahrs-viz recording v1\n# protocol: mavlink\n0.1 L x\n",
@@ -73,7 +75,7 @@ CASES = [
     ("replay-header-only", ["replay", "{header_only.csv}"], "header_only.csv"),
     ("replay-columns", ["replay", "{columns.csv}"], "columns.csv"),
     ("replay-text", ["replay", "{text.csv}"], "text.csv"),
-    ("replay-cut-gz", ["replay", "{cut.csv.gz}"], "cut.csv.gz"),
+    ("replay-broken-gz", ["replay", "{broken.csv.gz}"], "broken.csv.gz"),
     ("replay-bad-hdf5", ["replay", "{bad.hdf5}"], "bad.hdf5"),
     ("replay-rec-version", ["replay", "{v9.rec}"], "v9"),
     ("replay-rec-protocol", ["replay", "{noproto.rec}"], "mavlink"),
@@ -82,6 +84,14 @@ CASES = [
     ("replay-speed-0", ["replay", "--speed", "0", "{header_only.csv}"], "--speed"),
     ("replay-speed-nan", ["replay", "--speed", "nan", "{header_only.csv}"], "--speed"),
     ("replay-settings", ["replay", "--settings", "{settings_key.yaml}", "{missing}"], ""),
+    ("export-no-output", ["export", "{data.csv}"], "--output"),
+    ("export-missing", ["export", "{missing}", "-o", "{dir}/o.csv"], "no such file"),
+    ("export-exists", ["export", "{data.csv}", "-o", "{empty.csv}"], "empty.csv"),
+    ("export-nodir", ["export", "{data.csv}", "-o", "{missing}/o.csv"], "o.csv"),
+    ("export-range", ["export", "{data.csv}", "-o", "{dir}/o.csv", "--from", "2", "--to", "1"], ""),
+    ("export-rec-from-csv", ["export", "{data.csv}", "-o", "{dir}/o.rec"], ""),
+    ("export-kind", ["export", "{data.csv}", "-o", "{dir}/o.xlsx"], "o.xlsx"),
+    ("export-garbage", ["export", "{garbage.csv}", "-o", "{dir}/o.csv"], "garbage.csv"),
     ("process-no-output", ["process", "{missing}"], "--output"),
     ("process-missing", ["process", "{missing}", "--output", "{dir}/o.csv"], "no such file"),
     ("process-output-dir", ["process", "SHIPPED", "--output", "{dir}"], "dir"),
@@ -193,7 +203,7 @@ def test_bad_arguments_and_files_are_one_line(case, args, message, bad_files, no
     assert message in lines[0], lines[0]
 
 
-SUBPROCESS_SAMPLE = ["unknown-option", "demo-settings-key", "replay-garbage", "replay-bad-hdf5", "replay-cut-gz",
+SUBPROCESS_SAMPLE = ["unknown-option", "demo-settings-key", "replay-garbage", "replay-bad-hdf5", "replay-broken-gz",
                      "replay-header-only", "process-output-proc", "simulate-seconds-huge", "live-config-key",
                      "calibrate-accel-still"]
 
@@ -221,3 +231,20 @@ def test_a_sample_through_the_real_cli(bad_files, tmp_path):
 def test_usage_errors_exit_2_and_others_1(bad_files):
     assert one_line_error(run_cli("--bogus", timeout=60), status=2)
     assert one_line_error(run_cli("replay", bad_files["missing"], timeout=60), status=1)
+
+
+def test_a_file_whose_samples_share_one_instant_replays_on_the_dashboard():
+    import numpy as np
+
+    from ahrs_viz.dashboard.app import Dashboard
+    from ahrs_viz.replay import Player, session_from_data
+    from ahrs_viz.samples import ImuData
+
+    n = 100
+    data = ImuData(t=np.zeros(n), gyr=np.zeros((n, 3)), acc=np.tile([0.0, 0.0, -9.8], (n, 1)))
+    dash = Dashboard(Player(session_from_data(data, ["default"]), playing=False), host="127.0.0.1", port=0)
+    try:
+        assert dash.timeline.slider.max > dash.timeline.slider.min  # (viser refuses an empty range)
+        dash.refresh()
+    finally:
+        dash.stop()

@@ -195,3 +195,59 @@ def test_refusals_from_a_flooding_client_are_counted_not_logged_without_end(dash
         time.sleep(0.2)
     logged = [r for r in caplog.records if r.name == security.log.name]
     assert len(logged) <= security.LOG_FIRST + 1
+
+
+# --------------------------------------------------------------------------- paths (the replay's browser)
+
+PATH_ATTEMPTS = ["../secret.csv", "mine: ../secret.csv", "mine: ../../../../etc/passwd", "mine: /etc/passwd",
+                 "/etc/passwd", "mine: link_out.csv", "mine: dir_out/secret.csv", "mine: a.csv\x00.txt",
+                 "mine: ..\\secret.csv", "mine: ~/secret.csv", "mine: " + "x" * 5000 + ".csv", "", None, 7]
+
+
+def test_a_browser_cannot_open_or_write_a_file_outside_the_recordings_folders(tmp_path, caplog):
+    import os
+
+    from ahrs_viz.formats.plain_csv import write_csv
+    from ahrs_viz.replay import Player, session_from_data
+    from ahrs_viz.replay.folders import Folder
+    from replay_data import events_data
+
+    allowed, outside = tmp_path / "allowed", tmp_path / "outside"
+    allowed.mkdir()
+    outside.mkdir()
+    d = events_data()
+    write_csv(allowed / "a.csv", d.slice(0, 300))
+    write_csv(allowed / ("long" + "n" * 200 + ".csv"), d.slice(0, 300))  # a long but legal name
+    (outside / "secret.csv").write_text("t,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,-9.81\n")
+    os.symlink(outside / "secret.csv", allowed / "link_out.csv")
+    os.symlink(outside, allowed / "dir_out")
+    before = {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*")}
+    player = Player(session_from_data(d, ["default"]), playing=False)
+    dash = Dashboard(player, host="127.0.0.1", port=0, folders=[Folder("mine", allowed, configured=True)])
+    tl = dash.timeline
+    try:
+        assert sorted(tl.entries) == ["mine: a.csv", f"mine: long{'n' * 200}.csv"]  # no symlink out listed
+        with caplog.at_level(logging.WARNING), WireClient(dash.url) as c:
+            wait_for(lambda: len(dash.server.get_clients()) == 1, what="the client")
+            shown = tl.files_dd.value
+            for name in PATH_ATTEMPTS:
+                c.set_gui(tl.files_dd, name)
+            for kind in ("../../evil.csv", "/tmp/evil", "CSV\x00", "recording/../x"):
+                c.set_gui(tl.export_bg, kind)
+            wait_for(lambda: sum(dash.guard.refused.values()) >= len(PATH_ATTEMPTS) + 4, what="every refusal")
+            assert tl.files_dd.value == shown
+            c.set_gui(tl.files_dd, "mine: a.csv")  # a listed file: opened
+            wait_for(lambda: tl.files_dd.value == "mine: a.csv", what="the choice")
+            c.set_gui(tl.open_btn, True)
+            wait_for(lambda: "opened" in tl.message, what="the file opened")
+            c.set_gui(tl.export_bg, "CSV")  # an export: into the folder, under a safe new name
+            wait_for(lambda: "wrote" in tl.message, timeout=30, what="the export")
+    finally:
+        dash.stop()
+    for name in PATH_ATTEMPTS:  # the timeline's own check, had a value got past the controls' guard
+        assert not tl.open_entry(name)
+    new = [p for p in tmp_path.rglob("*") if p not in before]
+    assert new and all(p.parent == allowed for p in new), new
+    assert all(p.stat().st_mtime_ns == t for p, t in before.items() if p.is_file() and not p.is_symlink())
+    logged = [r.getMessage() for r in caplog.records]
+    assert sum("refused from browser client" in m for m in logged) >= len(PATH_ATTEMPTS)
