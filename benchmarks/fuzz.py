@@ -1,14 +1,14 @@
 """Fuzz the line decoders with mutated real lines and count what happens, up to the filter.
 
-    python benchmarks/fuzz.py [--lines 1000000] [--seed 0] [--filter default]
+    python benchmarks/fuzz.py [--lines 1000000] [--seed 0] [--filter all|NAME,NAME]
 
 The real lines are what each protocol's encoder writes (every output mode of the MinIMU-9 sketch,
 the Razor firmware and the raw protocol) for the simulator's airshow, the shipped recording and two
 BROAD trials (tests/fuzz_lines.py). A third of them go through as they are, the rest mutated (bit
 flips, random bytes, cuts, splices, nan/inf/ovf, overflowing digits, dropped or doubled fields,
 swapped prefixes); they are framed as the serial source frames them (CR/LF, 1024-byte cut) and fed
-to the device (decoder + calibration stage), whose samples go through the Estimator into a filter
-whose step is watched. NMEA sentences (the GPS) are fuzzed the same way. Prints, per protocol: lines,
+to the device (decoder + calibration stage), whose samples go through the Estimator into every
+registered filter (``--filter``), each with its step watched. NMEA sentences (the GPS) are fuzzed the same way. Prints, per protocol: lines,
 accepted, rejected by reason, samples with a non-finite value, and the invariants: exceptions that
 escaped, rejected lines without a reason, "decoder error" reasons (a bug caught by the safety net),
 malformed samples, non-finite values that reached the filter's step, non-unit or NaN estimates.
@@ -64,10 +64,10 @@ def mutated(lines, i, rng, mut) -> bytes:
     return mut.mutate(line, lines[rng.randrange(len(lines))]) if rng.random() < 2 / 3 else line
 
 
-def fuzz_protocol(config, lines, n, rng, filter_name, problems):
+def fuzz_protocol(config, lines, n, rng, filter_names, problems):
     name, protocol, prof, _ = config
     dev = Device(protocol, profile_for(prof))
-    boundary = Boundary(filter_name)
+    boundaries = [Boundary(f) for f in filter_names]  # each sample into every filter, each behind an Estimator
     mut = Mutator(rng)
     framer = LineFramer()
     fed = nonfinite = samples = k = 0
@@ -89,19 +89,24 @@ def fuzz_protocol(config, lines, n, rng, filter_name, problems):
                     problems.add("malformed", f"{name}: malformed sample {wrong} from {line[:80]!r}")
                 if any(v is not None and not np.all(np.isfinite(v)) for v in (s.gyr, s.acc, s.mag)):
                     nonfinite += 1
-                boundary.feed(s)
+                for b in boundaries:
+                    b.feed(s)
             except Exception:
                 problems.add("escaped", f"{name}: exception escaped for {line[:80]!r}:\n{traceback.format_exc()}")
     d = dev.decoder
     problems["uncounted"] += d.bad - sum(d.reasons.values())
     problems["unseen"] += fed - d.lines
-    problems["leaks"] += boundary.leaks
-    problems["bad_outputs"] += boundary.bad_outputs
+    for b in boundaries:
+        problems["leaks"] += b.leaks
+        problems["bad_outputs"] += b.bad_outputs
+        for ex in b.examples[:2]:
+            problems.examples.append(f"{name}: {b.filter.name}: reached _step: {ex}")
     for r, c in d.reasons.items():
         if r.startswith("decoder error"):
             problems.add("bugs", f"{name}: {c} x {r}")
     return {"name": name, "lines": d.lines, "accepted": d.lines - d.bad, "bad": d.bad, "reasons": d.reasons,
-            "samples": samples, "nonfinite_samples": nonfinite, "steps": boundary.steps}
+            "samples": samples, "nonfinite_samples": nonfinite, "steps": boundaries[0].steps,
+            "all_steps": sum(b.steps for b in boundaries)}
 
 
 def fuzz_nmea(n, rng, problems):
@@ -129,7 +134,8 @@ def main() -> int:
     ap.add_argument("--lines", type=int, default=1_000_000, help="device lines in all (default 1000000)")
     ap.add_argument("--nmea", type=int, default=100_000, help="NMEA lines (default 100000)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--filter", default="default", help="the filter behind the estimator (default: default)")
+    ap.add_argument("--filter", default="all",
+                    help="the filter(s) behind the estimator, comma-separated (default: all: every registered one)")
     ap.add_argument("--seconds", type=float, default=20.0, help="seconds of each motion encoded (default 20)")
     args = ap.parse_args()
     print(f"machine: {machine()}")
@@ -137,16 +143,19 @@ def main() -> int:
     real = streams(args.seconds, args.seed)
     print(f"real lines: {sum(map(len, real.values()))} from {len(CONFIGS)} encoder configurations "
           f"({time.perf_counter() - t0:.1f} s to encode)")
+    from ahrs_viz import fusion
+
+    filters = sorted(fusion.FILTERS) if args.filter == "all" else [fusion.resolve(f) for f in args.filter.split(",")]
     rng = random.Random(args.seed)
     per = args.lines // len(CONFIGS)
     problems = Problems()
     results = []
     t0 = time.perf_counter()
     print(f"\n{'configuration':<15} {'lines':>8} {'accepted':>9} {'rejected':>9} {'samples':>8} {'with nan':>9} "
-          f"{'reasons':>8} {'steps':>8} {'lines/s':>8}")
+          f"{'reasons':>8} {'steps':>8} {'lines/s':>8}")  # steps: of each filter
     for config in CONFIGS:
         t1 = time.perf_counter()
-        r = fuzz_protocol(config, real[config[0]], per, rng, args.filter, problems)
+        r = fuzz_protocol(config, real[config[0]], per, rng, filters, problems)
         dt = time.perf_counter() - t1
         results.append(r)
         print(f"{r['name']:<15} {r['lines']:>8} {r['accepted']:>9} {r['bad']:>9} {r['samples']:>8} "
@@ -178,7 +187,7 @@ def main() -> int:
         "leaks": "non-finite or zero inputs (or a bad dt) that reached a filter's step",
         "bad_outputs": "estimates that are not a finite unit quaternion",
     }
-    print(f"\ninvariants ({sum(r['steps'] for r in results)} filter steps with filter {args.filter!r}):")
+    print(f"\ninvariants ({sum(r['all_steps'] for r in results)} filter steps, filters {', '.join(filters)}):")
     for k, text in labels.items():
         print(f"  {problems[k]:>8}  {text}")
     if problems.examples:

@@ -266,4 +266,6 @@ class Boundary:
         q = self.estimator.update(s.t, s.gyr, s.acc, s.mag, s.device_q)
         if not (np.all(np.isfinite(q)) and abs(float(q @ q) - 1.0) < 1e-6):
             self.bad_outputs += 1
+            if len(self.examples) < 5:
+                self.examples.append(("output", q, s))
         return q

@@ -117,7 +117,7 @@ def test_saturated_gyro_and_accelerometer_for_seconds_keep_a_unit_attitude(name)
 
 
 @pytest.mark.parametrize("name", ALL)
-@pytest.mark.parametrize("how", ["nan", "raise"])
+@pytest.mark.parametrize("how", ["nan", "zero", "raise"])
 def test_a_broken_state_is_flagged_and_reinitialised_from_the_next_usable_sample(name, how):
     f = fusion.create(name)
     q_true = rot.euler_to_quat(0.3, -0.2, 1.0)
@@ -131,7 +131,8 @@ def test_a_broken_state_is_flagged_and_reinitialised_from_the_next_usable_sample
         if how == "raise":
             raise ArithmeticError("simulated")
         real_step(dt, gyr, a, m)
-        f._set_attitude(np.full(4, np.nan))  # as if the arithmetic had overflowed
+        # as if the arithmetic had overflowed, or a DCM collapsed to zero (seen in benchmarks/fuzz.py)
+        f._set_attitude(np.full(4, np.nan) if how == "nan" else np.zeros(4))
 
     f._step = breaks
     q = f.update(0.1, np.zeros(3), acc, mag)

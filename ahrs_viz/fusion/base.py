@@ -66,6 +66,16 @@ def _usable(v) -> bool:
     return math.isfinite(n) and n > 1e-18
 
 
+def _broken(q) -> str:
+    """Why attitude ``q`` is no attitude ("" when it is one): not finite, or far from unit length (a
+    DCM that collapsed to zero gives the zero quaternion; a filter keeps its norm within 1e-6)."""
+    w, x, y, z = (float(v) for v in q)
+    n = w * w + x * x + y * y + z * z
+    if not math.isfinite(n):
+        return "state became non-finite"
+    return "" if abs(n - 1.0) < 0.5 else f"attitude norm {math.sqrt(n):.3g}"
+
+
 def _finite_rate(gyr) -> bool:
     """A gyro reading the arithmetic can take: finite, and so is its squared norm."""
     x, y, z = float(gyr[0]), float(gyr[1]), float(gyr[2])  # Python floats overflow to inf without a warning
@@ -157,7 +167,7 @@ class Filter:
             dt = 0.0
         try:
             self._step(dt, gyr, acc if acc_ok else None, mag if mag_ok else None)
-            broken = "state became non-finite" if not np.all(np.isfinite(self._attitude())) else ""
+            broken = _broken(self._attitude())
         except (ArithmeticError, ValueError) as e:  # absurd but finite input (math.sin(inf), a singular matrix)
             broken = f"{type(e).__name__} in the step"
         if not acc_ok:
