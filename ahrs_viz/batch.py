@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -21,8 +22,8 @@ def run_filter(name: str, data: ImuData, params=None) -> tuple[np.ndarray, float
     """Estimates (N, 4) of filter ``name`` over ``data``, and the seconds spent inside the filter.
 
     Samples without raw sensors take the device's own attitude (:mod:`ahrs_viz.estimator`), as live.
-    A ground speed the source knows (the simulator's ``meta["speed"]``) reaches the filters that
-    use one (the dcm's centripetal correction).
+    A forward speed in the data (``data.speed``: a CSV's ``speed_mps``, the simulator's GPS) reaches
+    the filters that use one (the centripetal correction of dcm and decoupled).
     """
     est = Estimator(fusion.create(name, params))
     t0 = time.perf_counter()
@@ -33,12 +34,9 @@ def run_filter(name: str, data: ImuData, params=None) -> tuple[np.ndarray, float
 def run_estimator(est: Estimator, data: ImuData, speed=None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`run_filter`'s work with an estimator that keeps its state between calls (a replay runs
     a file in chunks and keeps the state between them): estimates (N, 4) and, per sample, whether
-    it is the device's own attitude. ``speed`` (N,) overrides ``data.meta["speed"]``."""
-    if speed is None:
-        speed = data.meta.get("speed")
-    if speed is not None and hasattr(est.filter, "set_speed") and data.device_q is None:
-        q = est.filter.run(data.t, data.gyr, data.acc, data.mag, speed=speed)
-        return q, np.zeros(len(q), dtype=bool)
+    it is the device's own attitude. ``speed`` (N,) overrides ``data.speed``."""
+    if speed is not None:
+        data = dataclasses.replace(data, speed=speed)
     return est.run(data)
 
 

@@ -18,6 +18,7 @@ from typing import Any, TypeVar
 
 import yaml
 
+from .earth import Location
 from .errors import UserError
 from .resources import data_file
 
@@ -154,6 +155,7 @@ class DashboardSettings:
     model: str = field(default="aircraft", metadata={"choices": ("aircraft", "board")})
     declination_deg: float | None = field(default=None, metadata={"range": (-180.0, 180.0)})
     compare: tuple[str, ...] = ()
+    profile_folders: tuple[str, ...] = ()  # besides the current folder, where the calibration tab may save
 
 
 @dataclass(frozen=True)
@@ -176,6 +178,7 @@ class Settings:
     filter: str = "default"
     dashboard: DashboardSettings = field(default_factory=DashboardSettings)
     replay: ReplaySettings = field(default_factory=ReplaySettings)
+    location: Location | None = None  # where the device is: declination and expected field (WMM)
 
 
 DEFAULT_CONFIG = "default.yaml"

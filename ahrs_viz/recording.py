@@ -33,6 +33,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator, NamedTuple
 
+import numpy as np
+
 from .errors import FormatError, UserError
 from .samples import ImuData
 
@@ -290,11 +292,13 @@ def load_recording(path: str | Path, config=None, calibrated: bool = True) -> Im
     device = recording_device(rec, config, calibrated)
     decoder = device.decoder
     samples = []
+    t_host = []  # each sample's host receive time: what a GPS recording beside it is timed by
     bad_at = []  # (index of the next sample, why) of each line the decoder rejected (a replay marks them)
     for e in rec.device_lines():
         result = device.feed(e.payload, e.t)
         if result.sample is not None:
             samples.append(result.sample)
+            t_host.append(e.t)
         elif result.bad is not None:
             bad_at.append((len(samples), result.bad))
     if not samples:
@@ -310,5 +314,7 @@ def load_recording(path: str | Path, config=None, calibrated: bool = True) -> Im
         bad_at=bad_at,
         bad_reasons=dict(device.decoder.reasons),
         calibration=device.calibration.active(),
+        calibration_stage=device.calibration,
+        t_host=np.array(t_host),
     )
     return data

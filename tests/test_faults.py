@@ -338,3 +338,91 @@ def test_no_thread_or_file_handle_is_left_after_many_reconnections(tmp_path):
             counts.append((threading.active_count(), fds()))
         pipeline.stop()
     assert len(set(counts[2:])) == 1, counts  # flat after the first reconnections
+
+
+# --------------------------------------------------------------------------- the GPS port (live --gps)
+
+def _gps_pty():
+    import tty
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    return master, slave, os.ttyname(slave)
+
+
+def test_a_gps_flooding_without_newlines_is_read_a_line_at_most_at_a_time(tmp_path):
+    from ahrs_viz.sensors.gps import MAX_LINE as GPS_MAX_LINE
+    from ahrs_viz.sensors.gps import GpsSource
+
+    master, slave, port = _gps_pty()
+    longest = [0]
+    gps = GpsSource(port, 9600, reconnect_s=0.1,
+                    on_line=lambda t, line, bad: longest.__setitem__(0, max(longest[0], len(line))))
+    stop = threading.Event()
+    reader = threading.Thread(target=lambda: [None for _ in gps.fixes(stop)], daemon=True)
+    reader.start()
+    os.set_blocking(master, False)
+    try:
+        wait_for(lambda: gps.status()["state"] == "connected", what="the GPS port open")
+        sent = 0
+        while sent < 200_000:  # 200 kB of '$' and digits, never a newline (pyserial reads them byte by byte)
+            try:
+                sent += os.write(master, b"$GPRMC,1234567890" * 256)
+            except BlockingIOError:
+                time.sleep(0.002)
+        wait_for(lambda: gps.status()["bad_lines"] >= sent // (GPS_MAX_LINE + 1) - 10, timeout=30, what="the flood")
+        os.write(master, b"\r\n$GPVTG,054.7,T,034.4,M,005.5,N,010.2,K*48\r\n")
+        wait_for(lambda: gps.status()["speed_mps"] is not None, what="a good sentence after the flood")
+    finally:
+        stop.set()
+        gps.close()
+        reader.join(5)
+        os.close(master)
+        os.close(slave)
+    assert longest[0] <= GPS_MAX_LINE + 1  # never more than a line held: memory cannot grow with the flood
+
+
+def test_without_pyserial_the_gps_says_so(monkeypatch):
+    from ahrs_viz.sensors.gps import GpsSource
+
+    monkeypatch.setitem(sys.modules, "serial", None)
+    gps = GpsSource("/dev/ttyUSB7", 9600, reconnect_s=0.05)
+    stop = threading.Event()
+    reader = threading.Thread(target=lambda: [None for _ in gps.fixes(stop)], daemon=True)
+    reader.start()
+    try:
+        wait_for(lambda: "pyserial is not installed" in gps.status()["state"], what="the message")
+    finally:
+        stop.set()
+        reader.join(5)
+    assert not reader.is_alive()
+
+
+def test_a_full_disk_stops_the_gps_recording_and_the_gps_goes_on(tmp_path, caplog):
+    from ahrs_viz.sources.gps import GpsSpeedSource
+
+    master, slave, port = _gps_pty()
+    with FakeDevice(encoder("raw"), motion(), tmp_path / "tty") as fake:
+        imu = SerialSource(str(fake.link), "raw")
+        src = GpsSpeedSource(imu, port, 9600, record=tmp_path / "x.gps.rec")
+        pipeline = Pipeline(src, "dcm").start()
+        try:
+            rmc = b"$GPRMC,123519,A,4807.038,N,01131.000,E,022.4,084.4,230394,003.1,W*6A\r\n"
+            wait_for(lambda: src.gps.status()["state"] == "connected", what="the GPS port open")
+            os.write(master, rmc)
+            wait_for(lambda: src.status()["gps_fixes"] >= 1, what="a fix")
+            with src._lock:
+                src.writer._f = open("/dev/full", "w", encoding="ascii")  # the disk is full from now on
+            for _ in range(5):
+                os.write(master, rmc)
+                time.sleep(0.05)
+            wait_for(lambda: "the disk is full" in src.status().get("gps_recording", ""), what="the message")
+            n = src.status()["gps_fixes"]
+            os.write(master, rmc)
+            wait_for(lambda: src.status()["gps_fixes"] > n, what="the GPS going on")
+            assert src.gps.reconnects == 0  # a disk error is not a port error
+        finally:
+            pipeline.stop()
+            os.close(master)
+            os.close(slave)
+    assert any("the disk is full" in r.getMessage() for r in caplog.records)

@@ -272,6 +272,22 @@ def test_compiled_batch_equals_the_plain_python_reference():
     assert np.abs(np.concatenate(parts) - expected).max() < 1e-9
 
 
+def test_compiled_batch_with_a_speed_equals_the_reference():
+    t, gyr, acc, mag = scenario(seed=3)
+    speed = 15.0 + 5.0 * np.sin(t)  # m/s; unknown for a while (NaN), and over the gaps and time jumps
+    speed[400:700] = np.nan
+    expected = DecoupledReference().run(t, gyr, acc, mag, speed=speed)
+    got = DecoupledFilter().run(t, gyr, acc, mag, speed=speed)
+    assert np.abs(got - expected).max() < 1e-9
+    assert np.abs(got - DecoupledFilter().run(t, gyr, acc, mag)).max() > 1e-3  # the speed does something
+    one = DecoupledFilter()  # per sample with a held speed, as live
+    per_sample = []
+    for i in range(len(t)):
+        one.set_speed(speed[i])
+        per_sample.append(one.update(t[i], gyr[i], acc[i], mag[i]))
+    assert np.abs(np.array(per_sample) - expected).max() < 1e-9
+
+
 def test_compiled_six_axis_equals_the_reference():
     t, gyr, acc, _ = scenario(seed=5)
     expected = DecoupledReference(use_mag=False).run(t, gyr, acc)
@@ -319,3 +335,25 @@ def test_the_docs_describe_every_parameter():
     doc = (Path(__file__).resolve().parent.parent / "docs" / "default-filter.md").read_text()
     for p in fusion.describe_params(DecoupledFilter.Params):
         assert f"| `{p['name']}` |" in doc, p["name"]
+
+
+def test_an_expected_field_prior_rejects_a_field_disturbed_at_power_up():
+    """Started next to a magnet, the filter learns the disturbed field as its reference and then
+    rejects the true one; given the WMM's field as the prior, it rejects the disturbance instead."""
+    from ahrs_viz.earth import magnetic_field
+
+    F = magnetic_field(37.98, 23.73, 0.0, 2026.0)
+    rate = 100.0
+    t = np.arange(int(60 * rate)) / rate
+    q = np.tile(rot.euler_to_quat(0.1, -0.05, 1.0), (len(t), 1))
+    dist = np.zeros((len(t), 3))
+    dist[t < 15.0] = [0.0, 30.0, 0.0]  # µT east for the first 15 s: +19 % in norm, 12° off in dip
+    _, gyr, acc, mag = synthesize(q, rate, mag_dist=dist - FIELD + F.ned)
+    prior = {"mag_prior_norm": F.total_uT, "mag_prior_dip": F.inclination_deg}
+    learnt = fusion.create("default").run(t, gyr, acc, mag)
+    with_prior = fusion.create("default", **prior).run(t, gyr, acc, mag)
+    heading = lambda out: np.rad2deg(metrics.error_angles(out[-1], q[-1])["heading"])  # noqa: E731
+    assert heading(learnt) > 40.0 and heading(with_prior) < 10.0
+    n = 2500
+    ref = DecoupledReference(**prior).run(t[:n], gyr[:n], acc[:n], mag[:n])
+    assert np.abs(DecoupledFilter(**prior).run(t[:n], gyr[:n], acc[:n], mag[:n]) - ref).max() < 1e-9

@@ -4,6 +4,7 @@ only watch and use the controls as they are shown. Nothing it sends reads or wri
 breaks the session for the others."""
 
 import logging
+import os
 import re
 import socket
 import time
@@ -205,8 +206,6 @@ PATH_ATTEMPTS = ["../secret.csv", "mine: ../secret.csv", "mine: ../../../../etc/
 
 
 def test_a_browser_cannot_open_or_write_a_file_outside_the_recordings_folders(tmp_path, caplog):
-    import os
-
     from ahrs_viz.formats.plain_csv import write_csv
     from ahrs_viz.replay import Player, session_from_data
     from ahrs_viz.replay.folders import Folder
@@ -251,3 +250,53 @@ def test_a_browser_cannot_open_or_write_a_file_outside_the_recordings_folders(tm
     assert all(p.stat().st_mtime_ns == t for p, t in before.items() if p.is_file() and not p.is_symlink())
     logged = [r.getMessage() for r in caplog.records]
     assert sum("refused from browser client" in m for m in logged) >= len(PATH_ATTEMPTS)
+
+
+# --------------------------------------------------------------------------- paths (the calibration's save)
+
+def test_the_save_calibration_button_writes_only_device_profiles_inside_the_allowed_folders(tmp_path, monkeypatch,
+                                                                                            caplog):
+    work, outside = tmp_path / "work", tmp_path / "outside"
+    (work / ".ci").mkdir(parents=True)
+    outside.mkdir()
+    monkeypatch.chdir(work)
+    (work / "settings.yaml").write_text("dashboard:\n  refresh_hz: 30\n")  # YAML, but no device profile
+    (work / ".ci" / "build.yaml").write_text("steps: []\n")
+    (outside / "x.yaml").write_text("name: keep\n")
+    os.symlink(outside, work / "link")
+    before = {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
+    dash = Dashboard(Pipeline(ReplaySource(motion(seconds=2.0)), "dcm"), host="127.0.0.1", port=0)
+    panel = dash.calib
+    rng = np.random.default_rng(0)
+    u = rng.normal(size=(3000, 3))
+    panel.model.set_mode("magnetometer")
+    panel.model.mag.feed(40.0 * u / np.linalg.norm(u, axis=1, keepdims=True) + [5.0, -3.0, 2.0])
+    assert panel.model.mag.try_fit(now=1e9) is not None
+    panel.save_mag_btn.disabled = False
+    attempts = ["../outside/x.yaml", str(outside / "x.yaml"), "/etc/ahrs.yaml", "link/x.yaml", "settings.yaml",
+                ".ci/build.yaml", "sub/../../outside/x.yaml", "a\x00b.yaml", "board.txt", "x" * 5000 + ".yaml"]
+    try:
+        with caplog.at_level(logging.WARNING), WireClient(dash.url) as c:
+            wait_for(lambda: len(dash.server.get_clients()) == 1, what="the client")
+            for text in attempts:
+                c.set_gui(panel.path_txt, text)
+                c.set_gui(panel.save_mag_btn, True)
+                time.sleep(0.05)
+            c.set_gui(panel.path_txt, "<img src=x onerror=alert(1)>.yaml")  # inside: allowed, shown as text
+            c.set_gui(panel.save_mag_btn, True)
+            wait_for(lambda: (work / "<img src=x onerror=alert(1)>.yaml").exists(), what="the odd but inner name")
+            wait_for(lambda: "written to" in panel.save_md.content, what="the message")
+            assert "<img" not in panel.save_md.content
+            c.set_gui(panel.path_txt, "board.yaml")
+            c.set_gui(panel.save_mag_btn, True)
+            wait_for(lambda: (work / "board.yaml").exists(), what="the profile")
+    finally:
+        dash.stop()
+    for p, content in before.items():
+        assert p.read_bytes() == content, p  # nothing that was there changed
+    new = sorted(p.name for p in tmp_path.rglob("*") if p.is_file() and p not in before)
+    assert new == ["<img src=x onerror=alert(1)>.yaml", "board.yaml"]
+    logged = " ".join(r.getMessage() for r in caplog.records)
+    for why in ("outside the folders", "not a device profile", "a hidden file", "not a file name", ".yaml file"):
+        assert why in logged, why
+    assert "refused from browser client" in logged  # (the 5000 characters, by the controls' guard)

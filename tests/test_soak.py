@@ -1,4 +1,4 @@
-"""A test-sized soak: the live path (fake board at 50x real time, serial source, recording, pipeline,
+"""A test-sized soak: the live path (fake board at 20x real time, serial source, recording, pipeline,
 dashboard with a browser client) with unplugs and garbage keeps its threads and open files flat and its
 memory bounded after a warm-up. benchmarks/soak.py runs the long version (a simulated 24 h)."""
 
@@ -15,7 +15,7 @@ from ahrs_viz.pipeline import Pipeline
 from ahrs_viz.sources.fake_device import FakeDevice
 from ahrs_viz.sources.serial import SerialSource
 
-SPEEDUP = 50.0
+SPEEDUP = 20.0  # (benchmarks/soak.py: 50x; here the suite shares two cores with it)
 
 
 def rss_mb() -> float:
@@ -31,7 +31,7 @@ def resources() -> tuple[int, int]:
 def test_an_accelerated_live_session_keeps_threads_files_and_memory_flat(tmp_path):
     t0 = time.monotonic()
 
-    def fast():  # the board's clock: 50 s of data every real second
+    def fast():  # the board's clock: SPEEDUP seconds of data every real second
         return t0 + SPEEDUP * (time.monotonic() - t0)
 
     link, rec = tmp_path / "tty", tmp_path / "soak.rec"
@@ -51,17 +51,18 @@ def test_an_accelerated_live_session_keeps_threads_files_and_memory_flat(tmp_pat
                     fake.replug()
                     wait_for(lambda: source.status()["state"] == "connected", what="connected")
                 time.sleep(0.7)
-                samples.append((resources(), rss_mb(), source.status()["samples"]))
-            assert client.updates > 10 and client.error is None  # the browser kept getting updates
+                samples.append((resources(), rss_mb(), source.status()["samples"], client.updates))
+            assert client.error is None
         assert pipeline.running and not pipeline.latest().error
     finally:
         dash.stop()
         pipeline.stop()
         fake.stop()
     warm = samples[2:]  # after the warm-up: numba, viser and the buffers are all there
-    print("threads, fds, RSS MB, samples:", [(r, round(m, 1), n) for r, m, n in samples])
-    assert len({r for r, _, _ in warm}) == 1, samples  # threads and open files exactly flat
+    print("threads, fds, RSS MB, samples, browser updates:", [(r, round(m, 1), n, u) for r, m, n, u in samples])
+    assert len({r for r, _, _, _ in warm}) == 1, samples  # threads and open files exactly flat
     assert warm[-1][1] - warm[0][1] < 15.0, samples  # memory: no growth with the samples (allocator noise)
-    assert warm[-1][2] - warm[0][2] > 1000  # and the session did go on (up to 5000 samples/s)
+    assert warm[-1][2] - warm[0][2] > 1000  # and the session did go on (up to 2000 samples/s)
+    assert warm[-1][3] > warm[0][3]  # and so did the browser's updates
     assert source.status()["reconnects"] == 3
     assert len(recording.read_recording(rec).entries) > warm[-1][2]

@@ -65,14 +65,64 @@ def stop_on_sigterm() -> None:
         signal.signal(signal.SIGTERM, interrupt)
 
 
-def load(path: str, config=None, calibrated: bool = True):
-    """Read any supported file, printing its warnings."""
+def load(path: str, config=None, calibrated: bool = True, gps=False, gps_offset: float | None = None):
+    """Read any supported file, printing its warnings.
+
+    ``gps``: a GPS file whose speed (and course) the samples get; None: the companion recording
+    ``X.gps.rec`` of a recording ``X.rec`` when there is one; False: none.
+    """
     from .. import formats
 
     data = formats.load(path, config=config, calibrated=calibrated)
     for w in data.meta.get("warnings", []):
         warn(w)
+    if gps is None and data.meta.get("format") == "recording":
+        from ..sensors.gps import companion_path
+
+        companion = companion_path(path)
+        gps = str(companion) if companion.is_file() else False
+    if gps:
+        from ..sensors.gps import attach_track, read_gps
+
+        data = attach_track(data, read_gps(gps), gps_offset)
+        g = data.meta["gps"]
+        info(f"GPS from {gps}: {g['fixes']} fixes ({g['bad_lines']} bad lines), aligned by {g['aligned']}; "
+             f"{g['with_speed']} of {len(data)} samples have a speed")
     return data
+
+
+def add_gps_flags(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("GPS")
+    g.add_argument("--gps", metavar="FILE",
+                   help="a GPS file: an NMEA log, or the X.gps.rec 'live --gps' records (used by itself for a "
+                        "recording X.rec beside it); its ground speed feeds the centripetal correction")
+    g.add_argument("--gps-offset", type=float, default=None, metavar="S",
+                   help="an NMEA log's first fix is S seconds after the file's first sample (default 0; "
+                        "NMEA's UTC times share no clock with the IMU's)")
+    g.add_argument("--no-gps", action="store_true", help="ignore a recording's companion X.gps.rec")
+
+
+def gps_arg(args):
+    """What ``load(..., gps=)`` takes from the GPS flags."""
+    if getattr(args, "no_gps", False):
+        return False
+    return getattr(args, "gps", None)
+
+
+def add_config_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", metavar="NAME|FILE",
+                   help="device profile whose calibrations apply (a shipped one or a YAML file, e.g. what "
+                        "'ahrs-viz calibrate' wrote); a recording is decoded with it")
+
+
+def profile_arg(args):
+    """The device profile ``--config`` names, or None."""
+    spec = getattr(args, "config", None)
+    if not spec:
+        return None
+    from ..sensors.profiles import load_profile
+
+    return load_profile(spec)
 
 
 def check_filter(name: str) -> str:
@@ -90,9 +140,53 @@ def add_server_flags(p: argparse.ArgumentParser) -> None:
     g.add_argument("--compare", action="append", default=None, metavar="NAME",
                    help="also run this filter, shown as a translucent ghost (repeatable; see 'ahrs-viz filters')")
     g.add_argument("--declination", type=float, default=None, metavar="DEG",
-                   help="magnetic declination in degrees east: the compass adds the true heading")
+                   help="magnetic declination in degrees east: the compass adds the true heading "
+                        "(default: the World Magnetic Model's at --location)")
     g.add_argument("--settings", default=None, metavar="FILE.yaml",
                    help="a YAML file overlaying the shipped configs/default.yaml (filter, dashboard keys)")
+    add_location_flags(p)
+
+
+def add_location_flags(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("where the device is (World Magnetic Model)")
+    g.add_argument("--location", metavar="LAT,LON[,ALT_M[,DATE]]",
+                   help="degrees (east positive), metres above the WGS-84 ellipsoid, YYYY-MM-DD (default today): "
+                        "the declination and the expected field (default: the settings' location)")
+    g.add_argument("--wmm-prior", action="store_true",
+                   help="give the default filter the expected field as its magnetic reference from the start "
+                        "(needs a magnetometer calibrated in µT; see docs/default-filter.md)")
+
+
+def location_arg(args, settings=None):
+    """(Location, MagneticField) from ``--location`` or the settings' ``location:``, or (None, None)."""
+    from ..earth import parse_location
+
+    text = getattr(args, "location", None)
+    loc = parse_location(text) if text else getattr(settings, "location", None)
+    if loc is None:
+        return None, None
+    field = loc.magnetic_field()
+    if not field.declination_reliable:
+        warn(f"{loc.text}: the horizontal field is {field.horizontal_uT:.1f} µT (near a magnetic pole): "
+             "the compass and the declination cannot be trusted there")
+    return loc, field
+
+
+def filter_params(args, name: str, field):
+    """The filter's parameters for ``--wmm-prior`` (None: the defaults)."""
+    if not getattr(args, "wmm_prior", False):
+        return None
+    from .. import fusion
+    from ..errors import UserError
+
+    if field is None:
+        raise UserError("--wmm-prior: give --location (or a location in the settings) for the expected field")
+    cls = fusion.filter_class(fusion.resolve(name))
+    names = {p["name"] for p in fusion.describe_params(cls.Params)}
+    if "mag_prior_norm" not in names:
+        warn(f"--wmm-prior: filter {name} takes no magnetic reference prior; ignored")
+        return None
+    return cls.Params(mag_prior_norm=field.total_uT, mag_prior_dip=field.inclination_deg)
 
 
 def add_filter_flag(p: argparse.ArgumentParser, many: bool = False) -> None:

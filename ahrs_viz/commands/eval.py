@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
-from . import TerminalProgress, add_filter_flag, check_filter, load, warn
+from . import (TerminalProgress, add_config_flag, add_filter_flag, add_gps_flags, add_location_flags, check_filter,
+               filter_params, gps_arg, load, location_arg, profile_arg, warn)
 
 
 def add_parser(sub) -> None:
@@ -22,6 +23,9 @@ def add_parser(sub) -> None:
     p.add_argument("files", nargs="+", metavar="FILE")
     add_filter_flag(p, many=True)
     p.add_argument("--json", action="store_true", help="machine-readable output")
+    add_config_flag(p)
+    add_gps_flags(p)
+    add_location_flags(p)
     p.set_defaults(func=run)
 
 
@@ -32,6 +36,10 @@ def run(args) -> int:
     names = list(dict.fromkeys(args.filters or ["default"]))
     for n in names:
         check_filter(n)
+    from ..config import load_settings
+
+    profile = profile_arg(args)
+    field = location_arg(args, load_settings())[1]
     rows = []
     skipped = []
     bar = TerminalProgress()
@@ -40,10 +48,10 @@ def run(args) -> int:
         for k, path in enumerate(args.files):
             bar(k * len(names) / steps, f"reading {Path(path).name}")
             try:
-                data = load(path)
+                data = load(path, config=profile, gps=gps_arg(args), gps_offset=args.gps_offset)
                 for j, name in enumerate(names):
                     bar((k * len(names) + j) / steps, f"{Path(path).name}: {name}")
-                    m = evaluate(data, name)
+                    m = evaluate(data, name, filter_params(args, name, field))
                     rows.append({"file": path, "filter": name, **{k: m[k] for k in METRIC_KEYS}})
             except UserError as e:
                 if len(args.files) == 1:

@@ -14,8 +14,8 @@ import time
 from pathlib import Path
 
 from ..errors import UserError
-from . import (TerminalProgress, add_filter_flag, add_server_flags, check_filter, info, load, stop_on_sigterm,
-               warn)
+from . import (TerminalProgress, add_config_flag, add_filter_flag, add_gps_flags, add_server_flags, check_filter,
+               gps_arg, info, load, profile_arg, stop_on_sigterm, warn)
 
 
 def add_parser(sub) -> None:
@@ -29,6 +29,8 @@ def add_parser(sub) -> None:
     p.add_argument("--paused", action="store_true", help="start paused at the beginning")
     p.add_argument("--folder", action="append", default=[], metavar="DIR",
                    help="a folder for the recordings browser (repeatable; besides replay.folders in the config)")
+    add_config_flag(p)
+    add_gps_flags(p)
     add_server_flags(p)
     p.set_defaults(func=run)
 
@@ -48,6 +50,8 @@ def run(args) -> int:
     for n in compare:
         check_filter(n)
     speed = check_speed(rs.speed if args.speed is None else args.speed, "--speed")
+    if args.wmm_prior:
+        warn("--wmm-prior: a replay runs its filters with their defaults; give it to process, eval, demo or live")
     folders = replay_folders(list(rs.folders) + list(args.folder))
     for f in folders:
         if f.configured and not f.exists:
@@ -59,11 +63,16 @@ def run(args) -> int:
             raise UserError("no FILE given and no recordings in the browser's folders")
         path = str(entries[0].path())
         info(f"no FILE given: opening {entries[0].key}")
+    profile = profile_arg(args)
+
     def opener(file, filters, progress):
-        """Read with the command's options (its reader warnings printed), then index."""
+        """Read with the command's options (its reader warnings printed), then index. The profile
+        applies to every file; --gps to the file it was given with (others: a companion X.gps.rec)."""
         t = time.perf_counter()
         progress(0.0, f"reading {Path(file).name}")
-        data = load(file)
+        given = Path(file).resolve() == Path(path).resolve()
+        data = load(file, config=profile, gps=gps_arg(args) if given else (False if args.no_gps else None),
+                    gps_offset=args.gps_offset if given else None)
         return session_from_data(data, filters, progress, timings={"read": time.perf_counter() - t})
 
     bar = TerminalProgress()

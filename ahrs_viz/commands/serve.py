@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 
 from ..errors import UserError
-from . import info, warn
+from . import filter_params, info, location_arg, warn
 
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
 
@@ -16,10 +16,12 @@ def serve(source, args) -> int:
 
     settings = load_settings(getattr(args, "settings", None))
     check_port(args)
-    pipeline = Pipeline(source, getattr(args, "filter", None) or settings.filter,
+    place = location_arg(args, settings)
+    name = getattr(args, "filter", None) or settings.filter
+    pipeline = Pipeline(source, name, filter_params(args, name, place[1]),
                         history_seconds=settings.dashboard.history_seconds)
     pipeline.set_compare(getattr(args, "compare", None) or settings.dashboard.compare)
-    return serve_feed(pipeline, args, settings, start=pipeline.start, stop=pipeline.stop)
+    return serve_feed(pipeline, args, settings, start=pipeline.start, stop=pipeline.stop, place=place)
 
 
 def check_port(args) -> None:
@@ -27,17 +29,19 @@ def check_port(args) -> None:
         raise UserError(f"--port {args.port}: not a port number (0 to 65535)")
 
 
-def serve_feed(feed, args, settings, start=None, stop=None, folders=(), started=None) -> int:
+def serve_feed(feed, args, settings, start=None, stop=None, folders=(), started=None, place=None) -> int:
     """Serve the dashboard on ``feed`` (a Pipeline, or a replay's Player) until Ctrl-C.
 
-    ``start``/``stop`` start and stop the feed; ``started(dash)`` runs once the dashboard serves."""
+    ``start``/``stop`` start and stop the feed; ``started(dash)`` runs once the dashboard serves;
+    ``place``: the (Location, MagneticField) already read from --location or the settings."""
     from ..dashboard.app import Dashboard
 
     check_port(args)
     ds = settings.dashboard
+    location, field = location_arg(args, settings) if place is None else place
     declination = getattr(args, "declination", None)
     if declination is None:
-        declination = ds.declination_deg
+        declination = ds.declination_deg if field is None else field.declination_deg
     elif not -180.0 <= declination <= 180.0:
         raise UserError(f"--declination {declination}: must be between -180 and 180 degrees")
     if args.host not in LOCAL_HOSTS:
@@ -46,7 +50,8 @@ def serve_feed(feed, args, settings, start=None, stop=None, folders=(), started=
     try:
         dash = Dashboard(feed, host=args.host, port=args.port, refresh_hz=ds.refresh_hz, plot_hz=ds.plot_hz,
                          model=ds.model, declination_deg=declination, plot_window_s=ds.plot_window_s,
-                         folders=folders)
+                         folders=folders, location=location, profile_path=_profile_file(args),
+                         profile_folders=ds.profile_folders)
     except OSError as e:
         raise UserError(f"cannot serve on {args.host}:{args.port}: {e.strerror or e}") from None
     if dash.port != args.port and args.port != 0:
@@ -74,3 +79,13 @@ def serve_feed(feed, args, settings, start=None, stop=None, folders=(), started=
         if stop is not None:
             stop()
     return 0
+
+
+def _profile_file(args) -> str | None:
+    """The device profile file given with --config (where the calibration tab saves by default)."""
+    from pathlib import Path
+
+    spec = getattr(args, "config", None)
+    if spec and Path(spec).suffix.lower() in (".yaml", ".yml"):
+        return str(spec)
+    return None

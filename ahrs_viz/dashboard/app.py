@@ -19,6 +19,7 @@ import logging
 import math
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -27,7 +28,7 @@ from .. import rotation as rot
 from ..errors import UserError
 from ..pipeline import MAX_COMPARE, Pipeline
 from ..resources import data_file
-from . import plots, security, theory
+from . import calibration_mode, plots, security, theory
 from .view import FRD_TO_FLU, Display, ViewModel, legend_html, render_instruments, view_model
 
 log = logging.getLogger(__name__)
@@ -90,7 +91,8 @@ class Dashboard:
 
     def __init__(self, pipeline: Pipeline, host: str = "127.0.0.1", port: int = 8080,
                  refresh_hz: float = REFRESH_HZ, plot_hz: float = PLOT_HZ, *, model: str = "aircraft",
-                 declination_deg: float | None = None, plot_window_s: float = 20.0, folders=()) -> None:
+                 declination_deg: float | None = None, plot_window_s: float = 20.0, folders=(), location=None,
+                 profile_path: str | None = None, profile_folders=()) -> None:
         import viser
 
         self.pipeline = pipeline
@@ -102,7 +104,9 @@ class Dashboard:
         self.plot_hz = float(plot_hz)
         self.updates = 0  # refreshes pushed (3D pose + instruments)
         self.plot_updates = 0
-        self.display = Display(declination_deg=declination_deg)
+        self.location = location  # ahrs_viz.earth.Location, when configured (--location)
+        self.display = Display(declination_deg=declination_deg,
+                               expected_field=None if location is None else location.magnetic_field())
         self.model = model if model in MODELS else MODELS[0]
         self.plot_window_s = float(plot_window_s)
         self.last_vm: ViewModel | None = None
@@ -116,6 +120,10 @@ class Dashboard:
         self._plot_keys: dict[str, tuple] = {}
         self._param_handles: list = []
         self._stop = threading.Event()
+        # the calibration tab saves into profiles only inside these folders (calibration_mode.py)
+        self._profile_folders = calibration_mode.profile_folders(
+            tuple(profile_folders) + (() if profile_path is None else (str(Path(profile_path).parent),)))
+        self._profile_path = profile_path or "my-board.yaml"
         self._build()
         self.timeline = None
         if getattr(pipeline, "seekable", False):  # a replay: the timeline panel and the recordings browser
@@ -233,6 +241,8 @@ class Dashboard:
             self._build_controls()
         with tabs.add_tab("Theory"):
             self._build_theory()
+        with tabs.add_tab("Calibrate"):
+            self.calib = calibration_mode.CalibrationPanel(self, self._profile_folders, self._profile_path)
 
     def _history_seconds(self) -> float:
         h = self.pipeline.history
@@ -287,8 +297,11 @@ class Dashboard:
                                        max=180.0, step=0.1)
             self.decl_known.on_update(self._on_declination)
             self.decl.on_update(self._on_declination)
-            self.lat = gui.add_number("latitude (°)", 0.0, min=-90.0, max=90.0, step=0.01)
-            self.lon = gui.add_number("longitude (° east)", 0.0, min=-180.0, max=360.0, step=0.01)
+            loc = self.location
+            self.lat = gui.add_number("latitude (°)", 0.0 if loc is None else loc.lat_deg, min=-90.0, max=90.0,
+                                      step=0.01)
+            self.lon = gui.add_number("longitude (° east)", 0.0 if loc is None else loc.lon_deg, min=-180.0,
+                                      max=360.0, step=0.01)
             self.wmm_btn = gui.add_button("declination from the World Magnetic Model",
                                           hint="the WMM's declination at that place today")
             self.wmm_btn.on_click(self._on_wmm)
@@ -421,7 +434,9 @@ class Dashboard:
         from ..earth import magnetic_field
 
         try:
-            field = magnetic_field(float(self.lat.value), float(self.lon.value))
+            loc = self.location
+            field = magnetic_field(float(self.lat.value), float(self.lon.value), 0.0 if loc is None else loc.alt_m,
+                                   None if loc is None else loc.date)
         except UserError as e:
             if event.client is not None:
                 event.client.add_notification("declination", str(e), color="red")
@@ -587,6 +602,7 @@ class Dashboard:
             drift = theory.drift_html(p.filter_state())
             if drift != self.drift_html.content:
                 self.drift_html.content = drift
+        self.calib.refresh(time.monotonic())
         if self.timeline is not None:
             self.timeline.refresh_slow()
         self.plot_updates += 1

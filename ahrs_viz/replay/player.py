@@ -21,6 +21,7 @@ import logging
 import math
 import threading
 import time
+from pathlib import Path
 from typing import Callable
 
 from .. import fusion
@@ -210,10 +211,19 @@ class Player:
             state = f"playing {self.speed:g}×" + (" (loop)" if self.loop else "")
         else:
             state = "paused"
-        return {"kind": "replay", "name": s.name, "format": s.format, "state": state,
-                "file_rate_hz": round(s.rate, 1), "position_s": round(s.time_of(i), 2),
-                "duration_s": round(s.duration, 1), "loops": self.loops, "samples": f"{i + 1} / {len(s)}",
-                "bad_lines": s.bad_lines}
+        out = {"kind": "replay", "name": s.name, "format": s.format, "state": state,
+               "file_rate_hz": round(s.rate, 1), "position_s": round(s.time_of(i), 2),
+               "duration_s": round(s.duration, 1), "loops": self.loops, "samples": f"{i + 1} / {len(s)}",
+               "bad_lines": s.bad_lines}
+        meta = s.data.meta
+        if "calibration" in meta:  # (calwire) the calibrations the file was read with, a GPS beside it
+            out["calibration"] = ", ".join(meta["calibration"]) or "none"
+        course = meta.get("gps_course_deg")
+        if course is not None and 0 <= i < len(course) and math.isfinite(course[i]):
+            out["course_deg"] = float(course[i])
+        if meta.get("gps"):
+            out["gps_state"] = f"{Path(meta['gps']['path']).name} ({meta['gps']['aligned']})"
+        return out
 
     def latest(self) -> Snapshot:
         with self._lock:

@@ -6,6 +6,7 @@ The schema is in docs/calibration.md; the mapping <-> record conversion is
 
 from __future__ import annotations
 
+import logging
 import os
 import shutil
 import tempfile
@@ -18,7 +19,57 @@ from ..config import read_yaml
 from ..errors import UserError
 from .calibration import Calibration, merge_sections
 
+log = logging.getLogger(__name__)
+
 HEADER = "# ahrs-viz device profile; calibration keys are described in docs/calibration.md\n"
+
+
+PROFILE_SUFFIXES = (".yaml", ".yml")
+
+
+def _refused(text, why: str) -> UserError:
+    log.warning("save calibration: refused %r: %s", text, why)
+    return UserError(f"{text}: {why}" if text else why)
+
+
+def safe_profile_path(text: str, folders) -> Path:
+    """The profile file a user typed (the dashboard's save field), refused unless it is a ``.yaml``
+    file inside one of ``folders`` (the current folder and configured ones) after resolving ``..``
+    and symbolic links, in a folder that exists, not hidden, and either new or a device profile
+    already (so no other YAML there, a settings file, a maneuver, a CI file, is ever rewritten). A
+    browser can write files only there. Every refusal is logged."""
+    text = (text if isinstance(text, str) else "").strip()
+    if not text:
+        raise _refused("", "give a profile file name, e.g. my-board.yaml")
+    if "\x00" in text or len(text) > 1000:
+        raise _refused(text[:80], "not a file name")
+    roots = [Path(f).resolve() for f in folders]
+    path = Path(text)
+    if not path.is_absolute():
+        path = roots[0] / path
+    try:
+        path = path.resolve()
+    except (OSError, RuntimeError):  # a symlink loop, a name too long
+        raise _refused(text, "not a file name") from None
+    if path.suffix.lower() not in PROFILE_SUFFIXES:
+        raise _refused(text, "a profile is a .yaml file")
+    root = next((r for r in roots if path.is_relative_to(r)), None)
+    if root is None:
+        raise _refused(text, f"outside the folders profiles may be saved in ({', '.join(map(str, roots))})")
+    if any(part.startswith(".") for part in path.relative_to(root).parts):
+        raise _refused(text, "a hidden file or folder")
+    if not path.parent.is_dir():
+        raise _refused(text, f"the folder {path.parent} does not exist")
+    if path.exists():
+        if not path.is_file():
+            raise _refused(text, "not a regular file")
+        from .profiles import load_profile
+
+        try:
+            load_profile(str(path))
+        except UserError:
+            raise _refused(text, "exists and is not a device profile: not overwritten") from None
+    return path
 
 
 def load_calibration(path: str | Path) -> Calibration:

@@ -226,6 +226,10 @@ class SerialSource(Source):
             self._record(lambda w: w.close())
             self.state = "stopped"
 
+    def calibration_stage(self):
+        device = self.device
+        return None if device is None else device.calibration
+
     def status(self) -> dict:
         with self._lock:
             arrivals = np.array(self._arrivals)
