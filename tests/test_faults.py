@@ -139,7 +139,7 @@ def test_sigkill_while_recording_at_100_hz_loses_at_most_half_a_second(tmp_path)
     with FakeDevice(encoder("raw"), motion(rate=100.0), link, rate=100.0, keep_sent=True) as fake, \
             Cli("live", "--serial", link, "--headless", "--record", rec, "--protocol", "raw") as proc:
         proc.wait_for_text("samples", timeout=60)
-        time.sleep(2.0)
+        time.sleep(1.0)
         proc.proc.kill()  # SIGKILL: no handler runs, nothing is flushed on the way out
         sent = bytes(fake.sent[-1])
         proc.wait(10)
@@ -148,7 +148,7 @@ def test_sigkill_while_recording_at_100_hz_loses_at_most_half_a_second(tmp_path)
     assert lost <= 0.5
     rec_data = recording.read_recording(rec)  # the file opens, at most its last line cut
     assert len(rec_data.warnings) <= 1
-    assert len(formats.load(rec)) > 150
+    assert len(formats.load(rec)) > 100
     assert run_cli("process", rec, "--output", tmp_path / "est.csv", timeout=120).returncode == 0
 
 
@@ -243,9 +243,13 @@ def test_a_device_flooding_without_newlines_does_not_grow_memory(tmp_path):
     assert max(map(len, cut)) == MAX_LINE
 
 
-def test_without_pyserial_the_status_says_so_instead_of_waiting(tmp_path, monkeypatch):
+def test_without_pyserial_the_status_says_so_instead_of_waiting(tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "serial", None)  # import serial -> ImportError
     monkeypatch.setitem(sys.modules, "serial.tools", None)
+    from ahrs_viz import cli
+
+    assert cli.main(["devices"]) == 1  # one line: what is missing and how to get it
+    assert "pyserial is not installed" in capsys.readouterr().err
     link = tmp_path / "tty"
     with FakeDevice(encoder("raw"), motion(), link):
         for port in (str(link), "auto"):

@@ -55,6 +55,7 @@ USB_VENDORS = {0x2341: "Arduino", 0x2A03: "Arduino", 0x1B4F: "SparkFun", 0x1FFB:
                0x067B: "Prolific", 0x2E8A: "Raspberry Pi"}
 
 _EOL = re.compile(rb"[\r\n]")
+NO_PYSERIAL = "pyserial is not installed (pip install pyserial): no serial port can be opened"
 
 
 class LineFramer:
@@ -95,7 +96,10 @@ class LineFramer:
 
 def list_ports() -> list:
     """The serial ports pyserial sees, best candidates for an IMU first."""
-    from serial.tools import list_ports as lp
+    try:
+        from serial.tools import list_ports as lp
+    except ImportError:
+        raise UserError(NO_PYSERIAL) from None
 
     return sorted(lp.comports(), key=lambda p: (-port_score(p), p.device))
 
@@ -124,7 +128,6 @@ def auto_port() -> str | None:
     return ports[0].device if ports else None
 
 
-NO_PYSERIAL = "pyserial is not installed (pip install pyserial): no serial port can be opened"
 
 
 def _missing(path: str) -> bool:
@@ -312,8 +315,8 @@ class SerialSource(Source):
         if self.path is None:  # auto: choose once, then keep to that path across reconnects
             try:
                 self.path = auto_port()
-            except ImportError:
-                raise _CannotOpen(NO_PYSERIAL) from None
+            except UserError as e:  # pyserial missing
+                raise _CannotOpen(str(e)) from None
         return self.path
 
     def _next_baud(self) -> int:
