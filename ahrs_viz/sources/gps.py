@@ -45,10 +45,13 @@ class GpsSpeedSource(Source):
         self._lock = threading.Lock()
 
     def _record(self, t: float, line: bytes, bad: bool) -> None:
+        self._write(lambda w: w.write_line(t, line, bad))
+
+    def _write(self, fn) -> None:
         with self._lock:
             if self.writer is not None and not self.writer.closed:
                 try:
-                    self.writer.write_line(t, line, bad)
+                    fn(self.writer)
                 except OSError as e:  # a full or failing disk ends the GPS recording, not the GPS
                     self.recording_error = recording_stopped(self.writer.path, e)
                     log.error("%s; the live view goes on", self.recording_error)
@@ -74,6 +77,8 @@ class GpsSpeedSource(Source):
             self._thread = threading.Thread(target=self._read, name="ahrs-viz-gps", daemon=True)
             self._thread.start()
         for s in self.source.samples(stop):
+            if self.writer is not None:  # the GPS sends a line a second or less: flush on the IMU's beat too
+                self._write(lambda w: w.maybe_flush())
             v = self.speed_now()
             yield s if v is None else s._replace(speed=v)
 
