@@ -47,7 +47,7 @@ def test_batch_equals_per_sample_loop():
     a = fusion.create("dcm").run(t, gyr, acc, mag)
     f = fusion.create("dcm")
     b = np.array([f.update(t[i], gyr[i], acc[i], mag[i]) for i in range(len(t))])
-    assert np.array_equal(a, b)
+    assert np.abs(a - b).max() < 1e-9  # the compiled run against the per-sample reference
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, 0.0])

@@ -77,7 +77,7 @@ def test_batch_equals_the_per_sample_loop(name):
     a = fusion.create(name).run(t, gyr, acc, mag)
     f = fusion.create(name)
     b = np.array([f.update(t[i], gyr[i], acc[i], mag[i]) for i in range(len(t))])
-    assert np.array_equal(a, b)
+    assert np.abs(a - b).max() < 1e-9  # run is compiled; update is the per-sample reference
 
 
 @pytest.mark.parametrize("name", ALL)

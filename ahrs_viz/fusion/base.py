@@ -30,6 +30,15 @@ from .. import rotation as rot
 
 DEFAULT_MAX_DT = 0.2  # s
 
+# Flags.reason texts of the shared rules (compiled.py's kernels report them by code)
+SKIPPED_REASON = "gyroscope or time not finite: sample skipped"
+ACC_UNUSABLE_REASON = "accelerometer not usable"
+BROKEN_REASON = "state became non-finite: re-initialising"
+
+
+def gap_reason(dt: float) -> str:
+    return f"dt of {dt:.3g} s not integrated"
+
 
 def param(default, unit: str, doc: str, lo: float | None = None, hi: float | None = None):
     """A parameter field: default value, unit and one-line meaning (and a sensible range for sliders)."""
@@ -116,7 +125,7 @@ class Filter:
         t = float(t)
         if not np.all(np.isfinite(gyr)) or not np.isfinite(t):
             f.skipped = True
-            f.reason = "gyroscope or time not finite: sample skipped"
+            f.reason = SKIPPED_REASON
             return self.quaternion
         if not self.initialised or (self.t_prev is not None and t < self.t_prev):
             if self.initialised:
@@ -139,12 +148,12 @@ class Filter:
         self.t_prev = t
         if not first and (dt <= 0.0 or dt > self.params.max_dt):
             f.gap = True
-            f.reason = f"dt of {dt:.3g} s not integrated"
+            f.reason = gap_reason(dt)
             dt = 0.0
         self._step(dt, gyr, acc if acc_ok else None, mag if mag_ok else None)
         if not acc_ok:
             f.accel_ignored = True
-            f.reason = f.reason or "accelerometer not usable"
+            f.reason = f.reason or ACC_UNUSABLE_REASON
         if not mag_ok:
             f.mag_ignored = True
         if not np.all(np.isfinite(self._attitude())):
@@ -152,7 +161,7 @@ class Filter:
             self._reset_state()
             self.initialised = False
             f.initialising = True
-            f.reason = "state became non-finite: re-initialising"
+            f.reason = BROKEN_REASON
         return self.quaternion
 
     def run(self, t, gyr, acc, mag=None) -> np.ndarray:

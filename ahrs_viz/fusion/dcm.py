@@ -33,6 +33,8 @@ Two more routines of the sketch:
   the bias). The sketch's accelerometer offsets are not copied: they assume the board lies level.
   A limit to know: a smooth turn about the vertical slower than ``still_max_offset``, with no
   vibration, looks still to the gyroscope and accelerometer alike (as it does to the sketch).
+
+``run`` is compiled (:func:`ahrs_viz.fusion.kernels.dcm_step`); ``update`` is this module's code.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ import numpy as np
 from .. import rotation as rot
 from ..samples import GRAVITY
 from .base import DEFAULT_MAX_DT, Filter, param
+from .compiled import CompiledRun
 
 SKETCH_DT = 0.02  # s, the sketch's 50 Hz loop
 SKETCH_COUNTS_PER_G = 256.0  # the sketch's GRAVITY: accelerometer counts per g
@@ -75,6 +78,7 @@ class DcmParams:
 
 
 STILL_G_TOLERANCE = 0.1  # a still block's mean |f| is within 10 % of 1 g
+WEIGHT0_REASON = "accelerometer far from 1 g: weight 0"
 
 
 def still_block_offset(sums, gravity, gyro_std, acc_std, max_offset):
@@ -97,10 +101,11 @@ def still_block_offset(sums, gravity, gyro_std, acc_std, max_offset):
     return off
 
 
-class DcmFilter(Filter):
+class DcmFilter(CompiledRun, Filter):
     name = "dcm"
     description = "the seed's DCM filter with PI drift correction (Pololu MinIMU-9 AHRS sketch)"
     Params = DcmParams
+    kernel_reasons = {"R_DCM_WEIGHT0": WEIGHT0_REASON}
 
     def _reset_state(self) -> None:
         self.R = np.eye(3)
@@ -147,19 +152,44 @@ class DcmFilter(Filter):
         speed = float(speed)
         self.speed = speed if math.isfinite(speed) else 0.0
 
+    def _kernel_state(self, K):
+        S = np.empty(K.N_STATE_DCM)
+        S[K.D_R:K.D_R + 9] = self.R.reshape(9)
+        S[K.D_OFFSET:K.D_OFFSET + 3] = self.gyro_offset
+        S[K.D_FOUND] = float(self.offset_found)
+        S[K.D_SUMS:K.D_SUMS + 14] = self.still_sums
+        S[K.D_STILL_T] = self.still_time
+        S[K.D_OMEGA_P:K.D_OMEGA_P + 3] = self.omega_P
+        S[K.D_OMEGA_I:K.D_OMEGA_I + 3] = self.omega_I
+        S[K.D_WEIGHT] = self.accel_weight
+        S[K.D_ERR_RP:K.D_ERR_RP + 3] = self.error_rollpitch
+        S[K.D_ERR_YAW:K.D_ERR_YAW + 3] = self.error_yaw
+        S[K.D_MAG_HEADING] = self.mag_heading
+        S[K.D_REST] = float(self.flags.rest)
+        return S
+
+    def _set_kernel_state(self, K, S) -> None:
+        self.R = S[K.D_R:K.D_R + 9].reshape(3, 3).copy()
+        self.gyro_offset = S[K.D_OFFSET:K.D_OFFSET + 3].copy()
+        self.offset_found = bool(S[K.D_FOUND])
+        self.still_sums = S[K.D_SUMS:K.D_SUMS + 14].copy()
+        self.still_time = float(S[K.D_STILL_T])
+        self.omega_P = S[K.D_OMEGA_P:K.D_OMEGA_P + 3].copy()
+        self.omega_I = S[K.D_OMEGA_I:K.D_OMEGA_I + 3].copy()
+        self.accel_weight = float(S[K.D_WEIGHT])
+        self.error_rollpitch = S[K.D_ERR_RP:K.D_ERR_RP + 3].copy()
+        self.error_yaw = S[K.D_ERR_YAW:K.D_ERR_YAW + 3].copy()
+        self.mag_heading = float(S[K.D_MAG_HEADING])
+        self.flags.rest = bool(S[K.D_REST])
+
+    def _kernel_params(self, K):
+        p = self.params
+        return np.array([p.kp_rollpitch, p.ki_rollpitch, p.kp_yaw, p.ki_yaw, p.gravity, float(p.centripetal),
+                         p.still_window, p.still_gyro_std, p.still_acc_std, p.still_max_offset, self.speed])
+
     def run(self, t, gyr, acc, mag=None, speed=None) -> np.ndarray:
         """As :meth:`Filter.run`; ``speed`` (N,) m/s, when given, is set before each sample."""
-        if speed is None:
-            return super().run(t, gyr, acc, mag)
-        t = np.asarray(t, dtype=float)
-        gyr = np.asarray(gyr, dtype=float)
-        acc = np.asarray(acc, dtype=float)
-        speed = np.asarray(speed, dtype=float)
-        out = np.empty((len(t), 4))
-        for i in range(len(t)):
-            self.set_speed(speed[i])
-            out[i] = self.update(t[i], gyr[i], acc[i], None if mag is None else mag[i])
-        return out
+        return super().run(t, gyr, acc, mag, speed)
 
     def _step(self, dt, gyr, acc, mag) -> None:
         if self.params.still_window > 0.0:
@@ -240,7 +270,7 @@ class DcmFilter(Filter):
             self.omega_I = self.omega_I + self.error_rollpitch * (p.ki_rollpitch * self.accel_weight * ki_scale)
             if self.accel_weight == 0.0:
                 self.flags.accel_ignored = True
-                self.flags.reason = "accelerometer far from 1 g: weight 0"
+                self.flags.reason = WEIGHT0_REASON
         else:
             self.accel_weight = 0.0
             self.error_rollpitch = np.zeros(3)

@@ -26,22 +26,10 @@ import math
 
 import numpy as np
 
-_PLAIN = globals().get("_PLAIN", False)  # set by reference_module() before this source runs
+from .jit import decorator, load_plain
 
-if _PLAIN:
-    numba = None
-else:
-    try:
-        import numba
-    except ImportError:  # pragma: no cover - numba is a dependency; plain Python still works
-        numba = None
-
-
-def _jit(f):
-    return f if numba is None else numba.njit(cache=True, nogil=True, error_model="numpy")(f)
-
-
-COMPILED = numba is not None
+_PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
+_jit, COMPILED = decorator(_PLAIN)
 
 # ------------------------------------------------------------------ parameter layout (P)
 P_TAU_ACC = 0  # s, accelerometer low-pass in the almost-inertial frame
@@ -741,15 +729,4 @@ def run(S, P, t, gyr, acc, mag, has_mag, use_mag, max_dt, start, out, info):
 
 def reference_module():
     """This source loaded again as plain Python (no numba): the per-sample reference implementation."""
-    import importlib.util
-    import sys
-
-    name = __name__ + "_reference"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, __file__)
-    mod = importlib.util.module_from_spec(spec)
-    mod._PLAIN = True
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return load_plain(__name__, __file__)

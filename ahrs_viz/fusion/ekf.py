@@ -31,6 +31,8 @@ the true attitude is ``q ⊗ exp(δθ/2)``. So the quaternion keeps its unit nor
   changed field is not mistaken for gyro bias).
 - After each update the error is folded into the state (``q ← q ⊗ exp(δθ/2)``, ``b ← b + δb``),
   and P is symmetrised to keep rounding from breaking it.
+
+``run`` is compiled (:func:`ahrs_viz.fusion.kernels.ekf_step`); ``update`` is this module's code.
 """
 
 from __future__ import annotations
@@ -43,8 +45,13 @@ import numpy as np
 from .. import rotation as rot
 from ..samples import GRAVITY
 from .base import DEFAULT_MAX_DT, QuaternionStateFilter, param
+from .compiled import CompiledRun
 
 FALLBACK_DT = 0.01  # s, the bandwidth used until a real dt is known
+ACC_AGAIN_REASON = "accelerometer taken again after the gate timeout"
+ACC_GATE_REASON = "accelerometer innovation over the gate"
+MAG_RESET_REASON = "magnetometer heading reset to a changed field"
+MAG_GATE_REASON = "magnetometer heading innovation over the gate"
 
 
 @dataclass(frozen=True)
@@ -198,11 +205,37 @@ def ekf_forget_tilt(q, P, acc):
     return P
 
 
-class EkfFilter(QuaternionStateFilter):
+class EkfFilter(CompiledRun, QuaternionStateFilter):
     name = "ekf"
     description = "quaternion extended Kalman filter with gyro-bias states and gated acc/mag updates (seed 7.5-7.9)"
     has_bias = True
     Params = EkfParams
+    kernel_reasons = {"R_EKF_ACC_AGAIN": ACC_AGAIN_REASON, "R_EKF_ACC_GATE": ACC_GATE_REASON,
+                      "R_EKF_MAG_RESET": MAG_RESET_REASON, "R_EKF_MAG_GATE": MAG_GATE_REASON}
+
+    def _kernel_state(self, K):
+        S = np.empty(K.N_STATE_EKF)
+        S[0:4] = self.q
+        S[K.S_BIAS:K.S_BIAS + 3] = self.bias
+        S[K.S_P:K.S_P + 36] = self.P.reshape(36)
+        S[K.S_DT_EST] = self.dt_est
+        S[K.S_ACC_REJ] = self.acc_rejected_s
+        S[K.S_MAG_REJ] = self.mag_rejected_s
+        S[K.S_MAG_DIST] = float(self.flags.mag_disturbed)
+        return S
+
+    def _set_kernel_state(self, K, S) -> None:
+        super()._set_kernel_state(K, S)
+        self.P = S[K.S_P:K.S_P + 36].reshape(6, 6).copy()
+        self.dt_est = float(S[K.S_DT_EST])
+        self.acc_rejected_s = float(S[K.S_ACC_REJ])
+        self.mag_rejected_s = float(S[K.S_MAG_REJ])
+        self.flags.mag_disturbed = bool(S[K.S_MAG_DIST])
+
+    def _kernel_params(self, K):
+        p = self.params
+        return np.array([p.gyro_noise, p.gyro_bias_walk, p.acc_noise, p.acc_motion, p.mag_noise, p.mag_disturbance,
+                         p.gate_acc, p.gate_mag, p.acc_timeout, p.mag_timeout, p.bias_learn_g, p.gravity], dtype=float)
 
     def _reset_state(self) -> None:
         super()._reset_state()
@@ -234,13 +267,13 @@ class EkfFilter(QuaternionStateFilter):
                 self.P = ekf_forget_tilt(self.q, self.P, acc)
                 self.acc_rejected_s = 0.0
                 gate = 0.0
-                f.reason = "accelerometer taken again after the gate timeout"
+                f.reason = ACC_AGAIN_REASON
             learn = abs(dev) <= p.bias_learn_g * g
             self.q, self.bias, self.P, d = ekf_update_acc(self.q, self.bias, self.P, acc, var, gate, learn)
             self.acc_rejected_s = self._gate_clock(self.acc_rejected_s, d, p.gate_acc, dt)
             if gate > 0.0 and d > gate:
                 f.accel_ignored = True
-                f.reason = "accelerometer innovation over the gate"
+                f.reason = ACC_GATE_REASON
         f.mag_disturbed = False
         learn = True
         if acc is not None:
@@ -256,11 +289,11 @@ class EkfFilter(QuaternionStateFilter):
                     # Outside the gate for so long that the field itself has changed: take it as north.
                     self.q, self.P = ekf_reset_heading(self.q, self.P, mag)
                     self.mag_rejected_s = 0.0
-                    f.reason = f.reason or "magnetometer heading reset to a changed field"
+                    f.reason = f.reason or MAG_RESET_REASON
                 else:
                     f.mag_ignored = True
                     f.mag_disturbed = True
-                    f.reason = f.reason or "magnetometer heading innovation over the gate"
+                    f.reason = f.reason or MAG_GATE_REASON
             elif not math.isfinite(d):
                 f.mag_ignored = True
 

@@ -17,6 +17,8 @@ Per step, with the measured gravity direction ``a = −f/|f|`` (down, so the ear
 ``β = √(3/4) ω̃_β`` where ``ω̃_β`` is the gyroscope's mean zero-mean error (rad/s); ``ζ = √(3/4) ω̃̇_β``
 for its drift rate. Without a usable accelerometer the step is pure integration; without a field
 (or in 6-axis mode) it is the IMU variant.
+
+``run`` is compiled (:func:`ahrs_viz.fusion.kernels.madgwick_step`); ``update`` is this module's code.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import numpy as np
 
 from .. import rotation as rot
 from .base import DEFAULT_MAX_DT, QuaternionStateFilter, param
+from .compiled import CompiledRun
 
 
 @dataclass(frozen=True)
@@ -91,11 +94,14 @@ def madgwick_step(q, bias, gyr, acc, mag, dt, beta, zeta):
     return rot.q_normalized(q + qdot * dt), bias
 
 
-class MadgwickFilter(QuaternionStateFilter):
+class MadgwickFilter(CompiledRun, QuaternionStateFilter):
     name = "madgwick"
     description = "Madgwick's gradient-descent filter (2010/2011), MARG or IMU variant, step size beta"
     has_bias = True
     Params = MadgwickParams
+
+    def _kernel_params(self, K):
+        return np.array([self.params.beta, self.params.zeta], dtype=float)
 
     def _step(self, dt, gyr, acc, mag) -> None:
         p = self.params

@@ -19,6 +19,8 @@ predictions from the current attitude (both in body axes):
 
 It is the quaternion cousin of the seed's DCM filter (same PI structure), with gains in plain
 rad/s instead of accelerometer counts. The gyro-bias estimate is ``b̂``.
+
+``run`` is compiled (:func:`ahrs_viz.fusion.kernels.mahony_step`); ``update`` is this module's code.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ import numpy as np
 from .. import rotation as rot
 from ..samples import GRAVITY
 from .base import DEFAULT_MAX_DT, QuaternionStateFilter, param
+from .compiled import CompiledRun
 
 
 @dataclass(frozen=True)
@@ -84,11 +87,15 @@ def mahony_step(q, bias, gyr, acc, mag, dt, kp, ki, k_mag, bias_max):
     return q, bias
 
 
-class MahonyFilter(QuaternionStateFilter):
+class MahonyFilter(CompiledRun, QuaternionStateFilter):
     name = "mahony"
     description = "Mahony's explicit complementary filter (2008): PI correction with a gyro-bias estimate"
     has_bias = True
     Params = MahonyParams
+
+    def _kernel_params(self, K):
+        p = self.params
+        return np.array([p.kp, p.ki, p.k_mag, p.bias_learn_g, p.gravity, p.bias_max], dtype=float)
 
     def _step(self, dt, gyr, acc, mag) -> None:
         p = self.params

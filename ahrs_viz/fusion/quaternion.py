@@ -7,6 +7,8 @@ renormalised so the error of eq. 3.27, ``ε = 1 − |q|²``, stays at zero.
 No accelerometer or magnetometer correction: after the first usable sample sets the attitude, the
 estimate drifts with the gyroscope's bias and noise. It is the reference that shows why the other
 filters exist.
+
+``run`` is compiled (:func:`ahrs_viz.fusion.kernels.quaternion_step`); ``update`` is this module's code.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import numpy as np
 
 from .. import rotation as rot
 from .base import DEFAULT_MAX_DT, QuaternionStateFilter, param
+from .compiled import CompiledRun
 
 
 @dataclass(frozen=True)
@@ -31,7 +34,7 @@ def quaternion_step(q, gyr, dt):
     return rot.q_integrate(q, gyr[0], gyr[1], gyr[2], dt)
 
 
-class QuaternionFilter(QuaternionStateFilter):
+class QuaternionFilter(CompiledRun, QuaternionStateFilter):
     name = "quaternion"
     description = "strapdown integration of the gyroscope (seed eq. 3.26, 3.27): no correction, shows the drift"
     Params = QuaternionParams

@@ -13,14 +13,19 @@ the same attitude as :func:`ahrs_viz.rotation.attitude_from_acc_mag`, which init
 filter. It is exact at rest and wrong by the ratio of linear to gravitational acceleration in
 motion; it is what the other filters' corrections pull towards. In 6-axis mode the heading is 0;
 a sample without a usable field keeps the last heading.
+
+``run`` is compiled (:func:`ahrs_viz.fusion.kernels.tilt_step`); ``update`` is this module's code.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from .. import rotation as rot
 from .base import DEFAULT_MAX_DT, QuaternionStateFilter, param
+from .compiled import CompiledRun
 
 
 @dataclass(frozen=True)
@@ -30,7 +35,7 @@ class TiltCompassParams:
                           0.01, 2.0)
 
 
-class TiltCompassFilter(QuaternionStateFilter):
+class TiltCompassFilter(CompiledRun, QuaternionStateFilter):
     name = "tilt_compass"
     description = "tilt-compensated compass (seed 6.3): accelerometer and magnetometer only, no gyroscope"
     Params = TiltCompassParams
@@ -47,6 +52,16 @@ class TiltCompassFilter(QuaternionStateFilter):
         s = super().state()
         s["mag_heading"] = self.heading
         return s
+
+    def _kernel_state(self, K):
+        return np.concatenate([self.q, [self.heading]])
+
+    def _set_kernel_state(self, K, S) -> None:
+        self.q = S[0:4].copy()
+        self.heading = float(S[K.S_HEADING])
+
+    def _kernel_params(self, K):
+        return np.array([1.0 if self.params.use_mag else 0.0])
 
     def _step(self, dt, gyr, acc, mag) -> None:
         if acc is None:
