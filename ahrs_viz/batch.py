@@ -11,6 +11,7 @@ from . import fusion, metrics
 from . import rotation as rot
 from .errors import UserError
 from .estimator import Estimator
+from .formats.plain_csv import write_rows
 from .samples import ImuData
 
 ESTIMATES_HEADER = "t,qw,qx,qy,qz,roll_deg,pitch_deg,yaw_deg"
@@ -39,8 +40,8 @@ def write_estimates(path: str | Path, t, q) -> None:
     euler = np.rad2deg(rot.quat_to_euler(q))
     table = np.column_stack([t, q, euler])
     with open(path, "w", newline="\n") as f:
-        np.savetxt(f, table, fmt=["%.6f"] + ["%.9f"] * 4 + ["%.4f"] * 3, delimiter=",",
-                   header=ESTIMATES_HEADER, comments="")
+        f.write(ESTIMATES_HEADER + "\n")
+        write_rows(f, table, ["%.6f"] + ["%.9f"] * 4 + ["%.4f"] * 3)
 
 
 def has_reference(data: ImuData) -> bool:

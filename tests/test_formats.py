@@ -109,3 +109,21 @@ def test_unknown_format_and_missing_file_are_user_errors(tmp_path):
         formats.load(path)
     with pytest.raises(UserError, match="no such file"):
         formats.load(tmp_path / "nope.csv")
+
+
+def test_bulk_csv_rows_are_the_text_savetxt_writes():
+    import io
+
+    from ahrs_viz.formats.plain_csv import ROWS_PER_BLOCK, write_rows
+
+    rng = np.random.default_rng(4)
+    table = rng.normal(0, 1e3, (2 * ROWS_PER_BLOCK + 17, 5)) * rng.choice([1e-9, 1.0, 1e6], (2 * ROWS_PER_BLOCK + 17, 5))
+    table[3, 1], table[4, 2], table[5, 3] = np.nan, np.inf, -np.inf
+    table[:, 4] = rng.integers(0, 2, len(table))
+    fmts = ["%.6f", "%.7g", "%.9f", "%.3f", "%d"]
+    ours, theirs = io.StringIO(), io.StringIO()
+    write_rows(ours, table, fmts)
+    np.savetxt(theirs, table, fmt=fmts, delimiter=",")
+    assert ours.getvalue() == theirs.getvalue()
+    write_rows(ours, np.zeros((0, 5)), fmts)  # nothing to write: nothing written
+    assert ours.getvalue() == theirs.getvalue()
