@@ -193,9 +193,9 @@ def test_a_recording_replays_through_process_to_the_live_estimates(tmp_path, pro
     assert n > 100 and len(table) >= n
     assert np.array_equal(table[:n, 0], np.round(hist["t"][:, 0], 6))
     assert np.allclose(table[:n, 1:5], hist["q"], atol=1e-8)  # the CSV's nine decimals
-    data = formats.load(rec)  # and exactly, before the CSV rounds them
-    q, _ = run_filter("dcm", data)
-    assert np.array_equal(q[:n], hist["q"]) and np.array_equal(data.t[:n], hist["t"][:, 0])
+    data = formats.load(rec)  # and before the CSV rounds them: the batch run is compiled, the live
+    q, _ = run_filter("dcm", data)  # update the per-sample reference; they agree to 1e-9
+    assert np.abs(q[:n] - hist["q"]).max() < 1e-9 and np.array_equal(data.t[:n], hist["t"][:, 0])
     assert data.meta["bad_lines"] == source.status()["bad_lines"]
 
 
