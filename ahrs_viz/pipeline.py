@@ -1,7 +1,12 @@
 """The backend thread: one source through the fusion core into the history.
 
 Views never touch the source: they read :meth:`Pipeline.latest` (a consistent snapshot) and the
-history at their own rate.
+history at their own rate. What must follow each sample at once (the dashboard's 3D pose) registers
+with :meth:`Pipeline.add_listener` and is called in the pipeline's thread.
+
+The per-sample path does only what each sample needs: fuse, keep the estimate, append to the ring
+buffer, call the listeners. Euler angles for the history come from a scalar function; the flags
+dict and everything else a view shows are made in :meth:`Pipeline.latest`, at the view's rate.
 """
 
 from __future__ import annotations
@@ -44,7 +49,7 @@ class Snapshot:
     mag: np.ndarray | None = None
     ref_q: np.ndarray | None = None
     device_q: np.ndarray | None = None
-    flags: dict = field(default_factory=dict)
+    flags: dict = field(default_factory=dict)  # (made by latest(): the filter's flags after this sample)
     compare: dict = field(default_factory=dict)  # compare mode: filter name -> attitude (body -> NED)
     arrival: float = float("nan")  # time.monotonic() when the pipeline received the sample
     rate_hz: float = 0.0  # measured arrival rate
@@ -69,6 +74,8 @@ class Pipeline:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._arrivals: collections.deque[float] = collections.deque(maxlen=512)
+        self._listeners: tuple = ()  # replaced, never changed in place: the thread iterates it unlocked
+        self._device_estimate = False  # the last estimate was the device's own attitude
 
     # -- control
 
@@ -161,7 +168,20 @@ class Pipeline:
         with self._lock:
             s = self._snapshot
             s.source = self.source.status()
-            return dataclasses.replace(s, compare=dict(s.compare))
+            # A device-only stream never feeds the filter: its flags would say "initialising" forever.
+            s.flags = {"device_attitude": True, "reason": "the device's own attitude (no raw sensors)"} \
+                if self._device_estimate else self.filter.flags.as_dict()
+            s.rate_hz = self._rate()
+            return dataclasses.replace(s, compare=dict(s.compare), euler=np.array(s.euler))
+
+    def add_listener(self, fn) -> None:
+        """Call ``fn(snapshot)`` in the pipeline's thread after every sample, with the pipeline's own
+        snapshot (q, t, samples and arrival are current; flags and rate_hz are not: use latest()).
+        For what must follow each sample at once; it must return quickly and keep nothing of it."""
+        self._listeners = self._listeners + (fn,)
+
+    def remove_listener(self, fn) -> None:
+        self._listeners = tuple(f for f in self._listeners if f is not fn)
 
     # -- the thread
 
@@ -176,13 +196,12 @@ class Pipeline:
             with self._lock:
                 self._snapshot.error = f"{type(e).__name__}: {e}"
 
-    def process(self, sample) -> Snapshot:
+    def process(self, sample) -> None:
         """Fuse one sample and publish the result (the thread's body; callable from tests)."""
         now = time.monotonic()
         with self._lock:
-            f = self.filter
             q = self.estimator.update(sample.t, sample.gyr, sample.acc, sample.mag, sample.device_q)
-            euler = rot.quat_to_euler(q)
+            euler = rot.q_to_euler(q)
             self._arrivals.append(now)
             s = self._snapshot
             s.samples += 1
@@ -191,14 +210,10 @@ class Pipeline:
             s.euler = euler
             s.gyr, s.acc, s.mag = sample.gyr, sample.acc, sample.mag
             s.ref_q, s.device_q = sample.ref_q, sample.device_q
-            device = self.estimator.source == DEVICE
-            # A device-only stream never feeds the filter: its flags would say "initialising" forever.
-            s.flags = {"device_attitude": True, "reason": "the device's own attitude (no raw sensors)"} if device \
-                else f.flags.as_dict()
+            self._device_estimate = self.estimator.source == DEVICE
             s.filter_name = self.filter_name
             s.estimate_source = self.estimator.source
             s.arrival = now
-            s.rate_hz = self._rate()
             cmp_q = None
             if self.compare:
                 cmp_q = np.full(4 * MAX_COMPARE, np.nan)
@@ -210,7 +225,12 @@ class Pipeline:
                         cmp_q[4 * i: 4 * i + 4] = qc
         self.history.append(t=sample.t, q=q, euler=euler, gyr=sample.gyr, acc=sample.acc, mag=sample.mag,
                             ref_q=sample.ref_q, device_q=sample.device_q, cmp_q=cmp_q)
-        return s
+        for fn in self._listeners:
+            try:
+                fn(s)
+            except Exception:  # a view must not stop the fusion: drop the listener, say why once
+                log.exception("pipeline listener %r failed; removed", fn)
+                self.remove_listener(fn)
 
     def _rate(self) -> float:
         a = self._arrivals

@@ -487,6 +487,18 @@ def q_from_euler(roll, pitch, yaw):
                      cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
 
 
+def q_to_euler(q) -> tuple[float, float, float]:
+    """(roll, pitch, yaw) in radians of one quaternion, as :func:`quat_to_euler` (gimbal lock too)."""
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    w, x, y, z = q[0] / n, q[1] / n, q[2] / n, q[3] / n
+    r21, r22 = 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+    cos_pitch = math.hypot(r21, r22)
+    pitch = math.atan2(-2 * (x * z - w * y), cos_pitch)
+    if cos_pitch < GIMBAL_LOCK_COS:
+        return 0.0, pitch, math.atan2(-2 * (x * y - w * z), 1 - 2 * (x * x + z * z))
+    return math.atan2(r21, r22), pitch, math.atan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z))
+
+
 def wrap1(a: float) -> float:
     """Wrap one angle (radians) into [−π, π)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi

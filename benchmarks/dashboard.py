@@ -4,9 +4,10 @@ The source makes one ``$RAW`` line every 10 ms in real time and decodes it with 
 as a serial source does; the moment each line "arrives" is noted. Figures, per configuration:
 
 - updates/s: 3D pose updates (viser SetOrientationMessage of the body) that reached each client,
-  per second (mean and the slowest client); the dashboard refreshes at 30 Hz;
-- latency: from a line's arrival to the dashboard queueing the pose that shows it (p50/p99; this
-  includes waiting for the next refresh tick, up to 33 ms);
+  per second (mean and the slowest client); the pose follows the samples at up to 60 Hz
+  (dashboard/pose.py), the instruments refresh at 30 Hz;
+- latency: from a line's arrival to the dashboard queueing the pose that shows it (p50/p99), for
+  every pose pushed;
 - CPU: the server process (source, pipeline, dashboard, viser) in % of one core. The clients run
   in another process, so their decoding is not counted.
 
@@ -104,17 +105,12 @@ def run(n_clients: int | None, seconds: float) -> dict:
     latencies: list[float] = []
     if n_clients is not None:
         dash = Dashboard(p, host="127.0.0.1", port=0)
-        refresh = dash.refresh
 
-        def timed_refresh():
-            vm = refresh()
-            queued = time.monotonic()
-            s = dash.last_snapshot
+        def pushed(s, queued):
             if s is not None and s.t in src.arrival:
                 latencies.append(queued - src.arrival[s.t])
-            return vm
 
-        dash.refresh = timed_refresh
+        dash.pose.on_push = pushed
         dash.start()
     proc = q = None
     if n_clients:
@@ -162,8 +158,11 @@ def main() -> None:
     print(f"machine: {machine()}")
     from ahrs_viz import fusion
 
-    print(f"input: $RAW lines at {RATE:.0f} Hz; filter {fusion.resolve('default')}; dashboard refresh 30 Hz; "
-          f"{args.seconds:.0f} s per row\n")
+    from ahrs_viz.dashboard.app import REFRESH_HZ
+    from ahrs_viz.dashboard.pose import POSE_HZ
+
+    print(f"input: $RAW lines at {RATE:.0f} Hz; filter {fusion.resolve('default')}; pose up to {POSE_HZ:.0f} Hz, "
+          f"instruments {REFRESH_HZ:.0f} Hz; {args.seconds:.0f} s per row\n")
     print(f"{'configuration':28s} {'updates/s per client':>22s} {'latency p50/p99 (ms)':>22s} {'CPU (% core)':>13s}")
     for label, n in (("pipeline only", None), ("dashboard, 0 clients", 0), ("dashboard, 1 client", 1),
                      ("dashboard, 5 clients", 5)):

@@ -163,6 +163,9 @@ def test_per_sample_kernels_match_the_vectorised_functions(p, q, v, w, dt):
     assert np.allclose(rot.q_dcm(q), rot.quat_to_dcm(q), atol=1e-12)
     assert np.allclose(rot.q_integrate(q, *w, dt), rot.quat_integrate(q, w, dt), atol=1e-12)
     assert np.allclose(rot.q_exp(*(w * dt)), rot.quat_from_rotation_vector(w * dt), atol=1e-15)
+    assert np.allclose(rot.q_to_euler(q), rot.quat_to_euler(q), atol=1e-12)
+    locked = rot.euler_to_quat(0.0, np.pi / 2, float(w[2]))  # pitch 90°: gimbal lock
+    assert np.allclose(rot.q_to_euler(locked), rot.quat_to_euler(locked), atol=1e-9)
 
 
 @given(roll, st.floats(-1.5, 1.5), yaw, st.tuples(*[st.floats(-60, 60)] * 3).map(np.asarray))

@@ -1,7 +1,8 @@
 """The viser dashboard: 3D scene, instruments, plots, controls and the theory panel.
 
-The browser is fed at a fixed rate (:data:`REFRESH_HZ`; plots at :data:`PLOT_HZ`) from what the
-dashboard's *feed* provides, whatever the sample rate. The feed is a :class:`~ahrs_viz.pipeline.
+The browser is fed at fixed rates from what the dashboard's *feed* provides, whatever the sample
+rate: the 3D pose up to :data:`~.pose.POSE_HZ` times a second as samples arrive (:mod:`.pose`),
+instruments and status at :data:`REFRESH_HZ`, plots at :data:`PLOT_HZ`. The feed is a :class:`~ahrs_viz.pipeline.
 Pipeline` (live, demo, replay); anything with the same few members can drive it (a replay
 timeline): ``latest() -> Snapshot``, ``history`` (a RingBuffer with the pipeline's columns),
 ``filter_state()``, ``compare_names`` and the controls ``set_filter``, ``set_params``,
@@ -28,11 +29,12 @@ from ..errors import UserError
 from ..pipeline import MAX_COMPARE, Pipeline
 from ..resources import data_file
 from . import plots, theory
+from .pose import POSE_HZ, PoseFeed
 from .view import FRD_TO_FLU, Display, ViewModel, legend_html, render_instruments, view_model
 
 log = logging.getLogger(__name__)
 
-REFRESH_HZ = 30.0  # 3D pose and instruments
+REFRESH_HZ = 30.0  # instruments and status (the 3D pose: pose.POSE_HZ, as samples arrive)
 PLOT_HZ = 10.0  # plots and the theory panel
 MODELS = ("aircraft", "board")
 CAMERA_PRESETS = ("chase", "top", "side", "free")
@@ -89,7 +91,8 @@ class Dashboard:
 
     def __init__(self, pipeline: Pipeline, host: str = "127.0.0.1", port: int = 8080,
                  refresh_hz: float = REFRESH_HZ, plot_hz: float = PLOT_HZ, *, model: str = "aircraft",
-                 declination_deg: float | None = None, plot_window_s: float = 20.0) -> None:
+                 declination_deg: float | None = None, plot_window_s: float = 20.0,
+                 pose_hz: float = POSE_HZ) -> None:
         import viser
 
         self.pipeline = pipeline
@@ -116,6 +119,7 @@ class Dashboard:
         self._param_handles: list = []
         self._stop = threading.Event()
         self._build()
+        self.pose = PoseFeed(self.server, self.body, self.display, pose_hz)
         self._thread = threading.Thread(target=self._refresh_loop, name="ahrs-viz-dashboard", daemon=True)
 
     @property
@@ -394,7 +398,8 @@ class Dashboard:
             self._plot_keys.clear()  # series labels change with the frame and the unit
 
     def _tare(self, what: str) -> None:
-        q = self.pipeline.latest().q
+        s = self.pipeline.latest()
+        q = s.q
         with self._lock:
             if what == "level":
                 self.display.level(q)
@@ -402,6 +407,7 @@ class Dashboard:
                 self.display.zero_heading(q)
             else:
                 self.display.clear_tare()
+            self.pose.refresh(q, s.samples, force=True)
 
     def _on_declination(self, _event) -> None:
         with self._lock:
@@ -473,10 +479,14 @@ class Dashboard:
     # ------------------------------------------------------------------ running
 
     def start(self) -> "Dashboard":
+        if hasattr(self.pipeline, "add_listener"):  # a live feed: the pose follows each sample
+            self.pipeline.add_listener(self.pose)
         self._thread.start()
         return self
 
     def stop(self) -> None:
+        if hasattr(self.pipeline, "remove_listener"):
+            self.pipeline.remove_listener(self.pose)
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(2.0)
@@ -496,10 +506,10 @@ class Dashboard:
         s = self.pipeline.latest()
         with self._lock:
             vm = view_model(s, self.display)
+            self.pose.refresh(s.q, s.samples)  # when the feed is idle; else it is on screen already
             html = render_instruments(vm)
             page = self._instruments_page(html)
             with self.server.atomic():
-                self.body.wxyz = vm.wxyz
                 self._update_ghosts(vm)
                 if page != self.instruments_html.content:
                     self.instruments_html.content = page
