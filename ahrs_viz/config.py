@@ -148,6 +148,7 @@ def merge(base: dict, overlay: dict) -> dict:
 @dataclass(frozen=True)
 class DashboardSettings:
     refresh_hz: float = field(default=30.0, metadata={"range": (1.0, 120.0)})
+    pose_hz: float = field(default=60.0, metadata={"range": (1.0, 240.0)})
     history_seconds: float = field(default=60.0, metadata={"range": (1.0, 3600.0)})
     plot_hz: float = field(default=10.0, metadata={"range": (1.0, 30.0)})
     plot_window_s: float = field(default=20.0, metadata={"range": (2.0, 3600.0)})

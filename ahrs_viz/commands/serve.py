@@ -10,6 +10,17 @@ from . import info, warn
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
 
 
+def freeze_startup_objects() -> None:
+    """Move everything made so far (modules, the dashboard's scene, the filter) out of the cyclic
+    garbage collector's sight: a full collection then walks only what the session allocated since,
+    instead of the ~130,000 objects of the start-up (50-130 ms measured, a visible stutter of the
+    pose feed each time)."""
+    import gc
+
+    gc.collect()
+    gc.freeze()
+
+
 def serve(source, args) -> int:
     from ..config import load_settings
     from ..dashboard.app import Dashboard
@@ -32,11 +43,13 @@ def serve(source, args) -> int:
              "and use the controls")
     try:
         dash = Dashboard(pipeline, host=args.host, port=args.port, refresh_hz=ds.refresh_hz, plot_hz=ds.plot_hz,
-                         model=ds.model, declination_deg=declination, plot_window_s=ds.plot_window_s)
+                         model=ds.model, declination_deg=declination, plot_window_s=ds.plot_window_s,
+                         pose_hz=ds.pose_hz)
     except OSError as e:
         raise UserError(f"cannot serve on {args.host}:{args.port}: {e.strerror or e}") from None
     if dash.port != args.port and args.port != 0:
         info(f"port {args.port} is taken; using {dash.port}")
+    freeze_startup_objects()
     pipeline.start()
     dash.start()
     print(f"ahrs-viz: dashboard at {dash.url}  (Ctrl-C stops)", flush=True)

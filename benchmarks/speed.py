@@ -1,0 +1,466 @@
+"""Speed (issue 9): every figure beside its target and the peers measured in the same run.
+
+    python benchmarks/speed.py [--quick] [--soak-hours 24] [--soak-speedup 50] [--live-seconds 10]
+                               [--retries 2] [--only throughput,process,replay,live,startup,soak]
+
+Figures, each printed with the 1-minute load average at the moment it was measured (the machine
+may be shared: a timing that misses its target is measured again, up to --retries times, once the
+load has settled; every attempt is printed):
+
+- batch throughput, samples/s inside the filter (``batch.run_filter``'s own timing), of every
+  registered filter over the 8 BROAD trials (best of 3 per trial, compiled kernels warmed first);
+  peers in the same run through benchmarks/broad.py's wrappers: VQF (C++ batch), imufusion
+  (per-sample C calls from Python), ahrs.Madgwick (over the first two trials: it is slow);
+- ``ahrs-viz process`` of a 1-hour 100 Hz plain CSV (the simulator's airshow, 360,000 rows with
+  truth and temperature), the whole process from start to exit (median of 3; the split of one
+  in-process run into load, filter and write beside it);
+- replay of the same file ready to scrub: a fresh process importing ``ahrs_viz.replay`` and
+  returning from ``open_replay(path)`` (the ``replay`` branch); "not available yet" until it is;
+- line arrival -> pose queued for the browser at 100 Hz, p50/p99: a fake board (raw protocol,
+  pseudo-terminal, its own process) read by ``SerialSource`` (arrival = the reader's clock when the
+  line came in), the pipeline with the default filter and the dashboard; the pose is queued by
+  dashboard/pose.py. With 1 and 5 websocket clients (another process, tests/viser_wire.py);
+- pose updates reaching each browser per second, from those same runs;
+- start-up: ``ahrs-viz demo`` until it prints its address and until a client has the first pose,
+  on a warm numba cache, and the first run after install (an empty NUMBA_CACHE_DIR; pip has
+  compiled the bytecode): the demo and ``process`` with the default and the ekf filter;
+- a 24-hour session at 100 Hz, accelerated (benchmarks/soak.py): RSS, threads and open files
+  after the warm-up.
+
+--quick: 2 simulated hours of soak and 5 s per live run, for a look; the full run takes about
+as long as the soak (24 h at 50x: 29 minutes) plus 3 minutes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(ROOT / "tests"))
+
+import broad  # noqa: E402  (the peers' wrappers and the machine line)
+import soak  # noqa: E402
+
+TARGETS = {"default": 2_000_000, "other": 1_000_000, "process": 5.0, "replay": 3.0, "latency_p99": 2.0,
+           "updates": 50.0, "demo": 5.0}
+PEER_LABELS = {"vqf": "VQF C++ batch", "imufusion": "imufusion", "madgwick": "ahrs.Madgwick"}
+LOAD_SETTLED = 1.5  # retry a missed timing once the 1-minute load average is below this (or after a wait)
+
+
+def load1() -> float:
+    return os.getloadavg()[0]
+
+
+def wait_for_quiet(max_wait: float = 120.0) -> None:
+    t0 = time.monotonic()
+    while load1() > LOAD_SETTLED and time.monotonic() - t0 < max_wait:
+        time.sleep(5.0)
+
+
+class Table:
+    def __init__(self) -> None:
+        self.rows: list[tuple] = []
+
+    def add(self, figure: str, target: str, measured: str, ok: bool | None, peers: str = "", load: float | None = None):
+        verdict = "" if ok is None else ("met" if ok else "MISSED")
+        self.rows.append((figure, target, measured, verdict, peers, "" if load is None else f"{load:.1f}"))
+        print(f"  {figure}: {measured} (target {target}) {verdict}" + (f"; peers {peers}" if peers else "")
+              + (f"; load {load:.1f}" if load is not None else ""), flush=True)
+
+    def print(self) -> None:
+        head = ("figure", "target", "measured", "", "peers in the same run; notes", "load")
+        w = [max(len(str(r[k])) for r in self.rows + [head]) for k in range(len(head))]
+        line = "  ".join(f"{{:<{x}}}" for x in w)
+        print()
+        print(line.format(*head))
+        print("  ".join("-" * x for x in w))
+        for r in self.rows:
+            print(line.format(*r))
+
+
+def retried(measure, ok, retries: int):
+    """measure() -> (value, load); again after the load settles while ok(value) fails. All attempts."""
+    attempts = [measure()]
+    while not ok(attempts[-1][0]) and len(attempts) <= retries:
+        wait_for_quiet()
+        attempts.append(measure())
+    return attempts
+
+
+def fmt_rate(r: float) -> str:
+    return f"{r / 1e6:.2f} M/s" if r >= 1e6 else f"{r / 1e3:.0f} k/s"
+
+
+# ----------------------------------------------------------------------------- batch throughput
+
+
+def throughput(table: Table, retries: int) -> None:
+    from ahrs_viz import batch, formats, fusion
+    from ahrs_viz.formats.broad import BROAD_TO_FRD
+
+    folder = ROOT.parent / "shared" / "data" / "broad"
+    files = sorted(folder.glob("*.hdf5"))
+    if not files:
+        table.add("batch throughput", "", f"no BROAD trials in {folder}", None)
+        return
+    trials = [formats.load(p) for p in files]
+    print(f"batch throughput: {len(trials)} BROAD trials, {sum(len(d) for d in trials)} samples", flush=True)
+    names = ["default"] + [n for n in fusion.FILTERS if n != fusion.resolve("default")]
+    warm = trials[0].slice(0, 500)
+    for n in names:
+        batch.run_filter(n, warm)  # numba: compile or load from the cache outside the timing
+
+    def ours(name):
+        def measure():
+            samples = seconds = 0.0
+            for d in trials:
+                seconds += min(batch.run_filter(name, d)[1] for _ in range(3))
+                samples += len(d)
+            return samples / seconds, load1()
+        return measure
+
+    peers = {}
+    for key, (dist, runner, label) in broad.PEERS.items():
+        if not broad.version(dist):
+            continue
+        use = trials[:2] if key == "madgwick" else trials
+        samples = seconds = 0.0
+        for d in use:
+            native = tuple(np.asarray(a) @ BROAD_TO_FRD for a in (d.gyr, d.acc, d.mag))
+            seconds += min(runner(d, native, True)[1] for _ in range(1 if key == "madgwick" else 3))
+            samples += len(d)
+        peers[key] = (PEER_LABELS[key], samples / seconds)
+    peer_text = ", ".join(f"{label} {fmt_rate(r)}" for label, r in peers.values())
+    for name in names:
+        target = TARGETS["default"] if name == "default" else TARGETS["other"]
+        attempts = retried(ours(name), lambda r, t=target: r >= target, retries)
+        best, load = max(attempts)
+        label = f"default ({fusion.resolve('default')})" if name == "default" else name
+        note = "" if len(attempts) == 1 else " (attempts: " + ", ".join(fmt_rate(a) for a, _ in attempts) + ")"
+        table.add(f"batch throughput, {label}", f">= {fmt_rate(target)}", fmt_rate(best) + note, best >= target,
+                  peer_text if name == "default" else "", load)
+
+
+# ----------------------------------------------------------------------------- process and replay
+
+
+def hour_csv(folder: Path) -> Path:
+    from ahrs_viz.formats import plain_csv
+    from ahrs_viz.sim import simulate
+
+    path = folder / "airshow_1h_100hz.csv"
+    t0 = time.perf_counter()
+    plain_csv.write_csv(path, simulate("airshow", seconds=3600.0, rate=100.0, seed=1))
+    print(f"made {path.name}: {path.stat().st_size / 1e6:.0f} MB in {time.perf_counter() - t0:.0f} s", flush=True)
+    return path
+
+
+def timed(cmd, env=None) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    return time.perf_counter() - t0
+
+
+def process_figure(table: Table, csv: Path, retries: int) -> None:
+    out = csv.with_name("estimates.csv")
+    cmd = [sys.executable, "-m", "ahrs_viz", "process", str(csv), "--output", str(out)]
+    timed(cmd)  # the numba cache and the file in the page cache, as a user's second run
+
+    def measure():
+        return statistics.median(timed(cmd) for _ in range(3)), load1()
+
+    attempts = retried(measure, lambda s: s <= TARGETS["process"], retries)
+    best, load = min(attempts)
+    split = subprocess.run([sys.executable, "-c", SPLIT, str(csv), str(out)], capture_output=True, text=True,
+                           check=True).stdout.strip()
+    note = "" if len(attempts) == 1 else " (attempts: " + ", ".join(f"{a:.2f} s" for a, _ in attempts) + ")"
+    table.add("process, 1 h 100 Hz CSV, whole process", f"<= {TARGETS['process']:g} s", f"{best:.2f} s{note}",
+              best <= TARGETS["process"], split, load)
+
+
+SPLIT = """
+import sys, time
+t0 = time.perf_counter()
+from ahrs_viz import batch, formats
+t1 = time.perf_counter(); d = formats.load(sys.argv[1])
+t2 = time.perf_counter(); q, inside = batch.run_filter("default", d)
+t3 = time.perf_counter(); batch.write_estimates(sys.argv[2], d.t, q)
+t4 = time.perf_counter()
+print(f"split: import {t1 - t0:.2f} s, read {t2 - t1:.2f} s, default filter {t3 - t2:.2f} s "
+      f"({inside:.2f} s inside), write {t4 - t3:.2f} s")
+"""
+
+REPLAY = """
+import sys, time
+t0 = time.perf_counter()
+from ahrs_viz.replay import open_replay
+session = open_replay(sys.argv[1])
+print(time.perf_counter() - t0)
+"""
+
+PARTS = """
+import sys, time
+t0 = time.perf_counter()
+from ahrs_viz import batch, formats
+d = formats.load(sys.argv[1])
+batch.run_filter("default", d)
+print(time.perf_counter() - t0)
+"""
+
+
+def replay_figure(table: Table, csv: Path, retries: int) -> None:
+    spec = importlib.util.find_spec("ahrs_viz.replay")
+    available = spec is not None and "open_replay" in Path(spec.origin).read_text()
+    parts = float(subprocess.run([sys.executable, "-c", PARTS, str(csv)], capture_output=True, text=True,
+                                 check=True).stdout)
+    parts_text = f"what it relies on (fresh process: import, read, default filter): {parts:.2f} s"
+    if not available:
+        table.add("replay, same file, ready to scrub", f"<= {TARGETS['replay']:g} s", "not available yet", None,
+                  parts_text, load1())
+        return
+
+    def measure():
+        t0 = time.perf_counter()
+        inner = float(subprocess.run([sys.executable, "-c", REPLAY, str(csv)], capture_output=True, text=True,
+                                     check=True).stdout.split()[-1])
+        return time.perf_counter() - t0, load1(), inner
+
+    attempts = [measure()]
+    while attempts[-1][0] > TARGETS["replay"] and len(attempts) <= retries:
+        wait_for_quiet()
+        attempts.append(measure())
+    best = min(attempts)
+    table.add("replay, same file, ready to scrub (process start to open_replay done)", f"<= {TARGETS['replay']:g} s",
+              f"{best[0]:.2f} s (open_replay {best[2]:.2f} s)", best[0] <= TARGETS["replay"], parts_text, best[1])
+
+
+# ----------------------------------------------------------------------------- the live path
+
+
+def device_process(link: str, ready, stop) -> None:
+    soak.device_process(link, 100.0, 1.0, ready, stop)
+
+
+def live_run(n_clients: int, seconds: float) -> dict:
+    import logging
+
+    logging.getLogger("viser").setLevel(logging.WARNING)
+    import multiprocessing as mp
+
+    from ahrs_viz.commands.serve import freeze_startup_objects
+    from ahrs_viz.dashboard.app import Dashboard
+    from ahrs_viz.pipeline import Pipeline
+    from ahrs_viz.sources.serial import SerialSource
+
+    class TimedSerial(SerialSource):
+        """Notes each sample's line arrival (the reader's clock when the line came in)."""
+
+        def __init__(self, *a, **kw):
+            super().__init__(*a, **kw)
+            self.arrival: dict[float, float] = {}
+            self._now = 0.0
+
+        def _handle(self, line, t_abs):
+            self._now = t_abs
+            super()._handle(line, t_abs)
+
+        def _put(self, sample):
+            self.arrival[sample.t] = self._now
+            if len(self.arrival) > 4096:
+                self.arrival.pop(next(iter(self.arrival)))
+            super()._put(sample)
+
+    ctx = mp.get_context("spawn")
+    with tempfile.TemporaryDirectory() as tmp:
+        link = str(Path(tmp) / "tty")
+        ready, stop = ctx.Event(), ctx.Event()
+        dev = ctx.Process(target=device_process, args=(link, ready, stop), daemon=True)
+        dev.start()
+        ready.wait(120)
+        source = TimedSerial(link, "raw", record=Path(tmp) / "live.rec")
+        pipeline = Pipeline(source, "default")
+        dash = Dashboard(pipeline, host="127.0.0.1", port=0)
+        freeze_startup_objects()  # as 'ahrs-viz live' does before it starts
+        pipeline.start()
+        latencies: list[float] = []
+        lock = threading.Lock()
+
+        def pushed(s, queued):
+            a = source.arrival.get(s.t) if s is not None else None
+            if a is not None:
+                with lock:
+                    latencies.append(queued - a)
+
+        dash.pose.on_push = pushed
+        dash.start()
+        q = ctx.Queue()
+        stop_clients = ctx.Event()
+        cl = ctx.Process(target=soak.clients_process, args=(dash.url, n_clients, stop_clients, q), daemon=True)
+        cl.start()
+        time.sleep(3.0)  # connected, past the initial scene, the filter settled
+        with lock:
+            latencies.clear()
+        t = os.times()
+        c0, w0 = t.user + t.system, time.monotonic()
+        time.sleep(seconds)
+        t = os.times()
+        cpu = (t.user + t.system - c0) / (time.monotonic() - w0) * 100.0
+        with lock:
+            lat = np.array(latencies) * 1000.0
+        stop_clients.set()
+        rates = q.get(timeout=30)
+        cl.join(10)
+        dash.stop()
+        pipeline.stop()
+        stop.set()
+        dev.join(10)
+    return {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)), "max": float(lat.max()),
+            "n": len(lat), "rates": rates, "cpu": cpu, "load": load1()}
+
+
+def live_figures(table: Table, seconds: float, retries: int) -> None:
+    from ahrs_viz.dashboard.pose import POSE_HZ
+
+    print(f"live: raw protocol at 100 Hz over a pty, default filter, pose feed at {POSE_HZ:g} Hz, {seconds:g} s "
+          "per run", flush=True)
+    for n in (1, 5):
+        def measure():
+            r = live_run(n, seconds)
+            return r["p99"], r["load"], r
+
+        attempts = [measure()]
+        while (attempts[-1][0] > TARGETS["latency_p99"] or min(attempts[-1][2]["rates"]) < TARGETS["updates"]) \
+                and len(attempts) <= retries:
+            wait_for_quiet()
+            attempts.append(measure())
+        best = min(attempts, key=lambda a: a[0])
+        r = best[2]
+        note = "" if len(attempts) == 1 else " (attempts p99: " + ", ".join(f"{a[0]:.2f}" for a in attempts) + " ms)"
+        table.add(f"line arrival -> pose queued at 100 Hz, {n} client(s)", f"p99 <= {TARGETS['latency_p99']:g} ms",
+                  f"p50 {r['p50']:.2f} / p99 {r['p99']:.2f} / max {r['max']:.1f} ms over {r['n']} poses{note}",
+                  r["p99"] <= TARGETS["latency_p99"], f"CPU {r['cpu']:.0f} % of a core", best[1])
+        rates = max((a[2]["rates"] for a in attempts), key=min)
+        table.add(f"pose updates reaching each browser, {n} client(s)", f">= {TARGETS['updates']:g}/s",
+                  f"{np.mean(rates):.1f}/s (slowest {min(rates):.1f})", min(rates) >= TARGETS["updates"], "", best[1])
+
+
+# ----------------------------------------------------------------------------- start-up
+
+
+def demo_start(env=None, timeout: float = 180.0) -> tuple[float, float]:
+    """Seconds from launching ``ahrs-viz demo`` to its address line, and to the first pose a client gets."""
+    from viser_wire import WireClient
+
+    env = dict(os.environ if env is None else env, PYTHONUNBUFFERED="1")
+    t0 = time.monotonic()
+    proc = subprocess.Popen([sys.executable, "-m", "ahrs_viz", "demo", "--no-browser", "--port", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
+    try:
+        url = None
+        for line in proc.stdout:
+            if "dashboard at" in line:
+                url = line.split("dashboard at", 1)[1].split()[0]
+                break
+        served = time.monotonic() - t0
+        if url is None:
+            return float("nan"), float("nan")
+        with WireClient(url) as c:
+            while c.updates == 0 and time.monotonic() - t0 < timeout:
+                time.sleep(0.01)
+        return served, time.monotonic() - t0
+    finally:
+        proc.terminate()
+        proc.wait(20)
+
+
+def startup_figures(table: Table, csv: Path, retries: int) -> None:
+    demo_start()  # warm: caches filled
+
+    def measure():
+        served, pose = demo_start()
+        return served, load1(), pose
+
+    attempts = [measure()]
+    while attempts[-1][2] > TARGETS["demo"] and len(attempts) <= retries:
+        wait_for_quiet()
+        attempts.append(measure())
+    served, load, pose = min(attempts, key=lambda a: a[2])
+    table.add("demo serves, warm cache (address printed / first pose at a client)", f"<= {TARGETS['demo']:g} s",
+              f"{served:.2f} s / {pose:.2f} s", pose <= TARGETS["demo"], "", load)
+    with tempfile.TemporaryDirectory() as cache:
+        cold = dict(os.environ, NUMBA_CACHE_DIR=cache)  # pip compiles the bytecode at install; numba's is empty
+        served, pose = demo_start(cold)
+        out = csv.with_name("cold.csv")
+        p_default = timed([sys.executable, "-m", "ahrs_viz", "process", str(csv), "-o", str(out)], cold)
+        p_ekf = timed([sys.executable, "-m", "ahrs_viz", "process", str(csv), "-o", str(out), "--filter", "ekf"], cold)
+        p_again = timed([sys.executable, "-m", "ahrs_viz", "process", str(csv), "-o", str(out)], cold)
+    table.add("first run after install (empty numba cache)", "reasonable",
+              f"demo: address {served:.1f} s, first pose {pose:.1f} s; process: default {p_default:.1f} s, "
+              f"then ekf {p_ekf:.1f} s, then default again {p_again:.1f} s", None,
+              "each kernel compiles once, on its first use", load1())
+
+
+# ----------------------------------------------------------------------------- soak
+
+
+def soak_figure(table: Table, hours: float, speedup: float) -> None:
+    print(f"soak: {hours:g} h simulated at 100 Hz, {speedup:g}x ({hours * 3600 / speedup / 60:.0f} min)", flush=True)
+    r = soak.soak(hours=hours, speedup=speedup, rate=100.0, clients=1, every_min=max(10.0, hours * 60 / 24),
+                  out=lambda s: print("    " + s, flush=True))
+    g = r["growth"]
+    rows = r["rows"]
+    table.add(f"{hours:g} h session at 100 Hz ({speedup:g}x soak)", "RSS bounded, no growth after warm-up",
+              f"RSS {rows[-1]['rss']:.0f} MB, growth after warm-up {g['rss']:+.1f} MB ({r['slope_mb_per_h']:+.2f} MB/h), "
+              f"threads {g['threads']:+d}, open files {g['files']:+d}, {rows[-1]['samples']} samples",
+              r["flat"], "", load1())
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="2 simulated hours of soak, 5 s per live run")
+    ap.add_argument("--soak-hours", type=float, default=None, help="simulated hours of soak (default 24)")
+    ap.add_argument("--soak-speedup", type=float, default=50.0, help="soak speed-up over real time (default 50)")
+    ap.add_argument("--live-seconds", type=float, default=None, help="seconds per live run (default 10)")
+    ap.add_argument("--retries", type=int, default=2, help="re-measure a missed timing this many times (default 2)")
+    ap.add_argument("--only", default="throughput,process,replay,live,startup,soak",
+                    help="comma-separated parts to run (default all)")
+    args = ap.parse_args(argv)
+    parts = {p.strip() for p in args.only.split(",")}
+    hours = args.soak_hours if args.soak_hours is not None else (2.0 if args.quick else 24.0)
+    live_s = args.live_seconds if args.live_seconds is not None else (5.0 if args.quick else 10.0)
+    print("machine:", broad.machine(), flush=True)
+    table = Table()
+    with tempfile.TemporaryDirectory() as tmp:
+        csv = hour_csv(Path(tmp)) if parts & {"process", "replay", "startup"} else None
+        if "throughput" in parts:
+            throughput(table, args.retries)
+        if "process" in parts:
+            process_figure(table, csv, args.retries)
+        if "replay" in parts:
+            replay_figure(table, csv, args.retries)
+        if "live" in parts:
+            live_figures(table, live_s, args.retries)
+        if "startup" in parts:
+            startup_figures(table, csv, args.retries)
+        if "soak" in parts:
+            soak_figure(table, hours, args.soak_speedup)
+    table.print()
+    print("\nmachine:", broad.machine())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
