@@ -21,7 +21,7 @@ load has settled; every attempt is printed):
   line came in), the pipeline with the default filter and the dashboard; the pose is queued by
   dashboard/pose.py. With 1 and 5 websocket clients (another process, tests/viser_wire.py);
 - pose updates reaching each browser per second, from those same runs;
-- start-up: ``ahrs-viz demo`` until it prints its address and until a client has the first pose,
+- start-up: ``ahrs-viz demo`` until it prints its address and until a client sees the model move,
   on a warm numba cache, and the first run after install (an empty NUMBA_CACHE_DIR; pip has
   compiled the bytecode): the demo and ``process`` with the default and the ekf filter;
 - a 24-hour session at 100 Hz, accelerated (benchmarks/soak.py): RSS, threads and open files
@@ -360,8 +360,12 @@ def live_figures(table: Table, seconds: float, retries: int) -> None:
 # ----------------------------------------------------------------------------- start-up
 
 
+MOVING = 30  # pose updates a client must have had for the model to count as moving (0.5 s at 60/s)
+
+
 def demo_start(env=None, timeout: float = 180.0) -> tuple[float, float]:
-    """Seconds from launching ``ahrs-viz demo`` to its address line, and to the first pose a client gets."""
+    """Seconds from launching ``ahrs-viz demo`` to its address line, and until a client has had
+    MOVING pose updates (the first sample's pose comes before the filter's step has run)."""
     from viser_wire import WireClient
 
     env = dict(os.environ if env is None else env, PYTHONUNBUFFERED="1")
@@ -378,7 +382,7 @@ def demo_start(env=None, timeout: float = 180.0) -> tuple[float, float]:
         if url is None:
             return float("nan"), float("nan")
         with WireClient(url) as c:
-            while c.updates == 0 and time.monotonic() - t0 < timeout:
+            while c.updates < MOVING and time.monotonic() - t0 < timeout:
                 time.sleep(0.01)
         return served, time.monotonic() - t0
     finally:
@@ -398,7 +402,7 @@ def startup_figures(table: Table, csv: Path, retries: int) -> None:
         wait_for_quiet()
         attempts.append(measure())
     served, load, pose = min(attempts, key=lambda a: a[2])
-    table.add("demo serves, warm cache (address printed / first pose at a client)", f"<= {TARGETS['demo']:g} s",
+    table.add("demo serves, warm cache (address printed / model moving at a client)", f"<= {TARGETS['demo']:g} s",
               f"{served:.2f} s / {pose:.2f} s", pose <= TARGETS["demo"], "", load)
     with tempfile.TemporaryDirectory() as cache:
         cold = dict(os.environ, NUMBA_CACHE_DIR=cache)  # pip compiles the bytecode at install; numba's is empty
@@ -408,7 +412,7 @@ def startup_figures(table: Table, csv: Path, retries: int) -> None:
         p_ekf = timed([sys.executable, "-m", "ahrs_viz", "process", str(csv), "-o", str(out), "--filter", "ekf"], cold)
         p_again = timed([sys.executable, "-m", "ahrs_viz", "process", str(csv), "-o", str(out)], cold)
     table.add("first run after install (empty numba cache)", "reasonable",
-              f"demo: address {served:.1f} s, first pose {pose:.1f} s; process: default {p_default:.1f} s, "
+              f"demo: address {served:.1f} s, model moving {pose:.1f} s; process: default {p_default:.1f} s, "
               f"then ekf {p_ekf:.1f} s, then default again {p_again:.1f} s", None,
               "each kernel compiles once, on its first use", load1())
 

@@ -264,6 +264,9 @@ def test_compiled_batch_equals_the_plain_python_reference():
     assert np.abs(fast.S - ref.S).max() < 1e-9
     assert fast.flags.as_dict() == ref.flags.as_dict()
     # one sample at a time through the compiled step, and in uneven chunks, give the same
+    from ahrs_viz.fusion import jit
+
+    assert jit.warmer(kernel, kernel.reference_module(), kernel.warm).wait(120)  # the step is compiled
     one = DecoupledFilter()
     per_sample = np.array([one.update(t[i], gyr[i], acc[i], mag[i]) for i in range(len(t))])
     assert np.abs(per_sample - expected).max() < 1e-9
@@ -319,3 +322,17 @@ def test_the_docs_describe_every_parameter():
     doc = (Path(__file__).resolve().parent.parent / "docs" / "default-filter.md").read_text()
     for p in fusion.describe_params(DecoupledFilter.Params):
         assert f"| `{p['name']}` |" in doc, p["name"]
+
+
+def test_the_live_step_runs_as_plain_python_until_the_compiled_one_is_ready():
+    import threading
+    import types
+
+    from ahrs_viz.fusion.jit import Warmer
+
+    release = threading.Event()
+    compiled, plain = types.SimpleNamespace(name="compiled"), types.SimpleNamespace(name="plain")
+    w = Warmer(compiled, plain, lambda K: release.wait(10))
+    assert w.module() is plain  # compiling (or loading): the live path does not wait for it
+    release.set()
+    assert w.wait(10) and w.module() is compiled

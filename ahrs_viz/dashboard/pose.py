@@ -52,6 +52,8 @@ class PoseFeed:
         idle, or not attached to a pipeline) and it is not on screen yet; ``force``: the display
         changed (tare), push it again now."""
         now = self.clock()
+        if samples == 0:
+            return  # no estimate yet: the model keeps its initial pose
         if force or (samples > self.samples_shown and now - self._last_arrival >= 2.0 * self.period):
             self._push(q, samples, now, None, force=force, slot=False)  # off the grid: keeps the next slot
 

@@ -17,8 +17,9 @@ dt and this project's input rules, with additions of ours (see docs/default-filt
   optional heading innovation gate.
 
 ``run`` is a numba-compiled loop (:mod:`.decoupled_kernel`); ``update`` runs the same code compiled
-for one sample. :class:`DecoupledReference` runs the identical source as plain Python: the reference
-the tests hold the compiled paths to.
+for one sample (as plain Python while the compiled step loads or, on the first run after an
+install, compiles in the background: :class:`~.jit.Warmer`). :class:`DecoupledReference` runs the
+identical source as plain Python: the reference the tests hold the compiled paths to.
 """
 
 from __future__ import annotations
@@ -127,6 +128,12 @@ class DecoupledFilter(Filter):
 
         return decoupled_kernel
 
+    def _live(self):
+        """The module for per-sample calls: the compiled kernel once it is loaded, the plain one till then."""
+        from . import decoupled_kernel, jit
+
+        return jit.warmer(decoupled_kernel, decoupled_kernel.reference_module(), decoupled_kernel.warm).module()
+
     def reset(self, q0=None) -> None:
         super().reset(q0)
         self.flags = DecoupledFlags(**self.flags.as_dict())
@@ -136,20 +143,20 @@ class DecoupledFilter(Filter):
         self._P = kernel_params(self.params, K)
         self.S = np.zeros(K.N_STATE)
         self._W = np.zeros(K.N_WORK)
-        K.reset_state(self.S, self._P)
+        self._live().reset_state(self.S, self._P)
 
     def _set_attitude(self, q: np.ndarray) -> None:
-        self._K.set_attitude(self.S, float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+        self._live().set_attitude(self.S, float(q[0]), float(q[1]), float(q[2]), float(q[3]))
 
     def _attitude(self) -> np.ndarray:
-        return np.array(self._K.attitude(self.S))
+        return np.array(self._live().attitude(self.S))
 
     def _step(self, dt, gyr, acc, mag) -> None:
         acc_ok = acc is not None
         mag_ok = mag is not None
         a = acc if acc_ok else (0.0, 0.0, 0.0)
         m = mag if mag_ok else (0.0, 0.0, 0.0)
-        self._K.step(self.S, self._P, self._W, float(dt), float(gyr[0]), float(gyr[1]), float(gyr[2]),
+        self._live().step(self.S, self._P, self._W, float(dt), float(gyr[0]), float(gyr[1]), float(gyr[2]),
                      acc_ok, float(a[0]), float(a[1]), float(a[2]), mag_ok, float(m[0]), float(m[1]), float(m[2]))
         self._state_flags()
 
@@ -235,6 +242,9 @@ class DecoupledReference(DecoupledFilter):
         from . import decoupled_kernel
 
         return decoupled_kernel.reference_module()
+
+    def _live(self):
+        return self._kernel()
 
     def run(self, t, gyr, acc, mag=None) -> np.ndarray:
         return Filter.run(self, t, gyr, acc, mag)

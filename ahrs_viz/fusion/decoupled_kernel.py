@@ -727,6 +727,18 @@ def run(S, P, t, gyr, acc, mag, has_mag, use_mag, max_dt, start, out, info):
     return n, DONE
 
 
+def warm(K) -> None:
+    """Call the per-sample functions of module K once with the types DecoupledFilter uses, so they
+    are loaded (or compiled) before the live path needs them (jit.Warmer)."""
+    S = np.zeros(K.N_STATE)
+    P = np.zeros(K.N_PARAMS)
+    P[K.P_TAU_ACC] = P[K.P_TAU_MAG] = P[K.P_REST_TAU] = P[K.P_BIAS_FORGET_T] = 1.0
+    K.reset_state(S, P)
+    K.set_attitude(S, 1.0, 0.0, 0.0, 0.0)
+    K.step(S, P, np.zeros(K.N_WORK), 0.01, 0.0, 0.0, 0.0, True, 0.0, 0.0, -9.8, True, 20.0, 0.0, 40.0)
+    K.attitude(S)
+
+
 def reference_module():
     """This source loaded again as plain Python (no numba): the per-sample reference implementation."""
     return load_plain(__name__, __file__)

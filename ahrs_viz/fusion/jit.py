@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib.util
 import sys
+import threading
 
 
 def decorator(plain: bool):
@@ -39,3 +40,50 @@ def load_plain(name: str, path: str):
     sys.modules[plain] = mod
     spec.loader.exec_module(mod)
     return mod
+
+
+class Warmer:
+    """A kernel module for per-sample calls that never waits for the compiler.
+
+    The first call of a compiled function loads it from numba's on-disk cache (milliseconds) or,
+    the first time after an install, compiles it (the default filter's one-sample step: ~15 s on
+    a 2-core machine). A live session must not freeze for that: :meth:`module` gives the plain
+    Python module (the same source: same state layout, same results to rounding) until a
+    background thread has called ``warm(compiled)``, and the compiled module from then on.
+    """
+
+    def __init__(self, compiled, plain, warm) -> None:
+        self.compiled = compiled
+        self.plain = plain
+        self.ready = threading.Event()
+        self.error: BaseException | None = None
+        name = f"ahrs-viz-warm-{getattr(compiled, '__name__', 'kernel')}"
+        self._thread = threading.Thread(target=self._warm, args=(warm,), name=name, daemon=True)
+        self._thread.start()
+
+    def _warm(self, warm) -> None:
+        try:
+            warm(self.compiled)
+        except BaseException as e:  # pragma: no cover - then the plain module stays (slow, still correct)
+            self.error = e
+            return
+        self.ready.set()
+
+    def module(self):
+        return self.compiled if self.ready.is_set() else self.plain
+
+    def wait(self, timeout: float | None = None) -> bool:
+        return self.ready.wait(timeout)
+
+
+_warmers: dict[str, Warmer] = {}
+_warmers_lock = threading.Lock()
+
+
+def warmer(compiled, plain, warm) -> Warmer:
+    """The process's one :class:`Warmer` of a kernel module (started on first request)."""
+    with _warmers_lock:
+        w = _warmers.get(compiled.__name__)
+        if w is None:
+            w = _warmers[compiled.__name__] = Warmer(compiled, plain, warm)
+        return w
