@@ -139,6 +139,9 @@ def main(argv=None) -> int:
     print(f"machine: {machine()}")
     print(f"trials: {len(files)} in {args.folder}\n")
     rows: dict[str, list[dict]] = {n: [] for n in names + list(peers)}
+    warm = formats.load(files[0]).slice(0, 200)
+    for n in names:  # the compiled kernels loaded (or compiled) outside the timing
+        fusion.create(n).run(warm.t, warm.gyr, warm.acc, warm.mag)
     header = f"{'trial':<34} {'filter':<20} {'total°':>7} {'heading°':>9} {'incl.°':>7} {'samples/s':>11}"
     print(header)
     print("-" * len(header))

@@ -128,11 +128,14 @@ class DecoupledFilter(Filter):
 
         return decoupled_kernel
 
-    def _live(self):
-        """The module for per-sample calls: the compiled kernel once it is loaded, the plain one till then."""
+    def _live(self, start: bool = False):
+        """The module for per-sample calls: the compiled kernel once it is loaded, the plain one till
+        then. ``start`` (the per-sample step) begins loading it in the background; a batch-only
+        user never does, so its ``run`` does not compete with that compile."""
         from . import decoupled_kernel, jit
 
-        return jit.warmer(decoupled_kernel, decoupled_kernel.reference_module(), decoupled_kernel.warm).module()
+        w = jit.warmer(decoupled_kernel, decoupled_kernel.reference_module(), decoupled_kernel.warm, start=start)
+        return decoupled_kernel.reference_module() if w is None else w.module()
 
     def reset(self, q0=None) -> None:
         super().reset(q0)
@@ -156,8 +159,9 @@ class DecoupledFilter(Filter):
         mag_ok = mag is not None
         a = acc if acc_ok else (0.0, 0.0, 0.0)
         m = mag if mag_ok else (0.0, 0.0, 0.0)
-        self._live().step(self.S, self._P, self._W, float(dt), float(gyr[0]), float(gyr[1]), float(gyr[2]),
-                     acc_ok, float(a[0]), float(a[1]), float(a[2]), mag_ok, float(m[0]), float(m[1]), float(m[2]))
+        K = self._live(start=True)
+        K.step(self.S, self._P, self._W, float(dt), float(gyr[0]), float(gyr[1]), float(gyr[2]),
+               acc_ok, float(a[0]), float(a[1]), float(a[2]), mag_ok, float(m[0]), float(m[1]), float(m[2]))
         self._state_flags()
 
     def _state_flags(self) -> None:
@@ -243,7 +247,7 @@ class DecoupledReference(DecoupledFilter):
 
         return decoupled_kernel.reference_module()
 
-    def _live(self):
+    def _live(self, start: bool = False):
         return self._kernel()
 
     def run(self, t, gyr, acc, mag=None) -> np.ndarray:

@@ -80,10 +80,11 @@ _warmers: dict[str, Warmer] = {}
 _warmers_lock = threading.Lock()
 
 
-def warmer(compiled, plain, warm) -> Warmer:
-    """The process's one :class:`Warmer` of a kernel module (started on first request)."""
+def warmer(compiled, plain, warm, start: bool = True) -> Warmer | None:
+    """The process's one :class:`Warmer` of a kernel module, started on the first request with
+    ``start`` (None before that when ``start`` is False)."""
     with _warmers_lock:
         w = _warmers.get(compiled.__name__)
-        if w is None:
+        if w is None and start:
             w = _warmers[compiled.__name__] = Warmer(compiled, plain, warm)
         return w
