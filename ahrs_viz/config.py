@@ -18,6 +18,7 @@ from typing import Any, TypeVar
 
 import yaml
 
+from .earth import Location
 from .errors import UserError
 from .resources import data_file
 
@@ -155,12 +156,30 @@ class DashboardSettings:
     model: str = field(default="aircraft", metadata={"choices": ("aircraft", "board")})
     declination_deg: float | None = field(default=None, metadata={"range": (-180.0, 180.0)})
     compare: tuple[str, ...] = ()
+    profile_folders: tuple[str, ...] = ()  # besides the current folder, where the calibration tab may save
+
+
+@dataclass(frozen=True)
+class ReplaySettings:
+    # Folders the recordings browser lists (besides the shipped recordings/ and ./recordings);
+    # the GUI's export writes into the first. ~ is expanded; relative paths are under the current folder.
+    folders: tuple[str, ...] = ()
+    compare: tuple[str, ...] = ("dcm",)  # filters compared with the main one when a replay opens
+    speed: float = field(default=1.0, metadata={"range": (0.1, 10.0)})
+    loop: bool = True
+
+    def __post_init__(self) -> None:
+        for i, f in enumerate(self.folders):
+            if not f.strip() or "\x00" in f:
+                raise ValueError(f"folders[{i}]: {f!r} is not a folder name")
 
 
 @dataclass(frozen=True)
 class Settings:
     filter: str = "default"
     dashboard: DashboardSettings = field(default_factory=DashboardSettings)
+    replay: ReplaySettings = field(default_factory=ReplaySettings)
+    location: Location | None = None  # where the device is: declination and expected field (WMM)
 
 
 DEFAULT_CONFIG = "default.yaml"

@@ -39,9 +39,10 @@ class Snap:
         self.q, self.samples = q, samples
 
 
-def feed(rate_hz=60.0, display=None):
+def feed(rate_hz=60.0, display=None, attached=True):
     clock, node, server = Clock(), Node(), Server()
     f = PoseFeed(server, node, display or Display(), rate_hz, clock=clock)
+    f.attached = attached
     pushed = []
     f.on_push = lambda s, queued: pushed.append((None if s is None else s.samples, queued))
     return f, clock, node, server, pushed
@@ -104,6 +105,13 @@ def test_the_refresh_loop_shows_the_last_sample_when_the_source_stops():
     assert f.samples_shown == 2 and node.wxyz == pytest.approx(tuple(quat(1)), abs=1e-12)
     f.refresh(quat(0), 1, force=True)
     assert f.samples_shown == 2  # never back to an older pose
+
+
+def test_a_replay_timeline_gets_whatever_it_shows_even_backwards():
+    f, clock, node, server, pushed = feed(attached=False)  # no live pipeline: the refresh loop feeds it
+    for i in (10, 11, 3, 3):  # play, then seek back
+        f.refresh(quat(i), i)
+        assert node.wxyz == pytest.approx(tuple(quat(i)), abs=1e-12)
 
 
 def test_the_pose_is_tared_like_the_instruments():

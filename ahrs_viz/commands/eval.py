@@ -1,4 +1,10 @@
-"""``ahrs-viz eval FILE... [--filter NAME]... [--json]``: accuracy against the reference."""
+"""``ahrs-viz eval FILE... [--filter NAME]... [--json]``: accuracy against the reference.
+
+One row per file and filter (BROAD's total, heading and inclination RMSE, the samples counted,
+the filter's throughput) and, over several files, the mean per filter. A progress bar runs on the
+terminal. With several files, one that cannot be evaluated (no reference, unreadable) is named in
+a warning and left out of the table and the means; the exit status is then 1.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import add_filter_flag, check_filter, load
+from ..errors import UserError
+from . import (TerminalProgress, add_config_flag, add_filter_flag, add_gps_flags, add_location_flags, check_filter,
+               filter_params, gps_arg, load, location_arg, profile_arg, warn)
 
 
 def add_parser(sub) -> None:
@@ -15,6 +23,9 @@ def add_parser(sub) -> None:
     p.add_argument("files", nargs="+", metavar="FILE")
     add_filter_flag(p, many=True)
     p.add_argument("--json", action="store_true", help="machine-readable output")
+    add_config_flag(p)
+    add_gps_flags(p)
+    add_location_flags(p)
     p.set_defaults(func=run)
 
 
@@ -25,20 +36,42 @@ def run(args) -> int:
     names = list(dict.fromkeys(args.filters or ["default"]))
     for n in names:
         check_filter(n)
+    from ..config import load_settings
+
+    profile = profile_arg(args)
+    field = location_arg(args, load_settings())[1]
     rows = []
-    for path in args.files:
-        data = load(path)
-        for name in names:
-            m = evaluate(data, name)
-            rows.append({"file": path, "filter": name, **{k: m[k] for k in METRIC_KEYS}})
+    skipped = []
+    bar = TerminalProgress()
+    steps = len(args.files) * len(names)
+    try:
+        for k, path in enumerate(args.files):
+            bar(k * len(names) / steps, f"reading {Path(path).name}")
+            try:
+                data = load(path, config=profile, gps=gps_arg(args), gps_offset=args.gps_offset)
+                for j, name in enumerate(names):
+                    bar((k * len(names) + j) / steps, f"{Path(path).name}: {name}")
+                    m = evaluate(data, name, filter_params(args, name, field))
+                    rows.append({"file": path, "filter": name, **{k: m[k] for k in METRIC_KEYS}})
+            except UserError as e:
+                if len(args.files) == 1:
+                    raise
+                bar.done()
+                warn(f"left out: {e}")
+                skipped.append({"file": path, "error": str(e)})
+        bar(1.0, "done")
+    finally:
+        bar.done()
+    if not rows:
+        raise UserError("no file could be evaluated")
     if args.json:
-        if len(rows) == 1:
+        if len(rows) == 1 and not skipped:
             print(json.dumps({k: rows[0][k] for k in METRIC_KEYS}))
         else:
-            print(json.dumps({"results": rows, "means": means(rows, names)}, indent=2))
-        return 0
-    print_table(rows, names, len(args.files) > 1)
-    return 0
+            print(json.dumps({"results": rows, "means": means(rows, names), "skipped": skipped}, indent=2))
+        return 1 if skipped else 0
+    print_table(rows, names, len(args.files) - len(skipped) > 1)
+    return 1 if skipped else 0
 
 
 def means(rows, names) -> dict:

@@ -20,6 +20,7 @@ import logging
 import math
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -28,7 +29,7 @@ from .. import rotation as rot
 from ..errors import UserError
 from ..pipeline import MAX_COMPARE, Pipeline
 from ..resources import data_file
-from . import plots, theory
+from . import calibration_mode, plots, theory
 from .pose import POSE_HZ, PoseFeed
 from .view import FRD_TO_FLU, Display, ViewModel, legend_html, render_instruments, view_model
 
@@ -48,6 +49,7 @@ CONTROLS_WIDTH = 420  # px, the right panel
 # east-north-up world (the same 180° rotation maps either way).
 NED_IN_WORLD = tuple(rot.ENU_TO_NED)
 GROUND_Z = -0.9  # the grid, below the model (world z is up)
+INITIAL_CAMERA = ((-1.6, -2.2, 1.2), (0.0, 0.0, -0.15))  # position, look-at (world)
 
 __all__ = ["Dashboard", "ViewModel", "camera_pose", "view_model"]
 
@@ -91,8 +93,8 @@ class Dashboard:
 
     def __init__(self, pipeline: Pipeline, host: str = "127.0.0.1", port: int = 8080,
                  refresh_hz: float = REFRESH_HZ, plot_hz: float = PLOT_HZ, *, model: str = "aircraft",
-                 declination_deg: float | None = None, plot_window_s: float = 20.0,
-                 pose_hz: float = POSE_HZ) -> None:
+                 declination_deg: float | None = None, plot_window_s: float = 20.0, folders=(), location=None,
+                 profile_path: str | None = None, profile_folders=(), pose_hz: float = POSE_HZ) -> None:
         import viser
 
         self.pipeline = pipeline
@@ -104,7 +106,9 @@ class Dashboard:
         self.plot_hz = float(plot_hz)
         self.updates = 0  # refreshes pushed (3D pose + instruments)
         self.plot_updates = 0
-        self.display = Display(declination_deg=declination_deg)
+        self.location = location  # ahrs_viz.earth.Location, when configured (--location)
+        self.display = Display(declination_deg=declination_deg,
+                               expected_field=None if location is None else location.magnetic_field())
         self.model = model if model in MODELS else MODELS[0]
         self.plot_window_s = float(plot_window_s)
         self.last_vm: ViewModel | None = None
@@ -118,8 +122,17 @@ class Dashboard:
         self._plot_keys: dict[str, tuple] = {}
         self._param_handles: list = []
         self._stop = threading.Event()
+        # the calibration tab saves into profiles only inside these folders (calibration_mode.py)
+        self._profile_folders = calibration_mode.profile_folders(
+            tuple(profile_folders) + (() if profile_path is None else (str(Path(profile_path).parent),)))
+        self._profile_path = profile_path or "my-board.yaml"
         self._build()
         self.pose = PoseFeed(self.server, self.body, self.display, pose_hz)
+        self.timeline = None
+        if getattr(pipeline, "seekable", False):  # a replay: the timeline panel and the recordings browser
+            from .timeline import Timeline
+
+            self.timeline = Timeline(self, pipeline, folders)
         self._thread = threading.Thread(target=self._refresh_loop, name="ahrs-viz-dashboard", daemon=True)
 
     @property
@@ -176,7 +189,8 @@ class Dashboard:
             self.models[name] = scene.add_glb(f"/ned/body/{name}", data, visible=name == self.model)
         self._build_gimbal_rig()
         cam = self.server.initial_camera
-        cam.position, cam.look_at, cam.up = (-1.6, -2.2, 1.2), (0.0, 0.0, -0.15), (0.0, 0.0, 1.0)
+        cam.position, cam.look_at = INITIAL_CAMERA
+        cam.up = (0.0, 0.0, 1.0)
 
     def _build_gimbal_rig(self) -> None:
         """Three nested rings, the ZYX Euler angles made of metal: yaw (blue) about the earth's
@@ -229,6 +243,8 @@ class Dashboard:
             self._build_controls()
         with tabs.add_tab("Theory"):
             self._build_theory()
+        with tabs.add_tab("Calibrate"):
+            self.calib = calibration_mode.CalibrationPanel(self, self._profile_folders, self._profile_path)
 
     def _history_seconds(self) -> float:
         h = self.pipeline.history
@@ -283,8 +299,11 @@ class Dashboard:
                                        max=180.0, step=0.1)
             self.decl_known.on_update(self._on_declination)
             self.decl.on_update(self._on_declination)
-            self.lat = gui.add_number("latitude (°)", 0.0, min=-90.0, max=90.0, step=0.01)
-            self.lon = gui.add_number("longitude (° east)", 0.0, min=-180.0, max=360.0, step=0.01)
+            loc = self.location
+            self.lat = gui.add_number("latitude (°)", 0.0 if loc is None else loc.lat_deg, min=-90.0, max=90.0,
+                                      step=0.01)
+            self.lon = gui.add_number("longitude (° east)", 0.0 if loc is None else loc.lon_deg, min=-180.0,
+                                      max=360.0, step=0.01)
             self.wmm_btn = gui.add_button("declination from the World Magnetic Model",
                                           hint="the WMM's declination at that place today")
             self.wmm_btn.on_click(self._on_wmm)
@@ -348,6 +367,8 @@ class Dashboard:
             self.pipeline.set_params(use_mag=bool(self.use_mag.value))
 
     def _on_compare(self, event) -> None:
+        if event.client is None:  # set by the server to show the feed's state (a replay's --compare)
+            return
         names = [n for n, cb in self.compare_boxes.items() if cb.value and n != self.pipeline.filter_name]
         try:
             self.pipeline.set_compare(names)
@@ -417,7 +438,9 @@ class Dashboard:
         from ..earth import magnetic_field
 
         try:
-            field = magnetic_field(float(self.lat.value), float(self.lon.value))
+            loc = self.location
+            field = magnetic_field(float(self.lat.value), float(self.lon.value), 0.0 if loc is None else loc.alt_m,
+                                   None if loc is None else loc.date)
         except UserError as e:
             if event.client is not None:
                 event.client.add_notification("declination", str(e), color="red")
@@ -481,6 +504,7 @@ class Dashboard:
     def start(self) -> "Dashboard":
         if hasattr(self.pipeline, "add_listener"):  # a live feed: the pose follows each sample
             self.pipeline.add_listener(self.pose)
+            self.pose.attached = True
         self._thread.start()
         return self
 
@@ -523,6 +547,8 @@ class Dashboard:
                 if self.rig_follow.value:
                     self._update_rig((vm.roll_deg, vm.pitch_deg, vm.yaw_deg))
             self._update_cameras(vm)
+        if self.timeline is not None:
+            self.timeline.refresh()
         self.last_vm, self.last_html, self.last_snapshot = vm, html, s
         self.updates += 1
         return vm
@@ -585,6 +611,9 @@ class Dashboard:
             drift = theory.drift_html(p.filter_state())
             if drift != self.drift_html.content:
                 self.drift_html.content = drift
+        self.calib.refresh(time.monotonic())
+        if self.timeline is not None:
+            self.timeline.refresh_slow()
         self.plot_updates += 1
         return data
 

@@ -10,8 +10,9 @@ It is still a fixed rate, not one push per sample: pushes fall on a grid of ``1 
 seconds; a sample that arrives before the next slot is not pushed, the first one after it is.
 A 100 Hz source at the default 60 Hz gives 60 poses per second, each queued within a fraction of
 a millisecond of its line's arrival; a 1 kHz source still 60; a 20 Hz source 20. When the samples
-stop (a paused replay, an unplugged board) or the display's tare changes, the refresh loop pushes
-the latest pose instead (:meth:`PoseFeed.refresh`).
+stop (an unplugged board) or the display's tare changes, the refresh loop pushes the latest pose
+instead (:meth:`PoseFeed.refresh`). A feed that is not a live pipeline (a replay timeline, which may
+seek backwards) has its pose pushed by the refresh loop alone.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ class PoseFeed:
         self.pushes = 0
         self.samples_shown = -1  # Snapshot.samples of the pose on screen
         self.on_push = None  # for measurements: on_push(snapshot or None, time the pose was queued)
+        self.attached = False  # listening to a live pipeline (set by the dashboard)
         self._lock = threading.Lock()
         self._next = float("-inf")  # the next slot
         self._last_arrival = float("-inf")
@@ -48,12 +50,17 @@ class PoseFeed:
             self._push(snapshot.q, snapshot.samples, now, snapshot, force=False, slot=True)
 
     def refresh(self, q, samples: int, force: bool = False) -> None:
-        """From the refresh loop: push the latest pose when no sample came for two slots (the feed is
-        idle, or not attached to a pipeline) and it is not on screen yet; ``force``: the display
-        changed (tare), push it again now."""
-        now = self.clock()
+        """From the refresh loop. Attached to a live pipeline: push the latest pose when no sample came
+        for two slots (the source stopped) and it is not on screen yet; ``force``: the display changed
+        (tare), push it again now. Not attached (a replay timeline): push whatever the feed shows."""
         if samples == 0:
             return  # no estimate yet: the model keeps its initial pose
+        if not self.attached:
+            with self._lock:
+                self.node.wxyz = self._tared(q)  # viser sends nothing when it has not changed
+                self.samples_shown = samples
+            return
+        now = self.clock()
         if force or (samples > self.samples_shown and now - self._last_arrival >= 2.0 * self.period):
             self._push(q, samples, now, None, force=force, slot=False)  # off the grid: keeps the next slot
 

@@ -57,7 +57,9 @@ P_MAG_REJECTION = 21  # 1: detect and reject magnetic disturbances
 P_MAG_FIRST_AT_REST = 22  # 1: the first reference may be learned at rest (ours)
 P_MAG_GATE = 23  # rad; heading innovation beyond this counts as disturbed; 0 disables (ours)
 P_MAG_SOFT = 24  # 1: the heading gain falls continuously to 0 as deviations near the thresholds (ours)
-N_PARAMS = 25
+P_MAG_PRIOR_NORM = 25  # µT; > 0: the first reference is this expected field (WMM), not learnt (calwire)
+P_MAG_PRIOR_DIP = 26  # rad, its dip
+N_PARAMS = 27
 
 # ------------------------------------------------------------------ state layout (S)
 S_QG = 0  # 4: q_gyr, body -> almost-inertial frame I (strapdown only)
@@ -131,6 +133,7 @@ I_T_PREV = 5
 N_INFO = 6
 
 SQRT2 = math.sqrt(2.0)
+REST_MAX_SPEED = 1.0  # m/s (calwire): above this forward speed the body is moving, not at rest
 
 
 # ------------------------------------------------------------------ quaternion helpers
@@ -304,6 +307,11 @@ def reset_state(S, P):
     S[S_BIAS_P + 8] = s2
     S[S_K_INIT] = 1.0
     S[S_MAG_DIST] = 1.0 if P[P_MAG_REJECTION] > 0.0 else 0.0  # no reference yet
+    if P[P_MAG_PRIOR_NORM] > 0.0:
+        # *ours* (calwire): an expected field (the World Magnetic Model's at a configured place) is the
+        # reference from the start, so a field disturbed at power-up is not learnt as the reference
+        S[S_REF_NORM] = P[P_MAG_PRIOR_NORM]
+        S[S_REF_DIP] = P[P_MAG_PRIOR_DIP]
     S[S_LAST_DT] = -1.0
 
 
@@ -614,8 +622,9 @@ def mag_update(S, P, W, dt, gyr_norm, m0, m1, m2):
 
 
 @_jit
-def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2):
-    """Advance by dt (s) with one sample; acc_ok / mag_ok say which inputs are usable."""
+def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
+    """Advance by dt (s) with one sample; acc_ok / mag_ok say which inputs are usable; v is the
+    forward speed (m/s along body x, 0: unknown) for the centripetal correction."""
     if not dt > 0.0:
         return
     if abs(dt - S[S_LAST_DT]) > 1e-6 * dt:  # timestamps jitter in the last digits: keep the coefficients
@@ -640,8 +649,19 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2):
     for i in range(3):
         j = S_BIAS_P + 4 * i
         S[j] = min(S[j] + q, cap)
+    if acc_ok and v != 0.0:
+        # *ours* (calwire), the seed sketch's Accel_adjust: a body moving at v = (v, 0, 0) while turning
+        # at ω feels ω × v on top of gravity; remove it from the specific force before it corrects
+        # the inclination: f_y −= v ω_z, f_z += v ω_y (ω bias-corrected).
+        a1 -= v * w2
+        a2 += v * w1
     if acc_ok:
-        if P[P_BIAS_SIGMA_REST] > 0.0:
+        if P[P_BIAS_SIGMA_REST] > 0.0 and abs(v) >= REST_MAX_SPEED:
+            # *ours* (calwire): a body with a forward speed is not at rest, however smoothly it turns
+            # (a slow pitch in flight passes the rest thresholds and would be learnt as gyro bias)
+            S[S_REST_T] = 0.0
+            S[S_REST] = 0.0
+        elif P[P_BIAS_SIGMA_REST] > 0.0:
             rest_detect(S, P, dt, g0, g1, g2, a0, a1, a2)
             if S[S_REST] > 0.0:
                 bias_rest_update(S, W, S[S_REST_GYR], S[S_REST_GYR + 1], S[S_REST_GYR + 2], S[S_R_REST])
@@ -656,9 +676,10 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2):
 
 
 @_jit
-def run(S, P, t, gyr, acc, mag, has_mag, use_mag, max_dt, start, out, info):
+def run(S, P, t, gyr, acc, mag, has_mag, use_mag, max_dt, start, out, info, speed, has_speed):
     """The base Filter's input rules and :func:`step` over samples ``start:``; writes the attitude
-    after each into ``out`` and the last sample's flags into ``info``.
+    after each into ``out`` and the last sample's flags into ``info``. With ``has_speed``,
+    ``speed[i]`` (m/s, NaN: unknown) is the forward speed of sample i (the centripetal correction).
 
     Returns (index, code): DONE after the last sample; BACKWARDS at the first sample whose time is
     before the previous one (not consumed: the caller re-initialises with it); BROKEN after a step
@@ -712,7 +733,12 @@ def run(S, P, t, gyr, acc, mag, has_mag, use_mag, max_dt, start, out, info):
                 info[I_DT] = dt
                 dt = 0.0
         t_prev = ti
-        step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2)
+        v = 0.0
+        if has_speed:
+            v = speed[i]
+            if not math.isfinite(v):
+                v = 0.0
+        step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v)
         info[I_ACC_BAD] = 0.0 if acc_ok else 1.0
         info[I_MAG_BAD] = 0.0 if mag_ok else 1.0
         w, x, y, z = attitude(S)
@@ -735,7 +761,7 @@ def warm(K) -> None:
     P[K.P_TAU_ACC] = P[K.P_TAU_MAG] = P[K.P_REST_TAU] = P[K.P_BIAS_FORGET_T] = 1.0
     K.reset_state(S, P)
     K.set_attitude(S, 1.0, 0.0, 0.0, 0.0)
-    K.step(S, P, np.zeros(K.N_WORK), 0.01, 0.0, 0.0, 0.0, True, 0.0, 0.0, -9.8, True, 20.0, 0.0, 40.0)
+    K.step(S, P, np.zeros(K.N_WORK), 0.01, 0.0, 0.0, 0.0, True, 0.0, 0.0, -9.8, True, 20.0, 0.0, 40.0, 0.0)
     K.attitude(S)
 
 

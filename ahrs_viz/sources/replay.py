@@ -17,6 +17,7 @@ TICK = 0.005  # s between checks of which samples are due
 
 class ReplaySource(Source):
     kind = "replay"
+    calibrates_live = False  # the file was calibrated when it was read
 
     def __init__(self, data: ImuData, *, name: str | None = None, speed: float = 1.0, loop: bool = True,
                  clock=time.monotonic, sleep=time.sleep) -> None:
@@ -51,8 +52,18 @@ class ReplaySource(Source):
                 return
             self.loops += 1
 
+    def calibration_stage(self):
+        return self.data.meta.get("calibration_stage")
+
     def status(self) -> dict:
         d = self.data
+        gps = {}
+        if d.meta.get("gps_course_deg") is not None:  # a GPS file beside it (ahrs_viz.sensors.gps.attach_track)
+            c = float(d.meta["gps_course_deg"][self.index])
+            v = None if d.speed is None or not np.isfinite(d.speed[self.index]) else float(d.speed[self.index])
+            gps = {"gps_state": f"{Path(d.meta['gps']['path']).name} ({d.meta['gps']['aligned']})",
+                   "gps_fixes": d.meta["gps"]["fixes"], "gps_bad_lines": d.meta["gps"]["bad_lines"],
+                   "course_deg": c if np.isfinite(c) else None, "speed_mps": v}
         return {
             "kind": self.kind,
             "name": self.name,
@@ -62,4 +73,6 @@ class ReplaySource(Source):
             "duration_s": round(d.duration, 1),
             "loops": self.loops,
             "bad_lines": int(d.meta.get("bad_lines", 0)),
+            **({"calibration": ", ".join(d.meta["calibration"]) or "none"} if "calibration" in d.meta else {}),
+            **gps,
         }

@@ -7,11 +7,13 @@ vehicle is, so a filter fed by this source keeps its state across passes.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from typing import Iterator
 
 from ..samples import ImuSample
+from ..sensors.device import CalibrationStage
 from ..sim.simulator import Simulator
 from . import Source
 
@@ -32,6 +34,10 @@ class SimulatorSource(Source):
         self.samples_out = 0
         self.t_out = 0.0  # time of the last sample handed on
         self.name = self.sim.maneuver.name
+        self.course: float | None = None  # course over ground of the last sample (aircraft), degrees
+        # Empty until the dashboard's calibration mode saves one: then applied to every sample, as a
+        # device's stage is (the demo with an uncalibrated magnetometer, --profile iron, can be calibrated).
+        self.stage = CalibrationStage()
 
     def samples(self, stop: threading.Event) -> Iterator[ImuSample]:
         sim = self.sim
@@ -53,7 +59,11 @@ class SimulatorSource(Source):
                 continue
             self.samples_out += 1
             self.t_out = float(buffer.t[j])
-            yield buffer.sample(j)
+            if buffer.speed is not None:  # an aircraft: its course over ground, as a GPS would give it
+                vn, ve = buffer.meta["truth"]["velocity"][j, :2]
+                self.course = math.degrees(math.atan2(ve, vn)) % 360.0 if math.hypot(vn, ve) >= 1.0 else None
+            sample = buffer.sample(j)
+            yield self.stage.apply(sample) if self.stage.calibration else sample
             j += 1
 
     def status(self) -> dict:
@@ -70,4 +80,11 @@ class SimulatorSource(Source):
         }
         if sim.pass_duration is not None:
             out["duration_s"] = round(sim.pass_duration, 1)
+        if self.course is not None:
+            out["course_deg"] = round(self.course, 1)
+        if self.stage.calibration:
+            out["calibration"] = ", ".join(self.stage.active())
         return out
+
+    def calibration_stage(self):
+        return self.stage
