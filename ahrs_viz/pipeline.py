@@ -197,8 +197,10 @@ class Pipeline:
             with self._lock:
                 self._snapshot.error = f"{type(e).__name__}: {e}"
 
-    def process(self, sample) -> None:
-        """Fuse one sample and publish the result (the thread's body; callable from tests)."""
+    def process(self, sample) -> Snapshot:
+        """Fuse one sample and publish the result (the thread's body; callable from tests). Returns
+        the pipeline's own snapshot: its estimate is this sample's; flags and rate_hz are made by
+        :meth:`latest`, which also gives a copy that later samples do not change."""
         now = time.monotonic()
         with self._lock:
             speed = getattr(sample, "speed", None)
@@ -236,6 +238,7 @@ class Pipeline:
             except Exception:  # a view must not stop the fusion: drop the listener, say why once
                 log.exception("pipeline listener %r failed; removed", fn)
                 self.remove_listener(fn)
+        return s
 
     def _rate(self) -> float:
         a = self._arrivals
