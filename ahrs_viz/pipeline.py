@@ -166,9 +166,10 @@ class Pipeline:
             return {"name": self.filter_name, "params": self.filter.params, **self.filter.state()}
 
     def latest(self) -> Snapshot:
+        status = self.source.status()  # outside the lock: the fusion never waits for a view's status call
         with self._lock:
             s = self._snapshot
-            s.source = self.source.status()
+            s.source = status
             # A device-only stream never feeds the filter: its flags would say "initialising" forever.
             s.flags = {"device_attitude": True, "reason": "the device's own attitude (no raw sensors)"} \
                 if self._device_estimate else self.filter.flags.as_dict()

@@ -331,11 +331,90 @@ def live_run(n_clients: int, seconds: float) -> dict:
             "n": len(lat), "rates": rates, "cpu": cpu, "load": load1()}
 
 
+def bare_handoff(seconds: float) -> dict:
+    """The floor any Python reader/pipeline pair meets on this machine: the same fake board over a
+    pty, a thread reading lines (os.read) and putting each line's arrival time in a queue, another
+    thread taking it: no decoding, no filter, no viser. And a sleeping process's 1 ms wake-ups, the
+    machine's own scheduling jitter."""
+    import multiprocessing as mp
+    import queue
+    import select
+
+    ctx = mp.get_context("spawn")
+    with tempfile.TemporaryDirectory() as tmp:
+        link = str(Path(tmp) / "tty")
+        ready, stop = ctx.Event(), ctx.Event()
+        dev = ctx.Process(target=device_process, args=(link, ready, stop), daemon=True)
+        dev.start()
+        ready.wait(120)
+        fd = os.open(link, os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)
+        q: queue.Queue = queue.Queue()
+        lat: list[float] = []
+        done = threading.Event()
+
+        def reader():
+            buf = b""
+            while not done.is_set():
+                r, _, _ = select.select([fd], [], [], 0.1)
+                if not r:
+                    continue
+                try:
+                    buf += os.read(fd, 4096)
+                except BlockingIOError:
+                    continue
+                now = time.monotonic()
+                while b"\n" in buf:
+                    _, buf = buf.split(b"\n", 1)
+                    q.put(now)
+
+        def consumer():
+            while not done.is_set():
+                try:
+                    a = q.get(timeout=0.1)
+                except queue.Empty:
+                    continue
+                lat.append(time.monotonic() - a)
+
+        threads = [threading.Thread(target=reader, daemon=True), threading.Thread(target=consumer, daemon=True)]
+        for t in threads:
+            t.start()
+        sleeper = subprocess.Popen([sys.executable, "-c", SLEEPER, str(seconds + 2)], stdout=subprocess.PIPE, text=True)
+        time.sleep(2.0)
+        lat.clear()
+        time.sleep(seconds)
+        done.set()
+        for t in threads:
+            t.join(2)
+        os.close(fd)
+        stop.set()
+        dev.join(10)
+        wake = [float(x) for x in sleeper.communicate(timeout=30)[0].split()]
+    a = np.array(lat) * 1000.0
+    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "wake_p99": wake[0],
+            "wake_over2": wake[1]}
+
+
+SLEEPER = """
+import sys, time
+over = []
+end = time.monotonic() + float(sys.argv[1])
+while time.monotonic() < end:
+    t = time.monotonic(); time.sleep(0.001); over.append(time.monotonic() - t - 0.001)
+over.sort()
+print(over[int(0.99 * len(over))] * 1000, sum(o > 0.002 for o in over) / len(over) * 100)
+"""
+
+
 def live_figures(table: Table, seconds: float, retries: int) -> None:
     from ahrs_viz.dashboard.pose import POSE_HZ
 
     print(f"live: raw protocol at 100 Hz over a pty, default filter, pose feed at {POSE_HZ:g} Hz, {seconds:g} s "
           "per run", flush=True)
+    floor = bare_handoff(seconds)
+    floor_text = (f"floor here: a bare reader thread -> queue -> thread over the same pty p50 {floor['p50']:.2f} / "
+                  f"p99 {floor['p99']:.2f} ms; a sleeping process's 1 ms wake-up p99 {floor['wake_p99']:.2f} ms "
+                  f"({floor['wake_over2']:.1f} % late by over 2 ms)")
+    print(f"  {floor_text}", flush=True)
     for n in (1, 5):
         def measure():
             r = live_run(n, seconds)
@@ -351,7 +430,7 @@ def live_figures(table: Table, seconds: float, retries: int) -> None:
         note = "" if len(attempts) == 1 else " (attempts p99: " + ", ".join(f"{a[0]:.2f}" for a in attempts) + " ms)"
         table.add(f"line arrival -> pose queued at 100 Hz, {n} client(s)", f"p99 <= {TARGETS['latency_p99']:g} ms",
                   f"p50 {r['p50']:.2f} / p99 {r['p99']:.2f} / max {r['max']:.1f} ms over {r['n']} poses{note}",
-                  r["p99"] <= TARGETS["latency_p99"], f"CPU {r['cpu']:.0f} % of a core", best[1])
+                  r["p99"] <= TARGETS["latency_p99"], f"CPU {r['cpu']:.0f} % of a core; {floor_text}", best[1])
         rates = max((a[2]["rates"] for a in attempts), key=min)
         table.add(f"pose updates reaching each browser, {n} client(s)", f">= {TARGETS['updates']:g}/s",
                   f"{np.mean(rates):.1f}/s (slowest {min(rates):.1f})", min(rates) >= TARGETS["updates"], "", best[1])

@@ -33,6 +33,11 @@ class Server:
     def flush(self):
         self.flushes += 1
 
+    def atomic(self):
+        import contextlib
+
+        return contextlib.nullcontext()
+
 
 class Snap:
     def __init__(self, q, samples):

@@ -37,6 +37,7 @@ log = logging.getLogger(__name__)
 
 REFRESH_HZ = 30.0  # instruments and status (the 3D pose: pose.POSE_HZ, as samples arrive)
 PLOT_HZ = 10.0  # plots and the theory panel
+MAX_ALIGN_WAIT = 0.02  # s: the refresh waits at most this long for a sample to follow (a slow source)
 MODELS = ("aircraft", "board")
 CAMERA_PRESETS = ("chase", "top", "side", "free")
 GHOST_OPACITY = 0.3
@@ -665,6 +666,9 @@ class Dashboard:
         tick = 0
         next_t = time.monotonic()
         while not self._stop.is_set():
+            # Work just after a sample, in the quiet time before the next one: the refresh holds the
+            # GIL for a few ms, which would otherwise delay the next line's pose (pose.py).
+            self.pose.wait_after_sample(min(period, MAX_ALIGN_WAIT))
             try:
                 self.refresh()
                 if tick % plot_every == 0:

@@ -41,6 +41,7 @@ class PoseFeed:
         self._lock = threading.Lock()
         self._next = float("-inf")  # the next slot
         self._last_arrival = float("-inf")
+        self._sample = threading.Event()  # set after each sample (wait_after_sample)
 
     def __call__(self, snapshot) -> None:
         """The pipeline's listener (its thread): push this sample's pose if its slot has come."""
@@ -48,6 +49,16 @@ class PoseFeed:
         self._last_arrival = now
         if now >= self._next:
             self._push(snapshot.q, snapshot.samples, now, snapshot, force=False, slot=True)
+        self._sample.set()
+
+    def wait_after_sample(self, timeout: float) -> None:
+        """Return just after the next sample's pose is handled (at most ``timeout`` s; at once when not
+        attached to a pipeline). The refresh loop does its work then, in the time before the next
+        sample, instead of holding the GIL when a line arrives."""
+        if not self.attached:
+            return
+        self._sample.clear()
+        self._sample.wait(timeout)
 
     def refresh(self, q, samples: int, force: bool = False) -> None:
         """From the refresh loop. Attached to a live pipeline: push the latest pose when no sample came
@@ -69,9 +80,10 @@ class PoseFeed:
             if samples < self.samples_shown or (samples == self.samples_shown and not force):
                 return  # never step back to an older pose
             wxyz = self._tared(q)
-            self.node.wxyz = wxyz
-            self.server.flush()  # send it now, not at the end of viser's 1/60 s window
-            queued = self.clock()
+            with self.server.atomic():  # queued without waking viser's sender yet...
+                self.node.wxyz = wxyz
+                queued = self.clock()
+            self.server.flush()  # ...then woken to send it now, not at the end of its 1/60 s window
             self.samples_shown = samples
             self.pushes += 1
             if slot:  # the next slot: on the grid, unless we are more than a slot behind it (after a pause)

@@ -29,7 +29,7 @@ import numpy as np
 from .jit import decorator, load_plain
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
-_jit, COMPILED = decorator(_PLAIN)
+_jit, _jit_loop, COMPILED = decorator(_PLAIN)
 
 # ------------------------------------------------------------------ parameter layout (P)
 P_TAU_ACC = 0  # s, accelerometer low-pass in the almost-inertial frame
@@ -675,7 +675,7 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
 # ------------------------------------------------------------------ the batch loop
 
 
-@_jit
+@_jit_loop
 def run(S, P, t, gyr, acc, mag, has_mag, use_mag, max_dt, start, out, info, speed, has_speed):
     """The base Filter's input rules and :func:`step` over samples ``start:``; writes the attitude
     after each into ``out`` and the last sample's flags into ``info``. With ``has_speed``,

@@ -14,8 +14,11 @@ import threading
 
 
 def decorator(plain: bool):
-    """``(jit, compiled)``: the decorator a kernel module applies to its functions, and whether it
-    compiles."""
+    """``(jit, jit_loop, compiled)``: the decorators a kernel module applies to its functions, and
+    whether they compile. ``jit_loop`` is for the batch loops: they release the GIL while they run
+    (``nogil``), so the dashboard and the readers go on meanwhile. The per-sample functions keep it:
+    a call that releases the GIL must take it back afterwards and waits, on a busy process, for
+    whichever thread got it (up to the 5 ms switch interval: measured as the live path's p99)."""
     numba = None
     if not plain:
         try:
@@ -23,10 +26,11 @@ def decorator(plain: bool):
         except ImportError:  # pragma: no cover - numba is a dependency; plain Python still works
             numba = None
     if numba is None:
-        return (lambda f: f), False
+        return (lambda f: f), (lambda f: f), False
     # error_model="numpy": a division by zero gives inf/NaN (caught by the filters' finiteness checks)
     # instead of raising inside the compiled loop.
-    return numba.njit(cache=True, nogil=True, error_model="numpy"), True
+    return (numba.njit(cache=True, error_model="numpy"), numba.njit(cache=True, nogil=True, error_model="numpy"),
+            True)
 
 
 def load_plain(name: str, path: str):

@@ -30,7 +30,7 @@ import numpy as np
 from .jit import decorator, load_plain
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
-_jit, COMPILED = decorator(_PLAIN)
+_jit, _jit_loop, COMPILED = decorator(_PLAIN)
 
 # run() stop codes (as decoupled_kernel)
 DONE = 0
@@ -313,7 +313,7 @@ def quaternion_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     info[I_MAG_BAD] = 1.0
 
 
-@_jit
+@_jit_loop
 def run_quaternion(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, max_dt, start, out, info):
     W = np.empty(1)
     for i in range(start, t.shape[0]):
@@ -347,7 +347,7 @@ def tilt_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     set_q(S, w, x, y, z)
 
 
-@_jit
+@_jit_loop
 def run_tilt_compass(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, max_dt, start, out, info):
     W = np.empty(1)
     for i in range(start, t.shape[0]):
@@ -398,7 +398,7 @@ def mahony_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
         set_q(S, w, x, y, z)
 
 
-@_jit
+@_jit_loop
 def run_mahony(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, max_dt, start, out, info):
     W = np.empty(1)
     for i in range(start, t.shape[0]):
@@ -475,7 +475,7 @@ def madgwick_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     set_q(S, w, x, y, z)
 
 
-@_jit
+@_jit_loop
 def run_madgwick(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, max_dt, start, out, info):
     W = np.empty(1)
     for i in range(start, t.shape[0]):
@@ -649,7 +649,7 @@ def dcm_speed(speed, i, has_speed, P):
     return v if math.isfinite(v) else 0.0
 
 
-@_jit
+@_jit_loop
 def run_dcm(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, max_dt, start, out, info):
     W = np.empty(1)
     for i in range(start, t.shape[0]):
@@ -980,7 +980,7 @@ def ekf_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
             info[I_MAG_BAD] = 1.0
 
 
-@_jit
+@_jit_loop
 def run_ekf(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, max_dt, start, out, info):
     W = np.empty(N_WORK_EKF)
     for i in range(start, t.shape[0]):
