@@ -37,6 +37,18 @@ from .. import rotation as rot
 
 DEFAULT_MAX_DT = 0.2  # s
 
+# Flags.reason texts of the shared rules (compiled.py's kernels report them by code)
+SKIPPED_REASON = "gyroscope or time not finite: sample skipped"
+ACC_UNUSABLE_REASON = "accelerometer not usable"
+
+
+def broken_reason(why: str) -> str:
+    return f"{why}: re-initialising"
+
+
+def gap_reason(dt: float) -> str:
+    return f"dt of {dt:.3g} s not integrated"
+
 
 def param(default, unit: str, doc: str, lo: float | None = None, hi: float | None = None):
     """A parameter field: default value, unit and one-line meaning (and a sensible range for sliders)."""
@@ -140,7 +152,7 @@ class Filter:
         t = float(t)
         if not _finite_rate(gyr) or not np.isfinite(t):
             f.skipped = True
-            f.reason = "gyroscope or time not finite: sample skipped"
+            f.reason = SKIPPED_REASON
             return self.quaternion
         if not self.initialised or (self.t_prev is not None and t < self.t_prev):
             if self.initialised:
@@ -163,7 +175,7 @@ class Filter:
         self.t_prev = t
         if not first and (dt <= 0.0 or dt > self.params.max_dt):
             f.gap = True
-            f.reason = f"dt of {dt:.3g} s not integrated"
+            f.reason = gap_reason(dt)
             dt = 0.0
         try:
             self._step(dt, gyr, acc if acc_ok else None, mag if mag_ok else None)
@@ -172,7 +184,7 @@ class Filter:
             broken = f"{type(e).__name__} in the step"
         if not acc_ok:
             f.accel_ignored = True
-            f.reason = f.reason or "accelerometer not usable"
+            f.reason = f.reason or ACC_UNUSABLE_REASON
         if not mag_ok:
             f.mag_ignored = True
         if broken:
@@ -180,7 +192,7 @@ class Filter:
             self._reset_state()
             self.initialised = False
             f.initialising = True
-            f.reason = f"{broken}: re-initialising"
+            f.reason = broken_reason(broken)
         return self.quaternion
 
     def run(self, t, gyr, acc, mag=None) -> np.ndarray:

@@ -19,8 +19,9 @@ dt and this project's input rules, with additions of ours (see docs/default-filt
   (the seed sketch's Accel_adjust, as in the dcm).
 
 ``run`` is a numba-compiled loop (:mod:`.decoupled_kernel`); ``update`` runs the same code compiled
-for one sample. :class:`DecoupledReference` runs the identical source as plain Python: the reference
-the tests hold the compiled paths to.
+for one sample (as plain Python while the compiled step loads or, on the first run after an
+install, compiles in the background: :class:`~.jit.Warmer`). :class:`DecoupledReference` runs the
+identical source as plain Python: the reference the tests hold the compiled paths to.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import DEFAULT_MAX_DT, Filter, Flags, param
+from .base import DEFAULT_MAX_DT, Filter, Flags, _broken, broken_reason, param
 
 DEG = math.pi / 180.0
 
@@ -139,6 +140,15 @@ class DecoupledFilter(Filter):
 
         return decoupled_kernel
 
+    def _live(self, start: bool = False):
+        """The module for per-sample calls: the compiled kernel once it is loaded, the plain one till
+        then. ``start`` (the per-sample step) begins loading it in the background; a batch-only
+        user never does, so its ``run`` does not compete with that compile."""
+        from . import decoupled_kernel, jit
+
+        w = jit.warmer(decoupled_kernel, decoupled_kernel.reference_module(), decoupled_kernel.warm, start=start)
+        return decoupled_kernel.reference_module() if w is None else w.module()
+
     def set_speed(self, speed: float) -> None:
         """Forward speed (m/s along body x) for the centripetal correction, held until changed (0 or
         NaN: none). The same mechanism as the dcm's Accel_adjust: ω × (v, 0, 0) is removed from the
@@ -161,22 +171,23 @@ class DecoupledFilter(Filter):
         self._P = kernel_params(self.params, K)
         self.S = np.zeros(K.N_STATE)
         self._W = np.zeros(K.N_WORK)
-        K.reset_state(self.S, self._P)
+        self._live().reset_state(self.S, self._P)
 
     def _set_attitude(self, q: np.ndarray) -> None:
-        self._K.set_attitude(self.S, float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+        self._live().set_attitude(self.S, float(q[0]), float(q[1]), float(q[2]), float(q[3]))
 
     def _attitude(self) -> np.ndarray:
-        return np.array(self._K.attitude(self.S))
+        return np.array(self._live().attitude(self.S))
 
     def _step(self, dt, gyr, acc, mag) -> None:
         acc_ok = acc is not None
         mag_ok = mag is not None
         a = acc if acc_ok else (0.0, 0.0, 0.0)
         m = mag if mag_ok else (0.0, 0.0, 0.0)
-        self._K.step(self.S, self._P, self._W, float(dt), float(gyr[0]), float(gyr[1]), float(gyr[2]),
-                     acc_ok, float(a[0]), float(a[1]), float(a[2]), mag_ok, float(m[0]), float(m[1]), float(m[2]),
-                     self.speed)
+        K = self._live(start=True)
+        K.step(self.S, self._P, self._W, float(dt), float(gyr[0]), float(gyr[1]), float(gyr[2]),
+               acc_ok, float(a[0]), float(a[1]), float(a[2]), mag_ok, float(m[0]), float(m[1]), float(m[2]),
+               self.speed)
         self._state_flags()
 
     def _state_flags(self) -> None:
@@ -227,7 +238,7 @@ class DecoupledFilter(Filter):
                 self._reset_state()
                 self.initialised = False
                 self.flags.initialising = True
-                self.flags.reason = "state became non-finite: re-initialising"
+                self.flags.reason = broken_reason(_broken(out[j - 1]) or "state became non-finite")
                 out[j - 1] = self.quaternion
             i = j
         return out
@@ -273,6 +284,9 @@ class DecoupledReference(DecoupledFilter):
         from . import decoupled_kernel
 
         return decoupled_kernel.reference_module()
+
+    def _live(self, start: bool = False):
+        return self._kernel()
 
     def run(self, t, gyr, acc, mag=None, speed=None) -> np.ndarray:
         if speed is None:

@@ -26,22 +26,10 @@ import math
 
 import numpy as np
 
-_PLAIN = globals().get("_PLAIN", False)  # set by reference_module() before this source runs
+from .jit import decorator, load_plain
 
-if _PLAIN:
-    numba = None
-else:
-    try:
-        import numba
-    except ImportError:  # pragma: no cover - numba is a dependency; plain Python still works
-        numba = None
-
-
-def _jit(f):
-    return f if numba is None else numba.njit(cache=True, nogil=True, error_model="numpy")(f)
-
-
-COMPILED = numba is not None
+_PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
+_jit, _jit_loop, COMPILED = decorator(_PLAIN)
 
 # ------------------------------------------------------------------ parameter layout (P)
 P_TAU_ACC = 0  # s, accelerometer low-pass in the almost-inertial frame
@@ -687,7 +675,7 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
 # ------------------------------------------------------------------ the batch loop
 
 
-@_jit
+@_jit_loop
 def run(S, P, t, gyr, acc, mag, has_mag, use_mag, max_dt, start, out, info, speed, has_speed):
     """The base Filter's input rules and :func:`step` over samples ``start:``; writes the attitude
     after each into ``out`` and the last sample's flags into ``info``. With ``has_speed``,
@@ -758,24 +746,26 @@ def run(S, P, t, gyr, acc, mag, has_mag, use_mag, max_dt, start, out, info, spee
         out[i, 1] = x
         out[i, 2] = y
         out[i, 3] = z
-        if not (math.isfinite(w) and math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        qn = w * w + x * x + y * y + z * z
+        if not math.isfinite(qn) or abs(qn - 1.0) >= 0.5:  # as base._broken
             info[I_T_PREV] = t_prev
             return i + 1, BROKEN
     info[I_T_PREV] = t_prev
     return n, DONE
 
 
+def warm(K) -> None:
+    """Call the per-sample functions of module K once with the types DecoupledFilter uses, so they
+    are loaded (or compiled) before the live path needs them (jit.Warmer)."""
+    S = np.zeros(K.N_STATE)
+    P = np.zeros(K.N_PARAMS)
+    P[K.P_TAU_ACC] = P[K.P_TAU_MAG] = P[K.P_REST_TAU] = P[K.P_BIAS_FORGET_T] = 1.0
+    K.reset_state(S, P)
+    K.set_attitude(S, 1.0, 0.0, 0.0, 0.0)
+    K.step(S, P, np.zeros(K.N_WORK), 0.01, 0.0, 0.0, 0.0, True, 0.0, 0.0, -9.8, True, 20.0, 0.0, 40.0, 0.0)
+    K.attitude(S)
+
+
 def reference_module():
     """This source loaded again as plain Python (no numba): the per-sample reference implementation."""
-    import importlib.util
-    import sys
-
-    name = __name__ + "_reference"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, __file__)
-    mod = importlib.util.module_from_spec(spec)
-    mod._PLAIN = True
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return load_plain(__name__, __file__)

@@ -1,0 +1,94 @@
+"""How the fusion kernels (:mod:`.decoupled_kernel`, :mod:`.kernels`) are compiled, or not.
+
+A kernel module is scalar code written once. Imported normally, its functions are compiled by
+``numba.njit(cache=True)`` (machine code, cached on disk next to the source); loaded again by
+:func:`load_plain`, the same source runs as plain Python, sample by sample, for tests and
+debugging; without numba installed it runs as plain Python too (slow, still correct).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+import threading
+
+
+def decorator(plain: bool):
+    """``(jit, jit_loop, compiled)``: the decorators a kernel module applies to its functions, and
+    whether they compile. ``jit_loop`` is for the batch loops: they release the GIL while they run
+    (``nogil``), so the dashboard and the readers go on meanwhile. The per-sample functions keep it:
+    a call that releases the GIL must take it back afterwards and waits, on a busy process, for
+    whichever thread got it (up to the 5 ms switch interval: measured as the live path's p99)."""
+    numba = None
+    if not plain:
+        try:
+            import numba
+        except ImportError:  # pragma: no cover - numba is a dependency; plain Python still works
+            numba = None
+    if numba is None:
+        return (lambda f: f), (lambda f: f), False
+    # error_model="numpy": a division by zero gives inf/NaN (caught by the filters' finiteness checks)
+    # instead of raising inside the compiled loop.
+    return (numba.njit(cache=True, error_model="numpy"), numba.njit(cache=True, nogil=True, error_model="numpy"),
+            True)
+
+
+def load_plain(name: str, path: str):
+    """The kernel module ``name`` (source file ``path``) loaded again as plain Python."""
+    plain = name + "_reference"
+    if plain in sys.modules:
+        return sys.modules[plain]
+    spec = importlib.util.spec_from_file_location(plain, path)
+    mod = importlib.util.module_from_spec(spec)
+    mod._PLAIN = True
+    sys.modules[plain] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+class Warmer:
+    """A kernel module for per-sample calls that never waits for the compiler.
+
+    The first call of a compiled function loads it from numba's on-disk cache (milliseconds) or,
+    the first time after an install, compiles it (the default filter's one-sample step: ~15 s on
+    a 2-core machine). A live session must not freeze for that: :meth:`module` gives the plain
+    Python module (the same source: same state layout, same results to rounding) until a
+    background thread has called ``warm(compiled)``, and the compiled module from then on.
+    """
+
+    def __init__(self, compiled, plain, warm) -> None:
+        self.compiled = compiled
+        self.plain = plain
+        self.ready = threading.Event()
+        self.error: BaseException | None = None
+        name = f"ahrs-viz-warm-{getattr(compiled, '__name__', 'kernel')}"
+        self._thread = threading.Thread(target=self._warm, args=(warm,), name=name, daemon=True)
+        self._thread.start()
+
+    def _warm(self, warm) -> None:
+        try:
+            warm(self.compiled)
+        except BaseException as e:  # pragma: no cover - then the plain module stays (slow, still correct)
+            self.error = e
+            return
+        self.ready.set()
+
+    def module(self):
+        return self.compiled if self.ready.is_set() else self.plain
+
+    def wait(self, timeout: float | None = None) -> bool:
+        return self.ready.wait(timeout)
+
+
+_warmers: dict[str, Warmer] = {}
+_warmers_lock = threading.Lock()
+
+
+def warmer(compiled, plain, warm, start: bool = True) -> Warmer | None:
+    """The process's one :class:`Warmer` of a kernel module, started on the first request with
+    ``start`` (None before that when ``start`` is False)."""
+    with _warmers_lock:
+        w = _warmers.get(compiled.__name__)
+        if w is None and start:
+            w = _warmers[compiled.__name__] = Warmer(compiled, plain, warm)
+        return w
