@@ -60,7 +60,8 @@ def check(name, samples, use_mag=True):
 
     f._step = watched
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # overflow inside a step on 1e300 is expected
+        # Overflow inside a step on 1e300 is expected; it is flagged, never a warning on the terminal.
+        warnings.simplefilter("error", RuntimeWarning)
         for t, g, a, m in samples:
             q = f.update(t, np.full(3, np.nan) if g is None else g, a, m)
             assert np.all(np.isfinite(q)) and abs(np.linalg.norm(q) - 1.0) < 1e-6, (name, t, g, a, m, q)
@@ -92,7 +93,7 @@ def test_run_over_arrays_agrees_with_the_per_sample_loop_on_bad_input(name):
     samples = rows(lambda: np.array([ODD[rng.integers(len(ODD))] for _ in range(3)]), 3000, rng)
     t, g, a, m = _arrays(samples)
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
+        warnings.simplefilter("error", RuntimeWarning)  # (as above)
         f = fusion.create(name)
         loop = np.array([f.update(t[i], g[i], a[i], m[i]) for i in range(len(t))])
         batch = fusion.create(name).run(t, g, a, m)

@@ -178,8 +178,11 @@ class Filter:
             f.reason = gap_reason(dt)
             dt = 0.0
         try:
-            self._step(dt, gyr, acc if acc_ok else None, mag if mag_ok else None)
-            broken = _broken(self._attitude())
+            # Overflow on absurd but finite input is caught below as a broken state and flagged: no
+            # RuntimeWarning on the user's terminal for it.
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                self._step(dt, gyr, acc if acc_ok else None, mag if mag_ok else None)
+                broken = _broken(self._attitude())
         except (ArithmeticError, ValueError) as e:  # absurd but finite input (math.sin(inf), a singular matrix)
             broken = f"{type(e).__name__} in the step"
         if not acc_ok:
