@@ -461,58 +461,70 @@ class RestBiasLearner:
         self.periods = 0  # still periods that gave a bias
         self.calibrating = False
         self._win: collections.deque = collections.deque()
-        self._sum = np.zeros(12)  # window: Σω, Σω², Σf, Σf²
-        self._period = np.zeros(4)  # current still period: n, Σω
+        self._sum = [0.0] * 12  # window: Σω, Σω², Σf, Σf²
+        self._period = [0.0] * 4  # current still period: n, Σω
         self._period_t0 = math.nan
         self._counted = False
 
     def _clear_window(self) -> None:
         self._win.clear()
-        self._sum[:] = 0.0
+        self._sum[:] = [0.0] * 12
 
     def _end_period(self) -> None:
-        self._period[:] = 0.0
+        self._period[:] = [0.0] * 4
         self._period_t0 = math.nan
         self._counted = False
         self.calibrating = False
 
     def feed(self, t: float, gyr, acc, speed: float | None = None) -> bool:
         """One sample (rad/s, m/s², m/s); returns whether it is calibrating (measuring a still period)."""
-        gyr = np.asarray(gyr, dtype=float)
-        acc = np.asarray(acc, dtype=float)
-        if not (np.all(np.isfinite(gyr)) and np.all(np.isfinite(acc)) and math.isfinite(t)) or \
-                (self._win and t <= self._win[-1][0]) or (speed is not None and abs(speed) >= LEARN_MAX_SPEED):
+        # Scalar Python, not numpy: every recording's sample passes here, and numpy's per-call cost on
+        # three-element arrays made this half the decoding time of an hour-long recording.
+        t = float(t)
+        g0, g1, g2 = float(gyr[0]), float(gyr[1]), float(gyr[2])
+        a0, a1, a2 = float(acc[0]), float(acc[1]), float(acc[2])
+        win = self._win
+        if not math.isfinite(g0 * g0 + g1 * g1 + g2 * g2 + a0 * a0 + a1 * a1 + a2 * a2 + t) or (win and t <= win[-1][0]) or \
+                (speed is not None and abs(speed) >= LEARN_MAX_SPEED):
             self._clear_window()
             self._end_period()
             return False
-        x = np.concatenate([gyr, gyr * gyr, acc, acc * acc])
-        self._win.append((float(t), x, gyr))
-        self._sum += x
-        while len(self._win) > 2 and self._win[-1][0] - self._win[1][0] >= self.window_s:
-            self._sum -= self._win.popleft()[1]
-        n = len(self._win)
+        x = (g0, g1, g2, g0 * g0, g1 * g1, g2 * g2, a0, a1, a2, a0 * a0, a1 * a1, a2 * a2)
+        win.append((t, x))
+        S = self._sum
+        for k in range(12):
+            S[k] += x[k]
+        while len(win) > 2 and t - win[1][0] >= self.window_s:
+            old = win.popleft()[1]
+            for k in range(12):
+                S[k] -= old[k]
+        n = len(win)
         still = False
-        if n >= 3 and self._win[-1][0] - self._win[0][0] >= self.window_s:
-            m = self._sum / n
-            var_g = m[3:6] - m[0:3] ** 2
-            var_a = m[9:12] - m[6:9] ** 2
-            still = bool(np.all(var_g < self.gyr_std ** 2) and np.all(var_a < self.acc_std ** 2)
-                         and np.linalg.norm(m[0:3]) < self.max_bias
-                         and abs(np.linalg.norm(m[6:9]) - self.g) < self.g_tolerance * self.g)
+        if n >= 3 and t - win[0][0] >= self.window_s:
+            m = [v / n for v in S]
+            vg, va = self.gyr_std ** 2, self.acc_std ** 2
+            still = (all(m[3 + k] - m[k] ** 2 < vg for k in range(3))
+                     and all(m[9 + k] - m[6 + k] ** 2 < va for k in range(3))
+                     and math.sqrt(m[0] ** 2 + m[1] ** 2 + m[2] ** 2) < self.max_bias
+                     and abs(math.sqrt(m[6] ** 2 + m[7] ** 2 + m[8] ** 2) - self.g) < self.g_tolerance * self.g)
         if not still:
             self._end_period()
             return False
-        if self._period[0] == 0.0:  # a new still period starts with the whole still window
-            self._period[0] = n
-            self._period[1:4] = sum(w[2] for w in self._win)
-            self._period_t0 = self._win[0][0]
+        P = self._period
+        if P[0] == 0.0:  # a new still period starts with the whole still window
+            P[0] = float(n)
+            for k in range(3):
+                P[1 + k] = sum(w[1][k] for w in win)
+            self._period_t0 = win[0][0]
         else:
-            self._period[0] += 1.0
-            self._period[1:4] += gyr
+            P[0] += 1.0
+            P[1] += g0
+            P[2] += g1
+            P[3] += g2
         self.calibrating = True
-        lasted = float(t) - self._period_t0
+        lasted = t - self._period_t0
         if lasted >= self.min_rest_s:
-            self.bias = self._period[1:4] / self._period[0]
+            self.bias = np.array([P[1] / P[0], P[2] / P[0], P[3] / P[0]])
             self.bias_rest_s = lasted
             if not self._counted:
                 self.periods += 1
