@@ -246,7 +246,8 @@ def read_recording(path: str | Path) -> Recording:
             if bad <= 20:
                 warnings.append(f"{path}:{lineno}: skipped a damaged entry")
             continue
-        entries.append(Entry(t, kind, unescape(parts[2]) if len(parts) > 2 else b""))
+        payload = parts[2] if len(parts) > 2 else b""
+        entries.append(Entry(t, kind, unescape(payload) if b"\\" in payload else payload))  # no escape: as is
     if tail:
         last = len(lines) + 1
         warnings.append(
@@ -280,30 +281,78 @@ def recording_device(rec: Recording, config=None, calibrated: bool = True):
     return Device(rec.protocol, profile, explicit=profile is not None, calibrated=calibrated)
 
 
-def load_recording(path: str | Path, config=None, calibrated: bool = True) -> ImuData:
+def load_recording(path: str | Path, config=None, calibrated: bool = True, bulk: bool = True) -> ImuData:
     """Decode a recording into :class:`ImuData` with the decoder its header names.
 
     ``config`` is a device profile that overrides the one stored in the recording. The lines go
     through the same decoder and calibration stage as live (:class:`ahrs_viz.sensors.device.Device`),
     so the samples are the ones the live session fused; ``calibrated=False`` leaves out the
     calibration stage (the decoder's own output, which calibrations are fitted from).
+
+    ``bulk``: where the decoder has a bulk path (raw), runs of lines in its plain form are decoded
+    and calibrated as arrays (:meth:`Device.feed_rows`) and every other line (identification,
+    comments, damage, nan) goes through :meth:`Device.feed` in its place, so the result is the same
+    to the bit as ``bulk=False``, which feeds every line (tests/test_recording_bulk.py).
     """
     rec = read_recording(path)
     device = recording_device(rec, config, calibrated)
     decoder = device.decoder
-    samples = []
+    lines = list(rec.device_lines())
+    ok = values = None
+    if bulk and hasattr(decoder, "bulk_values"):
+        ok, values = decoder.bulk_values([e.payload for e in lines])
+    parts = []  # (t, gyr, acc, mag, temp) arrays in the file's order
+    samples = []  # the per-line samples not stacked into parts yet
     t_host = []  # each sample's host receive time: what a GPS recording beside it is timed by
     bad_at = []  # (index of the next sample, why) of each line the decoder rejected (a replay marks them)
-    for e in rec.device_lines():
+    n = 0
+
+    def stack():
+        if samples:
+            d = ImuData.from_samples(samples)
+            nan3 = np.full((len(d), 3), np.nan)
+            parts.append((d.t, d.gyr, d.acc, nan3 if d.mag is None else d.mag,
+                          np.full(len(d), np.nan) if d.temp is None else d.temp, d.mag is not None, d.temp is not None))
+            samples.clear()
+
+    def feed(e: Entry) -> None:
+        nonlocal n
         result = device.feed(e.payload, e.t)
         if result.sample is not None:
             samples.append(result.sample)
             t_host.append(e.t)
+            n += 1
         elif result.bad is not None:
-            bad_at.append((len(samples), result.bad))
-    if not samples:
+            bad_at.append((n, result.bad))
+
+    if ok is None:
+        for e in lines:
+            feed(e)
+    else:
+        edges = np.flatnonzero(np.diff(np.concatenate(([0], ok.view(np.int8), [0]))))
+        i = row = 0
+        for start, end in zip(edges[0::2].tolist(), edges[1::2].tolist()):
+            for e in lines[i:start]:
+                feed(e)
+            stack()
+            t, gyr, acc, mag, temp = device.feed_rows(values[row:row + end - start])
+            parts.append((t, gyr, acc, mag, temp, True, bool(np.isfinite(temp).any())))
+            t_host.extend(e.t for e in lines[start:end])
+            n += end - start
+            row += end - start
+            i = end
+        for e in lines[i:]:
+            feed(e)
+    if not n:
         raise FormatError(f"{rec.path}: no samples could be decoded ({decoder.bad} bad lines)")
-    data = ImuData.from_samples(samples)
+    if not parts:
+        data = ImuData.from_samples(samples)
+    else:
+        stack()
+        t, gyr, acc, mag, temp, has_mag, has_temp = zip(*parts)
+        data = ImuData(t=np.concatenate(t), gyr=np.concatenate(gyr), acc=np.concatenate(acc),
+                       mag=np.concatenate(mag) if any(has_mag) else None,
+                       temp=np.concatenate(temp) if any(has_temp) else None)
     data.meta.update(
         format="recording",
         path=str(rec.path),

@@ -532,6 +532,47 @@ class RestBiasLearner:
         return True
 
 
+    def feed_run(self, t, gyr, acc) -> np.ndarray:
+        """:meth:`feed` for every row of ``t`` (n,), ``gyr``, ``acc`` (n, 3) in order (no speed), compiled
+        (:mod:`.learner_kernel`: bit for bit the same); returns each gyro reading minus the bias known
+        after it, as the calibration stage applies it. The learner's state ends as after n feeds."""
+        import sys
+
+        from . import learner_kernel as kern
+
+        n = len(t)
+        if n == 0:
+            return np.empty((0, 3))
+        old = list(self._win)
+        cap = len(old) + n
+        win_t, win_x = np.empty(cap), np.empty((cap, 12))
+        for j, (tj, xj) in enumerate(old):
+            win_t[j], win_x[j] = tj, xj
+        st = np.array([self._period_t0, float(self._counted), float(self.calibrating), self.bias_rest_s,
+                       float(self.periods), 0.0 if self.bias is None else 1.0,
+                       *((math.nan,) * 3 if self.bias is None else self.bias)])
+        P = np.array([self.window_s, self.gyr_std ** 2, self.acc_std ** 2, self.min_rest_s, self.max_bias,
+                      self.g_tolerance, self.g, 2.0])
+        S, period = np.array(self._sum), np.array(self._period)
+        out = np.empty((n, 3))
+        head, tail = kern.learn(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(gyr, dtype=float),
+                                np.ascontiguousarray(acc, dtype=float), P, win_t, win_x, 0, len(old), S, period, st,
+                                sys.version_info >= (3, 12), out)
+        self._win = collections.deque((float(win_t[j]), tuple(float(v) for v in win_x[j])) for j in range(head, tail))
+        self._sum[:] = [float(v) for v in S]
+        self._period[:] = [float(v) for v in period]
+        self._period_t0 = float(st[kern.T0])
+        self._counted = bool(st[kern.COUNTED])
+        self.calibrating = bool(st[kern.CALIBRATING])
+        self.bias_rest_s = float(st[kern.REST_S])
+        self.periods = int(st[kern.PERIODS])
+        if st[kern.HAS_BIAS]:
+            b = st[kern.BIAS:kern.BIAS + 3]
+            if self.bias is None or not np.array_equal(b, self.bias):
+                self.bias = b.copy()
+        return out
+
+
 def fit_gyro_bias(t, gyr, acc, temp=None, *, rest: np.ndarray | None = None, temp_ref_c: float | None = None,
                   min_temp_span_c: float = MIN_TEMP_SPAN_C, **rest_options) -> GyroCalibration:
     """Gyro bias from the still periods (found by :func:`detect_rest` unless ``rest`` is given).

@@ -103,6 +103,28 @@ class CalibrationStage:
                           mag=None if s.mag is None else M @ s.mag,
                           device_q=None if s.device_q is None else rot.remap_attitude(s.device_q, M))
 
+    def apply_run(self, t, gyr, acc, mag, temp):
+        """:meth:`apply` for a run of samples with every part but the attitude: ``t`` (n,), ``gyr``,
+        ``acc``, ``mag`` (n, 3), ``temp`` (n,, NaN: none). Returns ``(gyr, acc, mag)`` bit for bit as
+        :meth:`apply` gives them row by row: the products are numpy's row-by-row matrix-vector ones
+        (``matmul`` over a stack of rows), not a matrix product, whose sums may round differently."""
+        cal = self.calibration
+        if cal.gyro is not None:
+            has_temp = np.isfinite(temp)
+            b = cal.gyro.bias_at(np.where(has_temp, temp, np.nan))  # rows without a temperature get ``bias``
+            gyr = np.asarray(gyr, dtype=float) - np.where(has_temp[:, None], b, np.array(cal.gyro.bias))
+        if cal.accel is not None:
+            acc = cal.accel.apply(acc)
+        if cal.mag is not None:
+            x = np.ascontiguousarray(np.asarray(mag, dtype=float) - cal.mag.h)
+            mag = np.matmul(x[:, None, :], cal.mag.S.T)[:, 0, :]
+        if self.learner is not None:
+            gyr = self.learner.feed_run(t, gyr, acc)
+        M = self.mounting
+        if M is None:
+            return gyr, acc, mag
+        return tuple(np.matmul(M, np.ascontiguousarray(v)[:, :, None])[:, :, 0] for v in (gyr, acc, mag))
+
 
 class Device:
     """``protocol`` read with ``profile``. ``explicit``: the user chose the profile; otherwise a raw
@@ -134,6 +156,14 @@ class Device:
         if r.sample is not None:
             r = r._replace(sample=self.calibration.apply(r.sample))
         return r
+
+    def feed_rows(self, values: np.ndarray):
+        """:meth:`feed` for a run of lines its decoder's ``bulk_values`` read (raw: no identification
+        line among them, so the profile stays): ``(t, gyr, acc, mag, temp)`` arrays of the calibrated
+        samples, temp NaN where none."""
+        t, gyr, acc, mag, temp = self.decoder.decode_rows(values)
+        gyr, acc, mag = self.calibration.apply_run(t, gyr, acc, mag, temp)
+        return t, gyr, acc, mag, temp
 
     def _check_announced(self, announced: dict) -> None:
         board = announced.get("board")

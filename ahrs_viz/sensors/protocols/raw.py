@@ -23,16 +23,23 @@ accepted for a value the device could not read; such a sample is passed on and t
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
 from ...samples import ImuSample
-from .base import Decoder, LineResult, parse_numbers
+from .base import _NUMBER, MAX_ABS, Decoder, LineResult, parse_numbers
 from .sketch import SketchUnits
 
 PREFIX = b"$RAW,"
 ID_PREFIX = b"#ahrs-viz-raw"
 ID_INTERVAL = 2.0  # s between identification lines (firmware and fake device)
+
+
+# A line the bulk path reads (RawDecoder.bulk_values): $RAW, then 10 or 11 fields, each a number
+# parse_numbers reads with float(); nothing else (no nan, no spaces): every other line goes to _decode.
+_CANONICAL = re.compile(rb"\$RAW,%s(?:,%s){9,10}" % (_NUMBER.pattern, _NUMBER.pattern))
+_CANONICAL_LINES = re.compile(rb"^\$RAW,%s(?:,%s){9,10}$" % (_NUMBER.pattern, _NUMBER.pattern), re.M)
 
 
 def parse_id(line: bytes) -> dict[str, str]:
@@ -94,6 +101,54 @@ class RawDecoder(Decoder):
         else:
             gyr, acc, mag = v[0:3], v[3:6], v[6:9]
         return LineResult(ImuSample(t=t_ms / 1000.0, gyr=gyr, acc=acc, mag=mag, temp=temp))
+
+    # -- the bulk path (a recording's lines in one go; Device.feed_rows): the same values as _decode
+
+    def canonical(self, lines: list[bytes]) -> np.ndarray:
+        """Which of ``lines`` the bulk path reads as :meth:`_decode` would: ``$RAW`` lines of 10 or 11
+        numbers within ``max_line_length``, every value within :data:`MAX_ABS` (checked by
+        :meth:`bulk_values`). Whatever else a line is, it goes through :meth:`feed`."""
+        ok = np.fromiter((len(x) <= self.max_line_length for x in lines), bool, len(lines))
+        text = b"\n".join(lines)
+        if ok.all() and text.count(b"\n") == len(lines) - 1 and \
+                len(_CANONICAL_LINES.findall(text)) == len(lines):  # the common case: every line
+            return ok
+        return ok & np.fromiter((_CANONICAL.fullmatch(x) is not None for x in lines), bool, len(lines))
+
+    def bulk_values(self, lines: list[bytes]) -> tuple[np.ndarray, np.ndarray]:
+        """``(ok, values)``: which lines the bulk path reads, and their numbers (one row of t_ms, nine
+        values and the temperature each; NaN where a line has none) parsed as :func:`parse_numbers`
+        does (numpy's text parser rounds as ``float()``: both are David Gay's correctly rounded
+        conversion). A line with a value beyond :data:`MAX_ABS` is left to :meth:`feed`."""
+        ok = self.canonical(lines)
+        rows = [x[len(PREFIX):] if x.count(b",") == 11 else x[len(PREFIX):] + b",nan"
+                for x, good in zip(lines, ok) if good]
+        values = np.fromstring(b",".join(rows), sep=",") if rows else np.empty(0)
+        if values.size != 11 * len(rows):
+            raise AssertionError("the bulk parse of $RAW lines lost a value")  # canonical() forbids it
+        values = values.reshape(len(rows), 11)
+        inside = np.all(np.abs(values[:, :10]) <= MAX_ABS, axis=1)
+        if not inside.all():
+            ok[np.flatnonzero(ok)[~inside]] = False
+            values = values[inside]
+        temp = values[:, 10]
+        values[:, 10] = np.where(np.abs(temp) <= MAX_ABS, temp, np.nan)
+        return ok, values
+
+    def decode_rows(self, values: np.ndarray):
+        """:meth:`_decode` for rows of :meth:`bulk_values`: ``(t, gyr, acc, mag, temp)`` arrays, and
+        the counters go on as if each line had been fed."""
+        n = len(values)
+        self.lines += n
+        self.samples += n
+        t = values[:, 0] / 1000.0
+        v = values[:, 1:10]
+        if self.counts:
+            u = self.units
+            gyr, acc, mag = u.gyro(v[:, 0:3], u.offsets[0:3]), u.accel(v[:, 3:6], u.offsets[3:6]), u.mag(v[:, 6:9])
+        else:
+            gyr, acc, mag = v[:, 0:3].copy(), v[:, 3:6].copy(), v[:, 6:9].copy()
+        return t, gyr, acc, mag, values[:, 10].copy()
 
 
 def encode(t: float, gyr, acc, mag, temp: float | None = None) -> bytes:
