@@ -26,6 +26,7 @@ Appending costs one short write; the writer flushes at least every 0.25 s. A fil
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import json
 import re
 import time
@@ -68,6 +69,10 @@ class Entry(NamedTuple):
     t: float  # s since the recording's start
     kind: str  # L, B or E
     payload: bytes  # the device line (L, B) or the event text (E)
+
+
+_KIND = {k.encode(): k for k in KINDS}
+_entry = functools.partial(tuple.__new__, Entry)  # Entry(t, kind, payload) without the Python-level __new__
 
 
 @dataclass
@@ -238,16 +243,14 @@ def read_recording(path: str | Path) -> Recording:
         parts = raw.split(b" ", 2)
         try:
             t = float(parts[0])
-            kind = parts[1].decode("ascii")
-            if kind not in KINDS:
-                raise ValueError(kind)
-        except (ValueError, IndexError, UnicodeDecodeError):
+            kind = _KIND[parts[1]]
+        except (ValueError, IndexError, KeyError):
             bad += 1
             if bad <= 20:
                 warnings.append(f"{path}:{lineno}: skipped a damaged entry")
             continue
         payload = parts[2] if len(parts) > 2 else b""
-        entries.append(Entry(t, kind, unescape(payload) if b"\\" in payload else payload))  # no escape: as is
+        entries.append(_entry((t, kind, unescape(payload) if b"\\" in payload else payload)))  # no escape: as is
     if tail:
         last = len(lines) + 1
         warnings.append(

@@ -10,7 +10,8 @@ one, stage by stage (read; inside the filter; chunking and checkpoints; errors a
 markers). Then the cost of one seek as the dashboard pays it (snapshot, view model and SVG
 instruments, the plots' window, the filter's state at the instant for the theory panel, the
 timeline's error charts over the file). The target of issue 7: ready to scrub in 3 s or less for
-one hour at 100 Hz with the default filter.
+one hour at 100 Hz with the default filter. And the recording's decoding, in bulk (the default)
+beside the per-line path it must equal.
 """
 
 from __future__ import annotations
@@ -124,6 +125,22 @@ def seek_costs(path: Path, filters: list[str], seeks: int = 40) -> None:
     print(f"  {'error charts over the whole file':<40} {1000 * charts:7.2f} ms   ({len(svg) / 1000:.0f} kB of SVG)")
 
 
+def decode_costs(path: Path) -> dict[str, float]:
+    """The bulk path against the per-line one (every line through Device.feed) in this process."""
+    from ahrs_viz import recording
+
+    out = {}
+    t0 = time.perf_counter()
+    rec = recording.read_recording(path)
+    out["read_recording (the entries)"] = time.perf_counter() - t0
+    for name, bulk in (("bulk (default)", True), ("per line (bulk=False)", False)):
+        t0 = time.perf_counter()
+        recording.load_recording(path, bulk=bulk)
+        out[f"load_recording, {name}"] = time.perf_counter() - t0
+    del rec
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=1.0)
@@ -141,6 +158,9 @@ def main() -> int:
         fresh = min(fresh_process(path, filters) for _ in range(2))
         st = stages(path, filters)
         print(f"{kind:<12} {path.stat().st_size / 1e6:7.1f} {fresh:13.2f}s {st['total']:10.2f}s")
+    print(f"\ndecoding the recording (load_recording, in process, {paths['recording'].name}):")
+    for k, v in decode_costs(paths["recording"]).items():
+        print(f"  {k:<40} {v:6.3f} s")
     print("\nwhere the time goes (in process, csv):")
     for k, v in stages(paths["csv"], filters).items():
         print(f"  {k:<40} {v:6.3f} s")

@@ -200,6 +200,25 @@ def test_canonical_lines_are_exactly_what_the_decoder_reads_without_fuss():
         assert s.temp is None or s.temp == temp[j]
 
 
+
+def test_the_compiled_line_check_is_the_regular_expression():
+    """raw_kernel's state machine says canonical exactly where ``$RAW,N(,N){9,10}`` matches (and the
+    line is short enough): on mutated device lines and on random strings of number characters."""
+    rng = random.Random(2)
+    mut = Mutator(random.Random(3))
+    base = streams(3.0, seed=2)["raw-si"]
+    lines = [mut.mutate(x, base[i - 1]) for i, x in enumerate(base)] + base
+    alphabet = b"0123456789+-.eE,x "
+    for _ in range(20000):
+        fields = [bytes(rng.choice(alphabet[:15]) for _ in range(rng.choice([0, 1, 1, 2, 3, 5])))
+                  for _ in range(rng.choice([9, 10, 10, 11, 11, 12]))]
+        lines.append(b"$RAW," + b",".join(fields) if rng.random() < 0.95 else bytes(rng.choice(alphabet) for _ in range(12)))
+    lines += [b"", b"$RAW,", b"$RAW,1,2,3,4,5,6,7,8,9,1" + b"0" * 500, b"$RAW,1,2,3,4,5,6,7,8,9,1" + b"0" * 486]
+    want = np.array([len(x) <= 512 and raw._CANONICAL.fullmatch(x) is not None for x in lines])
+    got = raw.RawDecoder().canonical(lines)
+    assert 1000 < want.sum() < len(lines) - 1000
+    assert np.array_equal(got, want), [lines[i] for i in np.flatnonzero(got != want)[:5]]
+
 def test_learner_run_is_feed_to_the_bit_across_chunks_resets_and_backwards_time():
     rng = np.random.default_rng(4)
     n = 4000

@@ -39,7 +39,6 @@ ID_INTERVAL = 2.0  # s between identification lines (firmware and fake device)
 # A line the bulk path reads (RawDecoder.bulk_values): $RAW, then 10 or 11 fields, each a number
 # parse_numbers reads with float(); nothing else (no nan, no spaces): every other line goes to _decode.
 _CANONICAL = re.compile(rb"\$RAW,%s(?:,%s){9,10}" % (_NUMBER.pattern, _NUMBER.pattern))
-_CANONICAL_LINES = re.compile(rb"^\$RAW,%s(?:,%s){9,10}$" % (_NUMBER.pattern, _NUMBER.pattern), re.M)
 
 
 def parse_id(line: bytes) -> dict[str, str]:
@@ -108,12 +107,18 @@ class RawDecoder(Decoder):
         """Which of ``lines`` the bulk path reads as :meth:`_decode` would: ``$RAW`` lines of 10 or 11
         numbers within ``max_line_length``, every value within :data:`MAX_ABS` (checked by
         :meth:`bulk_values`). Whatever else a line is, it goes through :meth:`feed`."""
-        ok = np.fromiter((len(x) <= self.max_line_length for x in lines), bool, len(lines))
-        text = b"\n".join(lines)
-        if ok.all() and text.count(b"\n") == len(lines) - 1 and \
-                len(_CANONICAL_LINES.findall(text)) == len(lines):  # the common case: every line
-            return ok
-        return ok & np.fromiter((_CANONICAL.fullmatch(x) is not None for x in lines), bool, len(lines))
+        from . import raw_kernel
+
+        if not raw_kernel.COMPILED:  # pragma: no cover - numba is a dependency
+            return np.fromiter((len(x) <= self.max_line_length and _CANONICAL.fullmatch(x) is not None
+                                for x in lines), bool, len(lines))
+        lengths = np.fromiter(map(len, lines), np.int64, len(lines))
+        starts = np.zeros(len(lines), np.int64)
+        np.cumsum(lengths[:-1], out=starts[1:])
+        out = np.empty(len(lines), bool)
+        raw_kernel.canonical(np.frombuffer(b"".join(lines), np.uint8), starts, lengths, self.max_line_length,
+                             raw_kernel.PREFIX, out)
+        return out
 
     def bulk_values(self, lines: list[bytes]) -> tuple[np.ndarray, np.ndarray]:
         """``(ok, values)``: which lines the bulk path reads, and their numbers (one row of t_ms, nine
