@@ -42,10 +42,6 @@ SKIPPED_REASON = "gyroscope or time not finite: sample skipped"
 ACC_UNUSABLE_REASON = "accelerometer not usable"
 
 
-def broken_reason(why: str) -> str:
-    return f"{why}: re-initialising"
-
-
 def gap_reason(dt: float) -> str:
     return f"dt of {dt:.3g} s not integrated"
 
@@ -191,12 +187,16 @@ class Filter:
         if not mag_ok:
             f.mag_ignored = True
         if broken:
-            # Numerical breakdown cannot be repaired in place: start again from the next sample.
-            self._reset_state()
-            self.initialised = False
-            f.initialising = True
-            f.reason = broken_reason(broken)
+            self._restart(broken)
         return self.quaternion
+
+    def _restart(self, why: str) -> None:
+        """After a broken state (``why``, from :func:`_broken`): numerical breakdown cannot be repaired
+        in place, so start again from the next usable sample, flagged."""
+        self._reset_state()
+        self.initialised = False
+        self.flags.initialising = True
+        self.flags.reason = f"{why}: re-initialising"
 
     def run(self, t, gyr, acc, mag=None) -> np.ndarray:
         """The attitude after every sample, (N, 4); the same as calling :meth:`update` in a loop."""

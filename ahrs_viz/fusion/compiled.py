@@ -18,7 +18,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .base import ACC_UNUSABLE_REASON, SKIPPED_REASON, _broken, broken_reason, gap_reason
+from .base import ACC_UNUSABLE_REASON, SKIPPED_REASON, _broken, gap_reason
 
 
 def kernels():
@@ -86,10 +86,7 @@ class CompiledRun:
                                           speed if has_speed else None)  # re-initialises
                 j += 1
             elif code == K.BROKEN:
-                self._reset_state()
-                self.initialised = False
-                self.flags.initialising = True
-                self.flags.reason = broken_reason(_broken(out[j - 1]) or "state became non-finite")
+                self._restart(_broken(out[j - 1]) or "state became non-finite")
                 out[j - 1] = self.quaternion
             i = j
         if has_speed and n:

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import DEFAULT_MAX_DT, Filter, Flags, _broken, broken_reason, param
+from .base import DEFAULT_MAX_DT, Filter, Flags, _broken, param
 
 DEG = math.pi / 180.0
 
@@ -235,10 +235,7 @@ class DecoupledFilter(Filter):
                 out[j] = self.update(t[j], gyr[j], acc[j], mag[j] if has_mag else None)  # re-initialises
                 j += 1
             elif code == K.BROKEN:
-                self._reset_state()
-                self.initialised = False
-                self.flags.initialising = True
-                self.flags.reason = broken_reason(_broken(out[j - 1]) or "state became non-finite")
+                self._restart(_broken(out[j - 1]) or "state became non-finite")
                 out[j - 1] = self.quaternion
             i = j
         return out
