@@ -240,3 +240,24 @@ def test_learner_run_is_feed_to_the_bit_across_chunks_resets_and_backwards_time(
     assert same_bits(got, want)
     assert_same_learner(run, ref)
     assert ref.periods >= 2
+
+
+def test_a_new_still_periods_sums_are_pythons_sum_on_this_interpreter():
+    """The kernel's port of ``sum()`` (plain from 3.11, compensated from 3.12 on) against the built-in,
+    on sums that cancel, overflow or hold signed zeros (checked by hand on 3.11, 3.12 and 3.13)."""
+    import sys
+
+    from ahrs_viz.sensors import learner_kernel
+
+    rng = random.Random(5)
+    for i in range(600):
+        n = rng.randrange(1, 120)
+        pick = [lambda: rng.gauss(0, 1) * 10 ** rng.randrange(-5, 5),
+                lambda: rng.choice([1e16, -1e16, 1.0, -1.0, 3.3, 1e-300]) * rng.random(),
+                lambda: 0.01 + rng.gauss(0, 0.003),
+                lambda: rng.choice([1e308, -1e308, 1e300, 0.5, -0.0, 0.0])][i % 4]
+        xs = [pick() for _ in range(n)]
+        win = np.zeros((n + 2, 12))
+        win[1:n + 1, 4] = xs
+        got = learner_kernel._py_sum(win, 1, n + 1, 4, sys.version_info >= (3, 12))
+        assert same_bits(np.array([got]), np.array([sum(xs)])), xs
