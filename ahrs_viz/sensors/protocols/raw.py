@@ -129,8 +129,8 @@ class RawDecoder(Decoder):
         rows = [x[len(PREFIX):] if x.count(b",") == 11 else x[len(PREFIX):] + b",nan"
                 for x, good in zip(lines, ok) if good]
         values = np.fromstring(b",".join(rows), sep=",") if rows else np.empty(0)
-        if values.size != 11 * len(rows):
-            raise AssertionError("the bulk parse of $RAW lines lost a value")  # canonical() forbids it
+        if values.size != 11 * len(rows):  # canonical() rules it out; should it happen, every line goes to feed()
+            return np.zeros(len(lines), bool), np.empty((0, 11))
         values = values.reshape(len(rows), 11)
         inside = np.all(np.abs(values[:, :10]) <= MAX_ABS, axis=1)
         if not inside.all():
