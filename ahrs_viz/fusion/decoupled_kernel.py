@@ -26,7 +26,8 @@ import math
 
 import numpy as np
 
-from .jit import decorator, load_plain
+from .jit import (BACKWARDS, BROKEN, DONE, I_ACC_BAD, I_DT, I_GAP, I_MAG_BAD, I_SKIPPED,  # noqa: F401
+                  I_T_PREV, decorator, load_plain)
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
@@ -118,18 +119,7 @@ W_PN = 24  # 9: updated covariance
 W_PHT = 33  # 6: P Hᵀ
 N_WORK = 39
 
-# run() stop codes
-DONE = 0
-BACKWARDS = 1  # time went backwards at the returned index: the caller re-initialises
-BROKEN = 2  # the state became non-finite after the returned index - 1
-
-# last-sample flag codes (info array written by run())
-I_SKIPPED = 0
-I_GAP = 1
-I_ACC_BAD = 2
-I_MAG_BAD = 3
-I_DT = 4
-I_T_PREV = 5
+# run()'s stop codes and info slots: jit.DONE ... jit.I_T_PREV
 N_INFO = 6
 
 SQRT2 = math.sqrt(2.0)

@@ -13,6 +13,20 @@ import sys
 import threading
 
 
+# Shared by the kernel modules (kernels.py, decoupled_kernel.py) and their callers:
+# run() stop codes
+DONE = 0
+BACKWARDS = 1  # time went backwards at the returned index: the caller re-initialises
+BROKEN = 2  # the state became broken after the returned index - 1
+# the info array's slots for the last sample's flags (a module may add its own after these)
+I_SKIPPED = 0
+I_GAP = 1
+I_ACC_BAD = 2
+I_MAG_BAD = 3
+I_DT = 4
+I_T_PREV = 5
+
+
 def decorator(plain: bool):
     """``(jit, jit_loop, compiled)``: the decorators a kernel module applies to its functions, and
     whether they compile. ``jit_loop`` is for the batch loops: they release the GIL while they run

@@ -27,28 +27,19 @@ import math
 
 import numpy as np
 
-from .jit import decorator, load_plain
+from .jit import (BACKWARDS, BROKEN, DONE, I_ACC_BAD, I_DT, I_GAP, I_MAG_BAD, I_SKIPPED,  # noqa: F401
+                  I_T_PREV, decorator, load_plain)
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
 
-# run() stop codes (as decoupled_kernel)
-DONE = 0
-BACKWARDS = 1  # time went backwards at the returned index: the caller re-initialises
-BROKEN = 2  # the state became non-finite after the returned index - 1
 
 # what rules() says about one sample
 SKIP = 0
 STEP = 1
 BACK = 2
 
-# info array: the last sample's flags
-I_SKIPPED = 0
-I_GAP = 1
-I_ACC_BAD = 2
-I_MAG_BAD = 3
-I_DT = 4
-I_T_PREV = 5
+# info array: the last sample's flags (jit.I_SKIPPED ... I_T_PREV), then the reason code
 I_REASON = 6
 N_INFO = 7
 
