@@ -34,6 +34,7 @@ as long as the soak (24 h at 50x: 29 minutes) plus 3 minutes.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
 import os
 import statistics
@@ -254,6 +255,23 @@ def device_process(link: str, ready, stop) -> None:
     soak.device_process(link, 100.0, 1.0, ready, stop)
 
 
+@contextlib.contextmanager
+def fake_board(ctx):
+    """A fake raw board at 100 Hz in its own process (``ctx``: a multiprocessing context) on a
+    pseudo-terminal: yields (a temporary folder, the port's path); stopped on leaving."""
+    with tempfile.TemporaryDirectory() as tmp:
+        link = str(Path(tmp) / "tty")
+        ready, stop = ctx.Event(), ctx.Event()
+        dev = ctx.Process(target=device_process, args=(link, ready, stop), daemon=True)
+        dev.start()
+        ready.wait(120)
+        try:
+            yield tmp, link
+        finally:
+            stop.set()
+            dev.join(10)
+
+
 def live_run(n_clients: int, seconds: float) -> dict:
     import logging
 
@@ -284,12 +302,7 @@ def live_run(n_clients: int, seconds: float) -> dict:
             super()._put(sample)
 
     ctx = mp.get_context("spawn")
-    with tempfile.TemporaryDirectory() as tmp:
-        link = str(Path(tmp) / "tty")
-        ready, stop = ctx.Event(), ctx.Event()
-        dev = ctx.Process(target=device_process, args=(link, ready, stop), daemon=True)
-        dev.start()
-        ready.wait(120)
+    with fake_board(ctx) as (tmp, link):
         source = TimedSerial(link, "raw", record=Path(tmp) / "live.rec")
         pipeline = Pipeline(source, "default")
         dash = Dashboard(pipeline, host="127.0.0.1", port=0)
@@ -325,8 +338,6 @@ def live_run(n_clients: int, seconds: float) -> dict:
         cl.join(10)
         dash.stop()
         pipeline.stop()
-        stop.set()
-        dev.join(10)
     return {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)), "max": float(lat.max()),
             "n": len(lat), "rates": rates, "cpu": cpu, "load": load1()}
 
@@ -341,12 +352,7 @@ def bare_handoff(seconds: float) -> dict:
     import select
 
     ctx = mp.get_context("spawn")
-    with tempfile.TemporaryDirectory() as tmp:
-        link = str(Path(tmp) / "tty")
-        ready, stop = ctx.Event(), ctx.Event()
-        dev = ctx.Process(target=device_process, args=(link, ready, stop), daemon=True)
-        dev.start()
-        ready.wait(120)
+    with fake_board(ctx) as (tmp, link):
         fd = os.open(link, os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)
         q: queue.Queue = queue.Queue()
         lat: list[float] = []
@@ -386,8 +392,6 @@ def bare_handoff(seconds: float) -> dict:
         for t in threads:
             t.join(2)
         os.close(fd)
-        stop.set()
-        dev.join(10)
         wake = [float(x) for x in sleeper.communicate(timeout=30)[0].split()]
     a = np.array(lat) * 1000.0
     return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "wake_p99": wake[0],
