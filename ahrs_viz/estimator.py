@@ -34,15 +34,35 @@ def takes_speed(filt) -> bool:
     return hasattr(filt, "set_speed")
 
 
+# After a gap, samples without a magnetometer (a board that reads it every few loops) are passed
+# over, at most this many, so the re-acquired attitude has its heading from the start.
+REACQUIRE_WAIT = 8
+
+
 class Estimator:
     def __init__(self, filt) -> None:
         self.filter = filt
         self.last: np.ndarray | None = None
         self.source = FILTER  # where the last estimate came from
+        self.has_mag = False  # a sample with a magnetometer was seen
+        self._wait = 0  # samples still to pass over after a gap while none has a magnetometer
 
-    def update(self, t, gyr, acc, mag=None, device_q=None, speed=None) -> np.ndarray:
+    def update(self, t, gyr, acc, mag=None, device_q=None, speed=None, gap: bool = False) -> np.ndarray:
         """One sample. ``speed`` (m/s along body x; None: unknown) reaches a filter that takes one:
-        a sample without a speed has no centripetal correction (a stale speed is worse than none)."""
+        a sample without a speed has no centripetal correction (a stale speed is worse than none).
+        ``gap``: the device was gone before this sample (sensors/clock.py): the filter re-acquires
+        the attitude from it, as at start-up, keeping its gyro bias (:meth:`Filter.reacquire`)."""
+        if gap:
+            self.filter.reacquire()
+            self._wait = REACQUIRE_WAIT if self.has_mag else 0
+        has_mag = _finite(mag)
+        self.has_mag |= has_mag
+        if self._wait:
+            self._wait = 0 if has_mag or self.filter.initialised else self._wait - 1
+            if self._wait:
+                q = self.last if self.last is not None else self.filter.quaternion
+                self.last = q
+                return q
         if takes_speed(self.filter):
             self.filter.set_speed(0.0 if speed is None else speed)
         if _finite(gyr):
@@ -64,12 +84,39 @@ class Estimator:
         the filter takes a speed.
         """
         n = len(data)
+        gaps = [] if data.gap is None else np.flatnonzero(data.gap).tolist()
+        if gaps and gaps != [0]:  # re-acquire at each gap: run the pieces between them
+            out, from_device = np.zeros((n, 4)), np.zeros(n, dtype=bool)
+            for a, b in zip([0] + gaps, gaps + [n]):
+                if b > a:
+                    if a > 0:  # as update(gap=True): re-acquire, passing over samples without a magnetometer
+                        self.filter.reacquire()
+                        if self.has_mag and data.mag is not None:
+                            w = min(b - a, REACQUIRE_WAIT)
+                            with_mag = np.flatnonzero(np.all(np.isfinite(data.mag[a:a + w]), axis=1))
+                            skip = int(with_mag[0]) if len(with_mag) else w - 1 if w == REACQUIRE_WAIT else w
+                            out[a:a + skip] = self.last if self.last is not None else self.filter.quaternion
+                            a += skip
+                        elif self.has_mag:
+                            skip = min(b - a, REACQUIRE_WAIT - 1)
+                            out[a:a + skip] = self.last if self.last is not None else self.filter.quaternion
+                            a += skip
+                    if b > a:
+                        piece = data.slice(a, b)
+                        piece.gap = None
+                        out[a:b], from_device[a:b] = self.run(piece)
+            return out, from_device
         usable = np.all(np.isfinite(data.gyr), axis=1)
         speed = data.speed if takes_speed(self.filter) else None
         if data.device_q is None or usable.all():
             if speed is not None:
-                return self.filter.run(data.t, data.gyr, data.acc, data.mag, speed=speed), np.zeros(n, dtype=bool)
-            return self.filter.run(data.t, data.gyr, data.acc, data.mag), np.zeros(n, dtype=bool)
+                q = self.filter.run(data.t, data.gyr, data.acc, data.mag, speed=speed)
+            else:
+                q = self.filter.run(data.t, data.gyr, data.acc, data.mag)
+            self.has_mag |= data.mag is not None and bool(np.all(np.isfinite(data.mag), axis=1).any())
+            if n:
+                self.last = q[-1]
+            return q, np.zeros(n, dtype=bool)
         out = np.empty((n, 4))
         from_device = np.zeros(n, dtype=bool)
         mag = data.mag

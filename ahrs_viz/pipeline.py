@@ -205,7 +205,8 @@ class Pipeline:
         now = time.monotonic()
         with self._lock:
             speed = getattr(sample, "speed", None)
-            q = self.estimator.update(sample.t, sample.gyr, sample.acc, sample.mag, sample.device_q, speed)
+            q = self.estimator.update(sample.t, sample.gyr, sample.acc, sample.mag, sample.device_q, speed,
+                                      gap=bool(getattr(sample, "gap", False)))
             euler = rot.q_to_euler(q)
             self._arrivals.append(now)
             s = self._snapshot
@@ -227,6 +228,8 @@ class Pipeline:
                 for i, (k, c) in enumerate(self.compare.items()):
                     if takes_speed(c):
                         c.set_speed(0.0 if speed is None else speed)
+                    if getattr(sample, "gap", False):
+                        c.reacquire()
                     qc = c.update(sample.t, sample.gyr, sample.acc, sample.mag)
                     if c.initialised:  # an uninitialised filter's identity is no estimate to show
                         s.compare[k] = qc

@@ -315,7 +315,8 @@ def load_recording(path: str | Path, config=None, calibrated: bool = True, bulk:
             d = ImuData.from_samples(samples)
             nan3 = np.full((len(d), 3), np.nan)
             parts.append((d.t, d.gyr, d.acc, nan3 if d.mag is None else d.mag,
-                          np.full(len(d), np.nan) if d.temp is None else d.temp, d.mag is not None, d.temp is not None))
+                          np.full(len(d), np.nan) if d.temp is None else d.temp, d.mag is not None, d.temp is not None,
+                          np.zeros(len(d), dtype=bool) if d.gap is None else d.gap))
             samples.clear()
 
     def feed(e: Entry) -> None:
@@ -338,8 +339,8 @@ def load_recording(path: str | Path, config=None, calibrated: bool = True, bulk:
             for e in lines[i:start]:
                 feed(e)
             stack()
-            t, gyr, acc, mag, temp = device.feed_rows(values[row:row + end - start])
-            parts.append((t, gyr, acc, mag, temp, True, bool(np.isfinite(temp).any())))
+            t, gyr, acc, mag, temp, gap = device.feed_rows(values[row:row + end - start])
+            parts.append((t, gyr, acc, mag, temp, True, bool(np.isfinite(temp).any()), gap))
             t_host.extend(e.t for e in lines[start:end])
             n += end - start
             row += end - start
@@ -352,10 +353,11 @@ def load_recording(path: str | Path, config=None, calibrated: bool = True, bulk:
         data = ImuData.from_samples(samples)
     else:
         stack()
-        t, gyr, acc, mag, temp, has_mag, has_temp = zip(*parts)
+        t, gyr, acc, mag, temp, has_mag, has_temp, gap = zip(*parts)
+        gap = np.concatenate(gap)
         data = ImuData(t=np.concatenate(t), gyr=np.concatenate(gyr), acc=np.concatenate(acc),
                        mag=np.concatenate(mag) if any(has_mag) else None,
-                       temp=np.concatenate(temp) if any(has_temp) else None)
+                       temp=np.concatenate(temp) if any(has_temp) else None, gap=gap if gap.any() else None)
     data.meta.update(
         format="recording",
         path=str(rec.path),

@@ -34,6 +34,7 @@ class ImuSample(NamedTuple):
     device_q: np.ndarray | None = None  # (4,) attitude computed on the device, body -> NED
     ref_q: np.ndarray | None = None  # (4,) reference (truth) attitude, body -> NED
     speed: float | None = None  # m/s along body x (GPS ground speed, airspeed): the centripetal correction
+    gap: bool = False  # the device was gone before this sample (unplug, reset): attitude re-acquired
 
 
 @dataclass
@@ -56,6 +57,7 @@ class ImuData:
     ref_q: np.ndarray | None = None
     movement: np.ndarray | None = None
     speed: np.ndarray | None = None  # (N,) m/s along body x; NaN where unknown
+    gap: np.ndarray | None = None  # (N,) bool: a gap in the device's data before the sample
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -72,6 +74,8 @@ class ImuData:
                 setattr(self, name, np.asarray(value, dtype=float).reshape(n))
         if self.movement is not None:
             self.movement = np.asarray(self.movement, dtype=bool).reshape(n)
+        if self.gap is not None:
+            self.gap = np.asarray(self.gap, dtype=bool).reshape(n)
 
     def __len__(self) -> int:
         return len(self.t)
@@ -104,6 +108,7 @@ class ImuData:
             row(self.device_q),
             row(self.ref_q),
             None if self.speed is None or not np.isfinite(self.speed[i]) else float(self.speed[i]),
+            self.gap is not None and bool(self.gap[i]),
         )
 
     def slice(self, start: int, stop: int) -> "ImuData":
@@ -134,6 +139,7 @@ class ImuData:
 
         temps = [s.temp for s in samples]
         speeds = [s.speed for s in samples]
+        gaps = [getattr(s, "gap", False) for s in samples]
         return cls(
             t=np.array([s.t for s in samples], dtype=float),
             gyr=stack("gyr", 3, always=True),
@@ -143,5 +149,6 @@ class ImuData:
             device_q=stack("device_q", 4),
             ref_q=stack("ref_q", 4),
             speed=None if all(v is None for v in speeds) else np.array([np.nan if v is None else v for v in speeds]),
+            gap=np.array(gaps, dtype=bool) if any(gaps) else None,
             meta=dict(meta or {}),
         )

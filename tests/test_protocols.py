@@ -200,8 +200,11 @@ def test_encoders_round_trip_through_their_decoders(protocol):
     assert np.allclose(got.gyr, gyr, atol=0.01)  # a count or a printed digit
     assert np.allclose(got.acc, acc, atol=0.06)
     if protocol != "razor":  # #YPRAG carries no magnetometer
-        assert np.allclose(got.mag / np.linalg.norm(got.mag, axis=1, keepdims=True),
-                           mag / field, atol=0.02)
+        read = np.all(np.isfinite(got.mag), axis=1)
+        if protocol == "pololu":  # the sketch reads its magnetometer every 6th loop (zeros before)
+            assert np.flatnonzero(read).tolist() == list(range(5, n, 6))
+        assert np.allclose(got.mag[read] / np.linalg.norm(got.mag[read], axis=1, keepdims=True),
+                           mag[read] / field, atol=0.02)
     if got.device_q is not None:
         err = rot.quat_angle(rot.quat_multiply(got.device_q, rot.quat_conjugate(q)))
         assert np.degrees(err).max() < 0.02

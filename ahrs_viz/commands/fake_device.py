@@ -27,8 +27,15 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=None, help="with --source sim: the random seed")
     p.add_argument("--no-analogs", action="store_true", help="pololu: print !ANG: only (PRINT_ANALOGS=0)")
     p.add_argument("--dcm", action="store_true", help="pololu: append ,DCM: (PRINT_DCM=1)")
+    p.add_argument("--no-euler", action="store_true", help="pololu: no ANG: (PRINT_EULER=0: lines '!,AN:...')")
+    p.add_argument("--burst", type=float, default=0.0, metavar="MS",
+                   help="deliver the lines in chunks every MS milliseconds (an FTDI adapter: 16)")
+    p.add_argument("--stall", type=float, default=0.0, metavar="S",
+                   help="hold the lines back for S seconds every --stall-every, then deliver them at once")
+    p.add_argument("--stall-every", type=float, default=2.0, metavar="S", help="with --stall (default 2)")
     p.add_argument("--razor-mode", default="ypr", choices=("ypr", "yprag", "sensors"),
-                   help="razor: the output mode it starts in (#ot, #ox, #osct); commands switch it")
+                   help="razor: the output mode it starts in (default ypr, as firmware v1.4.2; #ot, #ox, #osct); "
+                        "commands switch it")
     p.add_argument("--garbage", type=float, default=0.0, metavar="P",
                    help="the fraction of lines followed by random bytes (0 to 1)")
     p.add_argument("--unplug-every", type=float, default=None, metavar="S", help="unplug every S seconds")
@@ -55,7 +62,7 @@ def make_encoder(protocol: str, profile, data, args):
         field = 50.0
     cls = ENCODERS[protocol]
     if protocol == "pololu":
-        return cls(profile, analogs=not args.no_analogs, dcm=args.dcm, field_ut=field)
+        return cls(profile, analogs=not args.no_analogs, dcm=args.dcm, euler=not args.no_euler, field_ut=field)
     if protocol == "razor":
         return cls(profile, mode=args.razor_mode, field_ut=field)
     return cls(profile, field_ut=field)
@@ -69,6 +76,10 @@ def run(args) -> int:
         raise UserError(f"--garbage {args.garbage}: must be between 0 and 1")
     if args.rate is not None and not 0 < args.rate <= 5000:
         raise UserError(f"--rate {args.rate}: must be between 0 and 5000 Hz")
+    if not 0.0 <= args.burst <= 1000.0:
+        raise UserError(f"--burst {args.burst}: must be between 0 and 1000 ms")
+    if not 0.0 <= args.stall < args.stall_every:
+        raise UserError(f"--stall {args.stall}: must be at least 0 and shorter than --stall-every {args.stall_every}")
     for flag, v in (("--unplug-every", args.unplug_every), ("--unplug-for", args.unplug_for)):
         if v is not None and not v > 0:
             raise UserError(f"{flag} {v}: must be greater than 0")
@@ -85,7 +96,8 @@ def run(args) -> int:
 
         rate = DECODERS[args.protocol].nominal_rate_hz
     encoder = make_encoder(args.protocol, profile, data, args)
-    fake = FakeDevice(encoder, data, args.link, rate=rate, garbage=args.garbage)
+    fake = FakeDevice(encoder, data, args.link, rate=rate, garbage=args.garbage, burst=args.burst / 1000.0,
+                      stall=args.stall, stall_every=args.stall_every)
     try:
         fake.start()
     except OSError as e:

@@ -14,6 +14,7 @@ from .. import rotation as rot
 from ..samples import ImuSample
 from . import profiles
 from .calibration import Calibration, MagCalibration, RestBiasLearner
+from .clock import clock_for
 from .protocols import LineResult, decoder_for
 
 
@@ -33,7 +34,7 @@ class CalibrationStage:
        own attitude turned into the vehicle's FRD frame.
     """
 
-    def __init__(self, profile=None, *, mag_sign=(1.0, 1.0, 1.0), mag_gain: float = 1.0,
+    def __init__(self, profile=None, *, mag_sign=(1.0, 1.0, 1.0), mag_gain=1.0,
                  mag_on_device: bool = False, learn_gyro_bias: bool = False) -> None:
         self.calibration = Calibration()
         self.mounting = None
@@ -44,7 +45,7 @@ class CalibrationStage:
         m = profile.magnetometer
         if cal.mag is None and m.min is not None and not mag_on_device:
             lo, hi = np.asarray(m.min, dtype=float), np.asarray(m.max, dtype=float)
-            r = mag_gain * (hi - lo) / 2.0
+            r = np.asarray(mag_gain, dtype=float) * (hi - lo) / 2.0
             rbar = float(np.prod(r) ** (1.0 / 3.0))
             h = np.asarray(mag_sign) * mag_gain * (hi + lo) / 2.0
             cal = dataclasses.replace(cal, mag=MagCalibration(tuple(h), tuple(map(tuple, np.diag(rbar / r))),
@@ -141,6 +142,8 @@ class Device:
         self.decoder = decoder_for(protocol, profile)
         self.profile = profile
         self.calibration = self._stage()
+        self.clock = clock_for(self.decoder, profile)
+        self._resets = 0
         self.note = ""
 
     def _stage(self) -> CalibrationStage:
@@ -154,16 +157,20 @@ class Device:
         if announced and r.sample is None and r.bad is None:
             self._check_announced(announced)
         if r.sample is not None:
-            r = r._replace(sample=self.calibration.apply(r.sample))
+            # the device's time (sensors/clock.py); a reset banner since the last sample is a gap
+            resets = getattr(self.decoder, "resets", 0)
+            t, gap = self.clock.stamp(t_host, r.sample.t, gap=resets != self._resets)
+            self._resets = resets
+            r = r._replace(sample=self.calibration.apply(r.sample._replace(t=t, gap=gap)))
         return r
 
     def feed_rows(self, values: np.ndarray):
         """:meth:`feed` for a run of lines its decoder's ``bulk_values`` read (raw: no identification
-        line among them, so the profile stays): ``(t, gyr, acc, mag, temp)`` arrays of the calibrated
-        samples, temp NaN where none."""
+        line among them, so the profile stays): ``(t, gyr, acc, mag, temp, gap)`` arrays of the
+        calibrated samples, temp NaN where none, gap True where a gap comes before the sample."""
         t, gyr, acc, mag, temp = self.decoder.decode_rows(values)
         gyr, acc, mag = self.calibration.apply_run(t, gyr, acc, mag, temp)
-        return t, gyr, acc, mag, temp
+        return t, gyr, acc, mag, temp, self.clock.stamp_rows(t)
 
     def _check_announced(self, announced: dict) -> None:
         board = announced.get("board")
@@ -190,6 +197,10 @@ class Device:
         for key in ("resets", "offsets", "offsets_from"):
             if key in d.counters():
                 out[key] = d.counters()[key]
+        out["clock"] = "device clock" if self.clock.kind == "device" else "sample count × fitted loop period"
+        out["device_rate_hz"] = self.clock.rate_hz()
+        out["host_jitter_ms"] = self.clock.status.jitter_ms()
+        out["gaps"] = self.clock.status.gaps
         out["calibration"] = ", ".join(self.calibration.active()) or "none"
         out["calibrating"] = self.calibration.calibrating
         if self.note:

@@ -71,7 +71,8 @@ class AccelSpec:
 
 @dataclass(frozen=True)
 class MagSpec:
-    gain_ut: float = _num(0.1, 1e-9, 1e6)  # µT per count (raw counts only)
+    gain_ut: float = _num(0.1, 1e-9, 1e6)  # µT per count (raw counts only; x and y, and z unless gain_z_ut)
+    gain_z_ut: float | None = _num(None, 1e-9, 1e6)  # µT per count on z where the chip's z gain differs
     min: Vec3 | None = None  # M_X_MIN, M_Y_MIN, M_Z_MIN: raw counts on the chip's axes
     max: Vec3 | None = None  # M_X_MAX, M_Y_MAX, M_Z_MAX
     # calibration (body FRD, the decoder's units): m <- soft_iron @ (m - hard_iron); ahrs-viz calibrate mag.

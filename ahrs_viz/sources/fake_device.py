@@ -11,7 +11,9 @@ PATH`` reads it as it would a USB serial port. The board behind it:
   through the pty's packet mode, which reports the input flush every opening does;
 - answers the commands a Razor takes (``#ot``, ``#ox``, ``#osct``, ``#o0``/``#o1``, ``#s<xy>``);
 - can be unplugged and plugged in again at the same path (:meth:`unplug`, :meth:`replug`), and can
-  inject garbage (:meth:`inject`, or ``garbage``: a fraction of frames followed by random bytes).
+  inject garbage (:meth:`inject`, or ``garbage``: a fraction of frames followed by random bytes);
+- can deliver its lines as a USB-serial adapter does, in chunks (``burst``), and hold them back for a
+  while then deliver them at once (``stall``), as a host that stalls sees them.
 
 Writes never block: when no host reads, the pty's buffer fills and later lines are dropped, as a
 UART's would be.
@@ -22,6 +24,7 @@ from __future__ import annotations
 import copy
 import fcntl
 import logging
+import math
 import os
 import struct
 import termios
@@ -79,7 +82,7 @@ def with_board_attitude(data: ImuData) -> ImuData:
 class FakeDevice:
     def __init__(self, encoder, data: ImuData, link: str | Path, *, rate: float | None = None, loop: bool = True,
                  reset_on_open: bool = True, garbage: float = 0.0, seed: int = 0, clock=time.monotonic,
-                 keep_sent: bool = False) -> None:
+                 keep_sent: bool = False, burst: float = 0.0, stall: float = 0.0, stall_every: float = 2.0) -> None:
         if len(data) < 2:
             raise UserError("the fake device needs at least two samples to send")
         self.encoder = encoder
@@ -89,6 +92,13 @@ class FakeDevice:
         self.loop = loop
         self.reset_on_open = reset_on_open
         self.garbage = float(garbage)
+        # delivery faults: lines handed over in chunks every ``burst`` s (an FTDI adapter's latency
+        # timer: 16 ms), and nothing at all for ``stall`` s every ``stall_every`` s, then all at once
+        # (what a stalled host sees); the board's clock and lines go on meanwhile
+        self.burst = float(burst)
+        self.stall = float(stall)
+        self.stall_every = float(stall_every)
+        self._last_drain = -math.inf
         self.rng = np.random.default_rng(seed)
         self.clock = clock
         self.master: int | None = None
@@ -217,12 +227,23 @@ class FakeDevice:
                         self._frame(d.sample(i % n), now)
                         i += 1
                         due = (now - self._start_time) - t[i % n] - (i // n) * (t[-1] + period)
-                    self._drain()
+                    if self._deliver(now):
+                        self._drain()
                 if not self.loop and i >= n:
                     break
             except Exception:  # keep the board alive for the tests and users relying on it
                 log.exception("fake device")
             self._stop.wait(TICK)
+
+    def _deliver(self, now: float) -> bool:
+        """Whether the lines waiting go to the host now (``burst`` and ``stall``)."""
+        since = now - self._start_time
+        if self.stall > 0 and since % self.stall_every >= self.stall_every - self.stall:
+            return False
+        if self.burst > 0 and now - self._last_drain < self.burst:
+            return False
+        self._last_drain = now
+        return True
 
     def _frame(self, sample, now: float) -> None:
         if not self.plugged or self._holding:

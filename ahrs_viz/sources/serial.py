@@ -13,7 +13,13 @@
   when no baud is known); ``port="auto"`` picks a USB serial adapter or Arduino.
 - Times: every line's host receive time is the monotonic clock, as seconds since the source
   started, rounded to the recording's microseconds, so a replay of the recording feeds the decoder
-  exactly the times the live session did. Samples of protocols with a device clock (raw) carry it.
+  exactly the times the live session did. Samples carry the device's time
+  (:mod:`ahrs_viz.sensors.clock`: the raw protocol's own clock, or a fixed-loop firmware's sample
+  count times its fitted period), so lines read in a burst keep their spacing; the status gives the
+  device rate and how much the host times jitter around it (``device_rate_hz``, ``host_jitter_ms``).
+- The recording has every line from the first: until the protocol is recognised lines are held
+  (up to 4 MB), then written in order; a device whose protocol is never recognised (a wrong baud
+  rate) still leaves a recording, of rejected lines, with the reason.
 """
 
 from __future__ import annotations
@@ -47,6 +53,8 @@ RETRY_MIN, RETRY_MAX = 0.1, 2.0  # s: backoff between attempts to open a port th
 DETECT_SECONDS = 2.5  # s at one baud rate before --protocol auto tries the next
 AUTO_BAUDS = (115200, 57600)  # the MinIMU-9 sketch and raw firmware; the Razor firmware
 GAP_SECONDS = 1.0  # silence longer than this is recorded as a gap event
+PENDING_BYTES = 4 << 20  # lines held while the protocol is unknown; beyond, the recording opens without one
+MAX_PENDING_EVENTS = 1024  # events held until the recording opens
 RATE_WINDOW = 2.0  # s of arrivals the rate and jitter are measured over
 
 # USB vendors of the boards and USB-serial chips an IMU is usually behind (for --serial auto).
@@ -199,7 +207,10 @@ class SerialSource(Source):
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
         self._arrivals: collections.deque[float] = collections.deque(maxlen=2048)
-        self._pending_lines: collections.deque = collections.deque(maxlen=256)  # before the protocol is known
+        # Before the protocol is known every line is held (bounded: beyond PENDING_BYTES, or at the
+        # end, the recording opens without a protocol), so the recording has every byte from the first.
+        self._pending_lines: list[tuple[float, bytes]] = []
+        self._pending_bytes = 0
         self._pending_events: list[tuple[float, str]] = []  # before the recording is open
         self._last_line_t: float | None = None
         self._reconnected = False  # the port came back: the next line gets a gap marker before it
@@ -225,6 +236,8 @@ class SerialSource(Source):
         self._stop.set()
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(5.0)
+        if self.device is None:
+            self._open_recording(None)  # nothing recognised: the recording still has what came, and why
         with self._lock:
             self._record(lambda w: w.close())
             self.state = "stopped"
@@ -396,21 +409,28 @@ class SerialSource(Source):
         return float(f"{t_abs - self.t0:.6f}")
 
     def _line(self, line: bytes, t_abs: float) -> None:
-        if self.device is None:
-            self._pending_lines.append((t_abs, line))
-            protocol = self.protocol or recognise(line)
-            if protocol is None:
-                return
-            self._begin(protocol)
-            pending = list(self._pending_lines)
-            self._pending_lines.clear()
-            for t, ln in pending:
-                self._handle(ln, t)
+        if self.device is not None:
+            r = self._decode(line, t_abs)
+            with self._lock:
+                self._record(lambda w: w.write_line(t_abs, line, bad=r.bad is not None))
+            if r.sample is not None:
+                self._put(r.sample)
             return
-        self._handle(line, t_abs)
+        protocol = self.protocol or recognise(line)
+        if self.writer is not None and protocol is None:  # recording without a protocol already
+            with self._lock:
+                self._record(lambda w: w.write_line(t_abs, line, bad=True))
+            return
+        self._pending_lines.append((t_abs, line))
+        self._pending_bytes += len(line) + 16
+        if protocol is not None:
+            self._begin(protocol)
+        elif self._pending_bytes > PENDING_BYTES:
+            self._open_recording(None)  # so much and nothing recognised: record it all the same
 
     def _begin(self, protocol: str) -> None:
-        """The protocol is known: make the device and open the recording."""
+        """The protocol is known: make the device, decode the lines held so far (a raw board's
+        identification among them names its profile), then open the recording with that profile."""
         profile = self.user_profile if self.user_profile is not None else profiles.default_profile(protocol)
         device = Device(protocol, profile, explicit=profile is not None)
         with self._lock:
@@ -418,24 +438,46 @@ class SerialSource(Source):
             self.device = device
             if self.state.startswith("connected"):
                 self.state = "connected"
-        if self.record_path is not None and self.writer is None:
-            try:
-                writer = RecordingWriter(self.record_path, protocol=protocol,
-                                         profile=profile.name if profile is not None else None,
-                                         profile_data=profile.to_dict() if profile is not None else None,
-                                         port=self.path, baud=self.baud, clock=self.clock, t0=self.t0)
-            except UserError as e:
-                with self._lock:
-                    self.recording_error = f"not recording: {e}"
-                log.error("%s; the live view goes on without recording", e)
-                return
-            for t, text in self._pending_events:
-                writer.write_event(t, text)
-            self._pending_events.clear()
-            with self._lock:
-                self.writer = writer
+        pending, self._pending_lines, self._pending_bytes = self._pending_lines, [], 0
+        results = [(t, ln, self._decode(ln, t)) for t, ln in pending]
+        if self.writer is None:
+            self._open_recording(device)
+        with self._lock:
+            for t, ln, r in results:
+                self._record(lambda w: w.write_line(t, ln, bad=r.bad is not None))
+        for _, _, r in results:
+            if r.sample is not None:
+                self._put(r.sample)
 
-    def _handle(self, line: bytes, t_abs: float) -> None:
+    def _open_recording(self, device: Device | None) -> None:
+        """Open the recording (once): with ``device``'s protocol and profile, or with none (no protocol
+        was recognised: every line so far is written as rejected, and so are later ones)."""
+        if self.record_path is None or self.writer is not None or self.recording_error:
+            return
+        profile = None if device is None else device.profile
+        try:
+            writer = RecordingWriter(self.record_path, protocol="" if device is None else device.protocol,
+                                     profile=profile.name if profile is not None else None,
+                                     profile_data=profile.to_dict() if profile is not None else None,
+                                     port=self.path, baud=self.baud, clock=self.clock, t0=self.t0)
+        except UserError as e:
+            with self._lock:
+                self.recording_error = f"not recording: {e}"
+            log.error("%s; the live view goes on without recording", e)
+            return
+        with self._lock:
+            self.writer = writer
+            for t, text in self._pending_events:
+                self._record(lambda w: w.write_event(t, text))
+            self._pending_events.clear()
+            if device is None:
+                self._record(lambda w: w.write_event(self.clock(), "no protocol recognised yet: lines recorded as rejected"))
+                for t, ln in self._pending_lines:
+                    self._record(lambda w: w.write_line(t, ln, bad=True))
+                self._pending_lines, self._pending_bytes = [], 0
+
+    def _decode(self, line: bytes, t_abs: float):
+        """Decode one line (reader thread): gap events, the device, the arrival statistics."""
         t = self._t(t_abs)
         if self._last_line_t is not None and (self._reconnected or t - self._last_line_t > GAP_SECONDS):
             why = " (the port was gone)" if self._reconnected else ""
@@ -444,11 +486,9 @@ class SerialSource(Source):
         self._last_line_t = t
         with self._lock:
             r = self.device.feed(line, t)
-            self._record(lambda w: w.write_line(t_abs, line, bad=r.bad is not None))
             if r.sample is not None:
                 self._arrivals.append(t)
-        if r.sample is not None:
-            self._put(r.sample)
+        return r
 
     def _put(self, sample: ImuSample) -> None:
         while True:
@@ -470,7 +510,7 @@ class SerialSource(Source):
                 self._record(lambda w: w.write_event(t_abs, text))
             elif self.record_path is not None:
                 self._pending_events.append((t_abs, text))
-                del self._pending_events[:-64]
+                del self._pending_events[:-MAX_PENDING_EVENTS]
 
     def _flush_recording(self, maybe: bool = False) -> None:
         with self._lock:

@@ -15,11 +15,17 @@ gyroscope:
   range_dps: 2000
   offset: [0, 0, 0]         # AN_OFFSET[0..2], counts: used until the board prints its own
 accelerometer:
-  counts_per_g: 256         # the sketch's GRAVITY: LSM303DLHC ±8 g, 12-bit (reading >> 4)
+  # LSM303DLHC at the sketch's setting: CTRL_REG4_A is written 0x08 then 0x20, so FS = ±8 g with the
+  # high-resolution bit cleared: 4 mg per count of the 12-bit reading (datasheet table 3), 1 g = 250.
+  # The sketch itself assumes GRAVITY 256; the decoder corrects the z offset it prints for that.
+  counts_per_g: 250
   range_g: 8
   offset: [0, 0, 0]         # AN_OFFSET[3..5], counts
 magnetometer:
-  gain_ut: 0.0909           # µT per count: ±1.3 gauss, 1100 counts/gauss (x, y; z: 980)
+  # LSM303DLHC at its default gain (±1.3 gauss, datasheet table 3): 1100 counts/gauss on x and y,
+  # 980 on z. Only $RAW counts use these: the sketch prints its own min/max-scaled c_magnetom.
+  gain_ut: 0.090909         # µT per count on x, y: 100 / 1100
+  gain_z_ut: 0.102041       # µT per count on z: 100 / 980
   # The sketch's M_X_MIN, M_Y_MIN, M_Z_MIN and M_X_MAX, M_Y_MAX, M_Z_MAX (the seed's board), raw counts
   min: [-421, -639, -238]
   max: [424, 295, 472]

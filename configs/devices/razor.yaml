@@ -10,11 +10,13 @@ gyroscope:
   gain_dps: 0.06957         # °/s per count of #G- lines: the firmware's GYRO_GAIN (ITG-3200)
   range_dps: 2000
 accelerometer:
-  counts_per_g: 256         # the firmware's GRAVITY: #YPRAG and #A- values are 1/256 g
-  range_g: 16
+  counts_per_g: 256         # ADXL345 in full resolution, ±2 g (Sensors.ino: DATA_FORMAT 0x08): 3.9 mg per count;
+  range_g: 2                # the firmware's GRAVITY 256: #YPRAG and #A- values are 1/256 g
 razor:
-  # Output-mode commands sent after connecting; [] keeps the mode the firmware starts in.
-  # "#ot": #YPR= angles; "#ox": #YPRAG= angles + accel + gyro; "#osct": calibrated sensors (9 axes);
-  # "#o1": streaming on. For example: ["#osct", "#o1"]
-  commands: []
+  # Sent after connecting. The firmware (v1.4.2) starts in angles-only mode (#YPR=), which gives the
+  # host nothing to fuse: ask for calibrated sensor frames as text (#osct) and streaming on (#o1).
+  # Other modes: "#ot" (#YPR= angles only), "#osrt" (raw sensors); "#ox" (#YPRAG= angles + accel +
+  # gyro, no magnetometer) exists only in firmware with the ROS driver's change (v1.4.2.1): the
+  # razor-yprag profile. [] keeps the mode the firmware starts in.
+  commands: ["#osct", "#o1"]
   command_delay_s: 1.0      # the board resets when the port opens; give it this long first

@@ -12,7 +12,7 @@ two decimals (Arduino's ``Serial.print``).
   above, gyro in counts × the profile's ``gyro.gain_dps``, magnetometer calibrated to 100 for the
   local field (passed on normalised: /100) or raw counts × ``magnetometer.gain_ut``. When both kinds
   arrive, only the calibrated frames make samples.
-- ``#SYNCH<xy>``: the reply to a ``#s<xy>`` request; calibration-mode lines (``accel x,y,z (min/max) =
+- ``#SYNCH<xy>``: the reply to a ``#s<xy>`` request; ``#AMG-ERR:a,m,g``: the reply to ``#oec``; calibration-mode lines (``accel x,y,z (min/max) =
   ...``) and ``!ERR: ...`` messages: accepted and noted, no sample.
 
 Binary modes (``#ob``, ``#oscb``...) are not lines of text: their bytes are counted as bad lines.
@@ -35,6 +35,7 @@ from .sketch import DEG
 YPR = b"#YPR="
 YPRAG = b"#YPRAG="
 SYNCH = b"#SYNCH"
+AMG_ERR = b"#AMG-ERR:"  # the reply to #oec: the accelerometer, magnetometer and gyro read-error counts
 SENSOR_PREFIXES = tuple(b"#%s-%s=" % (s, k) for s in (b"A", b"M", b"G") for k in (b"C", b"R"))
 INFO_PREFIXES = (b"accel x,y,z", b"magn x,y,z", b"gyro x,y,z", b"!ERR")
 MAG_CALIBRATED_FIELD = 100.0  # the firmware's MAGN_*_SCALE makes the local field 100
@@ -65,7 +66,7 @@ class RazorDecoder(Decoder):
 
     @classmethod
     def recognises(cls, line: bytes) -> bool:
-        return line.startswith((YPR, YPRAG, SYNCH) + SENSOR_PREFIXES)
+        return line.startswith((YPR, YPRAG, SYNCH, AMG_ERR) + SENSOR_PREFIXES)
 
     def _acc(self, v) -> np.ndarray:
         return -np.asarray(v) * (GRAVITY / self.counts_per_g)
@@ -74,6 +75,9 @@ class RazorDecoder(Decoder):
         s = line.strip()
         if s.startswith(SYNCH):
             self.notes["#SYNCH reply"] += 1
+            return LineResult()
+        if s.startswith(AMG_ERR):
+            self.notes["#AMG-ERR reply (sensor read errors: " + s[len(AMG_ERR):40].decode("ascii", "replace") + ")"] += 1
             return LineResult()
         if s.startswith(INFO_PREFIXES):
             self.notes[s.split(b"=")[0].split(b":")[0].decode("ascii", "replace")] += 1
@@ -182,6 +186,13 @@ class RazorEncoder:
                         break
                     self.mode = "sensors"
                     del buf[:5]
+                    continue
+                if param == b"e":
+                    if len(buf) < 4:
+                        break
+                    if buf[3:4] == b"c":
+                        replies.append(AMG_ERR + b"0,0,0")
+                    del buf[:4]
                     continue
                 self.mode = {b"t": "ypr", b"x": "yprag"}.get(param, self.mode)
                 if param in (b"0", b"1"):

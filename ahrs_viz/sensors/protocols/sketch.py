@@ -15,6 +15,7 @@ from ...samples import GRAVITY
 from ..profiles import DeviceProfile
 
 DEG = np.pi / 180.0
+SKETCH_GRAVITY = 256  # the sketch's GRAVITY, which setup() takes off the accelerometer's z offset
 
 
 class SketchUnits:
@@ -24,10 +25,25 @@ class SketchUnits:
         self.gyro_sign, self.accel_sign, self.mag_sign = s[0:3], s[3:6], s[6:9]
         self.gyro_gain = p.gyroscope.gain_dps * DEG  # rad/s per count
         self.counts_per_g = float(p.accelerometer.counts_per_g)
-        self.mag_gain = float(p.magnetometer.gain_ut)  # µT per count
+        m = p.magnetometer
+        gz = m.gain_ut if m.gain_z_ut is None else m.gain_z_ut
+        self.mag_gain = np.array([m.gain_ut, m.gain_ut, gz], dtype=float)  # µT per count, per axis
         self.offsets = np.array([*p.gyroscope.offset, *p.accelerometer.offset], dtype=float)  # AN_OFFSET[0..5]
         self.gyro_limit = p.gyroscope.range_dps / p.gyroscope.gain_dps  # counts at full scale
         self.accel_limit = p.accelerometer.range_g * self.counts_per_g
+
+    def true_offsets(self, printed) -> np.ndarray:
+        """The chip's zero offsets from the AN_OFFSET the sketch prints: setup() took
+        ``GRAVITY·SENSOR_SIGN[5]`` off z with its GRAVITY of 256; the chip's 1 g is ``counts_per_g``."""
+        off = np.array(printed, dtype=float)
+        off[5] += (SKETCH_GRAVITY - self.counts_per_g) * self.accel_sign[2]
+        return off
+
+    def printed_offsets(self, true) -> np.ndarray:
+        """What the sketch prints for the chip's zero offsets ``true`` (the inverse)."""
+        off = np.array(true, dtype=float)
+        off[5] -= (SKETCH_GRAVITY - self.counts_per_g) * self.accel_sign[2]
+        return np.rint(off)
 
     # counts -> SI, body FRD
     def gyro(self, an, offset) -> np.ndarray:
