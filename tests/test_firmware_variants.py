@@ -1,0 +1,149 @@
+"""The firmware as it really is: every Pololu sketch output option, the Razor firmware's start-up
+mode and replies; and a recording that holds every line from the first, whatever is recognised."""
+
+from __future__ import annotations
+
+import itertools
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ahrs_viz import recording
+from ahrs_viz import rotation as rot
+from ahrs_viz.samples import GRAVITY, ImuData
+from ahrs_viz.sensors import profiles
+from ahrs_viz.sensors.device import Device
+from ahrs_viz.sensors.protocols import ENCODERS, recognise
+from ahrs_viz.sensors.protocols.pololu import PololuEncoder
+from ahrs_viz.sources.fake_device import FakeDevice
+from ahrs_viz.sources.serial import SerialSource
+
+sys.path.insert(0, str(Path(__file__).parent))
+from test_live import encoder, live, motion, wait_for  # noqa: E402
+
+
+def rest(n=60, euler=(0.2, -0.1, 1.0)):
+    R = rot.euler_to_dcm(*euler)
+    return ImuData(t=np.arange(n) * 0.02, gyr=np.tile([0.1, -0.2, 0.3], (n, 1)),
+                   acc=np.tile(R.T @ [0, 0, -GRAVITY], (n, 1)), mag=np.tile(R.T @ [20.0, 0, 40.0], (n, 1)),
+                   device_q=np.tile(rot.euler_to_quat(*euler), (n, 1)))
+
+
+@pytest.mark.parametrize("euler, analogs, dcm", list(itertools.product([True, False], repeat=3)))
+def test_every_pololu_output_option_decodes_with_no_bad_line(euler, analogs, dcm):
+    data = rest()
+    enc = PololuEncoder(profiles.default_profile("pololu"), euler=euler, analogs=analogs, dcm=dcm,
+                        field_ut=float(np.linalg.norm([20.0, 0, 40.0])))
+    lines = enc.boot() + [ln for i in range(len(data)) for ln in enc.frame(data.t[i], data.sample(i))]
+    dev = Device("pololu", profiles.default_profile("pololu"))
+    results = [dev.feed(ln, 0.02 * i) for i, ln in enumerate(lines)]
+    assert dev.decoder.bad == 0
+    if euler or analogs or dcm:
+        assert all(recognise(ln) == "pololu" for ln in lines[7:])
+    samples = [r.sample for r in results if r.sample is not None]
+    if analogs:  # gyro and accelerometer every loop; the magnetometer only where the sketch read it
+        got = ImuData.from_samples([x for x in samples if x.gyr is not None])
+        assert np.allclose(got.gyr, data.gyr[0], atol=np.radians(0.07))
+        assert np.linalg.norm(got.acc, axis=1) == pytest.approx(GRAVITY, abs=0.1)  # 250 counts per g, z offset too
+        read = np.all(np.isfinite(got.mag), axis=1)
+        assert 0 < read.sum() <= len(got) // 5
+    if euler or dcm:
+        q = [s.device_q for s in samples if s.device_q is not None]
+        assert q and max(rot.quat_angle(rot.quat_multiply(x, rot.quat_conjugate(data.device_q[0]))) for x in q) \
+            < np.radians(1.0)
+    if not (euler or analogs or dcm):  # '!' alone: a loop with nothing printed
+        assert samples == [] and sum(dev.decoder.notes.values()) >= len(data)
+
+
+def test_pololu_lines_as_the_sketch_prints_them():
+    dev = Device("pololu", profiles.default_profile("pololu"))
+    lines = [b"!,AN:12,-3,5,4,-2,-250,0.00,0.00,0.00", b"!,DCM:1.00,0.00,0.00,0.00,1.00,0.00,0.00,0.00,1.00",
+             b"!", b"!ANG:1.25,-0.50,90.00,AN:12,-3,5,4,-2,-250,0.21,-0.10,0.43,DCM:0.00,-1.00,0.02,"
+             b"1.00,0.00,0.01,-0.01,0.02,1.00"]
+    assert [dev.feed(ln, 0.02 * i).bad for i, ln in enumerate(lines)] == [None] * 4
+
+
+def test_razor_replies_are_not_bad_lines_and_the_shipped_profile_asks_for_sensors():
+    dev = Device("razor", profiles.shipped_profile("razor"))
+    for ln in (b"#SYNCH01", b"#AMG-ERR:0,3,0", b"#YPR=1.00,2.00,3.00"):
+        assert dev.feed(ln, 0.0).bad is None and recognise(ln) == "razor"
+    p = profiles.shipped_profile("razor")
+    assert p.razor.commands == ("#osct", "#o1") and p.accelerometer.range_g == 2
+    assert profiles.shipped_profile("razor-yprag").razor.commands == ("#ox", "#o1")
+
+
+def test_a_razor_in_its_start_up_mode_delivers_raw_sensors_with_the_shipped_profile(tmp_path):
+    profile = profiles.profile_from_dict({**profiles.shipped_profile("razor").to_dict(),
+                                          "razor": {**profiles.shipped_profile("razor").to_dict()["razor"],
+                                                    "command_delay_s": 0.2}})
+    enc = encoder("razor")  # the firmware's start-up mode: #YPR= angles only
+    assert enc.mode == "ypr"
+    with live(tmp_path / "tty", protocol="razor", enc=enc,
+              source_kw={"protocol": "razor", "profile": profile}) as (fake, source, pipeline):
+        wait_for(lambda: pipeline.latest().estimate_source == "filter" and pipeline.latest().mag is not None,
+                 what="calibrated sensor frames after #osct#o1")
+        assert fake.encoder.mode == "sensors" and source.status()["bad_lines"] == 0
+
+
+class ChattyBoot(PololuEncoder):
+    """A board that prints 3,000 lines of its own before the sketch's banner, once ``armed`` (class
+    level: the fake device restores an encoder's own state at each boot); silent before."""
+
+    armed = False
+
+    def boot(self):
+        return [b"boot %04d" % i for i in range(3000)] + super().boot() if ChattyBoot.armed else []
+
+    def frame(self, t_device, sample):
+        return super().frame(t_device, sample) if ChattyBoot.armed else []
+
+
+@pytest.fixture
+def chatty():
+    ChattyBoot.armed = False
+    yield ChattyBoot(profiles.default_profile("pololu"), field_ut=44.7)
+    ChattyBoot.armed = False
+
+
+def test_every_line_is_recorded_from_the_first_whatever_is_recognised_later(tmp_path, chatty):
+    rec = tmp_path / "s.rec"
+    with live(tmp_path / "tty", protocol="pololu", record=rec, enc=chatty, keep_sent=True,
+              reset_on_open=False) as (fake, source, pipeline):
+        wait_for(lambda: source.status()["state"].startswith("connected"), what="the port")
+        time.sleep(0.2)
+        ChattyBoot.armed = True
+        fake.boot()
+        wait_for(lambda: pipeline.latest().samples > 20, what="samples")
+        fake.unplug(drain=1.0)
+    r = recording.read_recording(rec)
+    got = [e.payload for e in r.device_lines()]
+    sent = [ln for ln in bytes(fake.sent[0]).split(b"\r\n") if ln]
+    assert got[:3000] == [b"boot %04d" % i for i in range(3000)]
+    assert got[:len(sent)] == sent and r.header["protocol"] == "pololu"
+
+
+def test_a_device_never_recognised_still_leaves_its_recording(tmp_path, chatty):
+    rec = tmp_path / "s.rec"
+    link = tmp_path / "tty"
+    with FakeDevice(chatty, motion(), link, reset_on_open=False) as fake:
+        source = SerialSource(str(link), "auto", baud=9600, record=rec).start()
+        wait_for(lambda: source.status()["state"].startswith("connected"), what="the port")
+        time.sleep(0.2)
+        fake.inject(b"\x8f\x13 ~~~ line noise at the wrong baud rate\r\n" * 5)
+        time.sleep(0.5)
+        source.close()
+    r = recording.read_recording(rec)
+    kinds = [e.kind for e in r.entries]
+    assert r.header["protocol"] == "" and kinds.count("B") >= 5
+    assert any(b"no protocol recognised" in e.payload for e in r.entries if e.kind == "E")
+
+
+def test_the_recording_header_names_the_profile_the_device_announced(tmp_path):
+    rec = tmp_path / "s.rec"
+    with live(tmp_path / "tty", protocol="raw", record=rec) as (fake, source, pipeline):
+        wait_for(lambda: pipeline.latest().samples > 10, what="samples")
+    header = recording.read_recording(rec).header
+    assert header["profile"] == "minimu9-v5" and '"name":"minimu9-v5"' in header["profile_data"]
