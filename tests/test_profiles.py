@@ -23,7 +23,8 @@ def test_shipped_profiles_load_with_their_sensors_and_the_seed_constants():
     assert "LSM6DS33" in profiles.shipped_profile("minimu9-v5").description
     assert v2.magnetometer.min == (-421, -639, -238) and v2.magnetometer.max == (424, 295, 472)
     assert v2.sensor_sign == (1, 1, 1, -1, -1, -1, 1, 1, 1) and v2.gyroscope.gain_dps == 0.07
-    assert v2.accelerometer.counts_per_g == 256
+    # LSM303DLHC at the sketch's ±8 g, normal mode: 4 mg per count; its magnetometer's z gain is 980 LSB/gauss
+    assert v2.accelerometer.counts_per_g == 250 and v2.magnetometer.gain_z_ut == pytest.approx(100 / 980, rel=1e-4)
     assert profiles.shipped_profile("razor").baud == 57600
 
 
@@ -113,7 +114,8 @@ def test_calibrate_fits_from_a_recording_and_the_profile_then_calibrates_its_rep
     p = profiles.load_profile(str(mine))
     lo, hi = np.array(v2.magnetometer.min), np.array(v2.magnetometer.max)
     h = np.array(p.magnetometer.hard_iron)
-    assert h == pytest.approx(v2.magnetometer.gain_ut * (hi + lo) / 2, abs=0.2)  # µT, fitted from raw counts
+    gain = np.array([v2.magnetometer.gain_ut, v2.magnetometer.gain_ut, v2.magnetometer.gain_z_ut])
+    assert h == pytest.approx(gain * (hi + lo) / 2, abs=0.2)  # µT, fitted from raw counts
     assert CalibrationStage(p).active() == ["mag ellipsoid"]
     calibrated = formats.load(rec, config=p)
     norm = np.linalg.norm(calibrated.mag, axis=1)
