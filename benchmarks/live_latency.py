@@ -7,9 +7,18 @@ Through the fake device (a pseudo-terminal), for each protocol:
   pitch only for Razor's ``#YPRAG``, which has no magnetometer (the host's 6-axis heading is relative);
 - ``unplug 1 s``: the longest gap in the recorded data around a 1.0 s unplug;
 - ``cli to url``: from starting ``ahrs-viz live --serial PATH --no-browser`` until it prints the
-  dashboard's address (Python start, imports, the viser server).
+  dashboard's address (Python start, imports, the viser server);
+- ``line arrival -> pose queued``: p50 and p99 from the reader getting a line to the dashboard
+  queueing the pose it gives (a raw board at 100 Hz, the default filter, one browser client), beside
+  the machine's floor measured in the same run: a bare reader thread -> queue -> thread over the
+  same pseudo-terminal (benchmarks/speed.py's ``live_run`` and ``bare_handoff``), and their ratio;
+- ``stalled host``: a Pololu board at its 50 Hz loop whose lines are held back 0.3 s every 2 s
+  and then delivered at once (what a stalled host reads), recorded by the serial source and decoded
+  from the recording as ``process`` does: the default filter's RMS error against the truth with
+  the device clock, with the same samples at their exact device times, and with the host receive
+  times as sample times (how it was before the device clock).
 
-    python benchmarks/live_latency.py
+    python benchmarks/live_latency.py [--seconds S]
 """
 
 from __future__ import annotations
@@ -98,7 +107,62 @@ def cli_to_url(link: Path) -> float:
             proc.wait(15)
 
 
+def stalled_host(link: Path, seconds: float) -> dict:
+    """RMS error (°) of the default filter on a stalled host's recording: device clock, exact device
+    times, host receive times."""
+    from ahrs_viz import fusion
+    from ahrs_viz.estimator import Estimator
+    from ahrs_viz.sensors.device import Device
+    from ahrs_viz.sim import simulate
+
+    period = 0.02
+    data = simulate("desk", seconds + 30.0, 1.0 / period, seed=5)
+    enc = encoder("pololu")
+    rec = link.with_suffix(".rec")
+    with FakeDevice(enc, data, link, loop=False, stall=0.3, stall_every=2.0) as fake:
+        source = SerialSource(str(link), "pololu", record=rec).start()
+        time.sleep(seconds)
+        source.close()
+        first = fake.opened_at_frame[-1]
+    entries = [e for e in recording.read_recording(rec).entries if e.kind in "LB"]
+    dev = Device("pololu", profiles.default_profile("pololu"))
+    samples, rows, t_host = [], [], []
+    k = -1  # the data line's number since the board booted: the row of the data it was made from
+    for e in entries:
+        if e.payload.startswith(b"!"):
+            k += 1
+        r = dev.feed(e.payload, e.t)
+        if r.sample is not None and r.sample.gyr is not None:
+            samples.append(r.sample)
+            rows.append(first + k)
+            t_host.append(e.t)
+    got = ImuData.from_samples(samples)
+    truth = data.ref_q[np.array(rows)]
+
+    def rms(t) -> float:
+        d = got.slice(0, len(got))
+        d.t = np.asarray(t, dtype=float)
+        q = Estimator(fusion.create("default")).run(d)[0]
+        e = np.degrees(rot.quat_angle(rot.quat_multiply(q, rot.quat_conjugate(truth))))
+        return float(np.sqrt(np.mean(e[len(e) // 10:] ** 2)))  # after the start-up
+
+    return {"clock": rms(got.t), "device": rms(np.array(rows) * period), "host": rms(t_host),
+            "n": len(got), "bursts": int((np.diff(t_host) < 1e-4).sum())}
+
+
+def latency(seconds: float) -> tuple[dict, dict]:
+    sys.path.insert(0, str(Path(__file__).parent))
+    import speed
+
+    return speed.live_run(1, seconds), speed.bare_handoff(seconds)
+
+
 def main() -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=10.0, help="length of the latency and stall runs (default 10)")
+    args = ap.parse_args()
     print(f"machine: {platform.node()} {platform.machine()} {platform.processor() or ''} {os.cpu_count()} CPUs, "
           f"Python {platform.python_version()}, {platform.system()} {platform.release()}")
     print(f"{'protocol':<22} {'first attitude (ms)':>20} {'unplug 1 s: gap (s)':>20}")
@@ -110,6 +174,14 @@ def main() -> None:
             first, gap = first_attitude(link, enc, heading=name != "razor #YPRAG")
             print(f"{name:<22} {first * 1000:>20.0f} {gap:>20.2f}")
         print(f"cli start to dashboard url: {cli_to_url(Path(tmp) / 'cli'):.2f} s")
+        st = stalled_host(Path(tmp) / "stalled", max(args.seconds, 10.0))
+        print(f"stalled host (0.3 s every 2 s, {st['n']} samples, {st['bursts']} lines within 0.1 ms of the one "
+              f"before): RMS error {st['clock']:.2f}° with the device clock, {st['device']:.2f}° at the exact device "
+              f"times ({(st['clock'] / st['device'] - 1) * 100:+.0f} %), {st['host']:.2f}° with host receive times")
+    live, floor = latency(args.seconds)
+    print(f"line arrival -> pose queued: p50 {live['p50']:.2f} ms, p99 {live['p99']:.2f} ms ({live['n']} samples); "
+          f"floor here (bare reader thread -> queue -> thread, same pty): p50 {floor['p50']:.2f} ms, "
+          f"p99 {floor['p99']:.2f} ms; ratio p50 {live['p50'] / floor['p50']:.1f}x, p99 {live['p99'] / floor['p99']:.1f}x")
 
 
 if __name__ == "__main__":

@@ -151,19 +151,21 @@ def test_razor_encoder_obeys_commands():
 def test_raw_counts_profile_reads_like_the_sketch_and_min_max_calibrates_the_field():
     p = profiles.shipped_profile("minimu9-v2")
     dev = Device("raw", p)
-    # chip counts of a level board: gyro 100 on x, accel -256 on z, mag at the min/max centre + 1/2 range on x
+    # chip counts of a level board: gyro 100 on x, accel -250 on z (the LSM303DLHC's 1 g at the sketch's
+    # setting), mag at the min/max centre + 1/2 range on x
     lo, hi = np.array(p.magnetometer.min), np.array(p.magnetometer.max)
+    gain = np.array([p.magnetometer.gain_ut, p.magnetometer.gain_ut, p.magnetometer.gain_z_ut])
     m = (hi + lo) / 2 + np.array([(hi - lo)[0] / 2, 0, 0])
-    line = b"$RAW,1500,100,0,0,0,0,-256," + b",".join(b"%d" % v for v in np.rint(m)) + b",24.5"
+    line = b"$RAW,1500,100,0,0,0,0,-250," + b",".join(b"%d" % v for v in np.rint(m)) + b",24.5"
     s = dev.feed(line, 0.0).sample
     assert s.t == 1.5 and s.temp == 24.5
     assert s.gyr == pytest.approx([math.radians(7.0), 0, 0])
     assert s.acc == pytest.approx([0, 0, -GRAVITY])
     # min/max as hard iron and a diagonal soft iron that keeps µT (det S = 1): x at its max reads the
     # geometric mean of the half-ranges
-    rbar = np.prod((hi - lo) / 2 * p.magnetometer.gain_ut) ** (1 / 3)
+    rbar = np.prod((hi - lo) / 2 * gain) ** (1 / 3)
     assert s.mag == pytest.approx([rbar, 0.0, 0.0], rel=0.01, abs=0.01)
-    assert Device("raw", p, calibrated=False).feed(line, 0.0).sample.mag == pytest.approx(np.rint(m) * 0.0909)
+    assert Device("raw", p, calibrated=False).feed(line, 0.0).sample.mag == pytest.approx(np.rint(m) * gain)
 
 
 def test_raw_identification_line_selects_the_board_profile_unless_one_was_given():
@@ -196,13 +198,16 @@ def test_encoders_round_trip_through_their_decoders(protocol):
     assert all(recognise(line) in (protocol, None) for line in lines)
     samples = [r.sample for r in (dev.feed(line, 0.0) for line in lines) if r.sample is not None]
     assert len(samples) == n and dev.decoder.bad == 0
+    if protocol == "pololu":  # the loops before the magnetometer's first read give the board's attitude only
+        assert all(x.gyr is None for x in samples[:5]) and all(x.gyr is not None for x in samples[5:])
+        samples, gyr, acc, mag, q = samples[5:], gyr[5:], acc[5:], mag[5:], q[5:]
     got = ImuData.from_samples(samples)
     assert np.allclose(got.gyr, gyr, atol=0.01)  # a count or a printed digit
     assert np.allclose(got.acc, acc, atol=0.06)
     if protocol != "razor":  # #YPRAG carries no magnetometer
         read = np.all(np.isfinite(got.mag), axis=1)
         if protocol == "pololu":  # the sketch reads its magnetometer every 6th loop (zeros before)
-            assert np.flatnonzero(read).tolist() == list(range(5, n, 6))
+            assert np.flatnonzero(read).tolist() == list(range(0, n - 5, 6))
         assert np.allclose(got.mag[read] / np.linalg.norm(got.mag[read], axis=1, keepdims=True),
                            mag[read] / field, atol=0.02)
     if got.device_q is not None:

@@ -116,6 +116,8 @@ def status_line(snapshot, elapsed: float) -> str:
     parts = [f"{elapsed:6.1f} s", str(src.get("state", "")), f"{src.get('protocol', '?')} {src.get('baud', '')}",
              f"{src.get('rate_hz', 0.0):.1f} Hz ±{src.get('jitter_ms', 0.0):.1f} ms",
              f"samples {src.get('samples', 0)}", f"bad {src.get('bad_lines', 0)}"]
+    if src.get("device_rate_hz"):  # the device's own rate (its clock) and how much the host's times jitter
+        parts.insert(4, f"device {src['device_rate_hz']:.2f} Hz, host ±{src.get('host_jitter_ms', 0.0):.1f} ms")
     if src.get("reconnects"):
         parts.append(f"reconnects {src['reconnects']}")
     if snapshot.samples:

@@ -109,6 +109,8 @@ class FakeDevice:
         # the host recorded them all)
         self.sent: list[bytearray] | None = [] if keep_sent else None
         self.opens = 0  # times a host opened the port
+        self.frame_index = 0  # the data row the next frame is made from (counting on past the end when looping)
+        self.opened_at_frame: list[int] = []  # frame_index at each opening: what the host's first frame is
         self.boots = 0
         self._out = bytearray()
         self._holding = False  # unplug(drain=...) holds new lines back
@@ -226,6 +228,7 @@ class FakeDevice:
                     while due >= 0 and (self.loop or i < n):
                         self._frame(d.sample(i % n), now)
                         i += 1
+                        self.frame_index = i
                         due = (now - self._start_time) - t[i % n] - (i // n) * (t[-1] + period)
                     if self._deliver(now):
                         self._drain()
@@ -289,6 +292,7 @@ class FakeDevice:
                     self._send(reply)
             elif packet[0] & TIOCPKT_FLUSHREAD:
                 self.opens += 1
+                self.opened_at_frame.append(self.frame_index)
                 if self.sent is not None:
                     self.sent[-1] = bytearray()  # what was in the port before is flushed by the opening
                 if self.reset_on_open:

@@ -288,7 +288,7 @@ class SerialSource(Source):
                     self._stop.wait(RETRY_MAX)
                     continue
                 if path is None:
-                    self._set_state("waiting for a serial device (auto: none plugged in)")
+                    self._set_state("waiting for a serial device (auto: no USB serial board plugged in; a fake-device is not one: give its --link path)")
                     self._stop.wait(READ_TIMEOUT * 5)
                     continue
                 if _missing(path):
@@ -410,11 +410,7 @@ class SerialSource(Source):
 
     def _line(self, line: bytes, t_abs: float) -> None:
         if self.device is not None:
-            r = self._decode(line, t_abs)
-            with self._lock:
-                self._record(lambda w: w.write_line(t_abs, line, bad=r.bad is not None))
-            if r.sample is not None:
-                self._put(r.sample)
+            self._handle(line, t_abs)
             return
         protocol = self.protocol or recognise(line)
         if self.writer is not None and protocol is None:  # recording without a protocol already
@@ -444,7 +440,7 @@ class SerialSource(Source):
             self._open_recording(device)
         with self._lock:
             for t, ln, r in results:
-                self._record(lambda w: w.write_line(t, ln, bad=r.bad is not None))
+                self._record(lambda w, t=t, ln=ln, bad=r.bad is not None: w.write_line(t, ln, bad=bad))
         for _, _, r in results:
             if r.sample is not None:
                 self._put(r.sample)
@@ -468,13 +464,21 @@ class SerialSource(Source):
         with self._lock:
             self.writer = writer
             for t, text in self._pending_events:
-                self._record(lambda w: w.write_event(t, text))
+                self._record(lambda w, t=t, text=text: w.write_event(t, text))
             self._pending_events.clear()
             if device is None:
                 self._record(lambda w: w.write_event(self.clock(), "no protocol recognised yet: lines recorded as rejected"))
                 for t, ln in self._pending_lines:
-                    self._record(lambda w: w.write_line(t, ln, bad=True))
+                    self._record(lambda w, t=t, ln=ln: w.write_line(t, ln, bad=True))
                 self._pending_lines, self._pending_bytes = [], 0
+
+    def _handle(self, line: bytes, t_abs: float) -> None:
+        """A line once the protocol is known: decode, record, hand the sample on."""
+        r = self._decode(line, t_abs)
+        with self._lock:
+            self._record(lambda w: w.write_line(t_abs, line, bad=r.bad is not None))
+        if r.sample is not None:
+            self._put(r.sample)
 
     def _decode(self, line: bytes, t_abs: float):
         """Decode one line (reader thread): gap events, the device, the arrival statistics."""

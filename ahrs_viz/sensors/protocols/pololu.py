@@ -85,6 +85,7 @@ class PololuDecoder(Decoder):
         self.units = SketchUnits(profile)
         self.offsets = self.units.offsets.copy()
         self.offsets_from_board = False
+        self.printed_offsets = [int(v) for v in self.offsets]  # AN_OFFSET as the board printed it
         self.resets = 0  # banners seen
         self._pending: list[int] | None = None  # offsets being read after a banner
         self._last_mag: list[float] | None = None  # c_magnetom of the line before (refreshed every 6th loop)
@@ -106,6 +107,7 @@ class PololuDecoder(Decoder):
             if re.fullmatch(rb"[+-]?\d+", s):
                 self._pending.append(int(s))
                 if len(self._pending) == N_OFFSETS:
+                    self.printed_offsets = list(self._pending)
                     self.offsets = self.units.true_offsets(self._pending)
                     self.offsets_from_board = True
                     self._pending = None
@@ -170,7 +172,7 @@ class PololuDecoder(Decoder):
 
     def counters(self) -> dict:
         c = super().counters()
-        c.update(resets=self.resets, offsets=[int(v) for v in self.offsets],
+        c.update(resets=self.resets, offsets=self.printed_offsets,
                  offsets_from="board" if self.offsets_from_board else "profile (no banner seen yet)")
         return c
 
