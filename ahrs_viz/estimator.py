@@ -84,28 +84,32 @@ class Estimator:
         the filter takes a speed.
         """
         n = len(data)
-        gaps = [] if data.gap is None else np.flatnonzero(data.gap).tolist()
-        if gaps and gaps != [0]:  # re-acquire at each gap: run the pieces between them
-            out, from_device = np.zeros((n, 4)), np.zeros(n, dtype=bool)
-            for a, b in zip([0] + gaps, gaps + [n]):
-                if b > a:
-                    if a > 0:  # as update(gap=True): re-acquire, passing over samples without a magnetometer
-                        self.filter.reacquire()
-                        if self.has_mag and data.mag is not None:
-                            w = min(b - a, REACQUIRE_WAIT)
-                            with_mag = np.flatnonzero(np.all(np.isfinite(data.mag[a:a + w]), axis=1))
-                            skip = int(with_mag[0]) if len(with_mag) else w - 1 if w == REACQUIRE_WAIT else w
-                            out[a:a + skip] = self.last if self.last is not None else self.filter.quaternion
-                            a += skip
-                        elif self.has_mag:
-                            skip = min(b - a, REACQUIRE_WAIT - 1)
-                            out[a:a + skip] = self.last if self.last is not None else self.filter.quaternion
-                            a += skip
-                    if b > a:
-                        piece = data.slice(a, b)
-                        piece.gap = None
-                        out[a:b], from_device[a:b] = self.run(piece)
-            return out, from_device
+        gap = data.gap
+        starts = sorted({0, *([] if gap is None else np.flatnonzero(gap).tolist())})
+        if len(starts) == 1 and not (gap is not None and gap[0]) and not self._wait:
+            return self._run(data)
+        # re-acquire at each gap, as update(gap=True) does: run the pieces between the gaps, passing
+        # over the samples without a magnetometer that update() passes over
+        out, from_device = np.zeros((n, 4)), np.zeros(n, dtype=bool)
+        for a, b in zip(starts, starts[1:] + [n]):
+            if gap is not None and gap[a]:
+                self.filter.reacquire()
+                self._wait = REACQUIRE_WAIT if self.has_mag else 0
+            while a < b and self._wait:
+                has = data.mag is not None and bool(np.all(np.isfinite(data.mag[a])))
+                self._wait = 0 if has or self.filter.initialised else self._wait - 1
+                if not self._wait:
+                    break
+                out[a] = self.last = self.last if self.last is not None else self.filter.quaternion
+                a += 1
+            if b > a:
+                piece = data.slice(a, b)
+                piece.gap = None
+                out[a:b], from_device[a:b] = self._run(piece)
+        return out, from_device
+
+    def _run(self, data) -> tuple[np.ndarray, np.ndarray]:
+        n = len(data)
         usable = np.all(np.isfinite(data.gyr), axis=1)
         speed = data.speed if takes_speed(self.filter) else None
         if data.device_q is None or usable.all():

@@ -139,3 +139,19 @@ def test_device_time_marks_resets_and_jumps_alike_live_and_in_bulk():
     flags = [live.stamp(0.0, x)[1] for x in t]
     assert flags == [False, False, False, True, False, True, False]
     assert DeviceTime().stamp_rows(t).tolist() == flags and BRIDGE_S < 5.0
+
+
+def test_reacquiring_after_gaps_is_the_same_sample_by_sample_and_in_chunks(flight):
+    profile, lines = board_lines("pololu", flight)  # a magnetometer every 6th sample
+    t_dev = np.array([t for t, _ in lines])
+    keep = ~(((t_dev >= 8.0) & (t_dev < 9.0)) | ((t_dev >= 15.0) & (t_dev < 15.7)))
+    data, _ = decode("pololu", profile, [x for x, k in zip(lines, keep) if k], host_times(t_dev[keep]))
+    assert data.gap is not None and data.gap.sum() == 2
+    est = Estimator(fusion.create("default"))
+    one = np.array([est.update(s.t, s.gyr, s.acc, s.mag, s.device_q, gap=s.gap)
+                    for s in (data.sample(i) for i in range(len(data)))])
+    est = Estimator(fusion.create("default"))
+    gap_at = int(np.flatnonzero(data.gap)[0])
+    cuts = [0, gap_at - 3, gap_at + 2, gap_at + 5, len(data)]  # chunks that cut through the wait
+    chunks = np.concatenate([est.run(data.slice(a, b))[0] for a, b in zip(cuts, cuts[1:])])
+    assert np.abs(chunks - one).max() < 1e-9 and np.abs(est.last - one[-1]).max() < 1e-9

@@ -124,8 +124,8 @@ class Filter:
     def reacquire(self) -> None:
         """After a gap in the data (unplug, reset): take the attitude again from the next usable
         sample, as at start-up (inclination from the accelerometer, heading from the magnetometer),
-        keeping the rest of the state (the gyro bias). A filter whose other state depends on the
-        attitude (a covariance) widens it here."""
+        keeping the rest of the state (the gyro bias). The default suits every filter here; one
+        with an attitude covariance may override it to widen that too."""
         if not self.initialised:
             return
         self.initialised = False

@@ -186,7 +186,8 @@ class PololuEncoder:
     def __init__(self, profile=None, offsets=(17, -9, 4, 6, -11, 3), analogs: bool = True, dcm: bool = False,
                  field_ut: float = 50.0, euler: bool = True) -> None:
         self.units = SketchUnits(profile)
-        self.offsets = np.asarray(offsets, dtype=float)  # the chip's true zero-rate / zero-g counts
+        self.printed = np.asarray(offsets, dtype=float)  # AN_OFFSET, as the board prints it
+        self.offsets = self.units.true_offsets(self.printed)  # the chip's zero-rate / zero-g counts
         self.analogs = analogs
         self.dcm = dcm
         self.euler = euler
@@ -195,7 +196,7 @@ class PololuEncoder:
         self.c_magnetom = np.zeros(3)  # what the sketch prints until its first magnetometer read
 
     def boot(self) -> list[bytes]:
-        return [BANNER] + [b"%d" % int(v) for v in self.units.printed_offsets(self.offsets)]
+        return [BANNER] + [b"%d" % int(v) for v in self.printed]
 
     def frame(self, t_device: float, sample: ImuSample) -> list[bytes]:
         q = sample.device_q if sample.device_q is not None else rot.IDENTITY

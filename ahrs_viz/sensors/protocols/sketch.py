@@ -39,12 +39,6 @@ class SketchUnits:
         off[5] += (SKETCH_GRAVITY - self.counts_per_g) * self.accel_sign[2]
         return off
 
-    def printed_offsets(self, true) -> np.ndarray:
-        """What the sketch prints for the chip's zero offsets ``true`` (the inverse)."""
-        off = np.array(true, dtype=float)
-        off[5] -= (SKETCH_GRAVITY - self.counts_per_g) * self.accel_sign[2]
-        return np.rint(off)
-
     # counts -> SI, body FRD
     def gyro(self, an, offset) -> np.ndarray:
         return self.gyro_sign * (np.asarray(an, dtype=float) - offset) * self.gyro_gain
