@@ -16,13 +16,13 @@ from ahrs_viz import rotation as rot
 from ahrs_viz.samples import GRAVITY, ImuData
 from ahrs_viz.sensors import profiles
 from ahrs_viz.sensors.device import Device
-from ahrs_viz.sensors.protocols import ENCODERS, recognise
+from ahrs_viz.sensors.protocols import recognise
 from ahrs_viz.sensors.protocols.pololu import PololuEncoder
 from ahrs_viz.sources.fake_device import FakeDevice
 from ahrs_viz.sources.serial import SerialSource
 
 sys.path.insert(0, str(Path(__file__).parent))
-from test_live import encoder, live, motion, wait_for  # noqa: E402
+from test_live import encoder, live, motion, wait_for
 
 
 def rest(n=60, euler=(0.2, -0.1, 1.0)):
@@ -61,8 +61,8 @@ def test_every_pololu_output_option_decodes_with_no_bad_line(euler, analogs, dcm
 def test_pololu_lines_as_the_sketch_prints_them():
     dev = Device("pololu", profiles.default_profile("pololu"))
     lines = [b"!,AN:12,-3,5,4,-2,-250,0.00,0.00,0.00", b"!,DCM:1.00,0.00,0.00,0.00,1.00,0.00,0.00,0.00,1.00",
-             b"!", b"!ANG:1.25,-0.50,90.00,AN:12,-3,5,4,-2,-250,0.21,-0.10,0.43,DCM:0.00,-1.00,0.02,"
-             b"1.00,0.00,0.01,-0.01,0.02,1.00"]
+             b"!", (b"!ANG:1.25,-0.50,90.00,AN:12,-3,5,4,-2,-250,0.21,-0.10,0.43,DCM:0.00,-1.00,0.02,"
+                    b"1.00,0.00,0.01,-0.01,0.02,1.00")]
     assert [dev.feed(ln, 0.02 * i).bad for i, ln in enumerate(lines)] == [None] * 4
 
 
@@ -143,7 +143,27 @@ def test_a_device_never_recognised_still_leaves_its_recording(tmp_path, chatty):
 
 def test_the_recording_header_names_the_profile_the_device_announced(tmp_path):
     rec = tmp_path / "s.rec"
-    with live(tmp_path / "tty", protocol="raw", record=rec) as (fake, source, pipeline):
+    with live(tmp_path / "tty", protocol="raw", record=rec) as (_, _, pipeline):
         wait_for(lambda: pipeline.latest().samples > 10, what="samples")
     header = recording.read_recording(rec).header
     assert header["profile"] == "minimu9-v5" and '"name":"minimu9-v5"' in header["profile_data"]
+
+
+def test_a_stalled_and_bursty_board_records_and_processes_to_the_live_estimates(tmp_path):
+    rec, out = tmp_path / "s.rec", tmp_path / "est.csv"
+    data = motion(omega=(0.3, -0.2, 0.5), euler0=(0.1, 0.2, 0.3))
+    with live(tmp_path / "tty", data, "pololu", record=rec, rate=50.0, burst=0.016, stall=0.3,
+              stall_every=1.0) as (_, _, pipeline):
+        wait_for(lambda: pipeline.latest().samples > 150, timeout=20.0, what="samples")
+    hist = pipeline.history.snapshot()
+    t_host = np.array([e.t for e in recording.read_recording(rec).device_lines() if e.payload.startswith(b"!")])
+    assert (np.diff(t_host) < 1e-4).sum() > 10  # it did deliver in bursts
+    dt = np.diff(hist["t"][:, 0])
+    assert dt.min() > 0.0099 and dt.max() < 0.04  # and the samples kept the board's 50 Hz spacing
+    from ahrs_viz import cli
+
+    assert cli.main(["process", str(rec), "--filter", "dcm", "--output", str(out)]) == 0
+    table = np.loadtxt(out, delimiter=",", skiprows=1)
+    n = len(hist["t"])
+    assert np.array_equal(table[:n, 0], np.round(hist["t"][:, 0], 6))
+    assert np.allclose(table[:n, 1:5], hist["q"], atol=1e-8)
