@@ -27,8 +27,9 @@ from ..rotation import axis_remap_matrix
 PROFILE_DIR = "devices"  # under configs/
 PROTOCOLS = ("pololu", "razor", "raw")
 # The profile a protocol is read with when the user names none. The Pololu sketch uses the same
-# gains (0.07 °/s, 256 counts per g) on every MinIMU-9 version and calibrates the magnetometer on the
-# board, so the seed's own board (v2) reads them all. A raw stream without a profile is SI already.
+# gains (0.07 °/s, GRAVITY 256) on every MinIMU-9 version and calibrates the magnetometer on the
+# board, so the seed's own board (v2) reads them all; the v2's accelerometer is really 250 counts per
+# g, the v3's and v5's 256: --config minimu9-v3/v5 for those 2.4 %. A raw stream without a profile is SI.
 DEFAULT_PROFILES = {"pololu": "minimu9-v2", "razor": "razor", "raw": None}
 # The MinIMU-9 sketch's SENSOR_SIGN: x forward, y right, z down (its default).
 SKETCH_SENSOR_SIGN = (1, 1, 1, -1, -1, -1, 1, 1, 1)
