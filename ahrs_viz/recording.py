@@ -284,6 +284,19 @@ def recording_device(rec: Recording, config=None, calibrated: bool = True):
     return Device(rec.protocol, profile, explicit=profile is not None, calibrated=calibrated)
 
 
+def _reconnections(rec: Recording) -> set[int]:
+    """Indices (among the device lines) of the first line after each ``connected`` event that
+    follows some device line: where the live source told its device of a gap."""
+    out, n = set(), 0
+    for e in rec.entries:
+        if e.kind == "E":
+            if n and e.payload.startswith(b"connected "):
+                out.add(n)
+        else:
+            n += 1
+    return out
+
+
 def load_recording(path: str | Path, config=None, calibrated: bool = True, bulk: bool = True) -> ImuData:
     """Decode a recording into :class:`ImuData` with the decoder its header names.
 
@@ -301,6 +314,7 @@ def load_recording(path: str | Path, config=None, calibrated: bool = True, bulk:
     device = recording_device(rec, config, calibrated)
     decoder = device.decoder
     lines = list(rec.device_lines())
+    reconnected = _reconnections(rec)  # indices into lines: the first line after each reconnection
     ok = values = None
     if bulk and hasattr(decoder, "bulk_values"):
         ok, values = decoder.bulk_values([e.payload for e in lines])
@@ -319,8 +333,10 @@ def load_recording(path: str | Path, config=None, calibrated: bool = True, bulk:
                           np.zeros(len(d), dtype=bool) if d.gap is None else d.gap))
             samples.clear()
 
-    def feed(e: Entry) -> None:
+    def feed(i: int, e: Entry) -> None:
         nonlocal n
+        if i in reconnected:
+            device.mark_gap()  # as the live source did at the reconnection
         result = device.feed(e.payload, e.t)
         if result.sample is not None:
             samples.append(result.sample)
@@ -330,14 +346,14 @@ def load_recording(path: str | Path, config=None, calibrated: bool = True, bulk:
             bad_at.append((n, result.bad))
 
     if ok is None:
-        for e in lines:
-            feed(e)
+        for i, e in enumerate(lines):
+            feed(i, e)
     else:
         edges = np.flatnonzero(np.diff(np.concatenate(([0], ok.view(np.int8), [0]))))
         i = row = 0
         for start, end in zip(edges[0::2].tolist(), edges[1::2].tolist()):
-            for e in lines[i:start]:
-                feed(e)
+            for j in range(i, start):
+                feed(j, lines[j])
             stack()
             t, gyr, acc, mag, temp, gap = device.feed_rows(values[row:row + end - start])
             parts.append((t, gyr, acc, mag, temp, True, bool(np.isfinite(temp).any()), gap))
@@ -345,8 +361,8 @@ def load_recording(path: str | Path, config=None, calibrated: bool = True, bulk:
             n += end - start
             row += end - start
             i = end
-        for e in lines[i:]:
-            feed(e)
+        for j in range(i, len(lines)):
+            feed(j, lines[j])
     if not n:
         raise FormatError(f"{rec.path}: no samples could be decoded ({decoder.bad} bad lines)")
     if not parts:

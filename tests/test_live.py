@@ -176,7 +176,8 @@ def test_a_port_that_cannot_be_opened_is_retried_until_it_can(tmp_path):
         pipeline.stop()
 
 
-@pytest.mark.parametrize("protocol, kw", [("pololu", {}), ("pololu", {"analogs": False}), ("raw", {})])
+@pytest.mark.parametrize("protocol, kw", [("pololu", {}), ("pololu", {"analogs": False}), ("raw", {}),
+                                          ("razor", {"mode": "sensors"})])
 def test_a_recording_replays_through_process_to_the_live_estimates(tmp_path, protocol, kw):
     rec, out = tmp_path / "s.rec", tmp_path / "est.csv"
     data = motion(omega=(0.3, -0.2, 0.5), euler0=(0.1, 0.2, 0.3))
@@ -198,6 +199,8 @@ def test_a_recording_replays_through_process_to_the_live_estimates(tmp_path, pro
     q, _ = run_filter("dcm", data)  # update the per-sample reference; they agree to 1e-9
     assert np.abs(q[:n] - hist["q"]).max() < 1e-9 and np.array_equal(data.t[:n], hist["t"][:, 0])
     assert data.meta["bad_lines"] == source.status()["bad_lines"]
+    if protocol == "razor":  # no banner, no device clock: the reconnection itself marks the gap
+        assert data.gap is not None and data.gap.sum() == 1
 
 
 def test_dashboard_page_and_view_model_follow_the_board(tmp_path):

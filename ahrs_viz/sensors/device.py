@@ -144,6 +144,7 @@ class Device:
         self.calibration = self._stage()
         self.clock = clock_for(self.decoder, profile)
         self._resets = 0
+        self._gap_hint = False
         self.note = ""
 
     def _stage(self) -> CalibrationStage:
@@ -159,10 +160,16 @@ class Device:
         if r.sample is not None:
             # the device's time (sensors/clock.py); a reset banner since the last sample is a gap
             resets = getattr(self.decoder, "resets", 0)
-            t, gap = self.clock.stamp(t_host, r.sample.t, gap=resets != self._resets)
-            self._resets = resets
+            t, gap = self.clock.stamp(t_host, r.sample.t, gap=resets != self._resets or self._gap_hint)
+            self._resets, self._gap_hint = resets, False
             r = r._replace(sample=self.calibration.apply(r.sample._replace(t=t, gap=gap)))
         return r
+
+    def mark_gap(self) -> None:
+        """The port was gone (a reconnection): the next sample comes after a gap. Only a fixed-loop
+        clock needs telling; a device clock shows its own gaps (and a recording's bulk rows are raw)."""
+        if self.clock.kind == "loop":
+            self._gap_hint = True
 
     def feed_rows(self, values: np.ndarray):
         """:meth:`feed` for a run of lines its decoder's ``bulk_values`` read (raw: no identification

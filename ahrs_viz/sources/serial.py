@@ -357,6 +357,8 @@ class SerialSource(Source):
             self.baud = baud
             self.connects += 1
             self._reconnected = self.connects > 1
+            if self._reconnected and self.device is not None:
+                self.device.mark_gap()  # replayed from the recording's "connected" event
         self._event(f"connected {path} at {baud} baud")
         self._set_state("connected" if self.protocol else f"connected at {baud} baud; recognising the protocol")
         framer = LineFramer()
