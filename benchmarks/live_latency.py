@@ -12,6 +12,8 @@ Through the fake device (a pseudo-terminal), for each protocol:
   queueing the pose it gives (a raw board at 100 Hz, the default filter, one browser client), beside
   the machine's floor measured in the same run: a bare reader thread -> queue -> thread over the
   same pseudo-terminal (benchmarks/speed.py's ``live_run`` and ``bare_handoff``), and their ratio;
+- ``after a 1 s unplug``: a Razor board's p90 error over the 3 s after the gap, re-acquired at the
+  gap and (for comparison) integrating across it;
 - ``stalled host``: a Pololu board at its 50 Hz loop whose lines are held back 0.3 s every 2 s
   and then delivered at once (what a stalled host reads), recorded by the serial source and decoded
   from the recording as ``process`` does: the default filter's RMS error against the truth with
@@ -150,6 +152,57 @@ def stalled_host(link: Path, seconds: float) -> dict:
             "n": len(got), "bursts": int((np.diff(t_host) < 1e-4).sum())}
 
 
+def after_unplug(link: Path) -> dict:
+    """p90 error (°) of the default filter in the 3 s after a 1 s unplug of a Razor board (sensor
+    frames), decoded from the recording as ``process`` does: re-acquired at the gap, and not."""
+    from ahrs_viz import fusion
+    from ahrs_viz.estimator import Estimator
+    from ahrs_viz.sensors.device import Device
+    from ahrs_viz.sim import simulate
+
+    data = simulate("desk", 40.0, 50.0, seed=6)
+    rec = link.with_suffix(".rec")
+    with FakeDevice(encoder("razor", mode="sensors"), data, link, loop=False) as fake:
+        source = SerialSource(str(link), "razor", record=rec).start()
+        time.sleep(6.0)
+        fake.unplug()
+        time.sleep(1.0)
+        fake.replug()
+        time.sleep(4.0)
+        source.close()
+        opened = list(fake.opened_at_frame)
+    dev = Device("razor", profiles.default_profile("razor"))
+    samples, rows = [], []
+    seg, k, seen = -1, 0, False
+    for e in recording.read_recording(rec).entries:
+        if e.kind == "E":
+            if e.payload.startswith(b"connected "):
+                seg, k = seg + 1, 0
+                if seen:
+                    dev.mark_gap()
+            continue
+        seen = True
+        r = dev.feed(e.payload, e.t)
+        if r.sample is not None and r.sample.gyr is not None:
+            samples.append(r.sample)
+            rows.append(opened[seg] + k)
+        if e.payload.startswith(b"#G-"):
+            k += 1
+    got = ImuData.from_samples(samples)
+    truth = data.ref_q[np.array(rows)]
+    at = int(np.flatnonzero(got.gap)[0]) if got.gap is not None else len(got)
+    window = slice(at, at + 150)
+
+    def p90(d) -> float:
+        q = Estimator(fusion.create("default")).run(d)[0]
+        e = np.degrees(rot.quat_angle(rot.quat_multiply(q, rot.quat_conjugate(truth))))
+        return float(np.percentile(e[window], 90))
+
+    plain = got.slice(0, len(got))
+    plain.gap = None
+    return {"reacquired": p90(got), "not": p90(plain), "gaps": 0 if got.gap is None else int(got.gap.sum())}
+
+
 def latency(seconds: float) -> tuple[dict, dict]:
     sys.path.insert(0, str(Path(__file__).parent))
     import speed
@@ -178,6 +231,9 @@ def main() -> None:
         print(f"stalled host (0.3 s every 2 s, {st['n']} samples, {st['bursts']} lines within 0.1 ms of the one "
               f"before): RMS error {st['clock']:.2f}° with the device clock, {st['device']:.2f}° at the exact device "
               f"times ({(st['clock'] / st['device'] - 1) * 100:+.0f} %), {st['host']:.2f}° with host receive times")
+        un = after_unplug(Path(tmp) / "unplug")
+        print(f"after a 1 s unplug (razor sensor frames, {un['gaps']} gap marked): p90 error over the next 3 s "
+              f"{un['reacquired']:.2f}° re-acquired, {un['not']:.2f}° integrating across the gap")
     live, floor = latency(args.seconds)
     print(f"line arrival -> pose queued: p50 {live['p50']:.2f} ms, p99 {live['p99']:.2f} ms ({live['n']} samples); "
           f"floor here (bare reader thread -> queue -> thread, same pty): p50 {floor['p50']:.2f} ms, "
