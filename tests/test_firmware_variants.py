@@ -167,3 +167,15 @@ def test_a_stalled_and_bursty_board_records_and_processes_to_the_live_estimates(
     n = len(hist["t"])
     assert np.array_equal(table[:n, 0], np.round(hist["t"][:, 0], 6))
     assert np.allclose(table[:n, 1:5], hist["q"], atol=1e-8)
+
+
+def test_lines_held_before_recognition_stay_bounded_without_a_recording(monkeypatch):
+    from ahrs_viz.sources import serial
+
+    monkeypatch.setattr(serial, "PENDING_BYTES", 10_000)
+    source = serial.SerialSource("/nonexistent/tty", "auto")  # never started: lines fed by hand
+    for i in range(5000):
+        source._line(b"boot noise %05d" % i, float(i))
+    assert source._pending_bytes <= 10_000 + 64 and source.device is None
+    source._line(b"!ANG:1.00,2.00,3.00", 5000.0)  # recognised: the newest held lines are decoded
+    assert source.protocol == "pololu" and source.status()["samples"] == 1

@@ -425,6 +425,9 @@ class SerialSource(Source):
             self._begin(protocol)
         elif self._pending_bytes > PENDING_BYTES:
             self._open_recording(None)  # so much and nothing recognised: record it all the same
+            if self._pending_lines:  # not recording: keep the newer half for the decoder, memory bounded
+                del self._pending_lines[:len(self._pending_lines) // 2]
+                self._pending_bytes = sum(len(ln) + 16 for _, ln in self._pending_lines)
 
     def _begin(self, protocol: str) -> None:
         """The protocol is known: make the device, decode the lines held so far (a raw board's
