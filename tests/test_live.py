@@ -256,6 +256,8 @@ def test_recording_is_flushed_while_no_line_arrives(tmp_path):
     (["live", "--serial", "auto", "--protocol", "mavlink"], "invalid choice"),
     (["live", "--serial", "auto", "--baud", "7", "--no-record", "--headless"], "--baud 7"),
     (["fake-device", "--protocol", "pololu", "--source", "/no/such.csv", "--link", "x"], "no such file"),
+    (["fake-device", "--protocol", "pololu", "--source", "sim", "--link", "x", "--stall", "3"], "--stall 3"),
+    (["fake-device", "--protocol", "pololu", "--source", "sim", "--link", "x", "--burst", "-1"], "--burst -1"),
 ])
 def test_live_and_fake_device_user_errors_are_one_line(args, message):
     r = subprocess.run([sys.executable, "-m", "ahrs_viz", *args], capture_output=True, text=True, timeout=60)
