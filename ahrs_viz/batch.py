@@ -41,6 +41,54 @@ def run_estimator(est: Estimator, data: ImuData, speed=None) -> tuple[np.ndarray
     return est.run(data)
 
 
+def gps_positions(gps, origin=None):
+    """A decoded GPS file's fixes as times (s, its clock), positions (N, 3: north, east, down, m) in
+    the local plane at ``origin`` (default its first fix; GGA's altitude, NaN down where a sentence
+    has none), the receiver's velocity (N, 3: RMC's speed and course as north and east, NaN where
+    it gave none) and the origin (lat, lon, alt)."""
+    from .earth import local_ned
+
+    ok = np.isfinite(gps.lat_deg) & np.isfinite(gps.lon_deg) & np.isfinite(gps.t)
+    pos, origin = local_ned(gps.lat_deg[ok], gps.lon_deg[ok], gps.alt_m[ok], origin)
+    c = np.radians(gps.course_deg[ok])
+    s = gps.speed_mps[ok]
+    vel = np.column_stack([s * np.cos(c), s * np.sin(c), np.full(len(s), np.nan)])
+    return gps.t[ok], pos, vel, origin
+
+
+def gps_track(data: ImuData, gps, offset_s: float | None = None, model=None, *, smoothed: bool = False):
+    """The position Kalman filter's track (:mod:`ahrs_viz.fusion.track`) of GPS file ``gps`` (a
+    :class:`~ahrs_viz.sensors.gps.GpsTrack`) at ``data``'s samples, aligned as ``--gps`` aligns it,
+    and the filter's run at the fixes (for the dashboard's and the report's figures)."""
+    from .fusion import track as trk
+    from .sensors.gps import track_times
+
+    times, _ = track_times(data, gps, offset_s)
+    t_fix, pos, vel, _ = gps_positions(gps)
+    run = trk.run_filter(t_fix, pos, model, vel)
+    return trk.track(t_fix, pos, times, smoothed=smoothed, run=run), run
+
+
+def attach_gps(data: ImuData, gps, offset_s: float | None = None, model=None) -> ImuData:
+    """``data`` with GPS file ``gps``'s speed: the receiver's own ground speed (``attach_track``), or
+    where the file has positions (two fixes or more) the position filter's causal speed along the
+    path and its along-track acceleration ``speed_dot``, which the filters taking a speed subtract
+    from the accelerometer's x (:func:`ahrs_viz.estimator.without_speed_dot`). Causal: each sample
+    sees only the fixes up to it, as live. ``meta["gps"]["speed_from"]`` says which."""
+    from .sensors.gps import attach_track
+
+    out = attach_track(data, gps, offset_s)
+    t_fix = gps_positions(gps)[0]
+    if len(np.unique(t_fix)) < 2:
+        out.meta["gps"]["speed_from"] = "receiver"
+        return out
+    tr, _ = gps_track(data, gps, offset_s, model)
+    meta = dict(out.meta)
+    meta["gps"] = dict(meta["gps"], speed_from="track", receiver_speed=out.speed,
+                       with_speed=int(np.isfinite(tr.speed).sum()))
+    return dataclasses.replace(out, speed=tr.speed, speed_dot=tr.speed_dot, meta=meta)
+
+
 def write_estimates(path: str | Path, t, q) -> None:
     """``t,qw,qx,qy,qz,roll_deg,pitch_deg,yaw_deg``: q body -> NED, ZYX Euler angles in degrees."""
     euler = np.rad2deg(rot.quat_to_euler(q))

@@ -17,8 +17,8 @@ from .commands import PROG
 from .errors import UserError
 
 # The commands in the order --help lists them; each is ahrs_viz/commands/<name>.py with add_parser().
-COMMANDS = ("demo", "replay", "process", "export", "eval", "filters", "simulate", "calibrate", "live", "devices",
-            "fake-device")
+COMMANDS = ("demo", "replay", "process", "export", "eval", "filters", "simulate", "track", "calibrate", "live",
+            "devices", "fake-device")
 EXIT_USAGE = 2
 EXIT_ERROR = 1
 

@@ -162,3 +162,50 @@ def parse_location(text: str, name: str = "--location", date=None) -> Location:
     except EarthFieldError as e:
         raise EarthFieldError(f"{name} {text!r}: {e}") from None
     return loc
+
+
+WGS84_A, WGS84_F = 6378137.0, 1.0 / 298.257223563  # m, flattening
+
+
+# --------------------------------------------------------------------------- a local metric plane
+
+
+def _radii(lat_deg: float) -> tuple[float, float]:
+    """The WGS-84 meridian and prime-vertical radii of curvature (m) at latitude ``lat_deg``."""
+    e2 = WGS84_F * (2.0 - WGS84_F)
+    s = math.sin(math.radians(lat_deg))
+    w = 1.0 - e2 * s * s
+    return WGS84_A * (1.0 - e2) / w ** 1.5, WGS84_A / math.sqrt(w)
+
+
+def local_ned(lat_deg, lon_deg, alt_m=None, origin=None) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """Positions (N, 3) in metres north, east and down of ``origin`` (lat, lon, alt; default the first
+    finite fix), and the origin. The local tangent plane with the WGS-84 radii of curvature at the
+    origin (meridian ``M = a(1−e²)/(1−e² sin²φ)^1.5``, prime vertical ``N = a/√(1−e² sin²φ)``): within
+    a few kilometres of the origin it is off by well under a metre. NaN where a fix lacks a value."""
+    lat = np.asarray(lat_deg, dtype=float)
+    lon = np.asarray(lon_deg, dtype=float)
+    alt = np.full(lat.shape, np.nan) if alt_m is None else np.asarray(alt_m, dtype=float)
+    if origin is None:
+        ok = np.flatnonzero(np.isfinite(lat) & np.isfinite(lon))
+        if len(ok) == 0:
+            return np.full(lat.shape + (3,), np.nan), (math.nan, math.nan, math.nan)
+        i = ok[0]
+        alts = alt[ok][np.isfinite(alt[ok])]
+        origin = (float(lat[i]), float(lon[i]), float(alts[0]) if len(alts) else 0.0)
+    lat0, lon0, alt0 = origin
+    meridian, prime = _radii(lat0)
+    dlon = (lon - lon0 + 180.0) % 360.0 - 180.0  # across the antimeridian
+    north = np.radians(lat - lat0) * (meridian + alt0)
+    east = np.radians(dlon) * (prime + alt0) * math.cos(math.radians(lat0))
+    return np.stack([north, east, -(alt - alt0)], axis=-1), (lat0, lon0, alt0)
+
+
+def ned_to_geodetic(ned, origin) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The inverse of :func:`local_ned`: latitude, longitude (degrees) and altitude of (N, 3) positions."""
+    ned = np.asarray(ned, dtype=float)
+    lat0, lon0, alt0 = origin
+    meridian, prime = _radii(lat0)
+    lat = lat0 + np.degrees(ned[..., 0] / (meridian + alt0))
+    lon = lon0 + np.degrees(ned[..., 1] / ((prime + alt0) * math.cos(math.radians(lat0))))
+    return lat, lon, alt0 - ned[..., 2]

@@ -34,17 +34,36 @@ def takes_speed(filt) -> bool:
     return hasattr(filt, "set_speed")
 
 
+def without_speed_dot(acc, speed_dot):
+    """The specific force (N, 3) with the along-track acceleration ``v̇`` taken off its x axis.
+
+    The centripetal correction of dcm and decoupled removes ``ω × v`` (``v = (speed, 0, 0)``) from
+    the accelerometer; an aircraft speeding up along its nose also reads ``v̇`` on x (a level body
+    accelerating forward reads ``f_x = +v̇``), which tilts gravity's estimate by ``atan(v̇/g)`` unless
+    it goes too. NaN (unknown) takes nothing off. A preprocessing here, not in the filters, so every
+    filter that takes a speed gets it alike."""
+    if speed_dot is None or acc is None:
+        return acc
+    out = np.array(acc, dtype=float, copy=True)
+    out[:, 0] -= np.nan_to_num(np.asarray(speed_dot, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
+    return out
+
+
 class Estimator:
     def __init__(self, filt) -> None:
         self.filter = filt
         self.last: np.ndarray | None = None
         self.source = FILTER  # where the last estimate came from
 
-    def update(self, t, gyr, acc, mag=None, device_q=None, speed=None) -> np.ndarray:
+    def update(self, t, gyr, acc, mag=None, device_q=None, speed=None, speed_dot=None) -> np.ndarray:
         """One sample. ``speed`` (m/s along body x; None: unknown) reaches a filter that takes one:
-        a sample without a speed has no centripetal correction (a stale speed is worse than none)."""
+        a sample without a speed has no centripetal correction (a stale speed is worse than none).
+        ``speed_dot`` (m/s², a GPS track's along-track acceleration) is taken off the specific force's
+        x for such a filter (:func:`without_speed_dot`)."""
         if takes_speed(self.filter):
             self.filter.set_speed(0.0 if speed is None else speed)
+            if speed_dot is not None and acc is not None and math.isfinite(speed_dot):
+                acc = np.asarray(acc, dtype=float) - (speed_dot, 0.0, 0.0)
         if _finite(gyr):
             q, self.source = self.filter.update(t, gyr, acc, mag), FILTER
         elif _attitude(device_q):
@@ -60,22 +79,23 @@ class Estimator:
         """Estimates (N, 4) over ``data`` and where each came from (N,) bool: True for the device's.
 
         The same as :meth:`update` in a loop; without device attitudes it is the filter's own
-        ``run`` (rows without a usable gyro change nothing in a filter), given ``data.speed`` when
-        the filter takes a speed.
+        ``run`` (rows without a usable gyro change nothing in a filter), given ``data.speed`` (and
+        the specific force less ``data.speed_dot``) when the filter takes a speed.
         """
         n = len(data)
         usable = np.all(np.isfinite(data.gyr), axis=1)
         speed = data.speed if takes_speed(self.filter) else None
+        acc = without_speed_dot(data.acc, data.speed_dot) if speed is not None else data.acc
         if data.device_q is None or usable.all():
             if speed is not None:
-                return self.filter.run(data.t, data.gyr, data.acc, data.mag, speed=speed), np.zeros(n, dtype=bool)
+                return self.filter.run(data.t, data.gyr, acc, data.mag, speed=speed), np.zeros(n, dtype=bool)
             return self.filter.run(data.t, data.gyr, data.acc, data.mag), np.zeros(n, dtype=bool)
         out = np.empty((n, 4))
         from_device = np.zeros(n, dtype=bool)
         mag = data.mag
         for i in range(n):
             v = None if speed is None or not np.isfinite(speed[i]) else float(speed[i])
-            out[i] = self.update(data.t[i], data.gyr[i], data.acc[i], None if mag is None else mag[i],
+            out[i] = self.update(data.t[i], data.gyr[i], acc[i], None if mag is None else mag[i],
                                  data.device_q[i], v)
             from_device[i] = self.source == DEVICE
         return out, from_device

@@ -43,7 +43,8 @@ class ImuData:
     ``device_q`` and ``ref_q`` may hold NaN rows where the attitude is unknown (BROAD's optical
     reference is NaN where markers were occluded). ``movement`` is BROAD's mask of the samples over
     which errors are computed. ``speed`` is the forward speed (m/s along body x: a GPS ground speed
-    or an airspeed) for the centripetal correction, NaN where unknown. ``meta`` carries what the
+    or an airspeed) for the centripetal correction, NaN where unknown; ``speed_dot`` its rate of change
+    (the along-track acceleration a GPS track gives), taken off the accelerometer's x. ``meta`` carries what the
     reader knows of the source (format, path, sample rate, warnings, bad-line counts).
     """
 
@@ -56,6 +57,7 @@ class ImuData:
     ref_q: np.ndarray | None = None
     movement: np.ndarray | None = None
     speed: np.ndarray | None = None  # (N,) m/s along body x; NaN where unknown
+    speed_dot: np.ndarray | None = None  # (N,) m/s²: its rate of change (a GPS track's v̇), NaN where unknown
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -66,7 +68,7 @@ class ImuData:
             if value is not None:
                 value = np.asarray(value, dtype=float).reshape(n, width)
                 setattr(self, name, value)
-        for name in ("temp", "speed"):
+        for name in ("temp", "speed", "speed_dot"):
             value = getattr(self, name)
             if value is not None:
                 setattr(self, name, np.asarray(value, dtype=float).reshape(n))

@@ -131,7 +131,9 @@ def test_a_recording_replays_with_the_speed_of_its_companion_gps_recording(tmp_p
 
     d = load(str(rec), gps=None)  # None: the companion beside it
     assert np.all(np.isnan(d.speed[:100])) and d.speed[150] == pytest.approx(20.0, abs=0.01)
-    assert d.speed[250] == pytest.approx(25.0, abs=0.01)
+    # with positions the speed is the position track's (it extrapolates the speed-up); the receiver's own is kept
+    assert d.meta["gps"]["speed_from"] == "track" and d.meta["gps"]["receiver_speed"][250] == pytest.approx(25.0, abs=0.01)
+    assert d.speed[200] == pytest.approx(25.0, abs=0.1) and d.speed[250] > 25.0
     assert load(str(rec), gps=False).speed is None
 
 

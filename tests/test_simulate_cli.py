@@ -25,7 +25,7 @@ def test_done_when_the_loop_file_integrates_to_its_own_reference(tmp_path):
     d = formats.load(out)
     assert len(d) == 6000 and d.ref_q is not None and d.temp is not None and d.mag is not None
     header = [line for line in out.read_text().splitlines()[:10] if not line.startswith("#")][0]
-    assert header == "t,gx,gy,gz,ax,ay,az,mx,my,mz,qw,qx,qy,qz,temp_c,speed_mps"
+    assert header == "t,gx,gy,gz,ax,ay,az,mx,my,mz,qw,qx,qy,qz,temp_c,speed_mps,north_m,east_m"
     assert d.speed == pytest.approx(np.full(len(d), 50.0), abs=1e-3)  # ideal: the true speed, every sample
     # the gyro, integrated from the first reference, stays on the reference
     q = d.ref_q[0]

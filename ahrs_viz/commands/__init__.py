@@ -82,12 +82,14 @@ def load(path: str, config=None, calibrated: bool = True, gps=False, gps_offset:
         companion = companion_path(path)
         gps = str(companion) if companion.is_file() else False
     if gps:
-        from ..sensors.gps import attach_track, read_gps
+        from ..batch import attach_gps
+        from ..sensors.gps import read_gps
 
-        data = attach_track(data, read_gps(gps), gps_offset)
+        data = attach_gps(data, read_gps(gps), gps_offset)
         g = data.meta["gps"]
+        src = "the position track's (and its v̇)" if g.get("speed_from") == "track" else "the receiver's"
         info(f"GPS from {gps}: {g['fixes']} fixes ({g['bad_lines']} bad lines), aligned by {g['aligned']}; "
-             f"{g['with_speed']} of {len(data)} samples have a speed")
+             f"{g['with_speed']} of {len(data)} samples have a speed, {src}")
     return data
 
 

@@ -21,6 +21,14 @@ def add_parser(sub) -> None:
     p.add_argument("--profile", default=None, metavar="NAME",
                    help="sensor profile name or YAML file (default: seed-table1, the seed's Table 1)")
     p.add_argument("--list", action="store_true", help="list the maneuvers and sensor profiles, then stop")
+    g = p.add_argument_group("GPS receiver")
+    g.add_argument("--gps-output", metavar="FILE.nmea",
+                   help="also write what a GPS receiver would say: NMEA RMC and GGA sentences (read them back "
+                        "with --gps FILE.nmea)")
+    g.add_argument("--gps-noise", type=float, default=10.0, metavar="M",
+                   help="position noise, 1 sigma on each horizontal axis, 1.5x vertically (default 10: the "
+                        "seed's GPS 'with 10 m accuracy')")
+    g.add_argument("--gps-rate", type=float, default=5.0, metavar="HZ", help="fixes a second (default 5)")
     p.set_defaults(func=run)
 
 
@@ -41,6 +49,10 @@ def run(args) -> int:
     rate = check_rate(args.rate, "--rate")
     if args.seed is not None and args.seed < 0:
         raise UserError(f"--seed {args.seed}: must be 0 or more")
+    if not (0.0 <= args.gps_noise <= 1000.0):
+        raise UserError(f"--gps-noise {args.gps_noise:g}: must be between 0 and 1000 m")
+    if not (0.1 <= args.gps_rate <= 100.0):
+        raise UserError(f"--gps-rate {args.gps_rate:g}: must be between 0.1 and 100 Hz")
     sim = Simulator(args.maneuver, rate, ideal=args.ideal, seed=args.seed, profile=args.profile)
     data = sim.run(max(1, int(round(seconds * sim.rate))))
     m = sim.maneuver
@@ -59,10 +71,25 @@ def run(args) -> int:
         comments.append("speed_mps: forward speed as a GPS gives it (" + (
             f"{sp.rate_hz:g} Hz updates held in between, noise {sp.noise_mps:g} m/s" if sp.rate_hz > 0
             else f"every sample, noise {sp.noise_mps:g} m/s") + "), for the centripetal correction")
+    from ..sim import gps
+
+    _, _, origin = gps._frame(env)
+    comments.append(f"north_m,east_m: the true position, metres north and east (true north) of {origin[0]:g} N "
+                    f"{origin[1]:g} E (compare a track with 'ahrs-viz track --origin {origin[0]:g},{origin[1]:g}')")
     comments = [c.translate(ASCII) for c in comments]  # the file stays ASCII whatever the descriptions hold
+    ne = gps.true_ne(data, env)
     try:
-        write_csv(args.output, data, comments=comments)
+        write_csv(args.output, data, comments=comments, extra={"north_m": ne[:, 0], "east_m": ne[:, 1]})
     except OSError as e:
         raise UserError(f"{args.output}: cannot write ({e.strerror or e})") from None
     info(f"{len(data)} samples of {m.name} ({sensors}, seed {sim.seed}) written to {args.output}")
+    if args.gps_output:
+        lines = gps.simulated_receiver(data, env, sim.gps_rng, rate_hz=args.gps_rate, noise_m=args.gps_noise)
+        try:
+            with open(args.gps_output, "w", newline="\r\n", encoding="ascii") as f:
+                f.write("\n".join(lines) + "\n")
+        except OSError as e:
+            raise UserError(f"{args.gps_output}: cannot write ({e.strerror or e})") from None
+        info(f"{len(lines) // 2} GPS fixes ({args.gps_rate:g} Hz, {args.gps_noise:g} m noise) written to "
+             f"{args.gps_output}")
     return 0

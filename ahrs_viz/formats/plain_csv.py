@@ -7,7 +7,8 @@ Columns (by name, in any order; others are ignored):
 - ``qw,qx,qy,qz``: reference attitude (body -> NED); ``temp_c``: temperature (°C);
 - ``movement``: 1 where errors are to be computed (BROAD's mask), 0 elsewhere;
 - ``speed_mps``: forward speed along body x (m/s; GPS ground speed, airspeed) for the centripetal
-  correction; ``nan`` where unknown.
+  correction; ``nan`` where unknown;
+- ``north_m,east_m``: the true position (the simulator's), metres north and east, in ``meta["true_ne"]``.
 
 Lines starting with ``#`` are comments. A row that does not parse is counted, skipped and named
 in a warning; a gzip-compressed file (``.csv.gz``) is read the same way.
@@ -30,6 +31,7 @@ REQUIRED = ("t", "gx", "gy", "gz", "ax", "ay", "az")
 MAG = ("mx", "my", "mz")
 REF = ("qw", "qx", "qy", "qz")
 SPEED = "speed_mps"
+TRUE_NE = ("north_m", "east_m")  # the simulator's true position (m from true north's origin), meta["true_ne"]
 MAX_WARNINGS = 20
 ROWS_PER_BLOCK = 16384  # rows formatted by one % operation in write_rows
 
@@ -74,7 +76,7 @@ def read_csv(path: str | Path) -> ImuData:
     if len(set(cols)) != len(cols):
         dup = sorted({c for c in cols if cols.count(c) > 1})
         raise FormatError(f"{path}: column(s) {','.join(dup)} appear more than once in the header")
-    wanted = [c for c in REQUIRED + MAG + REF + ("temp_c", "movement", SPEED) if c in cols]
+    wanted = [c for c in REQUIRED + MAG + REF + ("temp_c", "movement", SPEED) + TRUE_NE if c in cols]
     idx = [cols.index(c) for c in wanted]
     bad_at: list[tuple[int, str]] = []
     table, warnings, bad = _parse_rows(path, header_line, len(cols), idx, bad_at)
@@ -103,7 +105,8 @@ def read_csv(path: str | Path) -> ImuData:
         movement=None if "movement" not in col else np.nan_to_num(col["movement"]) > 0.5,
         speed=col.get(SPEED),
         # bad_at: (index of the next good row, "line N: why") of each row skipped (a replay marks them)
-        meta={"format": "csv", "path": str(path), "warnings": warnings, "bad_lines": bad, "bad_at": bad_at},
+        meta={"format": "csv", "path": str(path), "warnings": warnings, "bad_lines": bad, "bad_at": bad_at,
+              **({"true_ne": group(TRUE_NE)} if group(TRUE_NE) is not None else {})},
     )
 
 
@@ -190,8 +193,9 @@ def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at
     return np.array(rows, dtype=float).reshape(-1, len(idx)), warnings, bad
 
 
-def write_csv(path: str | Path, data: ImuData, comments: list[str] | None = None) -> None:
-    """Write ``data`` as plain CSV (with reference, temperature, mask and speed columns when present)."""
+def write_csv(path: str | Path, data: ImuData, comments: list[str] | None = None, extra: dict | None = None) -> None:
+    """Write ``data`` as plain CSV (with reference, temperature, mask and speed columns when present,
+    then the ``extra`` columns: name -> (N,) array)."""
     names = list(REQUIRED)
     blocks = [data.t[:, None], data.gyr, data.acc]
     fmts = ["%.6f"] + ["%.7g"] * 6
@@ -214,6 +218,10 @@ def write_csv(path: str | Path, data: ImuData, comments: list[str] | None = None
     if data.speed is not None:
         names.append(SPEED)
         blocks.append(data.speed[:, None])
+        fmts.append("%.3f")
+    for name, values in (extra or {}).items():
+        names.append(name)
+        blocks.append(np.asarray(values, dtype=float).reshape(-1, 1))
         fmts.append("%.3f")
     table = np.hstack(blocks)
     header = "".join(f"# {c}\n" for c in (comments or [])) + ",".join(names)

@@ -473,6 +473,17 @@ class GpsSource:
                 "reconnects": self.reconnects, "fix": st.fix, "speed_mps": st.speed_mps, "course_deg": st.course_deg}
 
 
+def track_times(data, track: GpsTrack, offset_s: float | None = None) -> tuple[np.ndarray, str]:
+    """Each sample's time on the track's clock (:func:`attach_track` says how), and how it was aligned."""
+    if track.clock == "host" and offset_s is None and "t_host" in data.meta:
+        return np.asarray(data.meta["t_host"], dtype=float), "host receive times"
+    first = track.t[np.isfinite(track.t)]
+    if len(first) == 0:
+        raise UserError(f"{track.path or 'GPS file'}: no GPS fix with a time in it")
+    shift = float(data.t[0]) - float(first.min()) + (offset_s or 0.0)
+    return data.t - shift, f"first fix {offset_s or 0.0:+g} s from the file's start"
+
+
 def attach_track(data, track: GpsTrack, offset_s: float | None = None, max_age_s: float = MAX_AGE_S):
     """``data`` with the track's ground speed as its ``speed`` and its course in ``meta["gps_course_deg"]``,
     each sample taking the latest fix (as live: at most ``max_age_s`` old).
@@ -483,16 +494,7 @@ def attach_track(data, track: GpsTrack, offset_s: float | None = None, max_age_s
     """
     import dataclasses
 
-    if track.clock == "host" and offset_s is None and "t_host" in data.meta:
-        times = np.asarray(data.meta["t_host"], dtype=float)
-        how = "host receive times"
-    else:
-        first = track.t[np.isfinite(track.t)]
-        if len(first) == 0:
-            raise UserError(f"{track.path or 'GPS file'}: no GPS fix with a time in it")
-        shift = float(data.t[0]) - float(first.min()) + (offset_s or 0.0)
-        times = data.t - shift
-        how = f"first fix {offset_s or 0.0:+g} s from the file's start"
+    times, how = track_times(data, track, offset_s)
     speed = track.held("speed_mps", times, max_age_s)
     course = track.held("course_deg", times, max_age_s)
     course[~(speed >= COURSE_MIN_SPEED)] = np.nan

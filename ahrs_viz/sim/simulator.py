@@ -74,13 +74,15 @@ class Simulator:
         prof = sensors.load_profile(profile)
         self.profile = prof.ideal() if ideal else prof
         self.ideal = ideal
-        # spawn() children depend on their index only: the speed's stream, last, changes no other draw.
-        streams = np.random.SeedSequence(self.seed).spawn(1 + sensors.STREAMS + 1)
+        # spawn() children depend on their index only: the speed's stream and the GPS receiver's, last,
+        # change no other draw.
+        streams = np.random.SeedSequence(self.seed).spawn(1 + sensors.STREAMS + 2)
         gens = [np.random.default_rng(s) for s in streams]
         self.pilot = Pilot(self.maneuver, gens[0])
-        self.sensors = sensors.SensorModel(self.profile, self.rate, gens[1:-1])
+        self.sensors = sensors.SensorModel(self.profile, self.rate, gens[1:-2])
+        self.gps_rng = gens[-1]  # the position noise of sim.gps.receiver_lines
         # An aircraft's AHRS is given its speed (a GPS) for the centripetal correction; a board has none.
-        self.speed_sensor = sensors.SpeedSensor(self.profile.speed, gens[-1]) \
+        self.speed_sensor = sensors.SpeedSensor(self.profile.speed, gens[-2]) \
             if self.maneuver.vehicle.kind == "aircraft" else None
         env = self.maneuver.environment
         self.field_ned = np.array(env.field_ned)
