@@ -82,10 +82,17 @@ def attach_gps(data: ImuData, gps, offset_s: float | None = None, model=None) ->
     if len(np.unique(t_fix)) < 2:
         out.meta["gps"]["speed_from"] = "receiver"
         return out
-    tr, _ = gps_track(data, gps, offset_s, model)
+    from .fusion.track import smooth
+    from .sensors.gps import track_times
+
+    tr, run = gps_track(data, gps, offset_s, model)
+    times, _ = track_times(data, gps, offset_s)
     meta = dict(out.meta)
     meta["gps"] = dict(meta["gps"], speed_from="track", receiver_speed=out.speed,
                        with_speed=int(np.isfinite(tr.speed).sum()))
+    # for the dashboard's track panel: the fixes on the file's clock, the filter's run, the smoothed states
+    order = np.argsort(times, kind="stable")
+    meta["gps_track"] = {"t": np.interp(run.t, times[order], data.t[order]), "run": run, "smoothed": smooth(run)[0]}
     return dataclasses.replace(out, speed=tr.speed, speed_dot=tr.speed_dot, meta=meta)
 
 

@@ -25,7 +25,7 @@ def add_parser(sub) -> None:
                    help="the receiver's position accuracy, 1 sigma per horizontal axis (default 10 m)")
     p.add_argument("--jerk", type=float, default=None, metavar="M/S2",
                    help="process noise: how much the acceleration may change in a second (m/s^2 per sqrt s; "
-                        "default 3, an aircraft)")
+                        "default 10, an aircraft)")
     p.add_argument("--velocity-accuracy", type=float, default=0.2, metavar="M/S",
                    help="the receiver's velocity (RMC speed and course) accuracy, 1 sigma per axis (default 0.2)")
     p.add_argument("--positions-only", action="store_true",

@@ -29,7 +29,7 @@ from .. import rotation as rot
 from ..errors import UserError
 from ..pipeline import MAX_COMPARE, Pipeline
 from ..resources import data_file
-from . import calibration_mode, plots, security, theory
+from . import calibration_mode, plots, security, theory, track_panel
 from .pose import POSE_HZ, PoseFeed
 from .view import FRD_TO_FLU, Display, ViewModel, legend_html, render_instruments, view_model
 
@@ -463,6 +463,8 @@ class Dashboard:
         self.repr_html = gui.add_html("")
         with gui.add_folder("DCM filter: drift correction"):
             self.drift_html = gui.add_html("")
+        with gui.add_folder("GPS track: position Kalman filter"):
+            self.track_panel = track_panel.TrackPanel(gui)
         with gui.add_folder("Gimbal lock"):
             gui.add_markdown("Euler angles as three nested rings (shown in the model's place): yaw turns the "
                              "blue ring about *down*, pitch the green ring, roll the red ring. At pitch ±90° the "
@@ -613,6 +615,7 @@ class Dashboard:
             drift = theory.drift_html(p.filter_state())
             if drift != self.drift_html.content:
                 self.drift_html.content = drift
+            self.track_panel.refresh(getattr(p, "source", p), s.t)  # a live pipeline or a replay player
         self.calib.refresh(time.monotonic())
         if self.timeline is not None:
             self.timeline.refresh_slow()

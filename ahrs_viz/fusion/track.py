@@ -47,7 +47,7 @@ SEED, CA = "seed", "ca"
 MODELS = (CA, SEED)
 DEFAULT_ACCURACY_M = 10.0  # the seed's GPS "with 10 m accuracy" (taken as 1σ on each horizontal axis)
 VERTICAL_FACTOR = 1.5  # receivers' vertical error is about 1.5× their horizontal one
-DEFAULT_JERK = 3.0  # m/s² per √s: an aircraft's manoeuvres (see docs/track.md for the choice)
+DEFAULT_JERK = 10.0  # m/s² per √s: an aircraft's manoeuvres (docs/track.md: the choice)
 DEFAULT_VELOCITY_ACCURACY = 0.2  # m/s per axis: a receiver's Doppler velocity (datasheets: 0.05-0.1 m/s)
 RESET_S = 30.0  # s: after a gap this long the motion since is unknown; start again
 MAX_AGE_S = 2.0  # s: a causal state predicted further than this past its last fix is not given
@@ -326,16 +326,20 @@ class Track:
 
     @property
     def speed_dot(self) -> np.ndarray:
-        """The along-track acceleration ``v̇ = v·a/|v|`` (m/s²); 0 below :data:`MIN_SPEED`."""
+        """The along-track acceleration ``v̇ = v·a/|v|`` (m/s²); 0 below :data:`MIN_SPEED`. Of a
+        causal track, each axis' velocity and acceleration shrunk by their variances first, then the
+        result by its own (``uᵀ P_aa u``): the vertical, from altitudes alone, is mostly noise."""
         v = np.where(np.isfinite(self.vel), self.vel, 0.0)
         a = np.where(np.isfinite(self.acc), self.acc, 0.0)
+        if self.cov is not None:
+            c = np.nan_to_num(self.cov)
+            v, a = self._shrunk(v, c[:, :, 1, 1]), self._shrunk(a, c[:, :, 2, 2])
         s = np.linalg.norm(v, axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
-            u = np.where(s[:, None] >= MIN_SPEED, v / s[:, None], 0.0)
-            out = np.einsum("ni,ni->n", u, a)
-        if self.cov is not None:  # its variance: uᵀ P_aa u, the axes independent
-            var = np.einsum("ni,ni->n", u * u, np.nan_to_num(self.cov[:, :, 2, 2]))
-            out = self._shrunk(out, var)
+            u = np.where(s[:, None] >= MIN_SPEED, v / np.maximum(s, MIN_SPEED)[:, None], 0.0)
+        out = np.einsum("ni,ni->n", u, a)
+        if self.cov is not None:
+            out = self._shrunk(out, np.einsum("ni,ni->n", u * u, np.nan_to_num(self.cov[:, :, 2, 2])))
         return np.where(np.isfinite(self.speed), out, np.nan)
 
 
