@@ -107,6 +107,19 @@ def test_a_still_receivers_smoothed_track_stays_within_the_fix_noise_over_root_n
     assert p[10] < p[1] and p[-1] < p[10]
 
 
+def test_a_long_file_is_evaluated_in_chunks_to_the_same_track(monkeypatch):
+    rng = np.random.default_rng(4)
+    t = np.arange(0, 60, 0.2)
+    fixes = np.column_stack([3 * t, t, -t]) + rng.normal(0, 5, (len(t), 3))
+    times = np.arange(0, 60, 0.01)
+    whole = [trk.track(t, fixes, times, smoothed=s) for s in (False, True)]
+    monkeypatch.setattr(trk, "CHUNK", 777)
+    for s, ref in zip((False, True), whole):
+        part = trk.track(t, fixes, times, smoothed=s)
+        np.testing.assert_array_equal(part.pos, ref.pos)
+        np.testing.assert_array_equal(part.speed_dot, ref.speed_dot)
+
+
 def test_local_plane_round_trip_and_the_simulated_receiver_decodes_clean():
     ned = np.array([[0.0, 0.0, 0.0], [1234.5, -678.9, -300.0], [-50.0, 2500.0, 10.0]])
     lat, lon, alt = earth.ned_to_geodetic(ned, (37.98, 23.73, 0.0))

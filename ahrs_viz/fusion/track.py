@@ -51,6 +51,7 @@ DEFAULT_JERK = 10.0  # m/s² per √s: an aircraft's manoeuvres (docs/track.md: 
 DEFAULT_VELOCITY_ACCURACY = 0.2  # m/s per axis: a receiver's Doppler velocity (datasheets: 0.05-0.1 m/s)
 RESET_S = 30.0  # s: after a gap this long the motion since is unknown; start again
 MAX_AGE_S = 2.0  # s: a causal state predicted further than this past its last fix is not given
+CHUNK = 100_000  # times evaluated at once by track()
 MIN_SPEED = 0.5  # m/s: below this the direction of motion (course, along-track acceleration) is noise
 INIT_SPEED_SIGMA = 100.0  # m/s: nothing is known of the velocity before the second fix
 INIT_ACCEL_SIGMA = 20.0  # m/s²
@@ -98,7 +99,9 @@ class SeedKalman:
 class TrackModel:
     """How the track is filtered. ``accuracy_m``: the receiver's stated accuracy (1σ, m, each
     horizontal axis); ``vertical_m``: its vertical one (None: 1.5×); ``jerk``: the ca model's process
-    noise (m/s² per √s); ``model``: ``ca`` or ``seed`` (which ignores the noises: Q = I, R = 1000)."""
+    noise (m/s² per √s); ``velocity_m_s``: the receiver's velocity accuracy (1σ per axis; None: the
+    positions only); ``model``: ``ca`` or ``seed`` (which ignores them all: Q = I, R = 1000, H the
+    position)."""
 
     model: str = CA
     accuracy_m: float = DEFAULT_ACCURACY_M
@@ -167,8 +170,9 @@ class FilterRun:
 def merge_fixes(t, pos) -> tuple[np.ndarray, np.ndarray]:
     """Fixes sorted by time, one per time (sentences of the same instant, RMC and GGA, carry the
     same position: the first finite value of each column is kept); rows with nothing dropped."""
-    t = np.asarray(t, dtype=float)
-    pos = np.asarray(pos, dtype=float).reshape(len(t), -1)
+    t = np.asarray(t, dtype=float).reshape(-1)
+    pos = np.asarray(pos, dtype=float)
+    pos = pos.reshape(len(t), pos.shape[-1] if pos.ndim > 1 else 3)
     keep = np.isfinite(t) & np.any(np.isfinite(pos), axis=1)
     t, pos = t[keep], pos[keep]
     order = np.argsort(t, kind="stable")
@@ -355,10 +359,21 @@ def track(t_fix, pos, times=None, model: TrackModel | None = None, *, smoothed: 
     (P⁻ₖ₊₁)⁻¹``); NaN farther than ``max_age_s`` from both neighbours. ``seed`` is causal only.
     """
     run = run or run_filter(t_fix, pos, model)
-    m = run.model
     if times is None:
         times = run.t
-    times = np.asarray(times, dtype=float)
+    times = np.asarray(times, dtype=float).reshape(-1)
+    xs = smooth(run)[0] if smoothed and run.model.model != SEED and len(run.t) else None
+    if len(times) <= CHUNK:
+        return _track_at(run, times, xs, max_age_s)
+    # in chunks: a long file's per-time covariances (27 numbers a time) stay bounded in memory
+    parts = [_track_at(run, times[i:i + CHUNK], xs, max_age_s) for i in range(0, len(times), CHUNK)]
+    cov = None if parts[0].cov is None else np.concatenate([p.cov for p in parts])
+    return Track(times, *(np.concatenate([getattr(p, k) for p in parts]) for k in ("pos", "vel", "acc")), cov)
+
+
+def _track_at(run: FilterRun, times: np.ndarray, xs, max_age_s: float) -> Track:
+    """:func:`track` at ``times``; ``xs``: the smoothed states (None: causal)."""
+    m = run.model
     n = len(times)
     out = np.full((n, 3, 3), np.nan)
     if len(run.t) == 0:
@@ -371,14 +386,13 @@ def track(t_fix, pos, times=None, model: TrackModel | None = None, *, smoothed: 
     measured = np.maximum.accumulate(np.isfinite(run.z), axis=0)[ic]  # (n, 3)
     A = m.transition(tau)
     xf = np.einsum("nij,naj->nai", A, run.x_post[ic])
-    if not smoothed or m.model == SEED:
+    if xs is None:
         ok = has & (tau <= max_age_s)
         out[ok] = xf[ok]
         cov = np.full((n, 3, 3, 3), np.nan)
         cov[ok] = (np.einsum("nij,najk,nlk->nail", A, run.P_post[ic], A) + m.noise(tau)[:, None])[ok]
     else:
         cov = None
-        xs, _ = smooth(run)
         k = len(run.t)
         nxt = np.clip(ic + 1, 0, k - 1)
         sigma = np.where(has & (ic + 1 < k), run.t[nxt] - times, np.inf)
