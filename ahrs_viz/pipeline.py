@@ -205,7 +205,8 @@ class Pipeline:
         now = time.monotonic()
         with self._lock:
             speed = getattr(sample, "speed", None)
-            q = self.estimator.update(sample.t, sample.gyr, sample.acc, sample.mag, sample.device_q, speed)
+            q = self.estimator.update(sample.t, sample.gyr, sample.acc, sample.mag, sample.device_q, speed,
+                                      getattr(sample, "speed_dot", None))
             euler = rot.q_to_euler(q)
             self._arrivals.append(now)
             s = self._snapshot

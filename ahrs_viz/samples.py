@@ -34,6 +34,7 @@ class ImuSample(NamedTuple):
     device_q: np.ndarray | None = None  # (4,) attitude computed on the device, body -> NED
     ref_q: np.ndarray | None = None  # (4,) reference (truth) attitude, body -> NED
     speed: float | None = None  # m/s along body x (GPS ground speed, airspeed): the centripetal correction
+    speed_dot: float | None = None  # m/s²: its rate of change (a GPS track's v̇), off the accelerometer's x
 
 
 @dataclass
@@ -106,6 +107,7 @@ class ImuData:
             row(self.device_q),
             row(self.ref_q),
             None if self.speed is None or not np.isfinite(self.speed[i]) else float(self.speed[i]),
+            None if self.speed_dot is None or not np.isfinite(self.speed_dot[i]) else float(self.speed_dot[i]),
         )
 
     def slice(self, start: int, stop: int) -> "ImuData":

@@ -120,6 +120,40 @@ def test_a_long_file_is_evaluated_in_chunks_to_the_same_track(monkeypatch):
         np.testing.assert_array_equal(part.speed_dot, ref.speed_dot)
 
 
+def test_the_live_filter_fed_sentence_by_sentence_gives_the_offline_causal_speed():
+    from ahrs_viz.batch import attach_gps
+    from ahrs_viz.sensors.gps import NmeaDecoder
+    from ahrs_viz.sim.simulator import Simulator
+
+    sim = Simulator("loop", 50, seed=3)
+    d = sim.run(1500)
+    lines = simgps.receiver_lines(d.t, simgps.geographic_ne(d.meta["truth"]["position"], "geographic", 0.0),
+                                  d.meta["truth"]["position"][:, 2],
+                                  simgps.geographic_ne(d.meta["truth"]["velocity"], "geographic", 0.0),
+                                  np.random.default_rng(1))
+    gps = decode_lines(lines)
+    t0 = gps.t[0]
+    gps.t = np.round(gps.t - t0, 6)  # UTC seconds: on the samples' clock to the microsecond
+    offline = attach_gps(d, gps)
+    dec, live = NmeaDecoder(), trk.LiveTrack()
+    fixes = [f for f in (dec.feed(line) for line in lines) if f is not None]
+    speed, dot = np.full(len(d), np.nan), np.full(len(d), np.nan)
+    j = 0
+    for i, t in enumerate(d.t):
+        while j < len(fixes) and round(fixes[j].t - t0, 6) <= t + 1e-6:
+            f = fixes[j]
+            live.feed(round(f.t - t0, 6), f.lat_deg, f.lon_deg, f.alt_m, f.speed_mps, f.course_deg, f.utc)
+            j += 1
+        v, a = live.at(t)
+        speed[i], dot[i] = (np.nan, np.nan) if v is None else (v, a)
+    assert live.fixes == len(fixes) // 2  # RMC and GGA of one instant are one fix
+    ok = np.isfinite(offline.speed)
+    assert np.isfinite(speed[ok]).all()
+    np.testing.assert_allclose(speed[ok], offline.speed[ok], atol=0.05)  # the grid's interpolation
+    np.testing.assert_allclose(dot[ok], offline.speed_dot[ok], atol=0.3)
+    assert live.at(d.t[-1] + 10.0) == (None, None)  # a stale track gives no speed
+
+
 def test_local_plane_round_trip_and_the_simulated_receiver_decodes_clean():
     ned = np.array([[0.0, 0.0, 0.0], [1234.5, -678.9, -300.0], [-50.0, 2500.0, 10.0]])
     lat, lon, alt = earth.ned_to_geodetic(ned, (37.98, 23.73, 0.0))

@@ -97,7 +97,9 @@ def run(args) -> int:
         if not 300 <= args.gps_baud <= 4_000_000:
             source.close()
             raise UserError(f"--gps-baud {args.gps_baud}: not a baud rate (300 to 4000000)")
-        source = GpsSpeedSource(source, args.gps, args.gps_baud, record=gps_record)
+        from ..fusion.track import LiveTrack
+
+        source = GpsSpeedSource(source, args.gps, args.gps_baud, record=gps_record, tracker=LiveTrack())
         info(f"GPS on {args.gps}" + (f", recorded to {gps_record}" if gps_record else ""))
     stop_on_sigterm()
     if args.headless:

@@ -215,7 +215,6 @@ def run_filter(t, pos, model: TrackModel | None = None, vel=None) -> FilterRun:
     start = np.zeros(k, dtype=bool)
     dts = np.diff(t, prepend=t[0] if k else 0.0)
     A_all, Q_all = model.transition(dts), model.noise(dts)
-    p0 = np.diag([0.0, INIT_SPEED_SIGMA ** 2, INIT_ACCEL_SIGMA ** 2])
     x = np.zeros((3, 3))
     P = np.zeros((3, 3, 3))
     started = np.zeros(3, dtype=bool)
@@ -233,25 +232,36 @@ def run_filter(t, pos, model: TrackModel | None = None, vel=None) -> FilterRun:
             P = A_all[i] @ P @ A_all[i].T + Q_all[i]
         x_prior[i], P_prior[i] = x, P
         x, P = x.copy(), P.copy()
-        for a in range(3):
-            if not math.isfinite(z[i, a]):
-                if math.isfinite(zv[i, a]) and started[a]:
-                    _correct(x[a], P[a], 1, zv[i, a], Rv)
-                continue
-            if model.model != SEED and not started[a]:  # the first fix of an axis: its position, the rest unknown
-                x[a] = (z[i, a], 0.0, 0.0)
-                P[a] = p0 + np.diag([R[a], 0.0, 0.0])
-                started[a] = True
-                start[i] = True
-                gain[i, a] = (1.0, 0.0, 0.0)
-                if math.isfinite(zv[i, a]):
-                    _correct(x[a], P[a], 1, zv[i, a], Rv)
-                continue
-            gain[i, a] = _correct(x[a], P[a], 0, z[i, a], R[a])
-            if math.isfinite(zv[i, a]):  # independent noises: one scalar correction after the other
-                _correct(x[a], P[a], 1, zv[i, a], Rv)
+        gain[i], start[i] = _correct_fix(x, P, started, z[i], zv[i], R, Rv, model.model == SEED)
         x_post[i], P_post[i] = x, P
     return FilterRun(t, z, x_prior, P_prior, x_post, P_post, gain, start, model)
+
+
+_P0 = np.diag([0.0, INIT_SPEED_SIGMA ** 2, INIT_ACCEL_SIGMA ** 2])
+
+
+def _correct_fix(x, P, started, z, zv, R, Rv: float, seed: bool) -> tuple[np.ndarray, bool]:
+    """One fix's corrections, in place: on each axis its position ``z`` (R) then its velocity ``zv``
+    (Rv), NaN where it has none (independent noises: one scalar correction after the other). The
+    first position of an axis starts it (the seed's model starts from zero instead). The position
+    gains (3, 3) and whether an axis started."""
+    gain = np.zeros((3, 3))
+    began = False
+    for a in range(3):
+        if not math.isfinite(z[a]):
+            if math.isfinite(zv[a]) and started[a]:
+                _correct(x[a], P[a], 1, zv[a], Rv)
+            continue
+        if not seed and not started[a]:  # the first fix of an axis: its position, the rest unknown
+            x[a] = (z[a], 0.0, 0.0)
+            P[a] = _P0 + np.diag([R[a], 0.0, 0.0])
+            started[a] = began = True
+            gain[a] = (1.0, 0.0, 0.0)
+        else:
+            gain[a] = _correct(x[a], P[a], 0, z[a], R[a])
+        if math.isfinite(zv[a]):
+            _correct(x[a], P[a], 1, zv[a], Rv)
+    return gain, began
 
 
 def _correct(x, P, row: int, z: float, r: float) -> np.ndarray:
@@ -414,3 +424,91 @@ def _track_at(run: FilterRun, times: np.ndarray, xs, max_age_s: float) -> Track:
         out[ok] = res[ok]
     out[~np.broadcast_to(measured[:, :, None], out.shape)] = np.nan
     return Track(times, out[:, :, 0], out[:, :, 1], out[:, :, 2], cov)
+
+
+class LiveTrack:
+    """The filter fed one sentence at a time (a live receiver), asked for the speed at any later time.
+
+    ``feed(t, lat, lon, alt, speed, course, key)``: one sentence's fix at host time ``t`` (s); RMC
+    and GGA of the same instant share ``key`` (their UTC time) and are one fix: the second only adds
+    what the first lacked (GGA's altitude, RMC's velocity). Positions go into the local plane at the
+    first fix. ``at(t)`` gives the causal speed along the path and ``v̇`` (m/s, m/s²; None, None more
+    than ``max_age_s`` after the last fix), as :func:`track` does offline, recomputed at most every
+    ``refresh_s`` (speed changes slowly; the live path's per-sample cost stays a comparison).
+    Not thread-safe: the caller holds a lock between the thread that feeds and the one that asks."""
+
+    def __init__(self, model: TrackModel | None = None, max_age_s: float = MAX_AGE_S,
+                 refresh_s: float = 0.05) -> None:
+        self.model = model or TrackModel()
+        self.max_age_s, self.refresh_s = max_age_s, refresh_s
+        self.origin = None
+        self.x = np.zeros((3, 3))
+        self.P = np.zeros((3, 3, 3))
+        self.started = np.zeros(3, dtype=bool)
+        self.t: float | None = None
+        self.fixes = 0
+        self._key = None
+        self._applied = np.zeros(6, dtype=bool)  # which of n, e, d, vn, ve, vd this fix has given
+        self._cache: tuple[list, list, list] | None = None
+
+    def feed(self, t, lat, lon, alt=None, speed=None, course=None, key=None) -> None:
+        from ..earth import local_ned
+
+        if t is None or not math.isfinite(t) or lat is None or lon is None:
+            return
+        if self.origin is None:
+            _, self.origin = local_ned([lat], [lon], [math.nan if alt is None else alt])
+            if not math.isfinite(self.origin[2]):
+                self.origin = (self.origin[0], self.origin[1], 0.0)
+        pos, _ = local_ned([lat], [lon], [math.nan if alt is None else alt], self.origin)
+        z = np.full(6, np.nan)
+        z[:3] = pos[0]
+        if speed is not None and course is not None and math.isfinite(speed) and math.isfinite(course):
+            c = math.radians(course)
+            z[3:5] = (speed * math.cos(c), speed * math.sin(c))
+        m = self.model
+        same = key is not None and key == self._key and self.t is not None
+        if not same:
+            if self.t is not None and t > self.t:
+                dt = t - self.t
+                if dt > RESET_S:
+                    self.started[:] = False
+                A = m.transition(dt)
+                self.x = self.x @ A.T
+                self.P = A @ self.P @ A.T + m.noise(dt)
+            self.t = max(t, self.t) if self.t is not None else t
+            self._key, self._applied = key, np.zeros(6, dtype=bool)
+            self.fixes += 1
+        z[self._applied] = np.nan  # what this fix already gave
+        self._applied |= np.isfinite(z)
+        zv = z[3:] if m.velocity_m_s is not None else np.full(3, np.nan)
+        _correct_fix(self.x, self.P, self.started, z[:3], zv, m.variances(), (m.velocity_m_s or 1.0) ** 2,
+                     m.model == SEED)
+        self._cache = self._ahead()  # here, in the thread that feeds: a sample's at() is a lookup
+
+    def at(self, t: float) -> tuple[float | None, float | None]:
+        if self._cache is None:
+            self._cache = self._ahead()
+        if self._cache is None or self.t is None:
+            return None, None
+        tau = t - self.t
+        if not (0.0 <= tau <= self.max_age_s):
+            return None, None
+        grid, speed, dot = self._cache
+        k = min(int(tau / self.refresh_s), len(grid) - 2)  # linear between the grid's points
+        f = (tau - grid[k]) / self.refresh_s
+        return speed[k] + f * (speed[k + 1] - speed[k]), dot[k] + f * (dot[k + 1] - dot[k])
+
+    def _ahead(self):
+        """The causal speed and v̇ from the last fix to ``max_age_s`` after it, every ``refresh_s``:
+        computed once a fix (in the thread that feeds), so a sample's ``at`` is a lookup."""
+        if self.t is None or not self.started[:2].all():
+            return None
+        grid = np.arange(0.0, self.max_age_s + 2 * self.refresh_s, self.refresh_s)
+        A = self.model.transition(grid)
+        x = np.einsum("nij,aj->nai", A, self.x)
+        P = np.einsum("nij,ajk,nlk->nail", A, self.P, A) + self.model.noise(grid)[:, None]
+        x[:, ~self.started] = np.nan
+        ahead = Track(grid, x[:, :, 0], x[:, :, 1], x[:, :, 2], P)
+        speed, dot = np.nan_to_num(ahead.speed), np.nan_to_num(ahead.speed_dot)
+        return grid.tolist(), speed.tolist(), dot.tolist()

@@ -27,8 +27,12 @@ log = logging.getLogger(__name__)
 
 class GpsSpeedSource(Source):
     def __init__(self, source: Source, port: str, baud: int = 9600, *, record=None, open_port=None,
-                 max_age_s: float = gpsmod.MAX_AGE_S) -> None:
+                 max_age_s: float = gpsmod.MAX_AGE_S, tracker=None) -> None:
+        """``tracker``: a position filter fed every fix (``feed(t, lat, lon, alt, speed, course, key)``)
+        and asked for the speed and ``v̇`` at each sample (``at(t)``: the command passes
+        :class:`ahrs_viz.fusion.track.LiveTrack`); None: the receiver's own ground speed."""
         self.source = source
+        self.tracker = tracker
         self.kind = source.kind
         self.calibrates_live = source.calibrates_live
         self.clock = getattr(source, "clock", time.monotonic)
@@ -62,15 +66,26 @@ class GpsSpeedSource(Source):
                     self.writer = None
 
     def _read(self) -> None:
-        for _ in self.gps.fixes(self._stop):  # the decoder's state is what the samples read
-            pass
+        for f in self.gps.fixes(self._stop):  # the decoder's state is what the samples read
+            if self.tracker is not None and f.lat_deg is not None:
+                with self._lock:
+                    self.tracker.feed(f.t, f.lat_deg, f.lon_deg, f.alt_m, f.speed_mps, f.course_deg, f.utc)
 
     def speed_now(self) -> float | None:
-        """The receiver's latest ground speed (m/s) if it is fresh, else None."""
+        """The speed (m/s) the samples get now: the tracker's if it has one, else the receiver's latest
+        ground speed if it is fresh, else None."""
+        return self._speed()[0]
+
+    def _speed(self) -> tuple[float | None, float | None]:
+        if self.tracker is not None:
+            with self._lock:
+                v, dot = self.tracker.at(self.clock())
+            if v is not None:
+                return v, dot
         st = self.gps.state
         if st.speed_mps is None or st.t_velocity is None or self.clock() - st.t_velocity > self.max_age_s:
-            return None
-        return float(st.speed_mps)
+            return None, None
+        return float(st.speed_mps), None
 
     def samples(self, stop: threading.Event) -> Iterator[ImuSample]:
         if self._thread is None:
@@ -79,8 +94,8 @@ class GpsSpeedSource(Source):
         for s in self.source.samples(stop):
             if self.writer is not None:  # the GPS sends a line a second or less: flush on the IMU's beat too
                 self._write(lambda w: w.maybe_flush())
-            v = self.speed_now()
-            yield s if v is None else s._replace(speed=v)
+            v, dot = self._speed()
+            yield s if v is None else s._replace(speed=v, speed_dot=dot)
 
     def calibration_stage(self):
         return self.source.calibration_stage()
