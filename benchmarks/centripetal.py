@@ -2,7 +2,8 @@
 simulator's GPS-like speed (5 Hz, 0.1 m/s noise: the ``speed_mps`` column), with what a receiver says
 (the simulator's NMEA at 5 Hz, 10 m position noise): its raw ground speed (RMC), and the position
 track's speed (``ahrs_viz.fusion.track``, causal, as live) without and with its along-track
-acceleration ``v̇`` taken off the accelerometer's x, and with the true speed.
+acceleration ``v̇`` taken off the accelerometer's x, and with the true speed. ``throttle`` (level
+flight whose speed changes, written here: the shipped maneuvers hold theirs) is where ``v̇`` matters.
 
     python benchmarks/centripetal.py [--rate HZ] [--seed N] [--gps-noise M] [--maneuvers a,b]
 
@@ -16,7 +17,9 @@ import argparse
 import dataclasses
 import os
 import platform
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -27,7 +30,17 @@ from ahrs_viz.sensors.gps import attach_track, decode_lines
 from ahrs_viz.sim.gps import simulated_receiver
 from ahrs_viz.sim.simulator import Simulator
 
-MANEUVERS = ("level", "turn", "loop", "aileron-roll", "climb-descent", "figure-eight", "airshow")
+MANEUVERS = ("level", "turn", "loop", "aileron-roll", "climb-descent", "figure-eight", "airshow", "throttle")
+# The shipped maneuvers hold their speed (v̇ ≈ 0); this one changes it, at the autopilot's 3 m/s².
+THROTTLE = """description: level flight with throttle changes, 50 -> 80 -> 35 -> 50 m/s
+vehicle: aircraft
+start: {speed_mps: 50, altitude_m: 300, heading_deg: 0}
+segments:
+  - level: {duration_s: 10}
+  - level: {duration_s: 20, speed_mps: 80}
+  - level: {duration_s: 25, speed_mps: 35}
+  - level: {duration_s: 20, speed_mps: 50}
+"""
 FILTERS = ("default", "dcm")
 
 
@@ -54,8 +67,11 @@ def main() -> None:
           "total error (deg) RMS / max")
     cols = ("no speed", "GPS-like speed", "receiver RMC", "track", "track + v̇", "true speed")
     print(f"{'maneuver':<14} {'s':>6} {'filter':<8} " + " ".join(f"{c:>15}" for c in cols) + f" {'µs/sample':>10}")
+    tmp = tempfile.TemporaryDirectory()
+    throttle = Path(tmp.name) / "throttle.yaml"
+    throttle.write_text(THROTTLE)
     for name in a.maneuvers.split(","):
-        sim = Simulator(name, a.rate, seed=a.seed)
+        sim = Simulator(str(throttle) if name == "throttle" else name, a.rate, seed=a.seed)
         d = sim.run(10 ** 7, until_pass_end=True)
         nmea = decode_lines(simulated_receiver(d, sim.maneuver.environment, sim.gps_rng, noise_m=a.gps_noise))
         rmc = attach_track(d, nmea)

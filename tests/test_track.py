@@ -222,3 +222,27 @@ def test_track_command_on_the_simulated_airshow_meets_the_issue(tmp_path):
     one.write_text(nmea.read_text().splitlines()[0] + "\n")
     r = run_cli("track", csv, "--gps", one, "-o", out)
     assert r.returncode == 1 and "fewer than two position fixes" in r.stderr
+
+
+def test_the_tracks_v_dot_corrects_a_flight_whose_speed_changes(tmp_path):
+    import dataclasses
+
+    from ahrs_viz import fusion, metrics
+    from ahrs_viz.batch import attach_gps
+    from ahrs_viz.sim.simulator import Simulator
+
+    yaml = tmp_path / "throttle.yaml"
+    yaml.write_text("description: throttle changes\nvehicle: aircraft\n"
+                    "start: {speed_mps: 50, altitude_m: 300, heading_deg: 0}\nsegments:\n"
+                    "  - level: {duration_s: 5}\n  - level: {duration_s: 15, speed_mps: 80}\n"
+                    "  - level: {duration_s: 20, speed_mps: 40}\n")
+    sim = Simulator(str(yaml), 50, seed=3)
+    d = sim.run(10 ** 6, until_pass_end=True)
+    tracked = attach_gps(d, decode_lines(simgps.simulated_receiver(d, sim.maneuver.environment, sim.gps_rng)))
+
+    def rms(data):
+        q, _ = Estimator(fusion.create("default")).run(data)
+        return float(np.sqrt(np.mean(np.rad2deg(metrics.error_angles(q, d.ref_q)["total"]) ** 2)))
+
+    without, with_dot = rms(dataclasses.replace(tracked, speed_dot=None)), rms(tracked)
+    assert with_dot < 0.5 * without  # 3 m/s² left in the accelerometer tilts gravity by up to 17°

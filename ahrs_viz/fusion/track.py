@@ -52,6 +52,7 @@ DEFAULT_VELOCITY_ACCURACY = 0.2  # m/s per axis: a receiver's Doppler velocity (
 RESET_S = 30.0  # s: after a gap this long the motion since is unknown; start again
 MAX_AGE_S = 2.0  # s: a causal state predicted further than this past its last fix is not given
 CHUNK = 100_000  # times evaluated at once by track()
+STEEP_START, STEEP_END = math.sin(math.radians(15.0)), math.sin(math.radians(30.0))  # path angle
 MIN_SPEED = 0.5  # m/s: below this the direction of motion (course, along-track acceleration) is noise
 INIT_SPEED_SIGMA = 100.0  # m/s: nothing is known of the velocity before the second fix
 INIT_ACCEL_SIGMA = 20.0  # m/s²
@@ -341,19 +342,24 @@ class Track:
     @property
     def speed_dot(self) -> np.ndarray:
         """The along-track acceleration ``v̇ = v·a/|v|`` (m/s²); 0 below :data:`MIN_SPEED`. Of a
-        causal track, each axis' velocity and acceleration shrunk by their variances first, then the
-        result by its own (``uᵀ P_aa u``): the vertical, from altitudes alone, is mostly noise."""
+        causal track (for the live correction) the vertical, from altitudes alone, is mostly noise:
+        its velocity and acceleration are shrunk by their variances, ``v̇`` fades out between 15° and
+        30° of path angle, and is shrunk by its vertical part's variance ``u_d² P_aa,d``. (Without
+        these the altitude's noise and lag cost more than ``v̇`` gives: benchmarks/centripetal.py.)"""
         v = np.where(np.isfinite(self.vel), self.vel, 0.0)
         a = np.where(np.isfinite(self.acc), self.acc, 0.0)
-        if self.cov is not None:
+        if self.cov is not None:  # the vertical only: north and east are measured well (RMC)
             c = np.nan_to_num(self.cov)
-            v, a = self._shrunk(v, c[:, :, 1, 1]), self._shrunk(a, c[:, :, 2, 2])
+            v[:, 2], a[:, 2] = self._shrunk(v[:, 2], c[:, 2, 1, 1]), self._shrunk(a[:, 2], c[:, 2, 2, 2])
         s = np.linalg.norm(v, axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
             u = np.where(s[:, None] >= MIN_SPEED, v / np.maximum(s, MIN_SPEED)[:, None], 0.0)
         out = np.einsum("ni,ni->n", u, a)
         if self.cov is not None:
-            out = self._shrunk(out, np.einsum("ni,ni->n", u * u, np.nan_to_num(self.cov[:, :, 2, 2])))
+            # a steep path's v̇ hangs on the vertical acceleration, which altitudes give late: none
+            # beyond STEEP_END of climb or dive, all of it up to STEEP_START
+            out = out * np.clip((STEEP_END - np.abs(u[:, 2])) / (STEEP_END - STEEP_START), 0.0, 1.0)
+            out = self._shrunk(out, u[:, 2] ** 2 * np.nan_to_num(self.cov[:, 2, 2, 2]))
         return np.where(np.isfinite(self.speed), out, np.nan)
 
 
