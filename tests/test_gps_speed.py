@@ -13,6 +13,7 @@ import pytest
 import serial
 
 from ahrs_viz import cli, formats
+from ahrs_viz.earth import ned_to_geodetic
 from ahrs_viz.formats.plain_csv import write_csv
 from ahrs_viz.recording import RecordingWriter, read_recording
 from ahrs_viz.samples import ImuData, ImuSample
@@ -27,10 +28,10 @@ def sentence(body):
     return "$%s*%02X" % (body, functools.reduce(operator.xor, body.encode(), 0))
 
 
-def rmc(t_s, speed_mps, course_deg, day="010126"):
+def rmc(t_s, speed_mps, course_deg, day="010126", where="3758.800,N,02343.800,E"):
     hh, rem = divmod(t_s, 3600.0)
     mm, ss = divmod(rem, 60.0)
-    return sentence(f"GPRMC,{int(hh):02d}{int(mm):02d}{ss:06.3f},A,3758.800,N,02343.800,E,"
+    return sentence(f"GPRMC,{int(hh):02d}{int(mm):02d}{ss:06.3f},A,{where},"
                     f"{speed_mps / gps.KNOT:.2f},{course_deg:.1f},{day},,")
 
 
@@ -48,8 +49,11 @@ def test_an_nmea_log_beside_a_csv_gives_its_speed_and_fixes_the_turn(tmp_path, c
     write_csv(csv, ImuData(t=d.t, gyr=d.gyr, acc=d.acc, mag=d.mag, ref_q=d.ref_q))  # no speed column
     v = d.meta["truth"]["velocity"]
     lines = ["$GPGSV,1,1,00*79"]  # quirks: another sentence type, a bad checksum
-    for i in range(0, len(d), 10):  # 5 Hz
-        lines.append(rmc(43200.0 + d.t[i], float(np.hypot(*v[i, :2])), math.degrees(math.atan2(v[i, 1], v[i, 0])) % 360))
+    lat, lon, _ = ned_to_geodetic(d.meta["truth"]["position"], (37.98, 23.73, 0.0))
+    for i in range(0, len(d), 10):  # 5 Hz, the position moving with the speed (as a receiver's does)
+        where = (f"{int(lat[i]):02d}{(lat[i] % 1) * 60:09.6f},N,{int(lon[i]):03d}{(lon[i] % 1) * 60:09.6f},E")
+        lines.append(rmc(43200.0 + d.t[i], float(np.hypot(*v[i, :2])), math.degrees(math.atan2(v[i, 1], v[i, 0])) % 360,
+                         where=where))
     lines[5] = lines[5][:-2] + "00"
     nmea = tmp_path / "gps.nmea"
     nmea.write_text("\n".join(lines) + "\n")

@@ -49,3 +49,27 @@ def test_without_a_gps_track_the_panel_says_how_to_get_one():
     assert "--gps" in plot and plot == step
     assert track_panel.gps_track_of(object()) is None
     assert "no GPS fixes" in track_panel.track_svg(np.zeros((0, 2)), None)
+
+
+def test_a_live_gps_sources_filter_shows_its_last_fixes():
+    from ahrs_viz.sensors.gps import NmeaDecoder
+    from ahrs_viz.sim import gps as simgps
+
+    t = np.arange(0, 20, 0.01)
+    lines = simgps.receiver_lines(t, np.column_stack([50 * t, 0 * t]), -300 + 0 * t,
+                                  np.column_stack([50 + 0 * t, 0 * t]), np.random.default_rng(0))
+    dec, live = NmeaDecoder(), trk.LiveTrack(history=50)
+    for line in lines:
+        f = dec.feed(line)
+        if f is not None:
+            live.feed(f.t, f.lat_deg, f.lon_deg, f.alt_m, f.speed_mps, f.course_deg, f.utc)
+
+    class Source:  # what the live command builds: a GPS source holding the filter
+        tracker = live
+
+    gt = track_panel.gps_track_of(Source())
+    assert gt["live"] and len(gt["t"]) == 50 and live.fixes == 100  # bounded: the last 50 of 100 fixes
+    plot, step = track_panel.panel_html(gt, 1e9)  # a live sample's clock is not the fixes': the latest
+    assert plot.count("<circle") == 50 + 1 and "fix 50 of 50" in step
+    # the record of a fix holds both sentences: RMC's position and GGA's altitude
+    assert np.all(np.isfinite(gt["run"].z))

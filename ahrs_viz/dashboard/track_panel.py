@@ -135,7 +135,17 @@ def kalman_step_html(run, k: int, history: int = 100) -> str:
 
 def gps_track_of(source) -> dict | None:
     """The ``meta["gps_track"]`` of what a pipeline plays (a replay source or a replay player's
-    session), or None."""
+    session), the live filter's recent fixes (a GPS source with a tracker: ``live`` set, no smoothed
+    track), or None."""
+    tracker = getattr(source, "tracker", None)
+    if tracker is not None and hasattr(tracker, "run"):
+        lock = getattr(source, "_lock", None)
+        if lock is not None:
+            with lock:
+                run = tracker.run()
+        else:
+            run = tracker.run()
+        return {"t": run.t, "run": run, "smoothed": None, "live": True} if len(run.t) else None
     for obj in (source, getattr(source, "session", None)):
         data = getattr(obj, "data", None)
         meta = getattr(data, "meta", None)
@@ -151,7 +161,8 @@ def panel_html(gt: dict | None, t_now: float | None) -> tuple[str, str]:
                f'(<code>--gps FILE.nmea</code>) to see its fixes filtered here.</div>')
         return msg, msg
     run, t = gt["run"], np.asarray(gt["t"], dtype=float)
-    k = len(t) - 1 if t_now is None or not math.isfinite(t_now) else int(np.searchsorted(t, t_now, side="right")) - 1
+    latest = t_now is None or not math.isfinite(t_now) or gt.get("live")  # live: the fixes' host clock
+    k = len(t) - 1 if latest else int(np.searchsorted(t, t_now, side="right")) - 1
     if k < 0:
         return track_svg(np.zeros((0, 2)), None), kalman_step_html(run, -1)
     fixes = run.z[:k + 1, :2]

@@ -38,6 +38,7 @@ arrays out.
 
 from __future__ import annotations
 
+import collections
 import math
 from dataclasses import dataclass
 
@@ -53,6 +54,7 @@ RESET_S = 30.0  # s: after a gap this long the motion since is unknown; start ag
 MAX_AGE_S = 2.0  # s: a causal state predicted further than this past its last fix is not given
 CHUNK = 100_000  # times evaluated at once by track()
 STEEP_START, STEEP_END = math.sin(math.radians(15.0)), math.sin(math.radians(30.0))  # path angle
+LEAK = 0.1  # the share of the acceleration across the path that a lagging estimate puts along it
 MIN_SPEED = 0.5  # m/s: below this the direction of motion (course, along-track acceleration) is noise
 INIT_SPEED_SIGMA = 100.0  # m/s: nothing is known of the velocity before the second fix
 INIT_ACCEL_SIGMA = 20.0  # m/s²
@@ -359,7 +361,11 @@ class Track:
             # a steep path's v̇ hangs on the vertical acceleration, which altitudes give late: none
             # beyond STEEP_END of climb or dive, all of it up to STEEP_START
             out = out * np.clip((STEEP_END - np.abs(u[:, 2])) / (STEEP_END - STEEP_START), 0.0, 1.0)
-            out = self._shrunk(out, u[:, 2] ** 2 * np.nan_to_num(self.cov[:, 2, 2, 2]))
+            # and by a bound of the leak of the acceleration across the path into it: a filter's
+            # acceleration lags its velocity in a turn, so some of the centripetal part looks along it
+            across = a - out[:, None] * u
+            leak = (LEAK * np.linalg.norm(across, axis=1)) ** 2
+            out = self._shrunk(out, u[:, 2] ** 2 * np.nan_to_num(self.cov[:, 2, 2, 2]) + leak)
         return np.where(np.isfinite(self.speed), out, np.nan)
 
 
@@ -444,7 +450,7 @@ class LiveTrack:
     Not thread-safe: the caller holds a lock between the thread that feeds and the one that asks."""
 
     def __init__(self, model: TrackModel | None = None, max_age_s: float = MAX_AGE_S,
-                 refresh_s: float = 0.05) -> None:
+                 refresh_s: float = 0.05, history: int = 600) -> None:
         self.model = model or TrackModel()
         self.max_age_s, self.refresh_s = max_age_s, refresh_s
         self.origin = None
@@ -456,6 +462,8 @@ class LiveTrack:
         self._key = None
         self._applied = np.zeros(6, dtype=bool)  # which of n, e, d, vn, ve, vd this fix has given
         self._cache: tuple[list, list, list] | None = None
+        # the last fixes' filter states, for a view of predict/correct (bounded: a long flight stays small)
+        self.history: collections.deque = collections.deque(maxlen=history)
 
     def feed(self, t, lat, lon, alt=None, speed=None, course=None, key=None) -> None:
         from ..earth import local_ned
@@ -474,6 +482,7 @@ class LiveTrack:
             z[3:5] = (speed * math.cos(c), speed * math.sin(c))
         m = self.model
         same = key is not None and key == self._key and self.t is not None
+        prior = (self.x.copy(), self.P.copy()) if same and self.history else None
         if not same:
             if self.t is not None and t > self.t:
                 dt = t - self.t
@@ -488,9 +497,28 @@ class LiveTrack:
         z[self._applied] = np.nan  # what this fix already gave
         self._applied |= np.isfinite(z)
         zv = z[3:] if m.velocity_m_s is not None else np.full(3, np.nan)
-        _correct_fix(self.x, self.P, self.started, z[:3], zv, m.variances(), (m.velocity_m_s or 1.0) ** 2,
-                     m.model == SEED)
+        if prior is None:
+            prior = (self.x.copy(), self.P.copy())
+        gain, began = _correct_fix(self.x, self.P, self.started, z[:3], zv, m.variances(),
+                                   (m.velocity_m_s or 1.0) ** 2, m.model == SEED)
+        if same and self.history:  # the second sentence of a fix completes the first's record
+            t0, z0, xp, Pp, _, _, g0, b0 = self.history.pop()
+            z = np.where(np.isfinite(z0), z0, z[:3])
+            self.history.append((t0, z, xp, Pp, self.x.copy(), self.P.copy(), np.where(g0 != 0, g0, gain),
+                                 b0 or began))
+        else:
+            self.history.append((self.t, z[:3].copy(), *prior, self.x.copy(), self.P.copy(), gain, began))
         self._cache = self._ahead()  # here, in the thread that feeds: a sample's at() is a lookup
+
+    def run(self) -> FilterRun:
+        """The last fixes (up to ``history``) as a :class:`FilterRun`, for the dashboard."""
+        h = list(self.history)
+        if not h:
+            e = np.zeros((0, 3, 3))
+            return FilterRun(np.zeros(0), np.zeros((0, 3)), e, np.zeros((0, 3, 3, 3)), e, np.zeros((0, 3, 3, 3)),
+                             e, np.zeros(0, dtype=bool), self.model)
+        cols = [np.array([r[k] for r in h]) for k in range(8)]
+        return FilterRun(cols[0].astype(float), *cols[1:7], cols[7].astype(bool), self.model)
 
     def at(self, t: float) -> tuple[float | None, float | None]:
         if self._cache is None:
