@@ -118,8 +118,8 @@ class TrackModel:
         for name in ("accuracy_m", "jerk") + tuple(n for n in ("vertical_m", "velocity_m_s")
                                                   if getattr(self, n) is not None):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"track {name} {v!r}: must be a number above 0")
+            if not (isinstance(v, (int, float)) and 0 < v <= 1e4):  # also refuses NaN
+                raise ValueError(f"track {name} {v!r}: must be a number above 0 and at most 10000")
 
     def transition(self, dt: np.ndarray) -> np.ndarray:
         """(..., 3, 3) ``A`` over ``dt``."""
