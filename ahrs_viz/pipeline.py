@@ -206,7 +206,7 @@ class Pipeline:
         with self._lock:
             speed = getattr(sample, "speed", None)
             q = self.estimator.update(sample.t, sample.gyr, sample.acc, sample.mag, sample.device_q, speed,
-                                      gap=bool(getattr(sample, "gap", False)))
+                                      getattr(sample, "speed_dot", None), gap=bool(getattr(sample, "gap", False)))
             euler = rot.q_to_euler(q)
             self._arrivals.append(now)
             s = self._snapshot
