@@ -1,21 +1,23 @@
-import os
 from pathlib import Path
 
 import pytest
-
-ROOT = Path(__file__).resolve().parent.parent
-SHARED = Path(os.environ.get("AHRS_VIZ_SHARED", ROOT.parent / "shared"))
-BROAD = SHARED / "data" / "broad"
+from shared_data import BROAD, HOW_TO, ROOT, SHARED  # noqa: F401 (the tests import them from here)
 
 
 def broad_trial(prefix: str) -> Path:
     """Path of the shared BROAD trial whose name starts with ``prefix`` (skips where absent)."""
     matches = sorted(BROAD.glob(f"{prefix}*.hdf5"))
     if not matches:
-        pytest.skip(f"BROAD trial {prefix} not found under {BROAD} (set AHRS_VIZ_SHARED)")
+        pytest.skip(f"BROAD trial {prefix}* not found in {BROAD}: {HOW_TO}")
     return matches[0]
 
 
 @pytest.fixture
 def trial02() -> Path:
     return broad_trial("02_")
+
+
+def pytest_collection_modifyitems(config, items):
+    """The tests marked ``slow`` (end-to-end: the README, browsers, soaks) run last, so that a broken
+    unit shows within the first minutes; the order within each group stays as collected."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is not None)

@@ -17,9 +17,9 @@ import math
 import random
 import re
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
+from shared_data import BROAD, ROOT
 
 from ahrs_viz import fusion
 from ahrs_viz.estimator import Estimator
@@ -27,9 +27,7 @@ from ahrs_viz.fusion.base import _usable
 from ahrs_viz.sensors import profiles
 from ahrs_viz.sensors.protocols import ENCODERS
 
-ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = ROOT / "recordings" / "broad_02_undisturbed_slow_rotation.csv.gz"
-BROAD = ROOT.parent / "shared" / "data" / "broad"
 FIELD_UT = 50.0
 
 # (name, protocol, profile name or None, encoder keyword arguments): every output a board can give
@@ -56,8 +54,9 @@ def profile_for(name: str | None):
     return None if name is None else profiles.shipped_profile(name)
 
 
-def motions(seconds: float = 20.0, seed: int = 0) -> list:
-    """ImuData to encode: the simulator's airshow, the shipped recording and (where present) BROAD."""
+def motions(seconds: float = 20.0, seed: int = 0, broad: bool = True) -> list:
+    """ImuData to encode: the simulator's airshow, the shipped recording and (where present and
+    ``broad``) two BROAD trials. ``broad=False``: the same lines with or without the data."""
     from ahrs_viz import formats
     from ahrs_viz.sim import simulate
 
@@ -65,11 +64,8 @@ def motions(seconds: float = 20.0, seed: int = 0) -> list:
     if SHIPPED.exists():
         d = formats.load(SHIPPED)
         out.append(d.slice(0, min(len(d), int(seconds * 100))))
-    for trial in sorted(BROAD.glob("*.hdf5"))[:2]:
-        try:
-            d = formats.load(trial)
-        except Exception:  # h5py missing: the simulator and the shipped file are enough
-            continue
+    for trial in [t for p in ("02_", "07_") for t in sorted(BROAD.glob(p + "*.hdf5"))[:1]] if broad else []:
+        d = formats.load(trial)
         out.append(d.slice(0, min(len(d), int(seconds * 100))))
     for d in out:
         if d.device_q is None and d.ref_q is not None:
@@ -88,9 +84,9 @@ def encode(config, data) -> list[bytes]:
     return lines
 
 
-def streams(seconds: float = 20.0, seed: int = 0) -> dict[str, list[bytes]]:
+def streams(seconds: float = 20.0, seed: int = 0, broad: bool = True) -> dict[str, list[bytes]]:
     """{config name: real lines}, every motion encoded by every config."""
-    data = motions(seconds, seed)
+    data = motions(seconds, seed, broad)
     return {c[0]: [line for d in data for line in encode(c, d)] for c in CONFIGS}
 
 

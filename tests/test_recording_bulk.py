@@ -206,7 +206,7 @@ def test_the_compiled_line_check_is_the_regular_expression():
     line is short enough): on mutated device lines and on random strings of number characters."""
     rng = random.Random(2)
     mut = Mutator(random.Random(3))
-    base = streams(3.0, seed=2)["raw-si"]
+    base = streams(6.0, seed=2, broad=False)["raw-si"]  # the same lines on a clone without BROAD
     lines = [mut.mutate(x, base[i - 1]) for i, x in enumerate(base)] + base
     alphabet = b"0123456789+-.eE,x "
     for _ in range(20000):
