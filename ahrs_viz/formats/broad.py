@@ -41,7 +41,7 @@ def read_broad(path: str | Path) -> ImuData:
     try:
         import h5py
     except ImportError:
-        raise UserError(f"{path}: reading HDF5 needs h5py: pip install 'ahrs-viz[hdf5]'") from None
+        raise UserError(f"{path}: reading HDF5 needs h5py, a dependency missing from this install: pip install h5py") from None
     try:
         f = h5py.File(path, "r")
     except OSError as e:
