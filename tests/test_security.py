@@ -74,6 +74,7 @@ def test_binding_elsewhere_warns_who_can_connect_and_hostile_requests_print_no_t
         assert proc.stop() == 0
         err = proc.stderr
     assert "warning: binding 0.0.0.0: anyone who can reach this machine" in err
+    assert f"on port {port} can watch" in err  # the port bound (asked: 0)
     assert "Traceback" not in err and "Traceback" not in proc.stdout
     assert "share-tunnel request" in err  # logged
 

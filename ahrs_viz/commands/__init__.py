@@ -54,7 +54,11 @@ class TerminalProgress:
 
 
 def stop_on_sigterm() -> None:
-    """Make SIGTERM (kill, a service manager) stop like Ctrl-C: ports closed, recordings flushed, links removed."""
+    """Make SIGTERM (kill, a service manager) stop like Ctrl-C: ports closed, recordings flushed, links removed.
+
+    SIGINT too when it arrives ignored: a shell starts a background job (``ahrs-viz fake-device ... &``)
+    with SIGINT ignored, and Python then never raises KeyboardInterrupt, so neither Ctrl-C nor a
+    script's ``kill -INT`` could stop it."""
     import signal
     import threading
 
@@ -63,6 +67,8 @@ def stop_on_sigterm() -> None:
 
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, interrupt)
+        if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def load(path: str, config=None, calibrated: bool = True, gps=False, gps_offset: float | None = None):

@@ -135,8 +135,10 @@ def run_mag(args) -> int:
     if not args.max_residual > 0:
         raise UserError(f"--max-residual {args.max_residual}: must be greater than 0")
     c = cal.MAG_METHODS[args.method](data.mag, min_coverage=args.min_coverage, max_residual=args.max_residual)
-    info(f"magnetometer ({c.method}, {c.samples} samples): hard iron {_fmt(c.hard_iron)}, field {c.field:.4g}, "
-         f"residual {c.residual:.3g} ({c.residual / c.field:.1%}), coverage {c.coverage:.0%}")
+    # ImuData holds µT whatever the file's units; the residual's share of the field to 2 figures (0.0% said nothing)
+    info(f"magnetometer ({c.method}, {c.samples} samples): hard iron {_fmt(c.hard_iron)} µT, field {c.field:.4g} µT, "
+         f"residual {c.residual:.3g} µT RMS ({100 * c.residual / c.field:.2g} % of the field), "
+         f"coverage {c.coverage:.0%}")
     info("soft iron " + ", ".join(_fmt(row) for row in c.soft_iron))
     if data.ref_q is not None:
         ok = np.all(np.isfinite(data.ref_q), axis=1) & np.all(np.isfinite(data.mag), axis=1)

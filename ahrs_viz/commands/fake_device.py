@@ -86,15 +86,15 @@ def run(args) -> int:
         rate = DECODERS[args.protocol].nominal_rate_hz
     encoder = make_encoder(args.protocol, profile, data, args)
     fake = FakeDevice(encoder, data, args.link, rate=rate, garbage=args.garbage)
+    stop_on_sigterm()  # before the link appears: whoever sees it may stop us at once
     try:
-        fake.start()
-    except OSError as e:
-        raise UserError(f"{args.link}: cannot make the fake device there ({e.strerror or e})") from None
-    info(f"fake {args.protocol} device at {args.link} ({rate:g} lines/s"
-         + (f", profile {profile.name}" if profile is not None else "") + "); Ctrl-C stops")
-    stop_on_sigterm()
-    next_unplug = time.monotonic() + args.unplug_every if args.unplug_every else None
-    try:
+        try:
+            fake.start()
+        except OSError as e:
+            raise UserError(f"{args.link}: cannot make the fake device there ({e.strerror or e})") from None
+        info(f"fake {args.protocol} device at {args.link} ({rate:g} lines/s"
+             + (f", profile {profile.name}" if profile is not None else "") + "); Ctrl-C stops")
+        next_unplug = time.monotonic() + args.unplug_every if args.unplug_every else None
         while True:
             time.sleep(0.1)
             if next_unplug is not None and time.monotonic() >= next_unplug:

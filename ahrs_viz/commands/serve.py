@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 
 from ..errors import UserError
-from . import filter_params, info, location_arg, warn
+from . import filter_params, info, location_arg, stop_on_sigterm, warn
 
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
 
@@ -55,9 +55,7 @@ def serve_feed(feed, args, settings, start=None, stop=None, folders=(), started=
         declination = ds.declination_deg if field is None else field.declination_deg
     elif not -180.0 <= declination <= 180.0:
         raise UserError(f"--declination {declination}: must be between -180 and 180 degrees")
-    if args.host not in LOCAL_HOSTS:
-        warn(f"binding {args.host}: anyone who can reach this machine on port {args.port} can watch "
-             "and use the controls")
+    stop_on_sigterm()  # demo, replay and live alike: SIGTERM says "stopping" and closes what is open
     try:
         dash = Dashboard(feed, host=args.host, port=args.port, refresh_hz=ds.refresh_hz, plot_hz=ds.plot_hz,
                          model=ds.model, declination_deg=declination, plot_window_s=ds.plot_window_s,
@@ -67,6 +65,9 @@ def serve_feed(feed, args, settings, start=None, stop=None, folders=(), started=
         raise UserError(f"cannot serve on {args.host}:{args.port}: {e.strerror or e}") from None
     if dash.port != args.port and args.port != 0:
         info(f"port {args.port} is taken; using {dash.port}")
+    if args.host not in LOCAL_HOSTS:  # the port really bound (--port 0 or a taken one: not the one asked)
+        warn(f"binding {args.host}: anyone who can reach this machine on port {dash.port} can watch "
+             "and use the controls")
     freeze_startup_objects()
     try:  # Ctrl-C (or SIGTERM) at any moment from here stops cleanly: port closed, recording flushed
         if start is not None:

@@ -19,7 +19,7 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=None, metavar="N",
                    help="random seed (default: a fresh one, printed so the run can be repeated)")
     p.add_argument("--profile", default=None, metavar="NAME",
-                   help="sensor profile name or YAML file (default: seed-table1, the seed's Table 1)")
+                   help="sensor profile name or YAML file (default: seed-table1, the thesis's Table 1)")
     p.add_argument("--list", action="store_true", help="list the maneuvers and sensor profiles, then stop")
     p.set_defaults(func=run)
 
@@ -31,8 +31,10 @@ def run(args) -> int:
     from ..sim.simulator import Simulator, check_rate, check_seconds
 
     if args.list:
-        for name in maneuver_names():
-            print(f"{name:<14}  {load_maneuver(name).description}")
+        names = maneuver_names()
+        width = max(map(len, names), default=0)  # the longest name sets the column (calibration-turns: 17)
+        for name in names:
+            print(f"{name:<{width}}  {load_maneuver(name).description}")
         print(f"\nsensor profiles: {', '.join(profile_names())}")
         return 0
     if not args.output:
