@@ -13,9 +13,11 @@ Shared by the decoder fuzz tests (tests/test_fuzz.py) and benchmarks/fuzz.py:
 
 from __future__ import annotations
 
+import functools
 import math
 import random
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -84,10 +86,33 @@ def encode(config, data) -> list[bytes]:
     return lines
 
 
-def streams(seconds: float = 20.0, seed: int = 0, broad: bool = True) -> dict[str, list[bytes]]:
-    """{config name: real lines}, every motion encoded by every config."""
-    data = motions(seconds, seed, broad)
-    return {c[0]: [line for d in data for line in encode(c, d)] for c in CONFIGS}
+class Streams(Mapping):
+    """{config name: real lines}, every motion encoded by that config when first asked for: a test that
+    wants one board's lines does not pay for the nine (3 to 9 s each time on a busy machine)."""
+
+    def __init__(self, data: list) -> None:
+        self._data = data
+        self._lines: dict[str, list[bytes]] = {}
+
+    def __getitem__(self, name: str) -> list[bytes]:
+        if name not in self._lines:
+            config = next((c for c in CONFIGS if c[0] == name), None)
+            if config is None:
+                raise KeyError(name)
+            self._lines[name] = [line for d in self._data for line in encode(config, d)]
+        return list(self._lines[name])  # a copy: one test's edits never reach the next
+
+    def __iter__(self):
+        return (c[0] for c in CONFIGS)
+
+    def __len__(self) -> int:
+        return len(CONFIGS)
+
+
+@functools.lru_cache(maxsize=8)
+def streams(seconds: float = 20.0, seed: int = 0, broad: bool = True) -> Streams:
+    """{config name: real lines}, every motion encoded by every config; made once per arguments."""
+    return Streams(motions(seconds, seed, broad))
 
 
 _NUM = re.compile(rb"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
