@@ -114,10 +114,15 @@ def test_chunks_and_single_samples_continue_where_the_kernel_stopped(name):
 @pytest.mark.parametrize("name", COMPILED)
 def test_the_flags_after_a_run_are_those_of_its_last_sample(name):
     t, gyr, acc, mag = hard()
-    for last in (500, 703, 1250, 1515, 1800, 2000, 2500, 2600):  # NaN gyro, NaN acc, NaN mag, shake, ...
-        ref, _ = reference(name, t[:last + 1], gyr[:last + 1], acc[:last + 1], mag[:last + 1])
+    lasts = (500, 703, 1250, 1515, 1800, 2000, 2500, 2600)  # NaN gyro, NaN acc, NaN mag, shake, ...
+    ref, want = fusion.create(name), {}
+    for i in range(max(lasts) + 1):  # one reference pass (what reference() on each prefix does), flags noted
+        ref.update(t[i], gyr[i], acc[i], mag[i])
+        if i in lasts:
+            want[i] = ref.flags.as_dict()
+    for last in lasts:
         fast, _ = compiled(name, t[:last + 1], gyr[:last + 1], acc[:last + 1], mag[:last + 1])
-        assert fast.flags.as_dict() == ref.flags.as_dict(), last
+        assert fast.flags.as_dict() == want[last], last
 
 
 def test_ekf_gate_timeouts_and_reasons_match():
