@@ -3,7 +3,7 @@
 The commands are read from README.md at test time, so the test checks whatever the README says today.
 They run from a folder laid out like the clone's root (its files linked, ``recordings/`` a real folder
 so a live session's default recording lands in the test's folder) with ``../shared`` beside it where
-the data is. An ``ahrs-viz`` on PATH runs this checkout's package.
+the data is. An ``ahrs-viz`` on PATH runs the package under test.
 
 - a dashboard command (``demo``, ``replay``, ``live`` without ``--headless``: any command with
   ``--no-browser``) gets ``--no-browser`` and, without ``--port``, ``--port 0`` (any free port, so
@@ -12,7 +12,8 @@ the data is. An ``ahrs-viz`` on PATH runs this checkout's package.
   for the commands after it;
 - a command ending in ``&`` starts as a shell starts a background job (SIGINT ignored) and runs until
   the end, then is stopped with Ctrl-C like the rest: that must stop it (exit status 0);
-- any other command must end with exit status 0 and no traceback;
+- any other command must end with exit status 0 (and no traceback); it runs in the test's process,
+  through ``ahrs_viz.cli.main``, what the ``ahrs-viz`` script calls;
 - a command whose input is absent (``../shared`` not placed, or made by a command that was skipped)
   is skipped, and the test then skips naming each one and why, after running all the others.
 
@@ -21,6 +22,8 @@ Lines that are not ``ahrs-viz`` commands (installing, fetching the data) are not
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import re
 import shlex
@@ -36,12 +39,9 @@ import pytest
 from cli_proc import Cli
 from shared_data import HOW_TO, ROOT, SHARED
 
-pytestmark = [pytest.mark.slow, pytest.mark.timeout(1500)]
-
 README = ROOT / "README.md"
 LIVE_DWELL_S = 8.0  # a live session records this long: the README's cuts of its recording fit in it
 SERVE_TIMEOUT_S = 240.0  # a replay decodes and filters its whole file before it serves
-RUN_TIMEOUT_S = 300.0
 OUTPUT_OPTIONS = ("--output", "-o", "--record", "--link")
 NOT_LINKED = {".git", ".venv", "venv", "ahrs_viz", "recordings", "build", "dist", ".pytest_cache",
               "__pycache__", ".mypy_cache", ".ruff_cache"}
@@ -144,6 +144,26 @@ def absent_input(cmd: Command, cwd: Path, missing: set[str]) -> str | None:
     return None
 
 
+def run_in_process(cmd: Command, cwd: Path) -> tuple[int, str]:
+    """``ahrs-viz ARGV`` from ``cwd`` through the function the ``ahrs-viz`` script calls, in this
+    process (a fresh interpreter for each would add seconds of imports apiece): (exit status, stderr).
+    A traceback fails the test as it would end the command."""
+    from ahrs_viz import cli
+
+    out, err = io.StringIO(), io.StringIO()
+    here = os.getcwd()
+    os.chdir(cwd)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                rc = cli.main(list(cmd.argv))
+            except SystemExit as e:  # argparse's exits
+                rc = e.code if isinstance(e.code, int) else 1
+    finally:
+        os.chdir(here)
+    return rc, err.getvalue()
+
+
 def serve(cmd: Command, cwd: Path, env: dict) -> None:
     argv = list(cmd.argv)
     if "--no-browser" not in argv:
@@ -213,6 +233,8 @@ def test_readme_parser_finds_commands_blocks_and_background_jobs():
     assert got == [(2, [], False), (8, ["fake-device", "--link", "b"], True), (9, ["eval", "a b.csv", "--json"], False)]
 
 
+@pytest.mark.slow
+@pytest.mark.timeout(1500)
 def test_every_readme_command_runs_as_written_in_order(tmp_path):
     commands = readme_commands(README.read_text(encoding="utf-8"))
     assert len(commands) >= 10, "README.md has lost its ```sh examples"
@@ -234,10 +256,8 @@ def test_every_readme_command_runs_as_written_in_order(tmp_path):
                   and not {"-h", "--help", "--list"} & set(cmd.argv)):
                 serve(cmd, cwd, env)
             else:
-                r = subprocess.run(["ahrs-viz", *cmd.argv], cwd=cwd, env=env, capture_output=True, text=True,
-                                   timeout=RUN_TIMEOUT_S, stdin=subprocess.DEVNULL, check=False)
-                assert r.returncode == 0 and "Traceback" not in r.stderr, (
-                    f"README.md:{cmd.line}: `{cmd.text}` exit status {r.returncode}:\n{r.stderr[-3000:]}")
+                rc, err = run_in_process(cmd, cwd)
+                assert rc == 0, f"README.md:{cmd.line}: `{cmd.text}` exit status {rc}:\n{err[-3000:]}"
     finally:
         while background:
             stop_background(*background.pop())
