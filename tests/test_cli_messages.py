@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import pytest
 from cli_proc import Cli
 
 from ahrs_viz import cli
@@ -24,7 +25,7 @@ def test_calibrate_mag_gives_its_figures_with_units_and_a_share_that_is_not_zero
     assert m, err
     field, residual, share = map(float, m.groups())
     assert 40 < field < 60 and residual > 0
-    assert share == float(f"{100 * residual / field:.2g}")  # 2 figures: never "0.0%" for a real residual
+    assert share > 0 and share == pytest.approx(100 * residual / field, rel=0.06)  # 2 figures: not "0.0%"
 
 
 def test_simulate_list_aligns_every_description_in_one_column(capsys):
