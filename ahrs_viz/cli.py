@@ -14,17 +14,13 @@ import sys
 
 from . import __version__
 from .commands import PROG
-from .errors import UserError
+from .errors import UsageError, UserError
 
 # The commands in the order --help lists them; each is ahrs_viz/commands/<name>.py with add_parser().
 COMMANDS = ("demo", "replay", "process", "export", "eval", "filters", "simulate", "track", "calibrate", "live",
             "devices", "fake-device")
 EXIT_USAGE = 2
 EXIT_ERROR = 1
-
-
-class UsageError(UserError):
-    """A bad command line."""
 
 
 class _Parser(argparse.ArgumentParser):

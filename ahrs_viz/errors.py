@@ -7,3 +7,7 @@ class UserError(Exception):
 
 class FormatError(UserError):
     """A file that cannot be read as any supported format."""
+
+
+class UsageError(UserError):
+    """A bad command line (the CLI exits with status 2)."""

@@ -33,7 +33,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from ..cli import UsageError
+    from ..errors import UsageError
     from ..formats.plain_csv import write_csv
     from ..sim import load_maneuver, maneuver_names, profile_names
     from ..sim.simulator import Simulator, check_rate, check_seconds
