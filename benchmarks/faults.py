@@ -38,7 +38,8 @@ from cli_proc import Cli, run_cli  # noqa: E402
 from test_faults import RAW_LINE, assert_lossless, good_lines  # noqa: E402
 from test_live import encoder, motion  # noqa: E402
 
-from ahrs_viz import formats, recording  # noqa: E402
+from ahrs_viz import formats  # noqa: E402
+from ahrs_viz.formats import recording  # noqa: E402
 from ahrs_viz.sources.fake_device import FakeDevice  # noqa: E402
 from ahrs_viz.sources.serial import MAX_LINE  # noqa: E402
 

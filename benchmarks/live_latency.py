@@ -35,8 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ahrs_viz import recording
 from ahrs_viz import rotation as rot
+from ahrs_viz.formats import recording
 from ahrs_viz.pipeline import Pipeline
 from ahrs_viz.samples import GRAVITY, ImuData
 from ahrs_viz.sensors import profiles

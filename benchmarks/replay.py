@@ -36,7 +36,7 @@ def machine() -> str:
 
 
 def make_files(folder: Path, hours: float, rate: float) -> dict[str, Path]:
-    from ahrs_viz import recording
+    from ahrs_viz.formats import recording
     from ahrs_viz.formats.plain_csv import write_csv
     from ahrs_viz.sensors.protocols import raw
 
@@ -127,7 +127,7 @@ def seek_costs(path: Path, filters: list[str], seeks: int = 40) -> None:
 
 def decode_costs(path: Path) -> dict[str, float]:
     """The bulk path against the per-line one (every line through Device.feed) in this process."""
-    from ahrs_viz import recording
+    from ahrs_viz.formats import recording
 
     out = {}
     t0 = time.perf_counter()

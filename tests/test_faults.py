@@ -19,8 +19,9 @@ import pytest
 from cli_proc import Cli, run_cli
 from test_live import encoder, motion, wait_for
 
-from ahrs_viz import formats, recording
+from ahrs_viz import formats
 from ahrs_viz.dashboard.view import md_cell, view_model
+from ahrs_viz.formats import recording
 from ahrs_viz.pipeline import Pipeline
 from ahrs_viz.sources import serial as serial_source
 from ahrs_viz.sources.fake_device import FakeDevice
@@ -356,7 +357,7 @@ def _gps_pty():
 
 def test_a_gps_flooding_without_newlines_is_read_a_line_at_most_at_a_time(tmp_path):
     from ahrs_viz.sensors.gps import MAX_LINE as GPS_MAX_LINE
-    from ahrs_viz.sensors.gps import GpsSource
+    from ahrs_viz.sources.gps import GpsSource
 
     master, slave, port = _gps_pty()
     longest = [0]
@@ -387,7 +388,7 @@ def test_a_gps_flooding_without_newlines_is_read_a_line_at_most_at_a_time(tmp_pa
 
 
 def test_without_pyserial_the_gps_says_so(monkeypatch):
-    from ahrs_viz.sensors.gps import GpsSource
+    from ahrs_viz.sources.gps import GpsSource
 
     monkeypatch.setitem(sys.modules, "serial", None)
     gps = GpsSource("/dev/ttyUSB7", 9600, reconnect_s=0.05)

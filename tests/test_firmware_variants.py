@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ahrs_viz import recording
 from ahrs_viz import rotation as rot
+from ahrs_viz.formats import recording
 from ahrs_viz.samples import GRAVITY, ImuData
 from ahrs_viz.sensors import profiles
 from ahrs_viz.sensors.device import Device

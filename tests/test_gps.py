@@ -9,7 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ahrs_viz.formats import gps as gpsfiles
 from ahrs_viz.sensors import gps
+from ahrs_viz.sources.gps import GpsSource
 
 QUIRKS = Path(__file__).parent / "data" / "gps_quirks.nmea"
 
@@ -20,7 +22,7 @@ def sentence(body, lower=False):
 
 @pytest.fixture(scope="module")
 def track():
-    return gps.read_nmea(QUIRKS)
+    return gpsfiles.read_nmea(QUIRKS)
 
 
 def test_a_log_with_real_world_quirks_is_parsed_or_counted(track):
@@ -90,7 +92,7 @@ def test_gps_source_reads_a_second_serial_port_and_reconnects():
             raise serial.SerialException("could not open port /dev/ttyUSB1")
         return port
 
-    src = gps.GpsSource("/dev/ttyUSB1", 4800, clock=iter(range(100)).__next__, reconnect_s=0.01, open_port=open_port)
+    src = GpsSource("/dev/ttyUSB1", 4800, clock=iter(range(100)).__next__, reconnect_s=0.01, open_port=open_port)
     assert src.status()["state"].startswith("waiting")
     stop = threading.Event()
     fixes = []
@@ -110,4 +112,4 @@ def test_a_missing_file_is_a_user_error(tmp_path):
     from ahrs_viz.errors import UserError
 
     with pytest.raises(UserError, match="no such file"):
-        gps.read_nmea(tmp_path / "none.nmea")
+        gpsfiles.read_nmea(tmp_path / "none.nmea")

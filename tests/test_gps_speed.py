@@ -14,8 +14,9 @@ import serial
 
 from ahrs_viz import cli, formats
 from ahrs_viz.earth import ned_to_geodetic
+from ahrs_viz.formats import gps as gpsfiles
 from ahrs_viz.formats.plain_csv import write_csv
-from ahrs_viz.recording import RecordingWriter, read_recording
+from ahrs_viz.formats.recording import RecordingWriter, read_recording
 from ahrs_viz.samples import ImuData, ImuSample
 from ahrs_viz.sensors import gps
 from ahrs_viz.sim.simulator import Simulator
@@ -67,10 +68,10 @@ def test_an_nmea_log_beside_a_csv_gives_its_speed_and_fixes_the_turn(tmp_path, c
     assert json.loads(out.out)["total_rmse_deg"] < 1.0
     assert "aligned by first fix +0 s from the file's start" in out.err
     data = formats.load(csv)
-    withgps = gps.attach_track(data, gps.read_nmea(nmea))
+    withgps = gps.attach_track(data, gpsfiles.read_nmea(nmea))
     assert withgps.meta["gps"]["bad_lines"] == 1 and withgps.meta["gps"]["fixes"] == len(lines) - 2
     assert np.nanmax(np.abs(withgps.speed - 50.0)) < 0.01
-    late = gps.attach_track(data, gps.read_nmea(nmea), offset_s=5.0)  # first fix 5 s in: no speed before it
+    late = gps.attach_track(data, gpsfiles.read_nmea(nmea), offset_s=5.0)  # first fix 5 s in: no speed before it
     assert np.all(np.isnan(late.speed[data.t < 4.9])) and np.isfinite(late.speed[data.t > 5.5]).all()
     src = ReplaySource(withgps)
     src.index = 500
@@ -103,7 +104,7 @@ def test_live_gps_on_a_second_port_feeds_the_samples_and_is_recorded_beside_the_
         port.write((rmc(43200.0 + k, 12.0 + k, 45.0) + "\r\n").encode())
     port.write(b"$GPRMC,garbage\r\n")
     rec = tmp_path / "flight.rec"
-    comp = gps.companion_path(rec)
+    comp = gpsfiles.companion_path(rec)
     assert comp.name == "flight.gps.rec"
     imu = Samples(60)
     src = GpsSpeedSource(imu, "loop://", 4800, record=comp, open_port=lambda: port)
@@ -116,7 +117,7 @@ def test_live_gps_on_a_second_port_feeds_the_samples_and_is_recorded_beside_the_
     assert st["gps_fixes"] == 3 and st["gps_bad_lines"] == 1 and st["name"] == "imu"
     r = read_recording(comp)
     assert r.protocol == "nmea" and [e.kind for e in r.entries] == ["L", "L", "L", "B"]
-    track = gps.read_gps(comp)
+    track = gpsfiles.read_gps(comp)
     assert track.clock == "host" and list(track.speed_mps) == pytest.approx([12.0, 13.0, 14.0], abs=0.01)
 
 
@@ -182,5 +183,5 @@ def test_live_with_a_gps_on_a_second_port_shows_its_speed_and_records_it_beside(
     assert out.returncode == 0, out.stderr
     assert "GPS " + gps_port in out.stdout and "30.0 m/s" in out.stdout.splitlines()[-1]
     assert f"recorded to {tmp_path / 'fly.gps.rec'}" in out.stderr
-    track = gps.read_gps(tmp_path / "fly.gps.rec")
+    track = gpsfiles.read_gps(tmp_path / "fly.gps.rec")
     assert track.clock == "host" and len(track) >= 5 and np.nanmax(np.abs(track.speed_mps - 30.0)) < 0.01

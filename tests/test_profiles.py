@@ -89,7 +89,7 @@ def test_calibration_stage_applies_min_max_or_the_fit_then_the_mounting():
 
 def test_calibrate_fits_from_a_recording_and_the_profile_then_calibrates_its_replay(tmp_path):
     from ahrs_viz import cli, formats
-    from ahrs_viz.recording import RecordingWriter
+    from ahrs_viz.formats.recording import RecordingWriter
     from ahrs_viz.samples import ImuData
     from ahrs_viz.sensors.protocols import ENCODERS
 

@@ -1,8 +1,9 @@
 import numpy as np
 import pytest
 
-from ahrs_viz import formats, recording
+from ahrs_viz import formats
 from ahrs_viz.errors import FormatError
+from ahrs_viz.formats import recording
 from ahrs_viz.sensors.protocols import raw
 
 

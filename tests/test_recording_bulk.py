@@ -12,7 +12,7 @@ import pytest
 from fuzz_lines import Mutator, streams
 from test_live import motion
 
-from ahrs_viz import recording
+from ahrs_viz.formats import recording
 from ahrs_viz.samples import ImuData
 from ahrs_viz.sensors import profiles
 from ahrs_viz.sensors.calibration import (AccelCalibration, Calibration, GyroCalibration, MagCalibration,

@@ -6,18 +6,19 @@ import math
 
 import numpy as np
 import pytest
+from conftest import broad_trial
+from replay_data import DISTURBED, GAP, REST1, REST2, events_data
 
-from ahrs_viz import batch, formats, metrics, recording
+from ahrs_viz import batch, formats, metrics
 from ahrs_viz.commands import TerminalProgress
 from ahrs_viz.errors import UserError
+from ahrs_viz.formats import recording
 from ahrs_viz.formats.plain_csv import write_csv
 from ahrs_viz.replay import Player, open_replay, session_from_data
 from ahrs_viz.replay import export as ex
 from ahrs_viz.replay.player import CACHE_TRACKS
 from ahrs_viz.replay.session import CHECKPOINT_EVERY
 from ahrs_viz.sensors.protocols import raw
-from conftest import broad_trial
-from replay_data import DISTURBED, GAP, REST1, REST2, events_data
 
 
 class Clock:

@@ -9,8 +9,8 @@ import time
 from test_live import encoder, motion, wait_for
 from viser_wire import WireClient
 
-from ahrs_viz import recording
 from ahrs_viz.dashboard.app import Dashboard
+from ahrs_viz.formats import recording
 from ahrs_viz.pipeline import Pipeline
 from ahrs_viz.sources.fake_device import FakeDevice
 from ahrs_viz.sources.serial import SerialSource

@@ -83,13 +83,13 @@ def load(path: str, config=None, calibrated: bool = True, gps=False, gps_offset:
     for w in data.meta.get("warnings", []):
         warn(w)
     if gps is None and data.meta.get("format") == "recording":
-        from ..sensors.gps import companion_path
+        from ..formats.gps import companion_path
 
         companion = companion_path(path)
         gps = str(companion) if companion.is_file() else False
     if gps:
         from ..batch import attach_gps
-        from ..sensors.gps import read_gps
+        from ..formats.gps import read_gps
 
         data = attach_gps(data, read_gps(gps), gps_offset)
         g = data.meta["gps"]

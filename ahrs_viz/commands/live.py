@@ -82,7 +82,7 @@ def run(args) -> int:
         record, not_recording = check_recording(Path(args.record) if args.record else default_recording())
     gps_record = None
     if args.gps and record is not None:
-        from ..sensors.gps import companion_path
+        from ..formats.gps import companion_path
 
         gps_record, _ = check_recording(companion_path(record))  # (its folder is the recording's)
     source = SerialSource(args.serial, args.protocol, baud=args.baud, profile=profile, record=record)

@@ -66,9 +66,10 @@ def truth_errors(t, true_ne, tr) -> dict:
 
 def run(args) -> int:
     from .. import batch
+    from ..formats.gps import read_gps
     from ..formats.plain_csv import write_rows
     from ..fusion import track as trk
-    from ..sensors.gps import read_gps, track_times
+    from ..sensors.gps import track_times
     from . import load
 
     try:

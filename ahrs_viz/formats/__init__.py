@@ -25,7 +25,7 @@ def detect_format(path: str | Path) -> str:
     try:
         if broad.looks_like_hdf5(path):
             return "broad"
-        from .. import recording
+        from . import recording
 
         if recording.looks_like_recording(path):
             return "recording"
@@ -46,7 +46,7 @@ def load(path: str | Path, config=None, calibrated: bool = True) -> ImuData:
     kind = detect_format(path)
     try:
         if kind == "recording":
-            from .. import recording
+            from . import recording
 
             return recording.load_recording(path, config=config, calibrated=calibrated)
         data = broad.read_broad(path) if kind == "broad" else plain_csv.read_csv(path)

@@ -81,7 +81,8 @@ def export_recording(source: str | Path, t_from: float, t_to: float, output: str
                      data=None) -> int:
     """The range of a recording as a new recording, losslessly; returns the samples it decodes to.
     ``data``: the recording decoded already (saves decoding it twice)."""
-    from .. import formats, recording
+    from .. import formats
+    from ..formats import recording
 
     if formats.detect_format(source) != "recording":
         raise UserError(f"{source}: only a recording can be cut to a recording (.rec); write .csv instead")

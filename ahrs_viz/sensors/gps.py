@@ -13,8 +13,9 @@ cannot use, never raising:
 Any talker (GP, GN, GL, GA, BD ...) is accepted. Speeds are m/s (RMC's and VTG's knots × 1852/3600,
 or VTG's km/h ÷ 3.6), course is degrees from true north, altitude metres above mean sea level (GGA).
 
-:class:`NmeaDecoder` is fed lines (from a file, :func:`read_nmea`, or a serial port,
-:class:`GpsSource`) and keeps the latest :class:`GpsState`, merged from all sentences.
+:class:`NmeaDecoder` is fed lines (from a file, :func:`ahrs_viz.formats.gps.read_nmea`, or a serial
+port, :class:`ahrs_viz.sources.gps.GpsSource`) and keeps the latest :class:`GpsState`, merged from all
+sentences. Pure: no files, ports or threads here.
 """
 
 from __future__ import annotations
@@ -22,20 +23,14 @@ from __future__ import annotations
 import collections
 import datetime as _dt
 import decimal
-import logging
 import math
-import threading
-import time
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Callable, Iterator, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
 from ..errors import UserError
 from .protocols.base import BoundedCounter
-
-log = logging.getLogger(__name__)
 
 KNOT = 1852.0 / 3600.0  # m/s
 MAX_AGE_S = 2.0  # s: a speed older than this is no longer used (a receiver sends 1 to 10 a second)
@@ -43,6 +38,7 @@ COURSE_MIN_SPEED = 1.0  # m/s: below this a receiver's course over ground is noi
 KMH = 1.0 / 3.6  # m/s
 MAX_LINE = 256  # NMEA allows 82 characters; some receivers send longer proprietary lines
 SENTENCES = ("GGA", "RMC", "VTG")
+NMEA_PROTOCOL = "nmea"  # a GPS recording's protocol header
 
 
 class GpsFix(NamedTuple):
@@ -347,130 +343,6 @@ def decode_lines(lines, decoder: NmeaDecoder | None = None) -> GpsTrack:
     decoder = decoder or NmeaDecoder()
     fixes = [f for f in (decoder.feed(line) for line in lines) if f is not None]
     return GpsTrack.from_fixes(fixes, decoder)
-
-
-def read_nmea(path: str | Path) -> GpsTrack:
-    """Read an NMEA log file (one sentence a line); bad lines are counted in ``counters``, never raised."""
-    path = Path(path)
-    try:
-        with open(path, "rb") as f:
-            track = decode_lines(f)
-            track.path = str(path)
-            return track
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise UserError(f"{path}: is a folder, not a file") from None
-    except OSError as e:
-        raise UserError(f"{path}: cannot read ({e.strerror or e})") from None
-
-
-def read_gps(path: str | Path) -> GpsTrack:
-    """A GPS file: an NMEA log (times from its sentences, ``clock="utc"``) or the companion recording
-    ``ahrs-viz live --gps`` writes (``protocol: nmea``; each line's host receive time, on the same
-    clock as the IMU recording beside it, ``clock="host"``)."""
-    from .. import recording
-
-    path = Path(path)
-    if path.is_file() and recording.looks_like_recording(path):
-        rec = recording.read_recording(path)
-        if rec.protocol != NMEA_PROTOCOL:
-            raise UserError(f"{path}: a recording of {rec.protocol or 'an unnamed protocol'}, not of a GPS (nmea)")
-        decoder = NmeaDecoder()
-        fixes = [f for f in (decoder.feed(e.payload, e.t) for e in rec.device_lines()) if f is not None]
-        track = GpsTrack.from_fixes(fixes, decoder)
-        track.clock, track.path = "host", str(path)
-        return track
-    return read_nmea(path)
-
-
-NMEA_PROTOCOL = "nmea"  # a GPS recording's protocol header
-
-
-def companion_path(recording_path: str | Path) -> Path:
-    """Where the GPS lines of recording ``X.rec`` go: ``X.gps.rec`` beside it."""
-    p = Path(recording_path)
-    return p.with_name(p.stem + ".gps" + (p.suffix or ".rec"))
-
-
-class GpsSource:
-    """A GPS receiver on its own serial port: lines in, fixes out, reconnecting when the port goes.
-
-    ``fixes(stop)`` yields each :class:`GpsFix` stamped with ``clock()`` (use the IMU source's clock);
-    ``state`` is the latest merged :class:`GpsState`; ``status()`` follows the sources' status keys.
-    ``open_port`` (for tests) replaces ``serial.serial_for_url(port, baud, timeout=...)``;
-    ``on_line(t, line, bad)`` sees every line read (to record it).
-    """
-
-    def __init__(self, port: str, baud: int = 9600, *, clock: Callable[[], float] = time.monotonic,
-                 reconnect_s: float = 2.0, open_port: Callable[[], object] | None = None,
-                 on_line: Callable[[float, bytes, bool], None] | None = None) -> None:
-        self.port, self.baud, self.clock, self.reconnect_s = port, int(baud), clock, reconnect_s
-        self._open_port = open_port
-        self.on_line = on_line
-        self.decoder = NmeaDecoder()
-        self._state = f"waiting for {port}"
-        self._serial = None
-        self._lock = threading.Lock()
-        self.reconnects = 0
-
-    @property
-    def state(self) -> GpsState:
-        return self.decoder.state
-
-    def _open(self):
-        if self._open_port is not None:
-            return self._open_port()
-        import serial
-
-        return serial.serial_for_url(self.port, self.baud, timeout=0.5)
-
-    def fixes(self, stop: threading.Event) -> Iterator[GpsFix]:
-        while not stop.is_set():
-            try:
-                with self._lock:
-                    self._serial = self._open()
-                self._state = "connected"
-                while not stop.is_set():
-                    # at most a line's worth: a receiver flooding without newlines cannot grow memory
-                    line = self._serial.readline(MAX_LINE + 1)
-                    if not line:
-                        continue
-                    now = self.clock()
-                    bad = self.decoder.bad
-                    fix = self.decoder.feed(line, now)
-                    if self.on_line is not None:
-                        self.on_line(now, line.rstrip(b"\r\n"), self.decoder.bad > bad)
-                    if fix is not None:
-                        yield fix
-            except ImportError:
-                self._state = "pyserial is not installed (pip install pyserial): no serial port can be opened"
-            except Exception as e:  # SerialException, OSError, a bad URL: a state and a retry, never a dead thread
-                log.info("GPS port %s: %s", self.port, e)
-                self._state = f"reconnecting in {self.reconnect_s:g} s ({e})"
-                self.reconnects += 1
-            finally:
-                self._close_port()
-            stop.wait(self.reconnect_s)
-
-    def _close_port(self) -> None:
-        with self._lock:
-            s, self._serial = self._serial, None
-        if s is not None:
-            try:
-                s.close()
-            except Exception:  # closing a port that is already gone
-                pass
-
-    def close(self) -> None:
-        self._close_port()
-
-    def status(self) -> dict:
-        c = self.decoder.counters()
-        st = self.decoder.state
-        return {"kind": "gps", "name": self.port, "port": self.port, "baud": self.baud, "state": self._state,
-                "fixes": c["fixes"], "no_fix": c["no_fix"], "bad_lines": c["bad"], "last_bad_reason": c["last_reason"],
-                "reconnects": self.reconnects, "fix": st.fix, "speed_mps": st.speed_mps, "course_deg": st.course_deg}
 
 
 def track_times(data, track: GpsTrack, offset_s: float | None = None) -> tuple[np.ndarray, str]:

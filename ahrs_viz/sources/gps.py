@@ -1,6 +1,6 @@
 """A source with a GPS beside it: the IMU's samples get the receiver's latest ground speed.
 
-The GPS (:class:`ahrs_viz.sensors.gps.GpsSource`) reads its own serial port in its own thread; each
+The GPS (:class:`GpsSource`) reads its own serial port in its own thread; each
 IMU sample, as it is handed on, takes the newest speed if it arrived within
 :data:`~ahrs_viz.sensors.gps.MAX_AGE_S` (both stamped with the host's monotonic clock when they were
 received: the clocks are aligned by the host, to the receiver's own latency of 0.1 to 0.5 s). The
@@ -15,14 +15,94 @@ import logging
 import math
 import threading
 import time
-from typing import Iterator
+from typing import Callable, Iterator
 
-from ..recording import RecordingWriter, recording_stopped
+from ..formats.recording import RecordingWriter, recording_stopped
 from ..samples import ImuSample
 from ..sensors import gps as gpsmod
 from . import Source
 
 log = logging.getLogger(__name__)
+
+
+class GpsSource:
+    """A GPS receiver on its own serial port: lines in, fixes out, reconnecting when the port goes.
+
+    ``fixes(stop)`` yields each :class:`~ahrs_viz.sensors.gps.GpsFix` stamped with ``clock()`` (use the IMU source's clock);
+    ``state`` is the latest merged :class:`~ahrs_viz.sensors.gps.GpsState`; ``status()`` follows the sources' status keys.
+    ``open_port`` (for tests) replaces ``serial.serial_for_url(port, baud, timeout=...)``;
+    ``on_line(t, line, bad)`` sees every line read (to record it).
+    """
+
+    def __init__(self, port: str, baud: int = 9600, *, clock: Callable[[], float] = time.monotonic,
+                 reconnect_s: float = 2.0, open_port: Callable[[], object] | None = None,
+                 on_line: Callable[[float, bytes, bool], None] | None = None) -> None:
+        self.port, self.baud, self.clock, self.reconnect_s = port, int(baud), clock, reconnect_s
+        self._open_port = open_port
+        self.on_line = on_line
+        self.decoder = gpsmod.NmeaDecoder()
+        self._state = f"waiting for {port}"
+        self._serial = None
+        self._lock = threading.Lock()
+        self.reconnects = 0
+
+    @property
+    def state(self) -> gpsmod.GpsState:
+        return self.decoder.state
+
+    def _open(self):
+        if self._open_port is not None:
+            return self._open_port()
+        import serial
+
+        return serial.serial_for_url(self.port, self.baud, timeout=0.5)
+
+    def fixes(self, stop: threading.Event) -> Iterator[gpsmod.GpsFix]:
+        while not stop.is_set():
+            try:
+                with self._lock:
+                    self._serial = self._open()
+                self._state = "connected"
+                while not stop.is_set():
+                    # at most a line's worth: a receiver flooding without newlines cannot grow memory
+                    line = self._serial.readline(gpsmod.MAX_LINE + 1)
+                    if not line:
+                        continue
+                    now = self.clock()
+                    bad = self.decoder.bad
+                    fix = self.decoder.feed(line, now)
+                    if self.on_line is not None:
+                        self.on_line(now, line.rstrip(b"\r\n"), self.decoder.bad > bad)
+                    if fix is not None:
+                        yield fix
+            except ImportError:
+                self._state = "pyserial is not installed (pip install pyserial): no serial port can be opened"
+            except Exception as e:  # SerialException, OSError, a bad URL: a state and a retry, never a dead thread
+                log.info("GPS port %s: %s", self.port, e)
+                self._state = f"reconnecting in {self.reconnect_s:g} s ({e})"
+                self.reconnects += 1
+            finally:
+                self._close_port()
+            stop.wait(self.reconnect_s)
+
+    def _close_port(self) -> None:
+        with self._lock:
+            s, self._serial = self._serial, None
+        if s is not None:
+            try:
+                s.close()
+            except Exception:  # closing a port that is already gone
+                pass
+
+    def close(self) -> None:
+        self._close_port()
+
+    def status(self) -> dict:
+        c = self.decoder.counters()
+        st = self.decoder.state
+        return {"kind": "gps", "name": self.port, "port": self.port, "baud": self.baud, "state": self._state,
+                "fixes": c["fixes"], "no_fix": c["no_fix"], "bad_lines": c["bad"], "last_bad_reason": c["last_reason"],
+                "reconnects": self.reconnects, "fix": st.fix, "speed_mps": st.speed_mps, "course_deg": st.course_deg}
 
 
 class GpsSpeedSource(Source):
@@ -42,7 +122,7 @@ class GpsSpeedSource(Source):
         if record is not None:
             self.writer = RecordingWriter(record, protocol=gpsmod.NMEA_PROTOCOL, port=port, baud=baud,
                                           clock=self.clock, t0=getattr(source, "t0", None))
-        self.gps = gpsmod.GpsSource(port, baud, clock=self.clock, open_port=open_port,
+        self.gps = GpsSource(port, baud, clock=self.clock, open_port=open_port,
                                     on_line=None if self.writer is None else self._record)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None

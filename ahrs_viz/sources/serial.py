@@ -37,7 +37,7 @@ from typing import Iterator
 import numpy as np
 
 from ..errors import UserError
-from ..recording import RecordingWriter, recording_stopped
+from ..formats.recording import RecordingWriter, recording_stopped
 from ..samples import ImuSample
 from ..sensors import profiles
 from ..sensors.device import Device

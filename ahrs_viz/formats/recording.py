@@ -36,8 +36,8 @@ from typing import Iterator, NamedTuple
 
 import numpy as np
 
-from .errors import FormatError, UserError
-from .samples import ImuData
+from ..errors import FormatError, UserError
+from ..samples import ImuData
 
 MAGIC = "# ahrs-viz recording"
 VERSION = 1
@@ -264,8 +264,8 @@ def read_recording(path: str | Path) -> Recording:
 def recording_device(rec: Recording, config=None, calibrated: bool = True):
     """The :class:`~ahrs_viz.sensors.device.Device` that decodes ``rec``: its header's protocol, with
     ``config`` (a device profile) or else the profile stored in the header."""
-    from .sensors.device import Device
-    from .sensors.protocols import DECODERS
+    from ..sensors.device import Device
+    from ..sensors.protocols import DECODERS
 
     if not rec.protocol:
         raise FormatError(f"{rec.path}: the header names no protocol")
@@ -274,7 +274,7 @@ def recording_device(rec: Recording, config=None, calibrated: bool = True):
                           f"({', '.join(DECODERS)})")
     profile = config
     if profile is None and rec.header.get("profile_data"):
-        from .sensors import profiles
+        from ..sensors import profiles
 
         try:
             data = json.loads(rec.header["profile_data"])
