@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from ahrs_viz import rotation as rot
+from ahrs_viz.rest import detect_rest, rest_segments
 from ahrs_viz.samples import GRAVITY, ImuData, ImuSample
 from ahrs_viz.sensors import calibration as cal
 
@@ -40,10 +41,10 @@ def test_rest_detection_finds_the_still_periods():
     rng = np.random.default_rng(0)
     t, gyr, acc, _, truth = still_and_moving([(3, True, 25), (4, False, 25), (2, True, 25), (0.5, False, 25),
                                                (0.6, True, 25), (3, False, 25)], rng)
-    rest = cal.detect_rest(t, gyr, acc)
+    rest = detect_rest(t, gyr, acc)
     assert not np.any(rest & ~truth)  # never calls motion rest
     # every still period of at least 1 s is found, up to half a window at its edges; the 0.6 s one is not
-    segs = cal.rest_segments(t, rest)
+    segs = rest_segments(t, rest)
     assert len(segs) == 2
     assert np.mean(rest[truth]) > 0.75
     assert not np.any(rest[(t > 9.5) & (t < 10.1)])

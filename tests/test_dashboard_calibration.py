@@ -11,6 +11,7 @@ from ahrs_viz import rotation as rot
 from ahrs_viz.dashboard import calibration_mode as cm
 from ahrs_viz.errors import UserError
 from ahrs_viz.pipeline import Pipeline
+from ahrs_viz.rest import detect_rest
 from ahrs_viz.samples import GRAVITY, ImuData, ImuSample
 from ahrs_viz.sensors import calibration as cal
 from ahrs_viz.sensors.calibration_store import safe_profile_path
@@ -141,7 +142,7 @@ def test_the_six_position_walkthrough_guides_captures_and_saves_in_board_axes(tm
     total = model.composed("accel")
     # applied to the raw board readings, it gives 1 g in every pose (within the sensor's own errors)
     fixed = total.apply(raw_acc)
-    rest = cal.detect_rest(d.t, d.gyr, d.acc)
+    rest = detect_rest(d.t, d.gyr, d.acc)
     assert np.sqrt(np.mean((np.linalg.norm(fixed[rest], axis=1) - GRAVITY) ** 2)) < 0.04  # the noise: 0.026
     assert total.bias[0] == pytest.approx(0.1, abs=0.02) and total.scale[2] == pytest.approx(1.02, abs=0.003)
     assert model.save("accel", "acc.yaml").endswith("applied now")

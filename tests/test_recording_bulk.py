@@ -247,7 +247,7 @@ def test_a_new_still_periods_sums_are_pythons_sum_on_this_interpreter():
     on sums that cancel, overflow or hold signed zeros (checked by hand on 3.11, 3.12 and 3.13)."""
     import sys
 
-    from ahrs_viz.sensors import learner_kernel
+    from ahrs_viz.sensors.calibration import learner_kernel
 
     rng = random.Random(5)
     for i in range(600):

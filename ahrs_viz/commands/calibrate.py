@@ -20,6 +20,7 @@ SECTIONS = {"mag": "magnetometer", "gyro": "gyroscope", "accel": "accelerometer"
 
 
 def add_parser(sub) -> None:
+    from .. import rest
     from ..sensors import calibration as cal
 
     p = sub.add_parser("calibrate", help="magnetometer, gyro or accelerometer calibration from a file, into a profile")
@@ -36,14 +37,14 @@ def add_parser(sub) -> None:
 
     def rest_flags(q: argparse.ArgumentParser) -> None:
         g = q.add_argument_group("still-period detection")
-        g.add_argument("--window", type=float, default=cal.REST_WINDOW_S, metavar="S",
-                       help=f"window over which the sensors must be still (default {cal.REST_WINDOW_S:g} s)")
-        g.add_argument("--gyr-std", type=float, default=cal.REST_GYR_STD, metavar="RAD/S",
-                       help=f"largest gyro standard deviation at rest (default {cal.REST_GYR_STD:g} rad/s)")
-        g.add_argument("--acc-std", type=float, default=cal.REST_ACC_STD, metavar="M/S2",
-                       help=f"largest accelerometer standard deviation at rest (default {cal.REST_ACC_STD:g} m/s²)")
-        g.add_argument("--min-rest", type=float, default=cal.MIN_REST_S, metavar="S",
-                       help=f"shortest still period used (default {cal.MIN_REST_S:g} s)")
+        g.add_argument("--window", type=float, default=rest.REST_WINDOW_S, metavar="S",
+                       help=f"window over which the sensors must be still (default {rest.REST_WINDOW_S:g} s)")
+        g.add_argument("--gyr-std", type=float, default=rest.REST_GYR_STD, metavar="RAD/S",
+                       help=f"largest gyro standard deviation at rest (default {rest.REST_GYR_STD:g} rad/s)")
+        g.add_argument("--acc-std", type=float, default=rest.REST_ACC_STD, metavar="M/S2",
+                       help=f"largest accelerometer standard deviation at rest (default {rest.REST_ACC_STD:g} m/s²)")
+        g.add_argument("--min-rest", type=float, default=rest.MIN_REST_S, metavar="S",
+                       help=f"shortest still period used (default {rest.MIN_REST_S:g} s)")
 
     q = kinds.add_parser("mag", help="hard and soft iron (ellipsoid fit) from samples over many orientations")
     common(q)

@@ -3,8 +3,8 @@
 All are found from the data in one vectorised pass each, so the markers are the same whoever's
 filter is shown, and cost milliseconds on an hour of samples:
 
-- **rest**: :func:`ahrs_viz.sensors.calibration.detect_rest` (gyro and accelerometer still over a
-  window, at least a second), the same test the gyro calibration uses (steady straight flight at
+- **rest**: :func:`ahrs_viz.rest.detect_rest` (gyro and accelerometer still over a window, at least a
+  second, turning slower than a gyro's bias can be), the same test the gyro calibration uses (steady straight flight at
   constant speed passes it too: the sensors cannot tell it from rest);
 - **magnetic disturbance**: the field's norm and dip angle (with the reference's inclination where
   there is one, else the estimate's) against
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import rotation as rot
-from ..sensors.calibration import _runs, detect_rest
+from ..rest import detect_rest, runs
 
 KINDS = ("rest", "mag", "gap", "bad")
 LABELS = {"rest": "rest", "mag": "magnetic disturbance", "gap": "gap", "bad": "bad lines"}
@@ -54,7 +54,7 @@ class Marker:
 
 def _segments(kind: str, t: np.ndarray, mask: np.ndarray, detail) -> list[Marker]:
     out = []
-    for a, b in _runs(mask):
+    for a, b in runs(mask):
         out.append(Marker(kind, float(t[a]), float(t[b - 1]), a, b, detail(a, b)))
     return out
 
@@ -75,11 +75,11 @@ def _close_gaps(mask: np.ndarray, t: np.ndarray, min_s: float, bridge_s: float) 
     """Bridge calm stretches shorter than ``bridge_s`` between two runs, then drop runs shorter than
     ``min_s``."""
     mask = mask.copy()
-    runs = _runs(mask)
-    for (a0, b0), (a1, b1) in zip(runs, runs[1:]):
+    found = runs(mask)
+    for (a0, b0), (a1, b1) in zip(found, found[1:]):
         if t[a1] - t[b0 - 1] < bridge_s:
             mask[b0:a1] = True
-    for a, b in _runs(mask):
+    for a, b in runs(mask):
         if t[b - 1] - t[a] < min_s:
             mask[a:b] = False
     return mask
@@ -88,9 +88,7 @@ def _close_gaps(mask: np.ndarray, t: np.ndarray, min_s: float, bridge_s: float) 
 def rest_mask(t: np.ndarray, gyr: np.ndarray, acc: np.ndarray) -> np.ndarray:
     """Still gyro and accelerometer (:func:`detect_rest`) and turning slower than a gyro's bias can
     be (a steady turn is steady, not at rest)."""
-    rest = detect_rest(t, gyr, acc)
-    rate = np.linalg.norm(np.where(np.isfinite(gyr), gyr, np.inf), axis=1)
-    return rest & (rate < REST_MAX_RATE)
+    return detect_rest(t, gyr, acc, max_rate=REST_MAX_RATE)
 
 
 def field_norm_dip(q: np.ndarray, mag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,14 +1,14 @@
-""":class:`~.calibration.RestBiasLearner` over a whole run of samples, compiled (the bulk decoding of a
-recording, :mod:`ahrs_viz.recording_bulk`).
+""":class:`~.gyro.RestBiasLearner` over a whole run of samples, compiled (the bulk decoding of a
+recording, :func:`ahrs_viz.formats.recording.load_recording`).
 
-The same arithmetic as ``RestBiasLearner.feed`` in the same order, so the bias after every sample is
+The same arithmetic as ``RestBiasLearner.feed`` (and its :class:`ahrs_viz.rest.RestDetector`) in the same order, so the bias after every sample is
 bit for bit the per-sample one (``tests/test_recording_bulk.py``): the window's running sums add and
 subtract in the same sequence; a square that ``feed`` takes with Python's ``**`` (the C library's
 ``pow``, which differs from ``x * x`` in the last bit for about one value in a thousand) is taken
 here with ``math.pow`` of a run-time exponent, which numba leaves to the same C library; a new
 still period's sums are Python's ``sum()`` (compensated from Python 3.12 on: ``neumaier``).
 
-State in and out (what :func:`ahrs_viz.recording_bulk.learn` copies from and back to the learner):
+State in and out (what ``RestBiasLearner.feed_run`` copies from and back to the learner):
 the window as times ``win_t[head:tail]`` and their twelve terms ``win_x[head:tail]`` (Σω, Σω², Σf,
 Σf² per axis), its sums ``S``, the still period ``period`` (n, Σω) and the scalars in ``st``
 (indices below).
@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ..fusion.jit import decorator, load_plain
+from ...fusion.jit import decorator, load_plain
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
