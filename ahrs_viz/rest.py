@@ -55,12 +55,19 @@ def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """(start, stop) of each run of True in ``mask``."""
     m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]]).astype(np.int8)
     edges = np.flatnonzero(np.diff(m))
-    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2])]
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
-def detect_rest(t, gyr, acc, window_s: float = REST_WINDOW_S, gyr_std: float = REST_GYR_STD,
-                acc_std: float = REST_ACC_STD, min_rest_s: float = MIN_REST_S,
-                max_rate: float = math.inf) -> np.ndarray:
+def detect_rest(
+    t,
+    gyr,
+    acc,
+    window_s: float = REST_WINDOW_S,
+    gyr_std: float = REST_GYR_STD,
+    acc_std: float = REST_ACC_STD,
+    min_rest_s: float = MIN_REST_S,
+    max_rate: float = math.inf,
+) -> np.ndarray:
     """Mask of the samples in still periods.
 
     A sample is still when, over the window of ``window_s`` centred on it, every gyro axis varies by
@@ -79,8 +86,9 @@ def detect_rest(t, gyr, acc, window_s: float = REST_WINDOW_S, gyr_std: float = R
     if len(dt) == 0:
         return np.zeros(n, dtype=bool)
     w = max(3, int(round(window_s / float(np.median(dt)))))
-    still = (_moving_std(np.asarray(gyr, dtype=float).reshape(n, 3), w) < gyr_std) & \
-            (_moving_std(np.asarray(acc, dtype=float).reshape(n, 3), w) < acc_std)
+    still = (_moving_std(np.asarray(gyr, dtype=float).reshape(n, 3), w) < gyr_std) & (
+        _moving_std(np.asarray(acc, dtype=float).reshape(n, 3), w) < acc_std
+    )
     if max_rate < math.inf:
         g = np.asarray(gyr, dtype=float).reshape(n, 3)
         still &= np.linalg.norm(np.where(np.isfinite(g), g, np.inf), axis=1) < max_rate
@@ -105,9 +113,15 @@ class RestDetector:
     arrays made this half the decoding time of an hour-long recording.
     """
 
-    def __init__(self, window_s: float = REST_WINDOW_S, gyr_std: float = REST_GYR_STD,
-                 acc_std: float = REST_ACC_STD, max_rate: float = math.inf, g_tolerance: float = math.inf,
-                 g: float = GRAVITY) -> None:
+    def __init__(
+        self,
+        window_s: float = REST_WINDOW_S,
+        gyr_std: float = REST_GYR_STD,
+        acc_std: float = REST_ACC_STD,
+        max_rate: float = math.inf,
+        g_tolerance: float = math.inf,
+        g: float = GRAVITY,
+    ) -> None:
         self.window_s, self.gyr_std, self.acc_std = window_s, gyr_std, acc_std
         self.max_rate, self.g_tolerance, self.g = max_rate, g_tolerance, g
         self.window: collections.deque = collections.deque()  # (t, (ω, ω², f, f²)) oldest first
@@ -120,7 +134,9 @@ class RestDetector:
     def feed(self, t: float, g0: float, g1: float, g2: float, a0: float, a1: float, a2: float) -> bool:
         """One sample (s, rad/s, m/s²); returns whether the window ending with it is still."""
         win = self.window
-        if not math.isfinite(g0 * g0 + g1 * g1 + g2 * g2 + a0 * a0 + a1 * a1 + a2 * a2 + t) or (win and t <= win[-1][0]):
+        if not math.isfinite(g0 * g0 + g1 * g1 + g2 * g2 + a0 * a0 + a1 * a1 + a2 * a2 + t) or (
+            win and t <= win[-1][0]
+        ):
             self.clear()
             return False
         x = (g0, g1, g2, g0 * g0, g1 * g1, g2 * g2, a0, a1, a2, a0 * a0, a1 * a1, a2 * a2)
@@ -136,13 +152,15 @@ class RestDetector:
         if n < 3 or t - win[0][0] < self.window_s:
             return False
         m = [v / n for v in S]
-        vg, va = self.gyr_std ** 2, self.acc_std ** 2
+        vg, va = self.gyr_std**2, self.acc_std**2
         # (squares with ``**``: the compiled learner, sensors/calibration/learner_kernel.py, matches
         # them to the bit)
-        return (all(m[3 + k] - m[k] ** 2 < vg for k in range(3))
-                and all(m[9 + k] - m[6 + k] ** 2 < va for k in range(3))
-                and math.sqrt(m[0] ** 2 + m[1] ** 2 + m[2] ** 2) < self.max_rate
-                and abs(math.sqrt(m[6] ** 2 + m[7] ** 2 + m[8] ** 2) - self.g) < self.g_tolerance * self.g)
+        return (
+            all(m[3 + k] - m[k] ** 2 < vg for k in range(3))
+            and all(m[9 + k] - m[6 + k] ** 2 < va for k in range(3))
+            and math.sqrt(m[0] ** 2 + m[1] ** 2 + m[2] ** 2) < self.max_rate
+            and abs(math.sqrt(m[6] ** 2 + m[7] ** 2 + m[8] ** 2) - self.g) < self.g_tolerance * self.g
+        )
 
     @property
     def full(self) -> bool:

@@ -12,18 +12,35 @@ PACKAGE = Path(ahrs_viz.__file__).parent
 # floor of each top-level module or subpackage; a module may import its own floor or lower ones
 FLOORS = {
     # the foundation: conventions, the sample model, errors, limits, settings, the Earth, rest detection
-    "__init__": 0, "errors": 0, "rotation": 0, "samples": 0, "resources": 0, "limits": 0, "rest": 0,
-    "earth": 0, "metrics": 0, "config": 0,
+    "__init__": 0,
+    "errors": 0,
+    "rotation": 0,
+    "samples": 0,
+    "resources": 0,
+    "limits": 0,
+    "rest": 0,
+    "earth": 0,
+    "metrics": 0,
+    "config": 0,
     # what a sensor is and what the filters do with it (pure)
-    "sensors": 1, "fusion": 1, "sim": 1,
+    "sensors": 1,
+    "fusion": 1,
+    "sim": 1,
     # the outside world: files, ports, the simulator as a source
-    "formats": 2, "sources": 2,
+    "formats": 2,
+    "sources": 2,
     # the chain that runs it
-    "estimator": 3, "history": 3, "pipeline": 3, "batch": 3,
+    "estimator": 3,
+    "history": 3,
+    "pipeline": 3,
+    "batch": 3,
     # what a user looks at
-    "replay": 4, "dashboard": 4,
+    "replay": 4,
+    "dashboard": 4,
     # what a user types
-    "commands": 5, "cli": 5, "__main__": 6,
+    "commands": 5,
+    "cli": 5,
+    "__main__": 6,
 }
 
 
@@ -74,8 +91,12 @@ def floor(name: str) -> int:
 
 
 def test_no_module_imports_a_higher_floor():
-    up = sorted(f"{a} (floor {floor(a)}) imports {b} (floor {floor(b)})"
-                for a, deps in GRAPH.items() for b in deps if floor(b) > floor(a))
+    up = sorted(
+        f"{a} (floor {floor(a)}) imports {b} (floor {floor(b)})"
+        for a, deps in GRAPH.items()
+        for b in deps
+        if floor(b) > floor(a)
+    )
     assert not up, "\n".join(up)
 
 

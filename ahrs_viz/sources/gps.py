@@ -15,7 +15,7 @@ import logging
 import math
 import threading
 import time
-from typing import Callable, Iterator
+from collections.abc import Callable, Iterator
 
 from ..formats.recording import RecordingWriter, recording_stopped
 from ..samples import ImuSample

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import math
-from typing import Mapping, NamedTuple, Sequence
+from collections.abc import Mapping, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
-from ...samples import GRAVITY
 from ...rest import MIN_REST_S, REST_ACC_STD, REST_GYR_STD, RestDetector, detect_rest, runs
+from ...samples import GRAVITY
 from .models import AccelCalibration, CalibrationError, _finite_rows
 
 
@@ -44,8 +45,9 @@ def classify_pose(acc_mean, tolerance_deg: float = POSE_TOLERANCE_DEG) -> Pose |
     return POSES[i] if cos[i] >= math.cos(math.radians(tolerance_deg)) else None
 
 
-def fit_six_position(pose_samples: Sequence | Mapping, g: float = GRAVITY,
-                     max_std: float = 2 * REST_ACC_STD) -> AccelCalibration:
+def fit_six_position(
+    pose_samples: Sequence | Mapping, g: float = GRAVITY, max_std: float = 2 * REST_ACC_STD
+) -> AccelCalibration:
     """Per-axis bias and scale from the samples of six still poses (each axis up once and down once).
 
     ``pose_samples``: the accelerometer samples (n, 3) of each pose, in any order (a mapping's keys
@@ -54,28 +56,36 @@ def fit_six_position(pose_samples: Sequence | Mapping, g: float = GRAVITY,
     mean reading pointing up and down; Gauss-Newton then solves ``|s ⊙ (āⱼ − b)| = g`` over the pose
     means āⱼ, so poses a few degrees off their axis cost nothing.
     """
-    items = list(pose_samples.items()) if isinstance(pose_samples, Mapping) else \
-        [(f"pose {i + 1}", s) for i, s in enumerate(pose_samples)]
+    items = (
+        list(pose_samples.items())
+        if isinstance(pose_samples, Mapping)
+        else [(f"pose {i + 1}", s) for i, s in enumerate(pose_samples)]
+    )
     means, found, kept = [], {}, []
     for name, s in items:
         s = _finite_rows(s)
         if len(s) == 0:
             raise CalibrationError(f"{name}: no samples")
         if np.max(s.std(axis=0)) > max_std:
-            raise CalibrationError(f"{name}: the device was not still (accelerometer varies by "
-                                   f"{np.max(s.std(axis=0)):.2f} m/s², more than {max_std:g})")
+            raise CalibrationError(
+                f"{name}: the device was not still (accelerometer varies by "
+                f"{np.max(s.std(axis=0)):.2f} m/s², more than {max_std:g})"
+            )
         mean = s.mean(axis=0)
         pose = classify_pose(mean)
         if pose is None:
-            raise CalibrationError(f"{name}: not one of the six poses (no axis within "
-                                   f"{POSE_TOLERANCE_DEG:g}° of vertical)")
+            raise CalibrationError(
+                f"{name}: not one of the six poses (no axis within {POSE_TOLERANCE_DEG:g}° of vertical)"
+            )
         found.setdefault(pose.name, []).append(mean)
         means.append(mean)
         kept.append(s)
     missing = [p.name for p in POSES if p.name not in found]
     if missing:
-        raise CalibrationError(f"missing pose(s): {', '.join(missing)} (six still poses are needed: "
-                               "each axis pointing up once and down once)")
+        raise CalibrationError(
+            f"missing pose(s): {', '.join(missing)} (six still poses are needed: "
+            "each axis pointing up once and down once)"
+        )
     b, s = np.zeros(3), np.ones(3)
     for i in range(3):
         up = np.mean([m[i] for p in POSES if p.direction[i] > 0 for m in found[p.name]])
@@ -111,8 +121,10 @@ def fit_accel_from_rest(t, gyr, acc, g: float = GRAVITY, **rest_options) -> Acce
             best[pose.name] = (a, b)
     missing = [p.name for p in POSES if p.name not in best]
     if missing:
-        raise CalibrationError(f"no still period in pose(s) {', '.join(missing)}: hold the device still for "
-                               f"{rest_options.get('min_rest_s', MIN_REST_S):g} s in each of the six poses")
+        raise CalibrationError(
+            f"no still period in pose(s) {', '.join(missing)}: hold the device still for "
+            f"{rest_options.get('min_rest_s', MIN_REST_S):g} s in each of the six poses"
+        )
     return fit_six_position({p.name: acc[slice(*best[p.name])] for p in POSES}, g=g)
 
 
@@ -137,8 +149,15 @@ class SixPositionSession:
     are taken, ``result()`` fits them (:func:`fit_six_position`).
     """
 
-    def __init__(self, still_s: float = MIN_REST_S, gyr_std: float = REST_GYR_STD, acc_std: float = REST_ACC_STD,
-                 tolerance_deg: float = POSE_TOLERANCE_DEG, auto: bool = False, g: float = GRAVITY) -> None:
+    def __init__(
+        self,
+        still_s: float = MIN_REST_S,
+        gyr_std: float = REST_GYR_STD,
+        acc_std: float = REST_ACC_STD,
+        tolerance_deg: float = POSE_TOLERANCE_DEG,
+        auto: bool = False,
+        g: float = GRAVITY,
+    ) -> None:
         self.still_s, self.gyr_std, self.acc_std = still_s, gyr_std, acc_std
         self.tolerance_deg, self.auto, self.g = tolerance_deg, auto, g
         self.rest = RestDetector(still_s, gyr_std, acc_std)
@@ -157,8 +176,9 @@ class SixPositionSession:
         return self._status
 
     def feed(self, t: float, gyr, acc) -> SessionStatus:
-        still = self.rest.feed(float(t), float(gyr[0]), float(gyr[1]), float(gyr[2]),
-                               float(acc[0]), float(acc[1]), float(acc[2]))
+        still = self.rest.feed(
+            float(t), float(gyr[0]), float(gyr[1]), float(gyr[2]), float(acc[0]), float(acc[1]), float(acc[2])
+        )
         pose = classify_pose(self.rest.mean_acc(), self.tolerance_deg) if self.rest.full else None
         self._status = self._make_status(still, pose)
         if self.auto and self._status.ready:

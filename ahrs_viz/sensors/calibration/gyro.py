@@ -7,10 +7,9 @@ import math
 
 import numpy as np
 
-from ...samples import GRAVITY
 from ...rest import MIN_REST_S, REST_ACC_STD, REST_GYR_STD, RestDetector, detect_rest, runs
+from ...samples import GRAVITY
 from .models import CalibrationError, GyroCalibration
-
 
 MIN_TEMP_SPAN_C = 2.0
 
@@ -35,9 +34,16 @@ class RestBiasLearner:
     Running sums: constant work per sample.
     """
 
-    def __init__(self, window_s: float = LEARN_WINDOW_S, gyr_std: float = REST_GYR_STD, acc_std: float = REST_ACC_STD,
-                 min_rest_s: float = LEARN_MIN_REST_S, max_bias: float = LEARN_MAX_BIAS,
-                 g_tolerance: float = LEARN_G_TOLERANCE, g: float = GRAVITY) -> None:
+    def __init__(
+        self,
+        window_s: float = LEARN_WINDOW_S,
+        gyr_std: float = REST_GYR_STD,
+        acc_std: float = REST_ACC_STD,
+        min_rest_s: float = LEARN_MIN_REST_S,
+        max_bias: float = LEARN_MAX_BIAS,
+        g_tolerance: float = LEARN_G_TOLERANCE,
+        g: float = GRAVITY,
+    ) -> None:
         self.rest = RestDetector(window_s, gyr_std, acc_std, max_rate=max_bias, g_tolerance=g_tolerance, g=g)
         self.min_rest_s = min_rest_s
         self.bias: np.ndarray | None = None  # rad/s, once a still period has given one
@@ -97,7 +103,6 @@ class RestBiasLearner:
                 self._counted = True
         return True
 
-
     def feed_run(self, t, gyr, acc) -> np.ndarray:
         """:meth:`feed` for every row of ``t`` (n,), ``gyr``, ``acc`` (n, 3) in order (no speed), compiled
         (:mod:`.learner_kernel`: bit for bit the same); returns each gyro reading minus the bias known
@@ -114,19 +119,39 @@ class RestBiasLearner:
         win_t, win_x = np.empty(cap), np.empty((cap, 12))
         for j, (tj, xj) in enumerate(old):
             win_t[j], win_x[j] = tj, xj
-        st = np.array([self._period_t0, float(self._counted), float(self.calibrating), self.bias_rest_s,
-                       float(self.periods), 0.0 if self.bias is None else 1.0,
-                       *((math.nan,) * 3 if self.bias is None else self.bias)])
+        st = np.array(
+            [
+                self._period_t0,
+                float(self._counted),
+                float(self.calibrating),
+                self.bias_rest_s,
+                float(self.periods),
+                0.0 if self.bias is None else 1.0,
+                *((math.nan,) * 3 if self.bias is None else self.bias),
+            ]
+        )
         r = self.rest
-        P = np.array([r.window_s, r.gyr_std ** 2, r.acc_std ** 2, self.min_rest_s, r.max_rate,
-                      r.g_tolerance, r.g, 2.0])
+        P = np.array([r.window_s, r.gyr_std**2, r.acc_std**2, self.min_rest_s, r.max_rate, r.g_tolerance, r.g, 2.0])
         S, period = np.array(self._sum), np.array(self._period)
         out = np.empty((n, 3))
-        head, tail = kern.learn(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(gyr, dtype=float),
-                                np.ascontiguousarray(acc, dtype=float), P, win_t, win_x, 0, len(old), S, period, st,
-                                sys.version_info >= (3, 12), out)
-        self.rest.window = collections.deque((float(win_t[j]), tuple(float(v) for v in win_x[j]))
-                                             for j in range(head, tail))
+        head, tail = kern.learn(
+            np.ascontiguousarray(t, dtype=float),
+            np.ascontiguousarray(gyr, dtype=float),
+            np.ascontiguousarray(acc, dtype=float),
+            P,
+            win_t,
+            win_x,
+            0,
+            len(old),
+            S,
+            period,
+            st,
+            sys.version_info >= (3, 12),
+            out,
+        )
+        self.rest.window = collections.deque(
+            (float(win_t[j]), tuple(float(v) for v in win_x[j])) for j in range(head, tail)
+        )
         self._sum[:] = [float(v) for v in S]
         self._period[:] = [float(v) for v in period]
         self._period_t0 = float(st[kern.T0])
@@ -135,14 +160,23 @@ class RestBiasLearner:
         self.bias_rest_s = float(st[kern.REST_S])
         self.periods = int(st[kern.PERIODS])
         if st[kern.HAS_BIAS]:
-            b = st[kern.BIAS:kern.BIAS + 3]
+            b = st[kern.BIAS : kern.BIAS + 3]
             if self.bias is None or not np.array_equal(b, self.bias):
                 self.bias = b.copy()
         return out
 
 
-def fit_gyro_bias(t, gyr, acc, temp=None, *, rest: np.ndarray | None = None, temp_ref_c: float | None = None,
-                  min_temp_span_c: float = MIN_TEMP_SPAN_C, **rest_options) -> GyroCalibration:
+def fit_gyro_bias(
+    t,
+    gyr,
+    acc,
+    temp=None,
+    *,
+    rest: np.ndarray | None = None,
+    temp_ref_c: float | None = None,
+    min_temp_span_c: float = MIN_TEMP_SPAN_C,
+    **rest_options,
+) -> GyroCalibration:
     """Gyro bias from the still periods (found by :func:`detect_rest` unless ``rest`` is given).
 
     With temperatures spanning at least ``min_temp_span_c`` over the still samples, each axis gets
@@ -158,7 +192,8 @@ def fit_gyro_bias(t, gyr, acc, temp=None, *, rest: np.ndarray | None = None, tem
     if not np.any(rest):
         raise CalibrationError(
             f"no still period of at least {rest_options.get('min_rest_s', MIN_REST_S):g} s found: leave the "
-            "device untouched for a few seconds while recording")
+            "device untouched for a few seconds while recording"
+        )
     rest_s = float(sum(t[b - 1] - t[a] for a, b in runs(rest)))
     w = gyr[rest]
     T = None if temp is None else np.asarray(temp, dtype=float).reshape(len(t))[rest]

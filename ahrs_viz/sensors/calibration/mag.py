@@ -10,7 +10,6 @@ import numpy as np
 from ... import rotation as rot
 from .models import CalibrationError, MagCalibration, _finite_rows
 
-
 # Default coverage below which a magnetometer fit is refused: the fraction of the sphere's
 # COVERAGE_CELLS equal-area cells that hold at least one sample (see sphere_coverage). Measured on
 # synthetic data with 0.5 % noise, fits from a 40 % cap still recover the hard iron within 1 % of the
@@ -63,9 +62,8 @@ def sphere_coverage(directions, cells: np.ndarray | None = None) -> Coverage:
     d = d[n > 0] / n[n > 0, None]
     hit = np.zeros(len(cells), dtype=bool)
     for start in range(0, len(d), 20000):  # bounded memory for long files
-        hit[np.unique(np.argmax(d[start:start + 20000] @ cells.T, axis=1))] = True
+        hit[np.unique(np.argmax(d[start : start + 20000] @ cells.T, axis=1))] = True
     return Coverage(float(hit.mean()), hit, cells)
-
 
 
 def _fit_report(h, S, field: float, mag: np.ndarray, method: str, coverage: float | None = None) -> MagCalibration:
@@ -80,8 +78,10 @@ def _fit_report(h, S, field: float, mag: np.ndarray, method: str, coverage: floa
 def _check_samples(mag) -> np.ndarray:
     m = _finite_rows(mag) if mag is not None else np.empty((0, 3))
     if len(m) < MIN_MAG_SAMPLES:
-        raise CalibrationError(f"only {len(m)} magnetometer samples; at least {MIN_MAG_SAMPLES} are needed, "
-                               "taken while turning the device through all orientations")
+        raise CalibrationError(
+            f"only {len(m)} magnetometer samples; at least {MIN_MAG_SAMPLES} are needed, "
+            "taken while turning the device through all orientations"
+        )
     return m
 
 
@@ -90,7 +90,8 @@ def _refuse_low_coverage(coverage: float, min_coverage: float) -> None:
         raise CalibrationError(
             f"the samples cover {coverage:.0%} of the sphere, below the {min_coverage:.0%} needed to fit: "
             "turn the device through all orientations (nose up and down, both sides down, upside down) "
-            "while recording")
+            "while recording"
+        )
 
 
 def _li_griffiths(x: np.ndarray) -> np.ndarray:
@@ -132,8 +133,10 @@ def _ellipsoid_geometry(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, f
     if not sigma > 0:
         raise CalibrationError("the magnetometer samples are all the same: the device did not move")
     x = (m - mu) / sigma
-    not_ellipsoid = CalibrationError("the samples do not outline an ellipsoid: turn the device through all "
-                                     "orientations, away from magnets, motors and steel")
+    not_ellipsoid = CalibrationError(
+        "the samples do not outline an ellipsoid: turn the device through all "
+        "orientations, away from magnets, motors and steel"
+    )
     try:
         a, b, c, f, g, hh, p, q, r, d = _li_griffiths(x)
         A = np.array([[a, hh, g], [hh, b, f], [g, f, c]])
@@ -155,13 +158,17 @@ def _ellipsoid_geometry(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, f
 def _refuse_bad_fit(result: MagCalibration, min_coverage: float, ratio: float, max_residual: float) -> None:
     _refuse_low_coverage(result.coverage, min_coverage)
     if ratio > MAX_AXIS_RATIO:
-        raise CalibrationError(f"the fitted ellipsoid's axes differ by a factor {ratio:.1f} (more than "
-                               f"{MAX_AXIS_RATIO:g}): the device turned too little, or the field was disturbed "
-                               "while recording (a magnet, a motor, steel nearby)")
+        raise CalibrationError(
+            f"the fitted ellipsoid's axes differ by a factor {ratio:.1f} (more than "
+            f"{MAX_AXIS_RATIO:g}): the device turned too little, or the field was disturbed "
+            "while recording (a magnet, a motor, steel nearby)"
+        )
     if result.residual > max_residual * result.field:
-        raise CalibrationError(f"the calibrated samples scatter by {result.residual / result.field:.1%} of the field "
-                               f"(more than {max_residual:.1%}): the field was disturbed while recording "
-                               "(a magnet, a motor, steel nearby)")
+        raise CalibrationError(
+            f"the calibrated samples scatter by {result.residual / result.field:.1%} of the field "
+            f"(more than {max_residual:.1%}): the field was disturbed while recording "
+            "(a magnet, a motor, steel nearby)"
+        )
 
 
 def fit_ellipsoid(mag, min_coverage: float = MIN_COVERAGE, max_residual: float = MAX_RESIDUAL) -> MagCalibration:

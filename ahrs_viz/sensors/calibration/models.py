@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Iterable, Mapping
 
 import numpy as np
 
@@ -35,7 +35,6 @@ def _vec3(values, where: str) -> tuple[float, float, float]:
 def _finite_rows(a: np.ndarray) -> np.ndarray:
     a = np.asarray(a, dtype=float).reshape(-1, 3)
     return a[np.all(np.isfinite(a), axis=1)]
-
 
 
 # =========================================================================== models
@@ -66,11 +65,17 @@ class MagCalibration:
         except (ValueError, TypeError):
             S = np.empty(0)
         if S.shape != (3, 3) or not np.all(np.isfinite(S)):
-            raise ValueError(f"magnetometer.soft_iron: expected a 3×3 matrix of finite numbers, found {self.soft_iron!r}")
+            raise ValueError(
+                f"magnetometer.soft_iron: expected a 3×3 matrix of finite numbers, found {self.soft_iron!r}"
+            )
         if abs(np.linalg.det(S)) < 1e-9:
             raise ValueError(f"magnetometer.soft_iron: the matrix is singular ({self.soft_iron!r})")
         object.__setattr__(self, "soft_iron", tuple(tuple(float(v) for v in row) for row in S))
-        for key, ok in (("field", lambda v: v > 0), ("residual", lambda v: v >= 0), ("coverage", lambda v: 0 <= v <= 1)):
+        for key, ok in (
+            ("field", lambda v: v > 0),
+            ("residual", lambda v: v >= 0),
+            ("coverage", lambda v: 0 <= v <= 1),
+        ):
             v = getattr(self, key)
             if not (math.isnan(v) or ok(v)):  # NaN: not known
                 raise ValueError(f"magnetometer.{key}: {v!r} is out of range")
@@ -124,7 +129,6 @@ class GyroCalibration:
 
     def apply(self, gyr, temp=None):
         return np.asarray(gyr, dtype=float) - self.bias_at(temp)
-
 
 
 @dataclass(frozen=True)
@@ -214,13 +218,14 @@ class Calibration:
         return out
 
     @classmethod
-    def from_profile(cls, profile: Mapping, source: str = "<profile>") -> "Calibration":
+    def from_profile(cls, profile: Mapping, source: str = "<profile>") -> Calibration:
         """Read the calibration keys of a device profile mapping; other keys are left to the profile loader.
 
         A section counts only where it has its calibration keys (``magnetometer.hard_iron`` or
         ``soft_iron``; ``gyroscope.bias``; ``accelerometer.bias`` or ``scale``). Errors
         (:class:`CalibrationError`) name the source, the key and the value.
         """
+
         def section(name: str) -> Mapping:
             s = profile.get(name) if isinstance(profile, Mapping) else None
             if s is None:
@@ -239,27 +244,39 @@ class Calibration:
         m, gsec, a = section("magnetometer"), section("gyroscope"), section("accelerometer")
         mag = gyro = accel = None
         if "hard_iron" in m or "soft_iron" in m:
-            mag = build("magnetometer", lambda: MagCalibration(
-                hard_iron=m.get("hard_iron", (0.0, 0.0, 0.0)),
-                soft_iron=m.get("soft_iron", np.eye(3)),
-                field=_number(m, "field", source, "magnetometer"),
-                residual=_number(m, "residual", source, "magnetometer"),
-                coverage=_number(m, "coverage", source, "magnetometer"),
-                method=str(m.get("method", "ellipsoid")),
-                samples=int(m.get("samples", 0) or 0)))
+            mag = build(
+                "magnetometer",
+                lambda: MagCalibration(
+                    hard_iron=m.get("hard_iron", (0.0, 0.0, 0.0)),
+                    soft_iron=m.get("soft_iron", np.eye(3)),
+                    field=_number(m, "field", source, "magnetometer"),
+                    residual=_number(m, "residual", source, "magnetometer"),
+                    coverage=_number(m, "coverage", source, "magnetometer"),
+                    method=str(m.get("method", "ellipsoid")),
+                    samples=int(m.get("samples", 0) or 0),
+                ),
+            )
         if "bias" in gsec or "temp_coeff" in gsec:
-            gyro = build("gyroscope", lambda: GyroCalibration(
-                bias=gsec.get("bias", (0.0, 0.0, 0.0)),
-                temp_coeff=gsec.get("temp_coeff", (0.0, 0.0, 0.0)),
-                temp_ref_c=_number(gsec, "temp_ref_c", source, "gyroscope", 25.0),
-                rest_s=_number(gsec, "rest_s", source, "gyroscope", 0.0),
-                temp_span_c=_number(gsec, "temp_span_c", source, "gyroscope", 0.0)))
+            gyro = build(
+                "gyroscope",
+                lambda: GyroCalibration(
+                    bias=gsec.get("bias", (0.0, 0.0, 0.0)),
+                    temp_coeff=gsec.get("temp_coeff", (0.0, 0.0, 0.0)),
+                    temp_ref_c=_number(gsec, "temp_ref_c", source, "gyroscope", 25.0),
+                    rest_s=_number(gsec, "rest_s", source, "gyroscope", 0.0),
+                    temp_span_c=_number(gsec, "temp_span_c", source, "gyroscope", 0.0),
+                ),
+            )
         if "bias" in a or "scale" in a:
-            accel = build("accelerometer", lambda: AccelCalibration(
-                bias=a.get("bias", (0.0, 0.0, 0.0)),
-                scale=a.get("scale", (1.0, 1.0, 1.0)),
-                residual=_number(a, "residual", source, "accelerometer"),
-                poses=int(a.get("poses", 0) or 0)))
+            accel = build(
+                "accelerometer",
+                lambda: AccelCalibration(
+                    bias=a.get("bias", (0.0, 0.0, 0.0)),
+                    scale=a.get("scale", (1.0, 1.0, 1.0)),
+                    residual=_number(a, "residual", source, "accelerometer"),
+                    poses=int(a.get("poses", 0) or 0),
+                ),
+            )
         return cls(mag, gyro, accel)
 
 
@@ -279,20 +296,34 @@ def _num(x: float, digits: int = 7):
 
 
 def mag_to_profile(c: MagCalibration) -> dict:
-    return {"hard_iron": [_num(v) for v in c.hard_iron],
-            "soft_iron": [[_num(v) for v in row] for row in c.soft_iron],
-            "field": _num(c.field, 5), "residual": _num(c.residual, 3), "coverage": _num(c.coverage, 3),
-            "method": c.method, "samples": int(c.samples)}
+    return {
+        "hard_iron": [_num(v) for v in c.hard_iron],
+        "soft_iron": [[_num(v) for v in row] for row in c.soft_iron],
+        "field": _num(c.field, 5),
+        "residual": _num(c.residual, 3),
+        "coverage": _num(c.coverage, 3),
+        "method": c.method,
+        "samples": int(c.samples),
+    }
 
 
 def gyro_to_profile(c: GyroCalibration) -> dict:
-    return {"bias": [_num(v) for v in c.bias], "temp_coeff": [_num(v) for v in c.temp_coeff],
-            "temp_ref_c": _num(c.temp_ref_c, 4), "rest_s": _num(c.rest_s, 4), "temp_span_c": _num(c.temp_span_c, 3)}
+    return {
+        "bias": [_num(v) for v in c.bias],
+        "temp_coeff": [_num(v) for v in c.temp_coeff],
+        "temp_ref_c": _num(c.temp_ref_c, 4),
+        "rest_s": _num(c.rest_s, 4),
+        "temp_span_c": _num(c.temp_span_c, 3),
+    }
 
 
 def accel_to_profile(c: AccelCalibration) -> dict:
-    return {"bias": [_num(v) for v in c.bias], "scale": [_num(v) for v in c.scale],
-            "residual": _num(c.residual, 3), "poses": int(c.poses)}
+    return {
+        "bias": [_num(v) for v in c.bias],
+        "scale": [_num(v) for v in c.scale],
+        "residual": _num(c.residual, 3),
+        "poses": int(c.poses),
+    }
 
 
 def merge_sections(profile: Mapping | None, sections: Mapping[str, Mapping]) -> dict:
@@ -323,8 +354,9 @@ def compose_mag(first: MagCalibration | None, then: MagCalibration) -> MagCalibr
     if first is None:
         return then
     S1, h1 = first.S, first.h
-    return dataclasses.replace(then, hard_iron=tuple(h1 + np.linalg.solve(S1, then.h)),
-                               soft_iron=tuple(map(tuple, then.S @ S1)))
+    return dataclasses.replace(
+        then, hard_iron=tuple(h1 + np.linalg.solve(S1, then.h)), soft_iron=tuple(map(tuple, then.S @ S1))
+    )
 
 
 def accel_to_board(c: AccelCalibration, M) -> AccelCalibration:
