@@ -17,11 +17,16 @@ the true attitude is ``q ⊗ exp(δθ/2)``. So the quaternion keeps its unit nor
   ``σ_m`` and the sample's own deviation from 1 g. Where ``|f|`` is more than ``bias_learn_g`` off
   1 g (a turn's load factor, a shake) the update corrects the attitude only: the bias is
   "considered" (Schmidt), so a sustained acceleration is not learned as gyro bias; the same holds
-  for the heading update, whose innovation is only as good as the tilt it is taken with.
+  for the heading update, whose innovation is only as good as the tilt it is taken with. The same
+  holds while the body turns faster than ``bias_learn_rate``: in a fast turn the gyro's
+  scale-factor and misalignment errors and the accelerometer's motion look like bias (the filter
+  learnt a z bias of −0.01…−0.02 rad/s on BROAD's fast trials before; a clipped gyro is fast too).
 - Magnetometer update (heading only, so a disturbed field cannot tilt the estimate): innovation
   ``atan2(−h_y, h_x)`` of the field ``h = R m`` in the earth frame (0 when it points to magnetic
   north), ``H = [R₃, 0]`` (the rotation about the vertical), variance
-  ``(σ_mag² / (2 dt) + σ_d²) / (h_x² + h_y²)``.
+  ``(σ_mag² / (2 dt) + σ_d²) (B / B₀)² / (h_x² + h_y²)``: ``σ_mag`` and ``σ_d`` are in µT at a field
+  of ``B₀ = mag_field``, scaled by the field strength ``B`` the filter learns (from fields inside
+  the gate), so the magnetometer's unit (µT, normalised, nT) does not change the estimate.
 - Innovation gating: an update whose normalised innovation ``√(νᵀ S⁻¹ ν)`` exceeds its gate is
   skipped and flagged (``accel_ignored``; ``mag_disturbed``). After ``acc_timeout`` seconds of
   rejections in a row the filter admits it is lost: the attitude variance is widened to the
@@ -48,6 +53,8 @@ from .base import DEFAULT_MAX_DT, QuaternionStateFilter, param
 from .compiled import CompiledRun
 
 FALLBACK_DT = 0.01  # s, the bandwidth used until a real dt is known
+MAG_REF_UT = 45.0  # µT, a mid-latitude geomagnetic field: the strength the magnetometer noise figures refer to
+MAG_NORM_TAU = 10.0  # s, time constant of the learned field strength
 ACC_AGAIN_REASON = "accelerometer taken again after the gate timeout"
 ACC_GATE_REASON = "accelerometer innovation over the gate"
 MAG_RESET_REASON = "magnetometer heading reset to a changed field"
@@ -74,6 +81,11 @@ class EkfParams:
                                0.0, 600.0)
     bias_learn_g: float = param(0.05, "g", "the accelerometer corrects the gyro-bias estimate only while |f| is "
                                 "within this of 1 g (not in turns or shakes)", 0.0, 1.0)
+    bias_learn_rate: float = param(1.0, "rad/s", "... and only while the body turns slower than this (a fast "
+                                   "turn's scale-factor error is not bias); 0: no limit", 0.0, 50.0)
+    mag_field: float = param(MAG_REF_UT, "µT", "the field strength mag_noise and mag_disturbance refer to: they "
+                             "are scaled by the learned field strength over this, so the filter does not depend "
+                             "on the magnetometer's unit", 1.0, 1000.0)
     gravity: float = param(GRAVITY, "m/s²", "the specific force magnitude at rest", 9.0, 10.5)
     use_mag: bool = param(True, "", "heading updates from the magnetometer (9-axis); off: 6-axis")
     max_dt: float = param(DEFAULT_MAX_DT, "s", "steps longer than this are not integrated", 0.01, 2.0)
@@ -222,6 +234,7 @@ class EkfFilter(CompiledRun, QuaternionStateFilter):
         S[K.S_ACC_REJ] = self.acc_rejected_s
         S[K.S_MAG_REJ] = self.mag_rejected_s
         S[K.S_MAG_DIST] = float(self.flags.mag_disturbed)
+        S[K.S_MAG_NORM] = self.mag_norm
         return S
 
     def _set_kernel_state(self, K, S) -> None:
@@ -231,11 +244,13 @@ class EkfFilter(CompiledRun, QuaternionStateFilter):
         self.acc_rejected_s = float(S[K.S_ACC_REJ])
         self.mag_rejected_s = float(S[K.S_MAG_REJ])
         self.flags.mag_disturbed = bool(S[K.S_MAG_DIST])
+        self.mag_norm = float(S[K.S_MAG_NORM])
 
     def _kernel_params(self, K):
         p = self.params
         return np.array([p.gyro_noise, p.gyro_bias_walk, p.acc_noise, p.acc_motion, p.mag_noise, p.mag_disturbance,
-                         p.gate_acc, p.gate_mag, p.acc_timeout, p.mag_timeout, p.bias_learn_g, p.gravity], dtype=float)
+                         p.gate_acc, p.gate_mag, p.acc_timeout, p.mag_timeout, p.bias_learn_g, p.gravity,
+                         p.bias_learn_rate, p.mag_field], dtype=float)
 
     def _reset_state(self) -> None:
         super()._reset_state()
@@ -244,6 +259,7 @@ class EkfFilter(CompiledRun, QuaternionStateFilter):
         self.dt_est = FALLBACK_DT
         self.acc_rejected_s = 0.0
         self.mag_rejected_s = 0.0
+        self.mag_norm = 0.0  # learned field strength, in the magnetometer's units (0: none yet)
 
     def state(self) -> dict:
         s = super().state()
@@ -258,6 +274,11 @@ class EkfFilter(CompiledRun, QuaternionStateFilter):
             self.dt_est = dt
             self.q, self.P = ekf_predict(self.q, self.bias, self.P, gyr, dt, p.gyro_noise, p.gyro_bias_walk)
         bandwidth = 0.5 / self.dt_est  # Hz: white noise of density σ has variance σ² · fs/2 per sample
+        w = gyr - self.bias
+        # the bias is learnt only from slow motion: in a fast turn the gyro's scale-factor error and
+        # the accelerometer's motion look like bias (and a clipped gyro is fast by construction)
+        slow = p.bias_learn_rate <= 0.0 or float(w @ w) <= p.bias_learn_rate * p.bias_learn_rate
+        learn = slow
         if acc is not None:
             g = p.gravity
             dev = math.sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2]) - g
@@ -268,22 +289,27 @@ class EkfFilter(CompiledRun, QuaternionStateFilter):
                 self.acc_rejected_s = 0.0
                 gate = 0.0
                 f.reason = ACC_AGAIN_REASON
-            learn = abs(dev) <= p.bias_learn_g * g
+            learn = slow and abs(dev) <= p.bias_learn_g * g
             self.q, self.bias, self.P, d = ekf_update_acc(self.q, self.bias, self.P, acc, var, gate, learn)
             self.acc_rejected_s = self._gate_clock(self.acc_rejected_s, d, p.gate_acc, dt)
             if gate > 0.0 and d > gate:
                 f.accel_ignored = True
                 f.reason = ACC_GATE_REASON
         f.mag_disturbed = False
-        learn = True
-        if acc is not None:
-            learn = abs(math.sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2]) - p.gravity) <= (
-                p.bias_learn_g * p.gravity)
         if mag is not None:
-            var = p.mag_noise * p.mag_noise * bandwidth + p.mag_disturbance * p.mag_disturbance  # µT²
+            # the field's strength, learnt: the noise figures (µT at mag_field) scale with it, so a
+            # field in other units (normalised, mG, counts) is weighed the same
+            n = math.sqrt(mag[0] * mag[0] + mag[1] * mag[1] + mag[2] * mag[2])
+            if self.mag_norm <= 0.0:
+                self.mag_norm = n
+            scale = self.mag_norm / p.mag_field
+            var = (p.mag_noise * p.mag_noise * bandwidth + p.mag_disturbance * p.mag_disturbance) * scale * scale
             self.q, self.bias, self.P, d = ekf_update_heading(self.q, self.bias, self.P, mag, var, p.gate_mag,
                                                               learn)
             self.mag_rejected_s = self._gate_clock(self.mag_rejected_s, d, p.gate_mag, dt)
+            if math.isfinite(d) and (p.gate_mag <= 0.0 or d <= p.gate_mag):
+                # learnt from fields inside the gate only: a disturbed one is not made more trusted
+                self.mag_norm += min(1.0, dt / MAG_NORM_TAU) * (n - self.mag_norm)
             if math.isfinite(d) and p.gate_mag > 0.0 and d > p.gate_mag:
                 if self.mag_rejected_s >= p.mag_timeout:
                     # Outside the gate for so long that the field itself has changed: take it as north.

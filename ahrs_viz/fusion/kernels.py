@@ -67,7 +67,8 @@ S_DT_EST = 43
 S_ACC_REJ = 44  # s outside the accelerometer gate
 S_MAG_REJ = 45
 S_MAG_DIST = 46  # flags.mag_disturbed (kept across skipped samples)
-N_STATE_EKF = 47
+S_MAG_NORM = 47  # learned field strength (the magnetometer's units; 0: none yet)
+N_STATE_EKF = 48
 # dcm
 D_R = 0  # 9: the DCM, row-major
 D_OFFSET = 9  # 3: gyro offset from a still period
@@ -91,8 +92,10 @@ N_PARAMS_MAHONY = 6
 GP_BETA, GP_ZETA = range(2)  # madgwick
 N_PARAMS_MADGWICK = 2
 (EP_GYRO_NOISE, EP_BIAS_WALK, EP_ACC_NOISE, EP_ACC_MOTION, EP_MAG_NOISE, EP_MAG_DIST, EP_GATE_ACC, EP_GATE_MAG,
- EP_ACC_TIMEOUT, EP_MAG_TIMEOUT, EP_LEARN_G, EP_GRAVITY) = range(12)  # ekf
-N_PARAMS_EKF = 12
+ EP_ACC_TIMEOUT, EP_MAG_TIMEOUT, EP_LEARN_G, EP_GRAVITY, EP_LEARN_RATE,
+ EP_MAG_FIELD) = range(14)  # ekf
+N_PARAMS_EKF = 14
+EKF_MAG_NORM_TAU = 10.0  # ekf.MAG_NORM_TAU
 (DP_KP_RP, DP_KI_RP, DP_KP_YAW, DP_KI_YAW, DP_GRAVITY, DP_CENTRIPETAL, DP_STILL_WINDOW, DP_STILL_GYRO_STD,
  DP_STILL_ACC_STD, DP_STILL_MAX_OFFSET, DP_SPEED) = range(11)  # dcm; DP_SPEED: the held speed
 N_PARAMS_DCM = 11
@@ -921,7 +924,10 @@ def ekf_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
         ekf_predict(S, P, W, dt, gyr[i, 0], gyr[i, 1], gyr[i, 2])
     bandwidth = 0.5 / S[S_DT_EST]
     g = P[EP_GRAVITY]
-    learn = True
+    w0, w1, w2 = gyr[i, 0] - S[S_BIAS], gyr[i, 1] - S[S_BIAS + 1], gyr[i, 2] - S[S_BIAS + 2]
+    lr = P[EP_LEARN_RATE]
+    slow = lr <= 0.0 or w0 * w0 + w1 * w1 + w2 * w2 <= lr * lr
+    learn = slow
     if acc_ok:
         a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
         dev = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2) - g
@@ -941,20 +947,25 @@ def ekf_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
             S[S_ACC_REJ] = 0.0
             gate = 0.0
             info[I_REASON] = R_EKF_ACC_AGAIN
-        learn_acc = abs(dev) <= P[EP_LEARN_G] * g
-        d = ekf_update_acc(S, W, a0, a1, a2, var, gate, learn_acc)
+        learn = slow and abs(dev) <= P[EP_LEARN_G] * g
+        d = ekf_update_acc(S, W, a0, a1, a2, var, gate, learn)
         S[S_ACC_REJ] = ekf_gate_clock(S[S_ACC_REJ], d, P[EP_GATE_ACC], dt)
         if gate > 0.0 and d > gate:
             info[I_ACC_BAD] = 1.0
             info[I_REASON] = R_EKF_ACC_GATE
-        learn = abs(math.sqrt(a0 * a0 + a1 * a1 + a2 * a2) - g) <= P[EP_LEARN_G] * g
     S[S_MAG_DIST] = 0.0
     if mag_ok:
         m0, m1, m2 = mag[i, 0], mag[i, 1], mag[i, 2]
-        var = P[EP_MAG_NOISE] * P[EP_MAG_NOISE] * bandwidth + P[EP_MAG_DIST] * P[EP_MAG_DIST]
+        n = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
+        if S[S_MAG_NORM] <= 0.0:
+            S[S_MAG_NORM] = n
+        scale = S[S_MAG_NORM] / P[EP_MAG_FIELD]
+        var = (P[EP_MAG_NOISE] * P[EP_MAG_NOISE] * bandwidth + P[EP_MAG_DIST] * P[EP_MAG_DIST]) * scale * scale
         gate = P[EP_GATE_MAG]
         d = ekf_update_heading(S, W, m0, m1, m2, var, gate, learn)
         S[S_MAG_REJ] = ekf_gate_clock(S[S_MAG_REJ], d, gate, dt)
+        if math.isfinite(d) and (gate <= 0.0 or d <= gate):
+            S[S_MAG_NORM] = S[S_MAG_NORM] + min(1.0, dt / EKF_MAG_NORM_TAU) * (n - S[S_MAG_NORM])
         if math.isfinite(d) and gate > 0.0 and d > gate:
             if S[S_MAG_REJ] >= P[EP_MAG_TIMEOUT]:
                 # ekf.ekf_reset_heading: take the changed field as north
