@@ -52,3 +52,67 @@ def test_ekf_bias_is_not_learned_from_a_fast_tumble(fast):
     g = fusion.create("ekf", bias_learn_rate=0.0)
     g.run(fast.t, fast.gyr, fast.acc, fast.mag)
     assert np.max(np.abs(g.bias - truth)) > 0.002
+
+
+CLIPPED = """description: a board tumbled faster than its gyro's range
+vehicle: board
+start: {altitude_m: 0.75, heading_deg: 0}
+segments:
+  - still: {duration_s: 5}
+  - rates: {r_dps: 200, duration_s: 3}
+  - rates: {p_dps: 800, q_dps: 300, duration_s: 0.4}
+  - rates: {r_dps: -150, q_dps: 40, duration_s: 4}
+  - rates: {q_dps: -700, r_dps: 500, duration_s: 0.4}
+  - still: {duration_s: 10}
+"""
+
+
+@pytest.fixture(scope="module")
+def clipped(tmp_path_factory):
+    import dataclasses
+
+    from ahrs_viz.sim import sensors
+
+    path = tmp_path_factory.mktemp("maneuvers") / "clipped.yaml"
+    path.write_text(CLIPPED)
+    base = sensors.load_profile(None)
+    prof = dataclasses.replace(base, gyroscope=dataclasses.replace(base.gyroscope, range_dps=500.0))
+    return simulate(str(path), 23.0, 200.0, seed=1, profile=prof)
+
+
+@pytest.mark.parametrize("range_known", [False, True])
+def test_default_filter_flags_a_clipped_gyro(clipped, range_known):
+    n = clipped.meta["sensor_errors"]["gyroscope"]["saturated_samples"]
+    assert n > 0
+    kw = {"gyro_range": 500.0} if range_known else {}
+    f = fusion.create("default", **kw)
+    f.run(clipped.t, clipped.gyr, clipped.acc, clipped.mag)
+    s = f.state()
+    # range unknown: the first two readings of a run at the limit are not yet known to be flat
+    assert (n if range_known else 0.4 * n) <= s["gyro_saturated_samples"] <= n
+    assert not f.flags.gyro_saturated  # the tumble is over
+    # sample by sample the same, and the flag is up while clipping
+    g = fusion.create("default", **kw)
+    seen = 0
+    for i in range(len(clipped)):
+        g.update(clipped.t[i], clipped.gyr[i], clipped.acc[i], clipped.mag[i])
+        seen += g.flags.gyro_saturated
+    assert seen == s["gyro_saturated_samples"]
+
+
+def test_no_saturation_on_an_unclipped_run():
+    d = simulate("calibration-turns", 40.0, 100.0, seed=4)
+    f = fusion.create("default")
+    f.run(d.t, d.gyr, d.acc, d.mag)
+    assert f.state()["gyro_saturated_samples"] == 0
+
+
+def test_default_filter_handles_a_clipped_gyro(clipped):
+    """After the clipped tumble the attitude is back within a few degrees, much better than with
+    the clip handling off (the turn the limit hid is lost and taken for a disturbance)."""
+    tail = clipped.t >= clipped.t[-1] - 8.0
+    err = {}
+    for label, kw in (("on", {}), ("off", {"sat_recovery_time": 0.0})):
+        q = fusion.create("default", **kw).run(clipped.t, clipped.gyr, clipped.acc, clipped.mag)
+        err[label] = metrics.rmse_deg(q, clipped.ref_q, tail)["total_rmse_deg"]
+    assert err["on"] < 3.0 and err["on"] < 0.6 * err["off"], err

@@ -40,6 +40,7 @@ DEG = math.pi / 180.0
 class DecoupledFlags(Flags):
     rest: bool = False  # the sensor is at rest (the gyro bias is being measured)
     mag_disturbed: bool = False  # the field differs from the learned reference: heading from the gyro alone
+    gyro_saturated: bool = False  # the last gyro sample was clipped (an axis at its limit)
 
 
 @dataclass(frozen=True)
@@ -88,6 +89,13 @@ class DecoupledParams:
                                   "at the configured place), the reference from the start; 0: learn it", 0.0, 100.0)
     mag_prior_dip: float = param(0.0, "°", "ours: the expected field's dip (inclination), with mag_prior_norm",
                                  -90.0, 90.0)
+    gyro_range: float = param(0.0, "°/s", "ours: the gyroscope's full scale; a sample at it is clipped (0: unknown, "
+                              "clipping is found as a flat run at the largest rate seen)", 0.0, 1e5)
+    sat_recovery_time: float = param(2.0, "s", "ours: after a clipped gyro sample, this long the bias is not "
+                                     "estimated and the inclination re-acquires with sat_tau; 0: no clip "
+                                     "handling (no detection, no hidden turn put back)", 0.0, 30.0)
+    sat_tau: float = param(1.0, "s", "ours: time constant of the specific-force low-pass while re-acquiring the "
+                           "inclination after a clip (tau_acc otherwise)", 0.05, 10.0)
     use_mag: bool = param(True, "", "correct the heading with the magnetometer (9-axis); off: 6-axis")
     max_dt: float = param(DEFAULT_MAX_DT, "s", "steps longer than this are not integrated", 0.01, 2.0)
 
@@ -122,6 +130,9 @@ def kernel_params(p: DecoupledParams, K) -> np.ndarray:
     P[K.P_MAG_SOFT] = 1.0 if p.mag_soft else 0.0
     P[K.P_MAG_PRIOR_NORM] = p.mag_prior_norm
     P[K.P_MAG_PRIOR_DIP] = p.mag_prior_dip * DEG
+    P[K.P_GYRO_RANGE] = p.gyro_range * DEG
+    P[K.P_SAT_TAU] = p.sat_tau
+    P[K.P_SAT_RECOVERY] = p.sat_recovery_time
     return P
 
 
@@ -194,6 +205,7 @@ class DecoupledFilter(Filter):
         K, S = self._K, self.S
         self.flags.rest = bool(S[K.S_REST] > 0.0)
         self.flags.mag_disturbed = bool(S[K.S_MAG_DIST] > 0.0) and bool(self.params.use_mag)
+        self.flags.gyro_saturated = bool(S[K.S_SAT] > 0.0)
 
     def run(self, t, gyr, acc, mag=None, speed=None) -> np.ndarray:
         """The attitude after every sample, (N, 4): the compiled loop, with the base class's
@@ -270,6 +282,9 @@ class DecoupledFilter(Filter):
             mag_ref_dip=float(S[K.S_REF_DIP]),
             mag_reject_time=float(S[K.S_REJECT_T]),
             mag_disturbed_samples=int(S[K.S_DIST_SAMPLES]),
+            gyro_saturated=bool(S[K.S_SAT] > 0.0),
+            gyro_saturated_samples=int(S[K.S_SAT_SAMPLES]),
+            since_saturated=float(S[K.S_SAT_T]),
         )
         return s
 

@@ -60,7 +60,10 @@ P_MAG_GATE = 23  # rad; heading innovation beyond this counts as disturbed; 0 di
 P_MAG_SOFT = 24  # 1: the heading gain falls continuously to 0 as deviations near the thresholds (ours)
 P_MAG_PRIOR_NORM = 25  # µT; > 0: the first reference is this expected field (WMM), not learnt (calwire)
 P_MAG_PRIOR_DIP = 26  # rad, its dip
-N_PARAMS = 27
+P_GYRO_RANGE = 27  # rad/s, the gyro's full scale (0: unknown, clipping found as a flat run at the peak) (ours)
+P_SAT_TAU = 28  # s, the specific-force low-pass while re-acquiring the inclination after a clip (ours)
+P_SAT_RECOVERY = 29  # s after the last clipped sample the gyro stays distrusted; 0: no clip handling (ours)
+N_PARAMS = 30
 
 # ------------------------------------------------------------------ state layout (S)
 S_QG = 0  # 4: q_gyr, body -> almost-inertial frame I (strapdown only)
@@ -109,7 +112,18 @@ S_K_REF = 115
 S_Q_BIAS = 116  # bias process noise per step (rad²/s²)
 S_R_REST = 117  # rest measurement variance per step
 S_R_MOTION = 118  # motion measurement variance per step
-N_STATE = 119
+S_G_PREV = 119  # 3: the previous gyro sample (saturation: a flat run, the slopes into and out of it)
+S_G_PEAK = 122  # rad/s, largest gyro component seen
+S_SAT = 123  # 1 while the gyro clips
+S_SAT_T = 124  # s since the last clipped sample
+S_SAT_SAMPLES = 125  # number of clipped samples
+S_C_ACC_FAST = 126  # 5: Butterworth coefficients for sat_tau
+S_ACC_FAST = 131  # 1 while the specific-force low-pass runs on them
+S_G_PREV2 = 133  # 3: the gyro sample before the previous one
+S_RUN = 136  # 3: per axis, readings in the current run at the limit
+S_RUN_A = 139  # 3: the slope (rad/s²) with which the axis entered it
+S_RUN_CLIP = 142  # 3: 1 once the run counts as clipped
+N_STATE = 145
 
 # scratch space (W), so the per-sample code allocates nothing
 W_R = 0  # 9: a rotation matrix
@@ -124,6 +138,11 @@ N_INFO = 6
 
 SQRT2 = math.sqrt(2.0)
 REST_MAX_SPEED = 1.0  # m/s (calwire): above this forward speed the body is moving, not at rest
+SAT_MIN_RATE = 1.0  # rad/s: a flat run below this is a slow turn, not a clipped gyro
+SAT_PEAK_SHARE = 0.999  # a component this close to the full scale (or to the peak seen) is at the limit
+SAT_FLAT_RUN = 3  # equal readings in a row at the top that mean clipped
+SAT_MAX_HIDDEN = 0.5  # rad: the most one clipped run is taken to have hidden (slopes are noisy)
+SAT_EXCESS = 1.0  # rad/s: how much faster than the full scale the body may turn while clipped (heading allowance)
 
 
 # ------------------------------------------------------------------ quaternion helpers
@@ -271,6 +290,7 @@ def coefficients(S, P, dt):
     butter2(S, S_C_ACC, P[P_TAU_ACC], dt)
     butter2(S, S_C_REST, P[P_REST_TAU], dt)
     butter2(S, S_C_CUR, P[P_MAG_CUR_TAU], dt)
+    butter2(S, S_C_ACC_FAST, P[P_SAT_TAU], dt)
     S[S_K_MAG] = gain(P[P_TAU_MAG], dt)
     S[S_K_REF] = gain(P[P_MAG_REF_TAU], dt)
     # Bias random walk: σ grows from 0 to 0.1 °/s in bias_forgetting_time [VQF, biasForgettingTime].
@@ -303,6 +323,7 @@ def reset_state(S, P):
         S[S_REF_NORM] = P[P_MAG_PRIOR_NORM]
         S[S_REF_DIP] = P[P_MAG_PRIOR_DIP]
     S[S_LAST_DT] = -1.0
+    S[S_SAT_T] = 1e300  # never clipped
 
 
 @_jit
@@ -428,10 +449,19 @@ def rest_detect(S, P, dt, g0, g1, g2, a0, a1, a2):
 
 
 @_jit
-def accel_update(S, P, W, dt, a0, a1, a2):
+def accel_update(S, P, W, dt, a0, a1, a2, recovering):
     """Inclination correction from the specific force low-passed in the almost-inertial frame I
-    [VQF Alg. 1 steps 9-14], and the motion bias estimate from that correction."""
-    c = S_C_ACC
+    [VQF Alg. 1 steps 9-14], and the motion bias estimate from that correction. While
+    ``recovering`` from a clipped gyro (*ours*) the low-pass is the faster one of sat_tau and the
+    bias is not estimated (the large corrections then are the clip's, not the bias's)."""
+    fast = recovering
+    c = S_C_ACC_FAST if fast else S_C_ACC
+    if S[S_SEEDED] != 0.0 and S[S_ACC_FAST] != (1.0 if fast else 0.0):
+        # switching coefficients: restart the low-pass at its last output, so the output is continuous
+        lp_seed(S, c, S_ACC_Z, 0, S[S_ACC_LP])
+        lp_seed(S, c, S_ACC_Z, 1, S[S_ACC_LP + 1])
+        lp_seed(S, c, S_ACC_Z, 2, S[S_ACC_LP + 2])
+    S[S_ACC_FAST] = 1.0 if fast else 0.0
     # [a]_I = q_gyr ⊗ a ⊗ q_gyr*  (step 9)
     ix, iy, iz = qrot(S[S_QG], S[S_QG + 1], S[S_QG + 2], S[S_QG + 3], a0, a1, a2)
     seed = S[S_SEEDED] == 0.0
@@ -465,7 +495,9 @@ def accel_update(S, P, W, dt, a0, a1, a2):
     # seen through the low-pass: −2 c/dt ≈ LP(R) (b − b̂) (horizontal rows of R = R(q6)). With
     # LP(R b̂) added, y = LP(R b̂) − 2 c/dt measures LP(R) b: a Kalman update with H = LP(R) [VQF
     # motion bias estimation].
-    if P[P_BIAS_SIGMA_MOTION] > 0.0:
+    if recovering:
+        S[S_MB_SEEDED] = 0.0  # its low-passes start again from the state after the recovery
+    elif P[P_BIAS_SIGMA_MOTION] > 0.0:
         R = W[W_R:W_R + 9]
         w, x, y, z = q6(S)
         rot_matrix(w, x, y, z, R)
@@ -586,6 +618,8 @@ def mag_update(S, P, W, dt, gyr_norm, m0, m1, m2):
             var = (ux * (S[p] * ux + S[p + 1] * uy + S[p + 2] * uz) + uy * (S[p + 3] * ux + S[p + 4] * uy + S[p + 5] * uz)
                    + uz * (S[p + 6] * ux + S[p + 7] * uy + S[p + 8] * uz))
             S[S_PSI_SIG] += math.sqrt(max(var, 0.0)) * dt
+        if S[S_SAT] > 0.0:
+            S[S_PSI_SIG] += SAT_EXCESS * dt  # the turn the clipped gyro did not see
         else:
             S[S_PSI_SIG] *= 1.0 - S[S_K_MAG]
         # rejection: none for up to mag_max_rejection_time, then slower corrections; time spent
@@ -612,6 +646,63 @@ def mag_update(S, P, W, dt, gyr_norm, m0, m1, m2):
 
 
 @_jit
+def clip_axis(S, P, k, g, top, dt):
+    """*ours*: one gyro axis's clipping. A clipped axis reads its limit: at the full scale (when
+    known) or flat (SAT_FLAT_RUN equal readings at the largest rate seen). Returns (clipped now,
+    the turn the limit hid, in rad, once the run ends: 0 otherwise). The hidden turn is the area
+    above the limit of a parabola through the run with the slopes the axis entered and left it with:
+    ω = lim + c t (T − t), c = (a + b) / 2T, area (a + b) T² / 12."""
+    a = abs(g)
+    lim = P[P_GYRO_RANGE] * SAT_PEAK_SHARE
+    prev = S[S_G_PREV + k]
+    prev2 = S[S_G_PREV2 + k]
+    at = lim > 0.0 and a >= lim
+    flat = g == prev and a >= top
+    sign = 1.0 if g >= 0.0 else -1.0
+    hidden = 0.0
+    run = S[S_RUN + k]
+    if at or flat:
+        if run == 0.0:
+            if flat:  # the previous reading was at the limit too: the slope into it is prev − prev2
+                run = 2.0
+                S[S_RUN_A + k] = max(sign * (prev - prev2) / dt, 0.0)
+            else:
+                run = 1.0
+                S[S_RUN_A + k] = max(sign * (g - prev) / dt, 0.0)
+        else:
+            run += 1.0
+    elif run > 0.0:
+        if S[S_RUN_CLIP + k] > 0.0:
+            sign = 1.0 if prev >= 0.0 else -1.0
+            out = max(sign * (prev - g) / dt, 0.0)
+            T = run * dt
+            hidden = sign * min((S[S_RUN_A + k] + out) * T * T / 12.0, SAT_MAX_HIDDEN)
+        run = 0.0
+    clipped = at or (flat and run >= SAT_FLAT_RUN)
+    if run == 0.0:
+        S[S_RUN_CLIP + k] = 0.0
+    elif clipped:
+        S[S_RUN_CLIP + k] = 1.0
+    S[S_RUN + k] = run
+    S[S_G_PREV2 + k] = prev
+    S[S_G_PREV + k] = g
+    return clipped, hidden
+
+
+@_jit
+def saturated(S, P, g0, g1, g2, dt):
+    """*ours*: is this gyro sample clipped (any axis), and the turn (rotation vector, body, rad) the
+    limit hid on the axes whose clipping just ended."""
+    peak = max(S[S_G_PEAK], abs(g0), abs(g1), abs(g2))
+    S[S_G_PEAK] = peak
+    top = max(SAT_MIN_RATE, SAT_PEAK_SHARE * peak)
+    c0, h0 = clip_axis(S, P, 0, g0, top, dt)
+    c1, h1 = clip_axis(S, P, 1, g1, top, dt)
+    c2, h2 = clip_axis(S, P, 2, g2, top, dt)
+    return c0 or c1 or c2, h0, h1, h2
+
+
+@_jit
 def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
     """Advance by dt (s) with one sample; acc_ok / mag_ok say which inputs are usable; v is the
     forward speed (m/s along body x, 0: unknown) for the centripetal correction."""
@@ -619,6 +710,28 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
         return
     if abs(dt - S[S_LAST_DT]) > 1e-6 * dt:  # timestamps jitter in the last digits: keep the coefficients
         coefficients(S, P, dt)
+    recovering = False
+    if P[P_SAT_RECOVERY] > 0.0:
+        clipped, h0, h1, h2 = saturated(S, P, g0, g1, g2, dt)
+        if h0 != 0.0 or h1 != 0.0 or h2 != 0.0:
+            # the turn the limit hid, put back once the run is over (q_gyr ⊗ exp(h / 2))
+            hn = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+            sh = math.sin(0.5 * hn) / hn
+            w, x, y, z = qmul(S[S_QG], S[S_QG + 1], S[S_QG + 2], S[S_QG + 3], math.cos(0.5 * hn), sh * h0, sh * h1,
+                              sh * h2)
+            S[S_QG] = w
+            S[S_QG + 1] = x
+            S[S_QG + 2] = y
+            S[S_QG + 3] = z
+            qnormalize(S, S_QG)
+        if clipped:
+            S[S_SAT] = 1.0
+            S[S_SAT_T] = 0.0
+            S[S_SAT_SAMPLES] += 1.0
+        else:
+            S[S_SAT] = 0.0
+            S[S_SAT_T] += dt
+        recovering = S[S_SAT_T] < P[P_SAT_RECOVERY]
     # bias-corrected strapdown integration q_gyr ← q_gyr ⊗ exp(ω dt / 2) [VQF Alg. 1 step 8]
     w0 = g0 - S[S_BIAS]
     w1 = g1 - S[S_BIAS + 1]
@@ -653,10 +766,10 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
             S[S_REST] = 0.0
         elif P[P_BIAS_SIGMA_REST] > 0.0:
             rest_detect(S, P, dt, g0, g1, g2, a0, a1, a2)
-            if S[S_REST] > 0.0:
+            if S[S_REST] > 0.0 and not recovering:
                 bias_rest_update(S, W, S[S_REST_GYR], S[S_REST_GYR + 1], S[S_REST_GYR + 2], S[S_R_REST])
                 bias_clip(S, P)
-        accel_update(S, P, W, dt, a0, a1, a2)
+        accel_update(S, P, W, dt, a0, a1, a2, recovering)
         S[S_SEEDED] = 1.0
     if mag_ok:
         mag_update(S, P, W, dt, wn, m0, m1, m2)
