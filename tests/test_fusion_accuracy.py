@@ -116,3 +116,41 @@ def test_default_filter_handles_a_clipped_gyro(clipped):
         q = fusion.create("default", **kw).run(clipped.t, clipped.gyr, clipped.acc, clipped.mag)
         err[label] = metrics.rmse_deg(q, clipped.ref_q, tail)["total_rmse_deg"]
     assert err["on"] < 3.0 and err["on"] < 0.6 * err["off"], err
+
+
+@pytest.mark.parametrize("name, kw", [("mahony", {"mag_rejection": True}),
+                                      ("ekf", {"mag_rejection": True})])
+def test_the_disturbance_check_is_compiled_the_same(name, kw):
+    from test_fusion_compiled import TOL, assert_same_state, compiled, hard, reference
+
+    t, gyr, acc, mag = hard()
+    ref, expected = reference(name, t, gyr, acc, mag, **kw)
+    fast, got = compiled(name, t, gyr, acc, mag, **kw)
+    assert np.abs(got - expected).max() < TOL
+    assert_same_state(ref, fast)
+
+
+@pytest.mark.parametrize("name", ["mahony", "ekf"])
+def test_mahony_and_ekf_reject_a_magnet_like_the_default_filter(name):
+    """A magnet passing for a few seconds: with the disturbance check (their default now) the
+    heading follows the gyro meanwhile instead of the magnet."""
+    from ahrs_viz import rotation as rot
+    from test_fusion_decoupled import synthesize
+
+    rate = 100.0
+    t = np.arange(4000) / rate
+    q = rot.euler_to_quat(0.3 * np.sin(0.3 * t), 0.2 * np.sin(0.5 * t), 1.5 * np.sin(0.2 * t))
+    bump = np.exp(-(((t - 25.0) / 2.0) ** 2))[:, None] * np.array([20.0, 30.0, -10.0])
+    t, gyr, acc, mag = synthesize(q, rate, mag_dist=bump, bias=np.deg2rad([0.5, -0.3, 0.2]), seed=3)
+    near = np.abs(t - 25.0) < 4.0
+    err, seen = {}, {}
+    for on in (True, False):
+        est = fusion.create(name, mag_rejection=on).run(t, gyr, acc, mag)
+        err[on] = metrics.rmse_deg(est, q, near)["heading_rmse_deg"]
+        g = fusion.create(name, mag_rejection=on)
+        seen[on] = 0
+        for i in range(len(t)):
+            g.update(t[i], gyr[i], acc[i], mag[i])
+            seen[on] += bool(g.flags.mag_disturbed and near[i])
+    assert seen[True] > 100
+    assert err[True] < 0.5 * err[False], err

@@ -27,6 +27,9 @@ the true attitude is ``q ⊗ exp(δθ/2)``. So the quaternion keeps its unit nor
   ``(σ_mag² / (2 dt) + σ_d²) (B / B₀)² / (h_x² + h_y²)``: ``σ_mag`` and ``σ_d`` are in µT at a field
   of ``B₀ = mag_field``, scaled by the field strength ``B`` the filter learns (from fields inside
   the gate), so the magnetometer's unit (µT, normalised, nT) does not change the estimate.
+- With ``mag_rejection`` (on by default) the field first passes the default filter's disturbance
+  check (:mod:`.magcheck`: norm and dip against a learned reference); a disturbed one gives no
+  heading update (``mag_disturbed``).
 - Innovation gating: an update whose normalised innovation ``√(νᵀ S⁻¹ ν)`` exceeds its gate is
   skipped and flagged (``accel_ignored``; ``mag_disturbed``). After ``acc_timeout`` seconds of
   rejections in a row the filter admits it is lost: the attitude variance is widened to the
@@ -50,6 +53,7 @@ import numpy as np
 from .. import rotation as rot
 from ..samples import GRAVITY
 from .base import DEFAULT_MAX_DT, QuaternionStateFilter, param
+from . import magcheck
 from .compiled import CompiledRun
 
 FALLBACK_DT = 0.01  # s, the bandwidth used until a real dt is known
@@ -59,6 +63,7 @@ ACC_AGAIN_REASON = "accelerometer taken again after the gate timeout"
 ACC_GATE_REASON = "accelerometer innovation over the gate"
 MAG_RESET_REASON = "magnetometer heading reset to a changed field"
 MAG_GATE_REASON = "magnetometer heading innovation over the gate"
+MAG_DIST_REASON = "magnetic disturbance: the field's norm or dip is off its reference"
 
 
 @dataclass(frozen=True)
@@ -87,6 +92,8 @@ class EkfParams:
                              "are scaled by the learned field strength over this, so the filter does not depend "
                              "on the magnetometer's unit", 1.0, 1000.0)
     gravity: float = param(GRAVITY, "m/s²", "the specific force magnitude at rest", 9.0, 10.5)
+    mag_rejection: bool = param(True, "", "the default filter's magnetic-disturbance check (field norm and dip "
+                                "against a learned reference): no heading update while disturbed")
     use_mag: bool = param(True, "", "heading updates from the magnetometer (9-axis); off: 6-axis")
     max_dt: float = param(DEFAULT_MAX_DT, "s", "steps longer than this are not integrated", 0.01, 2.0)
 
@@ -223,7 +230,8 @@ class EkfFilter(CompiledRun, QuaternionStateFilter):
     has_bias = True
     Params = EkfParams
     kernel_reasons = {"R_EKF_ACC_AGAIN": ACC_AGAIN_REASON, "R_EKF_ACC_GATE": ACC_GATE_REASON,
-                      "R_EKF_MAG_RESET": MAG_RESET_REASON, "R_EKF_MAG_GATE": MAG_GATE_REASON}
+                      "R_EKF_MAG_RESET": MAG_RESET_REASON, "R_EKF_MAG_GATE": MAG_GATE_REASON,
+                      "R_EKF_MAG_DIST": MAG_DIST_REASON}
 
     def _kernel_state(self, K):
         S = np.empty(K.N_STATE_EKF)
@@ -235,6 +243,7 @@ class EkfFilter(CompiledRun, QuaternionStateFilter):
         S[K.S_MAG_REJ] = self.mag_rejected_s
         S[K.S_MAG_DIST] = float(self.flags.mag_disturbed)
         S[K.S_MAG_NORM] = self.mag_norm
+        S[K.S_EKF_MAG:K.S_EKF_MAG + magcheck.N_STATE] = self.mag_ref
         return S
 
     def _set_kernel_state(self, K, S) -> None:
@@ -245,12 +254,13 @@ class EkfFilter(CompiledRun, QuaternionStateFilter):
         self.mag_rejected_s = float(S[K.S_MAG_REJ])
         self.flags.mag_disturbed = bool(S[K.S_MAG_DIST])
         self.mag_norm = float(S[K.S_MAG_NORM])
+        self.mag_ref = S[K.S_EKF_MAG:K.S_EKF_MAG + magcheck.N_STATE].copy()
 
     def _kernel_params(self, K):
         p = self.params
         return np.array([p.gyro_noise, p.gyro_bias_walk, p.acc_noise, p.acc_motion, p.mag_noise, p.mag_disturbance,
                          p.gate_acc, p.gate_mag, p.acc_timeout, p.mag_timeout, p.bias_learn_g, p.gravity,
-                         p.bias_learn_rate, p.mag_field], dtype=float)
+                         p.bias_learn_rate, p.mag_field, float(p.mag_rejection)], dtype=float)
 
     def _reset_state(self) -> None:
         super()._reset_state()
@@ -260,6 +270,7 @@ class EkfFilter(CompiledRun, QuaternionStateFilter):
         self.acc_rejected_s = 0.0
         self.mag_rejected_s = 0.0
         self.mag_norm = 0.0  # learned field strength, in the magnetometer's units (0: none yet)
+        self.mag_ref = np.zeros(magcheck.N_STATE)  # the disturbance check's reference (mag_rejection)
 
     def state(self) -> dict:
         s = super().state()
@@ -304,8 +315,13 @@ class EkfFilter(CompiledRun, QuaternionStateFilter):
                 self.mag_norm = n
             scale = self.mag_norm / p.mag_field
             var = (p.mag_noise * p.mag_noise * bandwidth + p.mag_disturbance * p.mag_disturbance) * scale * scale
-            self.q, self.bias, self.P, d = ekf_update_heading(self.q, self.bias, self.P, mag, var, p.gate_mag,
-                                                              learn)
+            if p.mag_rejection and not magcheck.check(self.mag_ref, rot.q_to_earth(self.q, mag), dt):
+                d = math.nan  # disturbed: no heading update
+                f.mag_ignored = f.mag_disturbed = True
+                f.reason = f.reason or MAG_DIST_REASON
+            else:
+                self.q, self.bias, self.P, d = ekf_update_heading(self.q, self.bias, self.P, mag, var,
+                                                                  p.gate_mag, learn)
             self.mag_rejected_s = self._gate_clock(self.mag_rejected_s, d, p.gate_mag, dt)
             if math.isfinite(d) and (p.gate_mag <= 0.0 or d <= p.gate_mag):
                 # learnt from fields inside the gate only: a disturbed one is not made more trusted

@@ -53,6 +53,7 @@ R_EKF_ACC_AGAIN = 5
 R_EKF_ACC_GATE = 6
 R_EKF_MAG_RESET = 7
 R_EKF_MAG_GATE = 8
+R_EKF_MAG_DIST = 9
 
 # -- state layouts. Quaternion-state filters: q at 0..3, then their own.
 S_Q = 0
@@ -60,7 +61,10 @@ S_BIAS = 4  # mahony, madgwick, ekf: gyro bias (rad/s)
 N_STATE_QUATERNION = 4
 S_HEADING = 4  # tilt_compass: the last magnetic heading
 N_STATE_TILT = 5
-N_STATE_BIAS = 7  # mahony, madgwick
+N_STATE_BIAS = 7  # madgwick
+S_MAHONY_MAG = 7  # 5: magcheck state (mahony)
+S_MAHONY_DIST = 12  # flags.mag_disturbed
+N_STATE_MAHONY = 13
 # ekf
 S_P = 7  # 36: error-state covariance, row-major 6 x 6
 S_DT_EST = 43
@@ -68,7 +72,8 @@ S_ACC_REJ = 44  # s outside the accelerometer gate
 S_MAG_REJ = 45
 S_MAG_DIST = 46  # flags.mag_disturbed (kept across skipped samples)
 S_MAG_NORM = 47  # learned field strength (the magnetometer's units; 0: none yet)
-N_STATE_EKF = 48
+S_EKF_MAG = 48  # 5: magcheck state
+N_STATE_EKF = 53
 # dcm
 D_R = 0  # 9: the DCM, row-major
 D_OFFSET = 9  # 3: gyro offset from a still period
@@ -87,14 +92,14 @@ N_STATE_DCM = 43
 # -- parameter layouts
 TP_USE_MAG = 0  # tilt_compass
 N_PARAMS_TILT = 1
-MP_KP, MP_KI, MP_KMAG, MP_LEARN_G, MP_GRAVITY, MP_BIAS_MAX = range(6)  # mahony
-N_PARAMS_MAHONY = 6
+MP_KP, MP_KI, MP_KMAG, MP_LEARN_G, MP_GRAVITY, MP_BIAS_MAX, MP_MAG_REJ = range(7)  # mahony
+N_PARAMS_MAHONY = 7
 GP_BETA, GP_ZETA = range(2)  # madgwick
 N_PARAMS_MADGWICK = 2
 (EP_GYRO_NOISE, EP_BIAS_WALK, EP_ACC_NOISE, EP_ACC_MOTION, EP_MAG_NOISE, EP_MAG_DIST, EP_GATE_ACC, EP_GATE_MAG,
  EP_ACC_TIMEOUT, EP_MAG_TIMEOUT, EP_LEARN_G, EP_GRAVITY, EP_LEARN_RATE,
- EP_MAG_FIELD) = range(14)  # ekf
-N_PARAMS_EKF = 14
+ EP_MAG_FIELD, EP_MAG_REJ) = range(15)  # ekf
+N_PARAMS_EKF = 15
 EKF_MAG_NORM_TAU = 10.0  # ekf.MAG_NORM_TAU
 (DP_KP_RP, DP_KI_RP, DP_KP_YAW, DP_KI_YAW, DP_GRAVITY, DP_CENTRIPETAL, DP_STILL_WINDOW, DP_STILL_GYRO_STD,
  DP_STILL_ACC_STD, DP_STILL_MAX_OFFSET, DP_SPEED) = range(11)  # dcm; DP_SPEED: the held speed
@@ -360,6 +365,40 @@ def run_tilt_compass(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed,
     return t.shape[0], DONE
 
 
+# ------------------------------------------------------------------ magcheck.py
+MC_NORM_TH = 0.1  # magcheck.NORM_TH ...
+MC_DIP_TH = math.radians(10.0)
+MC_MIN_UNDIST = 0.5
+MC_MAX_REJECT = 60.0
+MC_REF_TAU = 20.0
+MC_FIRST_T = 5.0
+
+
+@_jit
+def mag_check(S, b, h0, h1, h2, dt):
+    """magcheck.check on the state at S[b:b+5]: is the earth-frame field h trusted?"""
+    n = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+    if not n > 0.0:
+        return False
+    dip = math.asin(max(-1.0, min(1.0, h2 / n)))
+    if S[b] <= 0.0 or S[b + 4] < MC_FIRST_T:
+        S[b], S[b + 1], S[b + 2], S[b + 3] = n, dip, 0.0, MC_MIN_UNDIST
+        S[b + 4] += dt
+        return True
+    if abs(n - S[b]) < MC_NORM_TH * S[b] and abs(dip - S[b + 1]) < MC_DIP_TH:
+        S[b + 3] += dt
+        if S[b + 3] >= MC_MIN_UNDIST:
+            k = min(1.0, dt / MC_REF_TAU)
+            S[b] += k * (n - S[b])
+            S[b + 1] += k * (dip - S[b + 1])
+            S[b + 2] = 0.0
+            return True
+        return False
+    S[b + 3] = 0.0
+    S[b + 2] += dt
+    return S[b + 2] >= MC_MAX_REJECT
+
+
 # ------------------------------------------------------------------ mahony (mahony.py)
 
 
@@ -379,9 +418,13 @@ def mahony_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
         ex += ay * vz - az * vy
         ey += az * vx - ax * vz
         ez += ax * vy - ay * vx
+    S[S_MAHONY_DIST] = 0.0
     if mag_ok:
         h0, h1, h2 = to_earth(qw, qx, qy, qz, mag[i, 0], mag[i, 1], mag[i, 2])
-        if h0 * h0 + h1 * h1 > 0.0:
+        if P[MP_MAG_REJ] > 0.0 and not mag_check(S, S_MAHONY_MAG, h0, h1, h2, dt):
+            S[S_MAHONY_DIST] = 1.0
+            info[I_MAG_BAD] = 1.0
+        elif h0 * h0 + h1 * h1 > 0.0:
             dpsi = P[MP_KMAG] * math.atan2(-h1, h0)
             ex += dpsi * vx
             ey += dpsi * vy
@@ -962,7 +1005,19 @@ def ekf_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
         scale = S[S_MAG_NORM] / P[EP_MAG_FIELD]
         var = (P[EP_MAG_NOISE] * P[EP_MAG_NOISE] * bandwidth + P[EP_MAG_DIST] * P[EP_MAG_DIST]) * scale * scale
         gate = P[EP_GATE_MAG]
-        d = ekf_update_heading(S, W, m0, m1, m2, var, gate, learn)
+        trusted = True
+        if P[EP_MAG_REJ] > 0.0:
+            w, x, y, z = get_q(S)
+            h0, h1, h2 = to_earth(w, x, y, z, m0, m1, m2)
+            trusted = mag_check(S, S_EKF_MAG, h0, h1, h2, dt)
+        if not trusted:
+            d = math.nan  # magcheck.py: the field is disturbed, no heading update
+            info[I_MAG_BAD] = 1.0
+            S[S_MAG_DIST] = 1.0
+            if info[I_REASON] == R_NONE:
+                info[I_REASON] = R_EKF_MAG_DIST
+        else:
+            d = ekf_update_heading(S, W, m0, m1, m2, var, gate, learn)
         S[S_MAG_REJ] = ekf_gate_clock(S[S_MAG_REJ], d, gate, dt)
         if math.isfinite(d) and (gate <= 0.0 or d <= gate):
             S[S_MAG_NORM] = S[S_MAG_NORM] + min(1.0, dt / EKF_MAG_NORM_TAU) * (n - S[S_MAG_NORM])

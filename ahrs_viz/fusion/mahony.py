@@ -17,6 +17,10 @@ predictions from the current attitude (both in body axes):
   ``ω + k_P e − b̂``;
 - ``q ← q ⊗ exp(½ (ω + k_P e − b̂) dt)``, normalised.
 
+With ``mag_rejection`` (on by default) the field first passes the default filter's disturbance
+check (:mod:`.magcheck`: norm and dip against a learned reference); a disturbed one gives no
+heading term (``flags.mag_disturbed``).
+
 It is the quaternion cousin of the seed's DCM filter (same PI structure), with gains in plain
 rad/s instead of accelerometer counts. The gyro-bias estimate is ``b̂``.
 
@@ -33,6 +37,7 @@ import numpy as np
 from .. import rotation as rot
 from ..samples import GRAVITY
 from .base import DEFAULT_MAX_DT, QuaternionStateFilter, param
+from . import magcheck
 from .compiled import CompiledRun
 
 
@@ -48,6 +53,8 @@ class MahonyParams:
                                 "in turns and shakes)", 0.0, 1.0)
     gravity: float = param(GRAVITY, "m/s²", "the specific force magnitude at rest", 9.0, 10.5)
     bias_max: float = param(0.1, "rad/s", "clamp of the gyro-bias estimate (anti-windup)", 0.0, 1.0)
+    mag_rejection: bool = param(True, "", "the default filter's magnetic-disturbance check (field norm and dip "
+                                "against a learned reference): no heading correction while disturbed")
     use_mag: bool = param(True, "", "correct the heading with the magnetometer (9-axis); off: 6-axis")
     max_dt: float = param(DEFAULT_MAX_DT, "s", "steps longer than this are not integrated", 0.01, 2.0)
 
@@ -95,7 +102,24 @@ class MahonyFilter(CompiledRun, QuaternionStateFilter):
 
     def _kernel_params(self, K):
         p = self.params
-        return np.array([p.kp, p.ki, p.k_mag, p.bias_learn_g, p.gravity, p.bias_max], dtype=float)
+        return np.array([p.kp, p.ki, p.k_mag, p.bias_learn_g, p.gravity, p.bias_max, float(p.mag_rejection)], dtype=float)
+
+    def _kernel_state(self, K):
+        S = np.zeros(K.N_STATE_MAHONY)
+        S[0:4] = self.q
+        S[K.S_BIAS:K.S_BIAS + 3] = self.bias
+        S[K.S_MAHONY_MAG:K.S_MAHONY_MAG + magcheck.N_STATE] = self.mag_ref
+        S[K.S_MAHONY_DIST] = float(self.flags.mag_disturbed)
+        return S
+
+    def _set_kernel_state(self, K, S) -> None:
+        super()._set_kernel_state(K, S)
+        self.mag_ref = S[K.S_MAHONY_MAG:K.S_MAHONY_MAG + magcheck.N_STATE].copy()
+        self.flags.mag_disturbed = bool(S[K.S_MAHONY_DIST])
+
+    def _reset_state(self) -> None:
+        super()._reset_state()
+        self.mag_ref = np.zeros(magcheck.N_STATE)  # the disturbance check's reference (mag_rejection)
 
     def _step(self, dt, gyr, acc, mag) -> None:
         p = self.params
@@ -104,4 +128,8 @@ class MahonyFilter(CompiledRun, QuaternionStateFilter):
             n = math.sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2])
             if abs(n - p.gravity) > p.bias_learn_g * p.gravity:
                 ki = 0.0  # a sustained acceleration is not gyro bias
+        self.flags.mag_disturbed = False
+        if mag is not None and p.mag_rejection and not magcheck.check(self.mag_ref, rot.q_to_earth(self.q, mag), dt):
+            mag = None  # disturbed: the heading follows the gyro
+            self.flags.mag_ignored = self.flags.mag_disturbed = True
         self.q, self.bias = mahony_step(self.q, self.bias, gyr, acc, mag, dt, p.kp, ki, p.k_mag, p.bias_max)
