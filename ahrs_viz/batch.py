@@ -19,13 +19,20 @@ ESTIMATES_HEADER = "t,qw,qx,qy,qz,roll_deg,pitch_deg,yaw_deg"
 METRIC_KEYS = ("total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg", "samples", "filter_samples_per_s")
 
 
-def run_filter(name: str, data: ImuData, params=None) -> tuple[np.ndarray, float]:
+def run_filter(name: str, data: ImuData, params=None, offline: bool = False) -> tuple[np.ndarray, float]:
     """Estimates (N, 4) of filter ``name`` over ``data``, and the seconds spent inside the filter.
 
     Samples without raw sensors take the device's own attitude (:mod:`ahrs_viz.estimator`), as live.
     A forward speed in the data (``data.speed``: a CSV's ``speed_mps``, the simulator's GPS) reaches
-    the filters that use one (the centripetal correction of dcm and decoupled).
+    the filters that use one (the centripetal correction of dcm and decoupled). ``offline``: the
+    forward-backward estimate of :mod:`ahrs_viz.fusion.offline` instead (raw sensors only).
     """
+    if offline:
+        from .fusion import offline as smoother
+
+        t0 = time.perf_counter()
+        q = smoother.smooth(name, data.t, data.gyr, data.acc, data.mag, params, speed=data.speed)
+        return q, time.perf_counter() - t0
     est = Estimator(fusion.create(name, params))
     t0 = time.perf_counter()
     q, _ = run_estimator(est, data)
@@ -54,12 +61,13 @@ def has_reference(data: ImuData) -> bool:
     return data.ref_q is not None and bool(np.any(np.all(np.isfinite(data.ref_q), axis=1)))
 
 
-def evaluate(data: ImuData, name: str, params=None) -> dict:
-    """BROAD's metrics of filter ``name`` over ``data`` and its throughput inside the filter."""
+def evaluate(data: ImuData, name: str, params=None, offline: bool = False) -> dict:
+    """BROAD's metrics of filter ``name`` over ``data`` and its throughput inside the filter
+    (``offline``: of its forward-backward estimate)."""
     if not has_reference(data):
         raise UserError(f"{data.meta.get('path', 'input')}: has no reference orientation to evaluate against "
                         "(plain CSV: columns qw,qx,qy,qz; BROAD: opt_quat)")
-    q, seconds = run_filter(name, data, params)
+    q, seconds = run_filter(name, data, params, offline)
     m = metrics.rmse_deg(q, data.ref_q, data.movement)
     m["filter_samples_per_s"] = float(len(q) / seconds) if seconds > 0 else float("inf")
     return m

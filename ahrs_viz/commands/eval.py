@@ -23,6 +23,8 @@ def add_parser(sub) -> None:
     p.add_argument("files", nargs="+", metavar="FILE")
     add_filter_flag(p, many=True)
     p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.add_argument("--offline", action="store_true",
+                   help="score the forward-backward (acausal) estimate instead of the causal one")
     add_config_flag(p)
     add_gps_flags(p)
     add_location_flags(p)
@@ -51,7 +53,7 @@ def run(args) -> int:
                 data = load(path, config=profile, gps=gps_arg(args), gps_offset=args.gps_offset)
                 for j, name in enumerate(names):
                     bar((k * len(names) + j) / steps, f"{Path(path).name}: {name}")
-                    m = evaluate(data, name, filter_params(args, name, field))
+                    m = evaluate(data, name, filter_params(args, name, field), offline=args.offline)
                     rows.append({"file": path, "filter": name, **{k: m[k] for k in METRIC_KEYS}})
             except UserError as e:
                 if len(args.files) == 1:

@@ -11,6 +11,8 @@ def add_parser(sub) -> None:
     p = sub.add_parser("process", help="batch estimates of a file to CSV")
     p.add_argument("file", metavar="FILE")
     add_filter_flag(p)
+    p.add_argument("--offline", action="store_true",
+                   help="forward-backward (acausal) estimate of the recording, more accurate than the live one")
     p.add_argument("--output", "-o", required=True, metavar="OUT.csv",
                    help="where to write t,qw,qx,qy,qz,roll_deg,pitch_deg,yaw_deg")
     add_config_flag(p)
@@ -27,10 +29,10 @@ def run(args) -> int:
     name = check_filter(args.filter or "default")
     params = filter_params(args, name, location_arg(args, load_settings())[1])
     data = load(args.file, config=profile_arg(args), gps=gps_arg(args), gps_offset=args.gps_offset)
-    q, _ = run_filter(name, data, params)
+    q, _ = run_filter(name, data, params, offline=args.offline)
     try:
         write_estimates(args.output, data.t, q)
     except OSError as e:
         raise UserError(f"{args.output}: cannot write ({e.strerror or e})") from None
-    info(f"{len(q)} estimates from {name} written to {args.output}")
+    info(f"{len(q)} {'offline ' if args.offline else ''}estimates from {name} written to {args.output}")
     return 0

@@ -1,0 +1,125 @@
+"""An offline (acausal) estimate for recorded data: a forward and a backward pass, combined.
+
+A causal filter knows only the past: at the start it has not converged yet, and after a magnetic
+disturbance its heading has drifted and comes back with its correction time constant. A recording
+can be read both ways. :func:`smooth` runs the filter forward, then again on the time-reversed
+recording, and combines the two attitudes sample by sample (VQF's offline mode does the same in
+spirit: D. Laidig and T. Seel, Information Fusion 91 (2023), section 4.4, ``offlineVQF``).
+
+- Time reversal: the reversed recording's sample ``j`` is the original ``N − 1 − j`` at time
+  ``t[-1] − t[N − 1 − j]``; its gyro reading is ``−ω`` of the step into it, which is the original
+  step *out of* that sample, ``−gyr[N − j]`` (so the reversed pass is not a sample late, which
+  costs accuracy in fast rotation). Specific force and field are unchanged. The reversed filter
+  estimates the same body → NED attitude.
+- Combination: a weighted mean of the two quaternions (``w q_f + (1 − w) q_b``, same hemisphere,
+  normalised), with ``w = u_b / (u_f + u_b)`` from a heading "staleness" ``u`` of each pass: the
+  time it has been without a trusted field, counted in its own direction of time, decaying with
+  the filter's heading time constant (``TAU_HEADING``) once the field is trusted again, plus its own
+  start-up (``START_S`` at its first sample). A sample is counted as disturbed where the field's
+  norm is off the recording's median by more than 10 % or its dip (taken with the forward pass's
+  attitude) by more than 10° — the default filter's thresholds. So inside and after a disturbance
+  the pass that met it later (or not yet) is trusted more, and at either end the pass that has
+  already converged.
+
+Only the filter's public interface is used (``create``, ``run``, ``reset``): any registered filter
+can be smoothed. Memory: a few (N, 4) arrays; time: two filter passes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import rotation as rot
+from . import create
+
+TAU_HEADING = 9.0  # s: the default filter's tau_mag, how fast a heading comes back after a disturbance
+START_S = 5.0  # s: a pass's staleness at its own first sample (it is converging)
+FLOOR_S = 0.05  # s: keeps the weights finite where neither pass is stale
+NORM_TH = 0.1  # share of the median field norm (the default filter's mag_norm_th)
+DIP_TH = math.radians(10.0)  # (mag_dip_th)
+
+
+def reverse(t, gyr, acc, mag=None):
+    """The recording read backwards: (t, gyr, acc, mag) of the reversed pass (see the module)."""
+    t = np.asarray(t, dtype=float)
+    tb = t[-1] - t[::-1]
+    g = -np.asarray(gyr, dtype=float)[::-1]
+    gb = np.concatenate([g[:1], g[:-1]])
+    ab = np.asarray(acc, dtype=float)[::-1]
+    mb = None if mag is None else np.asarray(mag, dtype=float)[::-1]
+    return tb, gb, ab, mb
+
+
+def disturbed(q, mag):
+    """Samples whose field is off the recording's typical one (norm, or dip with attitude q)."""
+    mag = np.asarray(mag, dtype=float)
+    n = np.linalg.norm(mag, axis=1)
+    ok = np.isfinite(n) & (n > 0)
+    if not ok.any():
+        return np.ones(len(mag), dtype=bool)
+    h = rot.quat_rotate(q, np.where(ok[:, None], mag, 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dip = np.arcsin(np.clip(h[:, 2] / n, -1.0, 1.0))
+    n0 = np.median(n[ok])
+    d0 = np.median(dip[ok])
+    return ~ok | (np.abs(n - n0) > NORM_TH * n0) | (np.abs(dip - d0) > DIP_TH)
+
+
+def staleness(t, bad):
+    """Seconds without a trusted field, in the order given (see the module); t increasing."""
+    u = np.empty(len(t))
+    s = START_S
+    prev = t[0] if len(t) else 0.0
+    for i in range(len(t)):
+        dt = t[i] - prev
+        if not (dt >= 0.0 and math.isfinite(dt)):
+            dt = 0.0
+        prev = t[i]
+        s = s + dt if bad[i] else s * math.exp(-dt / TAU_HEADING)
+        u[i] = s
+    return u
+
+
+def combine(qf, qb, w):
+    """Per-sample weighted mean of two attitudes, w the forward's weight."""
+    s = np.where(np.sum(qf * qb, axis=1) < 0.0, -1.0, 1.0)[:, None]
+    q = w[:, None] * qf + (1.0 - w[:, None]) * s * qb
+    n = np.linalg.norm(q, axis=1, keepdims=True)
+    return np.where(n > 1e-9, q / np.where(n > 1e-9, n, 1.0), qf)
+
+
+def _run(f, t, gyr, acc, mag, speed):
+    if speed is not None and hasattr(f, "set_speed"):
+        return f.run(t, gyr, acc, mag, speed=speed)
+    return f.run(t, gyr, acc, mag)
+
+
+def smooth(name, t, gyr, acc, mag=None, params=None, speed=None, **overrides):
+    """The offline attitude (N, 4) of filter ``name`` on a recording: forward and backward passes
+    combined (see the module). Same inputs as ``Filter.run``; ``speed`` (N,) m/s along body x
+    (NaN: unknown) reaches filters with a centripetal correction, both ways."""
+    t = np.asarray(t, dtype=float).reshape(-1)
+    n = len(t)
+    if n == 0:
+        return np.empty((0, 4))
+    f = create(name, params, **overrides)
+    qf = _run(f, t, gyr, acc, mag, speed)
+    tb, gb, ab, mb = reverse(t, gyr, acc, mag)
+    sb = None if speed is None else np.asarray(speed, dtype=float)[::-1]
+    qb = _run(create(name, params, **overrides), tb, gb, ab, mb, sb)[::-1]
+    if mag is not None and getattr(f.params, "use_mag", True):
+        bad = disturbed(qf, mag)
+    else:
+        bad = np.zeros(n, dtype=bool)
+    finite = np.isfinite(t)
+    tt = np.where(finite, t, np.nan)
+    tt = np.fmax.accumulate(np.nan_to_num(tt, nan=-np.inf))  # times as the passes saw them: never backwards
+    uf = staleness(tt, bad)
+    ub = staleness((tt[-1] - tt)[::-1], bad[::-1])[::-1]
+    w = (ub + FLOOR_S) / (uf + ub + 2.0 * FLOOR_S)
+    ok = np.all(np.isfinite(qf), axis=1) & np.all(np.isfinite(qb), axis=1)
+    out = combine(np.where(ok[:, None], qf, 0.0), np.where(ok[:, None], qb, 0.0), w)
+    out[~ok] = np.where(np.all(np.isfinite(qf[~ok]), axis=1)[:, None], qf[~ok], qb[~ok])
+    return out
