@@ -1,6 +1,6 @@
 """Accuracy on BROAD: every registered filter beside VQF, Madgwick and imufusion, in one run.
 
-    python benchmarks/broad.py [FOLDER] [--filters default,dcm] [--no-peers]
+    python benchmarks/broad.py [FOLDER] [--filters default,dcm] [--no-peers] [--no-offline]
 
 FOLDER defaults to ../shared/data/broad from the repository root. For each trial and filter it
 prints BROAD's total, heading and inclination RMSE (ahrs_viz.metrics, over the ``movement``
@@ -8,7 +8,11 @@ samples), their means, and the throughput inside the filter (runs under 1 s are 
 times and the fastest kept, the same for every filter); then the 6-axis comparison
 (inclination only: without a magnetometer the heading is unobservable), and the machine.
 
-Peers (``pip install -e '.[bench]'``), default parameters, one causal pass each:
+Beside the default filter, its offline estimate (``default --offline``: ``ahrs_viz.fusion.offline``,
+a forward and a backward pass combined; ``--no-offline`` skips it) and, among the peers, VQF's
+offline mode (``vqf.offlineVQF``, forward-backward with its own smoothing of the bias).
+
+Peers (``pip install -e '.[bench]'``), default parameters, one causal pass each (but offlineVQF):
 
 - ``vqf.VQF`` (C++ batch, ``updateBatch``): earth frame ENU (z up, y north), body = its input.
 - ``ahrs.filters.Madgwick`` with β = 0.12 (BROAD's best common gain): earth frame NWU. Its MARG run
@@ -39,6 +43,7 @@ sys.path.insert(0, str(ROOT))
 
 from ahrs_viz import fusion, metrics  # noqa: E402
 from ahrs_viz import rotation as rot  # noqa: E402
+from ahrs_viz.fusion import offline  # noqa: E402
 from ahrs_viz.formats import load  # noqa: E402
 from ahrs_viz.formats.broad import BROAD_TO_FRD  # noqa: E402
 from ahrs_viz.samples import GRAVITY  # noqa: E402
@@ -80,6 +85,13 @@ def run_ours(name, data, native, use_mag=True, **params):
     return q, time.perf_counter() - t0
 
 
+def run_offline(name, data, native, use_mag=True, **params):
+    """Our forward-backward estimate (ahrs_viz.fusion.offline, what ``--offline`` runs)."""
+    t0 = time.perf_counter()
+    q = offline.smooth(name, data.t, data.gyr, data.acc, data.mag if use_mag else None, use_mag=use_mag, **params)
+    return q, time.perf_counter() - t0
+
+
 def to_ahrs_viz(q_native, frame):
     """A peer's attitude (IMU axes -> its earth frame) as body FRD -> NED."""
     return rot.remap_attitude(rot.earth_frame_to_ned(q_native, frame), BROAD_TO_FRD)
@@ -92,6 +104,16 @@ def run_vqf(data, native, use_mag=True):
     v = VQF(1.0 / data.sample_rate)
     t0 = time.perf_counter()
     out = v.updateBatch(gyr, acc, mag) if use_mag else v.updateBatch(gyr, acc)
+    seconds = time.perf_counter() - t0
+    return to_ahrs_viz(out["quat9D" if use_mag else "quat6D"], "ENU"), seconds
+
+
+def run_vqf_offline(data, native, use_mag=True):
+    from vqf import offlineVQF
+
+    gyr, acc, mag = (np.ascontiguousarray(a) for a in native)
+    t0 = time.perf_counter()
+    out = offlineVQF(gyr, acc, mag if use_mag else None, 1.0 / data.sample_rate)
     seconds = time.perf_counter() - t0
     return to_ahrs_viz(out["quat9D" if use_mag else "quat6D"], "ENU"), seconds
 
@@ -128,6 +150,7 @@ def run_imufusion(data, native, use_mag=True):
 
 PEERS = {
     "vqf": ("vqf", run_vqf, "vqf {v} (C++ batch)"),
+    "vqf_offline": ("vqf", run_vqf_offline, "vqf {v} offline (offlineVQF)"),
     "madgwick": ("ahrs", run_madgwick, "madgwick (ahrs {v}, β=0.12)"),
     "imufusion": ("imufusion", run_imufusion, "imufusion {v} (defaults)"),
 }
@@ -149,6 +172,7 @@ def main(argv=None) -> int:
     ap.add_argument("--filters", default="all",
                     help="comma-separated registered filters ('default' included); 'all' (default) runs every one")
     ap.add_argument("--no-peers", action="store_true", help="skip vqf, ahrs.Madgwick and imufusion")
+    ap.add_argument("--no-offline", action="store_true", help="skip the default filter's --offline estimate")
     ap.add_argument("--repeat", type=int, default=5,
                     help="time runs shorter than 1 s this many times and keep the fastest (default 5)")
     ap.add_argument("--wmm", metavar="LAT,LON[,ALT_M[,DATE]]",
@@ -183,6 +207,8 @@ def main(argv=None) -> int:
     labels = {}
     for n in ours:
         labels[n] = f"default ({default_name})" if n == "default" else n
+        if n == "default" and not args.no_offline:
+            labels["offline"] = f"default ({default_name}) --offline"
     variants = {}  # our filters with other parameters: key -> (name, params)
     if args.wmm:
         from ahrs_viz.earth import parse_location
@@ -193,7 +219,7 @@ def main(argv=None) -> int:
     for k, (dist, _, label) in peers.items():
         labels[k] = label.format(v=version(dist))
     rows9 = {k: [] for k in labels}  # per trial: (total, heading, inclination, samples, seconds)
-    rows6 = {k: [] for k in ("default", "vqf") if k in labels}
+    rows6 = {k: [] for k in ("default", "offline", "vqf", "vqf_offline") if k in labels}
     trial_ids = []
     for path in files:
         data = load(path)
@@ -204,7 +230,9 @@ def main(argv=None) -> int:
             for use_mag, rows in ((True, rows9), (False, rows6)):
                 if k not in rows:
                     continue
-                if k in variants:
+                if k == "offline":
+                    runner = (lambda d, nat, um: run_offline("default", d, nat, um))
+                elif k in variants:
                     runner = (lambda d, nat, um, k=k: run_ours(variants[k][0], d, nat, um, **variants[k][1]))
                 else:
                     runner = peers[k][1] if k in peers else (lambda d, nat, um, k=k: run_ours(k, d, nat, um))
@@ -262,6 +290,11 @@ def main(argv=None) -> int:
             o6 = np.mean([x[2] for x in rows6["default"]])
             v6 = np.mean([x[2] for x in rows6["vqf"]])
             print(f"6-axis mean inclination RMSE: default {o6:.3f}°, VQF {v6:.3f}°")
+    if "offline" in rows9 and "vqf_offline" in rows9:
+        o = np.mean([x[0] for x in rows9["offline"]])
+        v = np.mean([x[0] for x in rows9["vqf_offline"]])
+        print(f"offline mean total RMSE: default --offline {o:.3f}°, VQF offline {v:.3f}° "
+              f"({'below' if o < v else 'NOT below'})")
     print("data: BROAD (Laidig, Caruso, Cereatti, Seel, Data 6(7), 2021), CC BY 4.0")
     return 0
 

@@ -10,7 +10,9 @@ checked by cross-validation over a small grid of them:
   point with the lowest mean total RMSE there) and score on the other, and the reverse (70 folds);
 - leave-one-out: tune on 7, score on the 8th, for each trial.
 
-Held-out figures are compared with VQF (default parameters) on the same held-out trials, run here.
+Held-out figures are compared with VQF (default parameters) on the same held-out trials, run here;
+the leave-one-out also gives the default filter's ``--offline`` estimate at the point chosen for
+each held-out trial, beside VQF's offline mode.
 Everything else stays at the defaults. Prints the machine like benchmarks/broad.py.
 """
 
@@ -54,10 +56,14 @@ def main(argv=None) -> int:
     ids = [p.name[:2] for p in files]
     n = len(trials)
 
-    vqf = None
+    vqf = vqf_off = None
     if broad.version("vqf"):
-        vqf = np.array([metrics.rmse_deg(broad.run_vqf(d, tuple(a @ BROAD_TO_FRD for a in (d.gyr, d.acc, d.mag)))[0],
-                                         d.ref_q, d.movement)["total_rmse_deg"] for d in trials])
+        def peer(run):
+            return np.array([metrics.rmse_deg(run(d, tuple(a @ BROAD_TO_FRD for a in (d.gyr, d.acc, d.mag)))[0],
+                                              d.ref_q, d.movement)["total_rmse_deg"] for d in trials])
+
+        vqf = peer(broad.run_vqf)
+        vqf_off = peer(broad.run_vqf_offline)
     points = [dict(zip(GRID, values)) for values in itertools.product(*GRID.values())]
     scores = np.empty((len(points), n))
     for i, kw in enumerate(points):
@@ -99,16 +105,19 @@ def main(argv=None) -> int:
     if vqf is not None:
         print(f"  VQF on the same held-out trials: {np.mean(vqf):.3f}° on average; ours lower in {wins}/{len(folds)} "
               f"folds; largest excess over VQF {max(margins):+.3f}°")
-    print("\nleave-one-out (tuned on the other trials):")
-    loo = []
+    print("\nleave-one-out (tuned on the other trials); --offline: the offline estimate at the same point:")
+    loo, loo_off = [], []
     for j in range(n):
         tune = [i for i in range(n) if i != j]
         best = int(np.argmin(scores[:, tune].mean(1)))
         loo.append(scores[best, j])
-        v = f" (VQF {vqf[j]:.2f})" if vqf is not None else ""
-        print(f"  {ids[j]}: {scores[best, j]:.2f}°{v} with {short(points[best])}")
-    v = f" vs VQF {vqf.mean():.3f}°" if vqf is not None else ""
-    print(f"  mean {np.mean(loo):.3f}°{v}")
+        d = trials[j]
+        q = broad.run_offline("default", d, None, **points[best])[0]
+        loo_off.append(metrics.rmse_deg(q, d.ref_q, d.movement)["total_rmse_deg"])
+        v = f", VQF {vqf[j]:.2f}, VQF offline {vqf_off[j]:.2f}" if vqf is not None else ""
+        print(f"  {ids[j]}: {scores[best, j]:.2f}°, --offline {loo_off[j]:.2f}°{v} with {short(points[best])}")
+    v = f", VQF {vqf.mean():.3f}°, VQF offline {vqf_off.mean():.3f}°" if vqf is not None else ""
+    print(f"  mean {np.mean(loo):.3f}°, --offline {np.mean(loo_off):.3f}°{v}")
     return 0
 
 

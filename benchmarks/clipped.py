@@ -4,8 +4,10 @@
 
 Two sources of clipped data (issue 20):
 
-- the simulator with its saturation on: a board tumbled faster than its gyro's range (``FAST``
-  below, seeds 1-3), the profile's ``range_dps`` set so that 0.5-3 % of samples clip;
+- the simulator with its saturation on, the profile's ``range_dps`` set so that 0.5-3 % of samples
+  clip (seeds 1-3): a board tumbled faster than its gyro's range at constant rates that start and
+  stop at once (``FAST``: a worst case for putting back the hidden turn, which assumes a smooth
+  peak), and a board turned fast by hand, smooth random tilts and turns (``SHAKE``);
 - BROAD's fast trials (07 fast rotation, 16 fast translation, and 31, whose magnet is passed
   quickly) with the gyro clipped in software at a range below their peak: the range at which the
   given share of samples has a component at the limit (``--share``; 1 % and 3 % by default).
@@ -52,7 +54,16 @@ segments:
   - rates: {r_dps: 45, duration_s: 10}
   - still: {duration_s: 5}
 """
-SIM_RANGE_DPS = 500.0  # below the tumbles' peaks: about 2 % of the samples clip
+SHAKE = """description: a board turned fast by hand, smooth random tilts and turns
+vehicle: board
+start: {altitude_m: 0.75, heading_deg: 0}
+segments:
+  - still: {duration_s: 5}
+  - desk: {duration_s: 40, tilt_deg: 45, yaw_deg: 120, move_m: 0.1, slowest_hz: 0.3, fastest_hz: 1.5}
+  - still: {duration_s: 5}
+"""
+SIM_RANGE_DPS = 500.0  # below the tumbles' peaks: about 1 % of the samples clip
+SHAKE_RANGE_DPS = 88.0  # below the shake's peaks (about 94 °/s): 1-3 % of the samples clip
 SIM_RATE = 200.0
 TRIALS = ("07", "16", "31")
 
@@ -101,17 +112,19 @@ def main(argv=None) -> int:
         import tempfile
 
         base = sensors.load_profile(None)
-        prof = dataclasses.replace(base, gyroscope=dataclasses.replace(base.gyroscope, range_dps=SIM_RANGE_DPS))
-        cases = []
         with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / "fast-clipped.yaml"
-            path.write_text(FAST)
-            for seed in (1, 2, 3):
-                d = simulate(str(path), 38.0, SIM_RATE, seed=seed, profile=prof)
-                n = d.meta["sensor_errors"]["gyroscope"]["saturated_samples"]
-                m = {lab: metrics.rmse_deg(q, d.ref_q) for lab, q in rows(d, d.gyr, np.radians(SIM_RANGE_DPS))}
-                cases.append((f"seed {seed}, {100 * n / len(d):.1f} % clip", m))
-        table(f"simulator: the tumble at {SIM_RATE:g} Hz, gyro range ±{SIM_RANGE_DPS:g} °/s", cases)
+            for title, text, seconds, lim in (("the tumble (rate steps)", FAST, 38.0, SIM_RANGE_DPS),
+                                              ("the shake by hand (smooth)", SHAKE, 50.0, SHAKE_RANGE_DPS)):
+                prof = dataclasses.replace(base, gyroscope=dataclasses.replace(base.gyroscope, range_dps=lim))
+                path = Path(tmp) / "clipped.yaml"
+                path.write_text(text)
+                cases = []
+                for seed in (1, 2, 3):
+                    d = simulate(str(path), seconds, SIM_RATE, seed=seed, profile=prof)
+                    n = d.meta["sensor_errors"]["gyroscope"]["saturated_samples"]
+                    m = {lab: metrics.rmse_deg(q, d.ref_q) for lab, q in rows(d, d.gyr, np.radians(lim))}
+                    cases.append((f"seed {seed}, {100 * n / len(d):.1f} % clip", m))
+                table(f"simulator: {title} at {SIM_RATE:g} Hz, gyro range ±{lim:g} °/s", cases)
     folder = Path(args.folder)
     files = [p for p in sorted(folder.glob("*.hdf5")) if p.name[:2] in TRIALS]
     if not files:

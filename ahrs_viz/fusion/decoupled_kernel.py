@@ -141,6 +141,7 @@ REST_MAX_SPEED = 1.0  # m/s (calwire): above this forward speed the body is movi
 SAT_MIN_RATE = 1.0  # rad/s: a flat run below this is a slow turn, not a clipped gyro
 SAT_PEAK_SHARE = 0.999  # a component this close to the full scale (or to the peak seen) is at the limit
 SAT_FLAT_RUN = 3  # equal readings in a row at the top that mean clipped
+SAT_MIN_HIDDEN = 0.01  # rad: a hidden turn below this (0.6°) needs no recovery
 SAT_MAX_HIDDEN = 0.5  # rad: the most one clipped run is taken to have hidden (slopes are noisy)
 SAT_EXCESS = 1.0  # rad/s: how much faster than the full scale the body may turn while clipped (heading allowance)
 
@@ -726,12 +727,13 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
             qnormalize(S, S_QG)
         if clipped:
             S[S_SAT] = 1.0
-            S[S_SAT_T] = 0.0
             S[S_SAT_SAMPLES] += 1.0
         else:
             S[S_SAT] = 0.0
-            S[S_SAT_T] += dt
-        recovering = S[S_SAT_T] < P[P_SAT_RECOVERY]
+        S[S_SAT_T] += dt
+        if abs(h0) + abs(h1) + abs(h2) >= SAT_MIN_HIDDEN:
+            S[S_SAT_T] = 0.0  # the clip hid a turn worth re-acquiring the inclination for
+        recovering = clipped or S[S_SAT_T] < P[P_SAT_RECOVERY]
     # bias-corrected strapdown integration q_gyr ← q_gyr ⊗ exp(ω dt / 2) [VQF Alg. 1 step 8]
     w0 = g0 - S[S_BIAS]
     w1 = g1 - S[S_BIAS + 1]
