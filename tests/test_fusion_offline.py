@@ -66,3 +66,17 @@ def test_process_and_eval_offline_on_a_recording(tmp_path):
     import json
 
     assert json.loads(r.stdout)["total_rmse_deg"] < 3.0
+
+
+def test_replay_offline_replaces_the_main_track():
+    from ahrs_viz.commands.replay import offline_track
+    from ahrs_viz.replay import session_from_data
+    from ahrs_viz.sim.simulator import simulate
+
+    d = simulate("desk", 30.0, 50.0, seed=1)
+    s = session_from_data(d, ["default"])
+    offline_track(s)
+    track = s.tracks[s.main]
+    expected = offline.smooth("default", d.t, d.gyr, d.acc, d.mag)
+    assert np.allclose(track.q, expected)
+    assert np.allclose(track.errors["total"], metrics.error_angles(expected, d.ref_q)["total"], equal_nan=True)

@@ -24,6 +24,9 @@ def add_parser(sub) -> None:
                    help="a recording, plain CSV or BROAD HDF5 file (default: the first in the browser's folders)")
     add_filter_flag(p)
     p.add_argument("--no-compare", action="store_true", help="compare no filter (not even replay.compare's)")
+    p.add_argument("--offline", action="store_true",
+                   help="the main filter's track is its forward-backward (acausal) estimate of the file; "
+                        "a parameter change or restart in the dashboard recomputes it causally")
     p.add_argument("--speed", type=float, default=None, help="playback speed, 0.1 to 10 (default 1)")
     p.add_argument("--once", action="store_true", help="stop at the end instead of looping")
     p.add_argument("--paused", action="store_true", help="start paused at the beginning")
@@ -33,6 +36,23 @@ def add_parser(sub) -> None:
     add_gps_flags(p)
     add_server_flags(p)
     p.set_defaults(func=run)
+
+
+def offline_track(session) -> None:
+    """Replace the main track's estimates by the forward-backward estimate (fusion.offline)."""
+    import numpy as np
+
+    from .. import metrics
+    from ..fusion import offline
+
+    track = session.tracks[session.main]
+    d = session.data
+    q = offline.smooth(track.name, d.t, d.gyr, d.acc, d.mag, track.params, speed=d.speed)
+    raw = ~track.from_device
+    track.q = np.where(raw[:, None], q, track.q)
+    if session.has_reference:
+        with np.errstate(invalid="ignore"):  # NaN where the reference is (occluded markers)
+            track.errors = metrics.error_angles(track.q, d.ref_q)
 
 
 def run(args) -> int:
@@ -73,7 +93,10 @@ def run(args) -> int:
         given = Path(file).resolve() == Path(path).resolve()
         data = load(file, config=profile, gps=gps_arg(args) if given else (False if args.no_gps else None),
                     gps_offset=args.gps_offset if given else None)
-        return session_from_data(data, filters, progress, timings={"read": time.perf_counter() - t})
+        session = session_from_data(data, filters, progress, timings={"read": time.perf_counter() - t})
+        if args.offline:
+            offline_track(session)
+        return session
 
     bar = TerminalProgress()
     t0 = time.perf_counter()
