@@ -280,7 +280,7 @@ def main(argv=None) -> int:
     print()
     if peers:
         print("published mean total RMSE on these trials:",
-              ", ".join(f"{k} {PUBLISHED[k]:.2f}°" for k in peers))
+              ", ".join(f"{k} {PUBLISHED[k]:.2f}°" for k in peers if k in PUBLISHED))
     if "default" in rows9 and "vqf" in rows9:
         ours_mean = np.mean([x[0] for x in rows9["default"]])
         vqf_mean = np.mean([x[0] for x in rows9["vqf"]])
