@@ -145,3 +145,29 @@ class ImuData:
             speed=None if all(v is None for v in speeds) else np.array([np.nan if v is None else v for v in speeds]),
             meta=dict(meta or {}),
         )
+
+
+SAT_MIN_RATE = 1.0  # rad/s: a flat run below this is a slow turn, not a clipped gyro
+SAT_PEAK_SHARE = 0.999  # a reading this close to the full scale (or to the peak seen) is at the limit
+
+
+def gyro_saturated(gyr, full_scale: float | None = None) -> np.ndarray:
+    """(N,) bool: the gyro samples that read clipped, by the default filter's rule
+    (``fusion/decoupled_kernel.py``, ``clip_axis``): an axis at ``full_scale`` (rad/s, when known),
+    or three equal readings in a row at the largest rate seen so far (at least SAT_MIN_RATE) — a
+    clipped axis reads flat at its limit, while a quantised gyro at the smooth peak of a turn repeats
+    a value twice now and then. The first two readings of a flat run are not yet known to be flat.
+    NaN rows are not clipped."""
+    g = np.asarray(gyr, dtype=float).reshape(-1, 3)
+    a = np.abs(g)
+    with np.errstate(invalid="ignore"):
+        peak = np.fmax.accumulate(np.nan_to_num(a.max(axis=1), nan=0.0)) if len(g) else np.zeros(0)
+        top = np.maximum(SAT_MIN_RATE, SAT_PEAK_SHARE * peak)[:, None]
+        flat = np.zeros_like(a, dtype=bool)
+        flat[1:] = (g[1:] == g[:-1]) & (a[1:] >= top[1:])
+        run = np.zeros_like(flat)
+        run[1:] = flat[1:] & flat[:-1]  # the second flat reading in a row: three equal ones
+        out = run.any(axis=1)
+        if full_scale:
+            out |= (a >= SAT_PEAK_SHARE * full_scale).any(axis=1)
+    return out

@@ -154,3 +154,18 @@ def test_mahony_and_ekf_reject_a_magnet_like_the_default_filter(name):
             seen[on] += bool(g.flags.mag_disturbed and near[i])
     assert seen[True] > 100
     assert err[True] < 0.5 * err[False], err
+
+
+def test_the_saturation_rule_as_a_plain_function(clipped):
+    """samples.gyro_saturated marks the samples the default filter counts as clipped."""
+    from ahrs_viz.samples import gyro_saturated
+
+    n = clipped.meta["sensor_errors"]["gyroscope"]["saturated_samples"]
+    f = fusion.create("default")
+    f.run(clipped.t, clipped.gyr, clipped.acc, clipped.mag)
+    flat = gyro_saturated(clipped.gyr)
+    assert flat.sum() == f.state()["gyro_saturated_samples"]
+    known = gyro_saturated(clipped.gyr, np.radians(500.0))
+    assert known.sum() == n and np.all(known[flat])
+    still = simulate("desk", 20.0, 100.0, seed=4)
+    assert not gyro_saturated(still.gyr).any()
