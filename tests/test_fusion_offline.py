@@ -28,10 +28,11 @@ def test_the_reversed_recording_integrates_to_the_same_attitudes():
     assert metrics.rmse_deg(back, q)["total_rmse_deg"] < 1e-6
 
 
-@pytest.mark.parametrize("prefix", ["02", "07"])
+@pytest.mark.parametrize("prefix", ["02", "07", "31"])
 def test_offline_beats_the_causal_filter_on_broad(prefix):
     """Slow and fast rotation: the forward pass has its start-up, the backward pass its own; each
-    fills the other's (BROAD 02 1.39° causal, 1.09° offline; 07 1.55°, 1.32°)."""
+    fills the other's (BROAD 02 1.39° causal, 1.09° offline; 07 1.55°, 1.36°). A magnet in the
+    room (31): both passes' drift through it is taken out (2.78°, 2.23°)."""
     d = formats.load(broad_trial(prefix))
     causal = fusion.create("default").run(d.t, d.gyr, d.acc, d.mag)
     smooth = offline.smooth("default", d.t, d.gyr, d.acc, d.mag)
