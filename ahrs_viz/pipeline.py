@@ -48,6 +48,7 @@ class Snapshot:
     acc: np.ndarray | None = None
     mag: np.ndarray | None = None
     ref_q: np.ndarray | None = None
+    ref_name: str = "truth"  # what ref_q is (a flight controller's estimate: "PX4 EKF2"), the ghost's name
     device_q: np.ndarray | None = None
     speed: float | None = None  # m/s along body x the filters were given (None: none)
     flags: dict = field(default_factory=dict)  # (made by latest(): the filter's flags after this sample)

@@ -42,7 +42,8 @@ class ImuData:
 
     ``device_q`` and ``ref_q`` may hold NaN rows where the attitude is unknown (BROAD's optical
     reference is NaN where markers were occluded). ``movement`` is BROAD's mask of the samples over
-    which errors are computed. ``speed`` is the forward speed (m/s along body x: a GPS ground speed
+    which errors are computed; ``ref_name`` names the reference where it is not the truth (a flight
+    controller's own estimate: "PX4 EKF2"). ``speed`` is the forward speed (m/s along body x: a GPS ground speed
     or an airspeed) for the centripetal correction, NaN where unknown. ``meta`` carries what the
     reader knows of the source (format, path, sample rate, warnings, bad-line counts).
     """
@@ -56,6 +57,7 @@ class ImuData:
     ref_q: np.ndarray | None = None
     movement: np.ndarray | None = None
     speed: np.ndarray | None = None  # (N,) m/s along body x; NaN where unknown
+    ref_name: str | None = None  # what the reference is, as the dashboard names its ghost (None: "truth")
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -111,7 +113,7 @@ class ImuData:
         kw = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            kw[f.name] = v if f.name == "meta" or v is None else v[start:stop]
+            kw[f.name] = v if f.name in ("meta", "ref_name") or v is None else v[start:stop]
         return ImuData(**kw)
 
     @classmethod

@@ -65,17 +65,21 @@ def stop_on_sigterm() -> None:
         signal.signal(signal.SIGTERM, interrupt)
 
 
-def load(path: str, config=None, calibrated: bool = True, gps=False, gps_offset: float | None = None):
-    """Read any supported file, printing its warnings.
+def load(path: str, config=None, calibrated: bool = True, gps=False, gps_offset: float | None = None,
+         imu: int | None = None, notes: list | None = None):
+    """Read any supported file, printing its warnings. ``imu``: which IMU of a flight log (``--imu``);
+    ``notes``: a list that receives ("warning" | "info", text) instead of printing (a worker process).
 
     ``gps``: a GPS file whose speed (and course) the samples get; None: the companion recording
     ``X.gps.rec`` of a recording ``X.rec`` when there is one; False: none.
     """
     from .. import formats
 
-    data = formats.load(path, config=config, calibrated=calibrated)
+    say_warn = warn if notes is None else (lambda m: notes.append(("warning", m)))
+    say_info = info if notes is None else (lambda m: notes.append(("info", m)))
+    data = formats.load(path, config=config, calibrated=calibrated, imu=imu)
     for w in data.meta.get("warnings", []):
-        warn(w)
+        say_warn(w)
     if gps is None and data.meta.get("format") == "recording":
         from ..sensors.gps import companion_path
 
@@ -86,7 +90,7 @@ def load(path: str, config=None, calibrated: bool = True, gps=False, gps_offset:
 
         data = attach_track(data, read_gps(gps), gps_offset)
         g = data.meta["gps"]
-        info(f"GPS from {gps}: {g['fixes']} fixes ({g['bad_lines']} bad lines), aligned by {g['aligned']}; "
+        say_info(f"GPS from {gps}: {g['fixes']} fixes ({g['bad_lines']} bad lines), aligned by {g['aligned']}; "
              f"{g['with_speed']} of {len(data)} samples have a speed")
     return data
 
@@ -107,6 +111,12 @@ def gps_arg(args):
     if getattr(args, "no_gps", False):
         return False
     return getattr(args, "gps", None)
+
+
+def add_imu_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--imu", type=int, default=None, metavar="N",
+                   help="a flight log's IMU N (ULog: sensor_gyro/sensor_accel instance; DataFlash: IMU instance; "
+                        "ROS 2 bag: the N-th Imu topic, sorted); default: the one the flight controller selected")
 
 
 def add_config_flag(p: argparse.ArgumentParser) -> None:

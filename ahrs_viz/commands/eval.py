@@ -4,18 +4,24 @@ One row per file and filter (BROAD's total, heading and inclination RMSE, the sa
 the filter's throughput) and, over several files, the mean per filter. A progress bar runs on the
 terminal. With several files, one that cannot be evaluated (no reference, unreadable) is named in
 a warning and left out of the table and the means; the exit status is then 1.
+
+Several files are evaluated in parallel, one file per task: ``--jobs N`` worker processes on this
+machine (default: all cores; 1: in this process), or a Dask cluster with ``--scheduler ADDRESS``
+(the ``[cluster]`` extra; its workers need ahrs-viz installed and the files at the same paths). The
+table, ``--json`` and the order of the rows are the same whichever runs them.
 """
 
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import UserError
-from . import (TerminalProgress, add_config_flag, add_filter_flag, add_gps_flags, add_location_flags, check_filter,
-               filter_params, gps_arg, load, location_arg, profile_arg, warn)
+from . import (TerminalProgress, add_config_flag, add_filter_flag, add_gps_flags, add_imu_flag, add_location_flags,
+               check_filter, filter_params, gps_arg, info, load, location_arg, profile_arg, warn)
 
 
 def add_parser(sub) -> None:
@@ -24,13 +30,37 @@ def add_parser(sub) -> None:
     add_filter_flag(p, many=True)
     p.add_argument("--json", action="store_true", help="machine-readable output")
     add_config_flag(p)
+    add_imu_flag(p)
     add_gps_flags(p)
     add_location_flags(p)
+    g = p.add_argument_group("parallel")
+    g.add_argument("--jobs", "-j", type=int, default=None, metavar="N",
+                   help="evaluate N files at once in worker processes (default: all cores; 1: one after another)")
+    g.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the files on a Dask cluster (e.g. tcp://host:8786; pip install 'ahrs-viz[cluster]'); "
+                        "its workers read the files at the same paths")
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
+def evaluate_file(path: str, names: list, params: dict, config, gps, gps_offset, imu) -> dict:
+    """One file's rows (one per filter), or its error, and the reader's notes: a task a worker
+    process or a Dask worker runs (plain picklable arguments and result, nothing printed)."""
     from ..batch import METRIC_KEYS, evaluate
+
+    notes: list = []
+    try:
+        data = load(path, config=config, gps=gps, gps_offset=gps_offset, imu=imu, notes=notes)
+        rows = []
+        for name in names:
+            m = evaluate(data, name, params.get(name))
+            rows.append({"file": path, "filter": name, **{k: m[k] for k in METRIC_KEYS}})
+        return {"rows": rows, "notes": notes, "error": None}
+    except UserError as e:
+        return {"rows": [], "notes": notes, "error": str(e)}
+
+
+def run(args) -> int:
+    from ..batch import METRIC_KEYS
 
     # Rows keep the name the user gave ("default" stays "default"), once each.
     names = list(dict.fromkeys(args.filters or ["default"]))
@@ -40,28 +70,22 @@ def run(args) -> int:
 
     profile = profile_arg(args)
     field = location_arg(args, load_settings())[1]
-    rows = []
-    skipped = []
-    bar = TerminalProgress()
-    steps = len(args.files) * len(names)
-    try:
-        for k, path in enumerate(args.files):
-            bar(k * len(names) / steps, f"reading {Path(path).name}")
-            try:
-                data = load(path, config=profile, gps=gps_arg(args), gps_offset=args.gps_offset)
-                for j, name in enumerate(names):
-                    bar((k * len(names) + j) / steps, f"{Path(path).name}: {name}")
-                    m = evaluate(data, name, filter_params(args, name, field))
-                    rows.append({"file": path, "filter": name, **{k: m[k] for k in METRIC_KEYS}})
-            except UserError as e:
-                if len(args.files) == 1:
-                    raise
-                bar.done()
-                warn(f"left out: {e}")
-                skipped.append({"file": path, "error": str(e)})
-        bar(1.0, "done")
-    finally:
-        bar.done()
+    params = {name: filter_params(args, name, field) for name in names}
+    jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
+    if jobs < 1:
+        raise UserError(f"--jobs {jobs}: give 1 or more")
+    task = (names, params, profile, gps_arg(args), args.gps_offset, args.imu)
+    results = run_tasks(args.files, task, jobs, args.scheduler)
+    rows, skipped = [], []
+    for path, res in zip(args.files, results):
+        for kind, text in res["notes"]:
+            (warn if kind == "warning" else info)(text)
+        if res["error"] is not None:
+            if len(args.files) == 1:
+                raise UserError(res["error"])
+            warn(f"left out: {res['error']}")
+            skipped.append({"file": path, "error": res["error"]})
+        rows += res["rows"]
     if not rows:
         raise UserError("no file could be evaluated")
     if args.json:
@@ -72,6 +96,59 @@ def run(args) -> int:
         return 1 if skipped else 0
     print_table(rows, names, len(args.files) - len(skipped) > 1)
     return 1 if skipped else 0
+
+
+def run_tasks(files: list, task: tuple, jobs: int, scheduler: str | None) -> list:
+    """:func:`evaluate_file` over ``files``, results in the files' order, with the progress bar:
+    here (one job or one file), in a process pool, or on a Dask cluster."""
+    bar = TerminalProgress()
+    out: list = [None] * len(files)
+    try:
+        if scheduler:
+            _on_dask(files, task, scheduler, out, bar)
+        elif jobs == 1 or len(files) == 1:
+            for k, path in enumerate(files):
+                bar(k / len(files), Path(path).name)
+                out[k] = evaluate_file(path, *task)
+        else:
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            with ProcessPoolExecutor(max_workers=min(jobs, len(files))) as pool:
+                futures = {pool.submit(evaluate_file, path, *task): k for k, path in enumerate(files)}
+                try:
+                    for done, f in enumerate(as_completed(futures), start=1):
+                        k = futures[f]
+                        out[k] = f.result()
+                        bar(done / len(files), Path(files[k]).name)
+                except BaseException:
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    raise
+        bar(1.0, "done")
+    finally:
+        bar.done()
+    return out
+
+
+def _on_dask(files, task, scheduler: str, out: list, bar) -> None:
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:
+        raise UserError("--scheduler needs Dask: pip install 'ahrs-viz[cluster]'") from None
+    try:
+        client = Client(scheduler, timeout=10, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as e:
+        raise UserError(f"--scheduler {scheduler}: cannot connect ({e})") from None
+    with client:
+        futures = [client.submit(evaluate_file, path, *task, key=f"ahrs-viz-eval-{k}-{Path(path).name}", pure=False)
+                   for k, path in enumerate(files)]
+        index = {f.key: k for k, f in enumerate(futures)}
+        for done, f in enumerate(as_completed(futures), start=1):
+            k = index[f.key]
+            try:
+                out[k] = f.result()
+            except Exception as e:  # the worker died or could not import ahrs-viz: that file's error
+                out[k] = {"rows": [], "notes": [], "error": f"{files[k]}: the cluster could not evaluate it ({e})"}
+            bar(done / len(files), Path(files[k]).name)
 
 
 def means(rows, names) -> dict:

@@ -12,12 +12,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import UserError
-from . import TerminalProgress, check_filter, info, load
+from . import TerminalProgress, add_imu_flag, check_filter, info, load
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("export", help="a time range of a file to a new recording, plain CSV or 3D HTML page")
-    p.add_argument("file", metavar="FILE", help="a recording, plain CSV or BROAD HDF5 file")
+    p.add_argument("file", metavar="FILE", help="a recording, plain CSV, BROAD HDF5 file or flight log")
     p.add_argument("--from", dest="t_from", type=float, default=None, metavar="S",
                    help="start, seconds after the first sample (default: the start)")
     p.add_argument("--to", dest="t_to", type=float, default=None, metavar="S",
@@ -25,6 +25,7 @@ def add_parser(sub) -> None:
     p.add_argument("--output", "-o", required=True, metavar="OUT.csv|OUT.rec|OUT.html",
                    help="what to write, by its name: .csv or .csv.gz, .rec (from a recording), .html")
     p.add_argument("--force", action="store_true", help="replace OUT if it exists")
+    add_imu_flag(p)
     g = p.add_argument_group("3D HTML")
     g.add_argument("--filter", default=None, metavar="NAME", help="the filter shown as the model (default: default)")
     g.add_argument("--compare", action="append", default=[], metavar="NAME", help="also a ghost (repeatable)")
@@ -49,7 +50,7 @@ def run(args) -> int:
         filters = [check_filter(args.filter or "default")] + [check_filter(c) for c in args.compare]
         bar = TerminalProgress()
         try:
-            session = open_replay(args.file, filters, bar)
+            session = open_replay(args.file, filters, bar, imu=args.imu)
         finally:
             bar.done()
         t0, t1 = ex.check_range(args.t_from, args.t_to, session.duration)
@@ -61,7 +62,7 @@ def run(args) -> int:
 
         if detect_format(args.file) != "recording":
             raise UserError(f"{args.file}: only a recording can be cut to a recording (.rec); write .csv instead")
-    data = load(args.file)
+    data = load(args.file, imu=args.imu)
     t0, t1 = ex.check_range(args.t_from, args.t_to, data.duration)
     if kind == "csv":
         n = ex.export_csv(data, t0, t1, out)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ..errors import UserError
-from . import (add_config_flag, add_filter_flag, add_gps_flags, add_location_flags, check_filter,
+from . import (add_config_flag, add_filter_flag, add_gps_flags, add_imu_flag, add_location_flags, check_filter,
                filter_params, gps_arg, info, load, location_arg, profile_arg)
 
 
@@ -14,6 +14,7 @@ def add_parser(sub) -> None:
     p.add_argument("--output", "-o", required=True, metavar="OUT.csv",
                    help="where to write t,qw,qx,qy,qz,roll_deg,pitch_deg,yaw_deg")
     add_config_flag(p)
+    add_imu_flag(p)
     add_gps_flags(p)
     add_location_flags(p)
     p.set_defaults(func=run)
@@ -26,7 +27,8 @@ def run(args) -> int:
 
     name = check_filter(args.filter or "default")
     params = filter_params(args, name, location_arg(args, load_settings())[1])
-    data = load(args.file, config=profile_arg(args), gps=gps_arg(args), gps_offset=args.gps_offset)
+    data = load(args.file, config=profile_arg(args), gps=gps_arg(args), gps_offset=args.gps_offset,
+                imu=args.imu)
     q, _ = run_filter(name, data, params)
     try:
         write_estimates(args.output, data.t, q)

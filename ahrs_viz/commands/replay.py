@@ -14,14 +14,16 @@ import time
 from pathlib import Path
 
 from ..errors import UserError
-from . import (TerminalProgress, add_config_flag, add_filter_flag, add_gps_flags, add_server_flags, check_filter,
+from . import (TerminalProgress, add_config_flag, add_filter_flag, add_gps_flags, add_imu_flag, add_server_flags,
+               check_filter,
                gps_arg, info, load, profile_arg, stop_on_sigterm, warn)
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("replay", help="the dashboard over a file (plain CSV, recording, BROAD HDF5) with a timeline")
+    p = sub.add_parser("replay", help="the dashboard over a file (plain CSV, recording, BROAD HDF5, flight log) with a timeline")
     p.add_argument("file", metavar="FILE", nargs="?",
-                   help="a recording, plain CSV or BROAD HDF5 file (default: the first in the browser's folders)")
+                   help="a recording, plain CSV, BROAD HDF5, PX4 ULog, ArduPilot DataFlash or ROS 2 bag "
+                        "(default: the first in the browser's folders)")
     add_filter_flag(p)
     p.add_argument("--no-compare", action="store_true", help="compare no filter (not even replay.compare's)")
     p.add_argument("--speed", type=float, default=None, help="playback speed, 0.1 to 10 (default 1)")
@@ -30,6 +32,7 @@ def add_parser(sub) -> None:
     p.add_argument("--folder", action="append", default=[], metavar="DIR",
                    help="a folder for the recordings browser (repeatable; besides replay.folders in the config)")
     add_config_flag(p)
+    add_imu_flag(p)
     add_gps_flags(p)
     add_server_flags(p)
     p.set_defaults(func=run)
@@ -72,7 +75,7 @@ def run(args) -> int:
         progress(0.0, f"reading {Path(file).name}")
         given = Path(file).resolve() == Path(path).resolve()
         data = load(file, config=profile, gps=gps_arg(args) if given else (False if args.no_gps else None),
-                    gps_offset=args.gps_offset if given else None)
+                    gps_offset=args.gps_offset if given else None, imu=args.imu if given else None)
         return session_from_data(data, filters, progress, timings={"read": time.perf_counter() - t})
 
     bar = TerminalProgress()

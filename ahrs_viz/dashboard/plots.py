@@ -35,12 +35,12 @@ def hex_color(rgb) -> str:
 
 
 def ghost_color(name: str, compare_names) -> tuple[int, int, int]:
-    if name == "truth":
-        return TRUTH
+    """A compare filter's colour, the device's, or the reference's (the one other ghost: "truth" or
+    the flight controller's estimate it is named after)."""
     if name == "device":
         return DEVICE
     names = list(compare_names)
-    return COMPARE[names.index(name) % len(COMPARE)] if name in names else COMPARE[-1]
+    return COMPARE[names.index(name) % len(COMPARE)] if name in names else TRUTH
 
 
 def window_rows(history, window_s: float, rate_hz: float, max_points: int = MAX_POINTS) -> dict:

@@ -120,7 +120,7 @@ class ViewModel:
     course_deg: float | None  # GPS course over ground, when the source has one
     display_euler: tuple[float, float, float]  # (roll, pitch, yaw) in the display frame, radians
     display_text: tuple[str, str, str]  # the same in the chosen unit
-    ghosts: dict  # name -> tared attitude: compare filters, "truth", "device"
+    ghosts: dict  # name -> tared attitude: compare filters, the reference ("truth", "PX4 EKF2"), "device"
     gimbal_warning: bool
     gimbal_text: str
     flags: list  # (key, label, active, detail) for every lamp
@@ -241,7 +241,8 @@ def view_model(s: Snapshot, display: Display | None = None) -> ViewModel:
         if name != s.filter_name:
             ghosts[name] = d.apply(qc)
     device_shown = getattr(s, "estimate_source", "") == "device"  # then the model itself is the device's
-    for name, qg in (("truth", s.ref_q), ("device", None if device_shown else s.device_q)):
+    ref_name = getattr(s, "ref_name", "") or "truth"
+    for name, qg in ((ref_name, s.ref_q), ("device", None if device_shown else s.device_q)):
         if qg is not None and np.all(np.isfinite(qg)):
             ghosts[name] = d.apply(qg)
     errors = {}

@@ -1,7 +1,9 @@
 """Readers for every supported file, all returning :class:`ahrs_viz.samples.ImuData`.
 
 ``load(path)`` tells the format from the file's content, not its name: BROAD HDF5 (by the HDF5
-signature), an ahrs-viz recording (by its first line) or plain CSV (by its header row).
+signature), PX4 ULog (its magic bytes), ArduPilot DataFlash (a binary log's first FMT message
+header, a text log's ``FMT,`` line), a ROS 2 bag (a folder with ``metadata.yaml``, an MCAP file's
+magic, an SQLite ``.db3``), an ahrs-viz recording (by its first line) or plain CSV (by its header row).
 """
 
 from __future__ import annotations
@@ -13,18 +15,29 @@ from ..errors import FormatError, UserError
 from ..samples import ImuData
 from . import broad, plain_csv
 
-FORMATS = ("csv", "broad", "recording")
+FORMATS = ("csv", "broad", "recording", "ulog", "dataflash", "rosbag")
+FLIGHT_LOGS = ("ulog", "dataflash", "rosbag")  # the formats ``imu=`` picks a sensor of
 
 
 def detect_format(path: str | Path) -> str:
     path = Path(path)
     if not path.exists():
         raise UserError(f"{path}: no such file")
+    from . import dataflash, rosbag, ulog
+
     if path.is_dir():
-        raise UserError(f"{path}: is a folder, not a file")
+        if rosbag.looks_like_bag(path):
+            return "rosbag"
+        raise UserError(f"{path}: is a folder, not a file (nor a ROS 2 bag: no metadata.yaml)")
     try:
         if broad.looks_like_hdf5(path):
             return "broad"
+        if ulog.looks_like_ulog(path):
+            return "ulog"
+        if dataflash.looks_like_dataflash(path):
+            return "dataflash"
+        if rosbag.looks_like_bag(path):
+            return "rosbag"
         from .. import recording
 
         if recording.looks_like_recording(path):
@@ -35,21 +48,32 @@ def detect_format(path: str | Path) -> str:
         raise UserError(f"{path}: permission denied") from None
     raise FormatError(
         f"{path}: unknown format (expected a plain CSV with header "
-        f"{','.join(plain_csv.REQUIRED + plain_csv.MAG)}, an ahrs-viz recording or a BROAD HDF5 trial)"
+        f"{','.join(plain_csv.REQUIRED + plain_csv.MAG)}, an ahrs-viz recording, a BROAD HDF5 trial, a PX4 ULog, an "
+        "ArduPilot DataFlash log or a ROS 2 bag)"
     )
 
 
-def load(path: str | Path, config=None, calibrated: bool = True) -> ImuData:
+def load(path: str | Path, config=None, calibrated: bool = True, imu: int | None = None) -> ImuData:
     """Read any supported file. ``config`` (a device profile) decodes a recording through its
-    calibration stage (as live), and calibrates a plain CSV or BROAD file with the profile's
-    calibration keys; ``calibrated=False`` reads a recording without its calibration stage."""
+    calibration stage (as live), and calibrates any other file with the profile's calibration keys;
+    ``calibrated=False`` reads a recording without its calibration stage. ``imu``: which IMU of a
+    flight log (a ULog's sensor_gyro/sensor_accel instance, a DataFlash IMU instance, the n-th
+    Imu topic of a bag; None: the one the flight controller selected, or the bag's busiest)."""
     kind = detect_format(path)
+    if imu is not None and kind not in FLIGHT_LOGS:
+        raise UserError(f"{path}: --imu picks a sensor of a flight log (ULog, DataFlash, ROS 2 bag), not of a {kind} file")
     try:
         if kind == "recording":
             from .. import recording
 
             return recording.load_recording(path, config=config, calibrated=calibrated)
-        data = broad.read_broad(path) if kind == "broad" else plain_csv.read_csv(path)
+        if kind in FLIGHT_LOGS:
+            from . import dataflash, rosbag, ulog
+
+            reader = {"ulog": ulog.read_ulog, "dataflash": dataflash.read_dataflash, "rosbag": rosbag.read_bag}[kind]
+            data = reader(path, imu=imu)
+        else:
+            data = broad.read_broad(path) if kind == "broad" else plain_csv.read_csv(path)
     except (EOFError, zlib.error, OSError, UnicodeDecodeError) as e:
         # a cut .gz, a disk error, bytes that are no text: the file's fault, said in one line
         why = getattr(e, "strerror", None) or str(e) or type(e).__name__
@@ -74,5 +98,5 @@ def apply_profile(data: ImuData, profile) -> ImuData:
     if not np.allclose(axis_remap_matrix(profile.mounting), np.eye(3)):
         out.meta["warnings"] = list(out.meta.get("warnings", [])) + [
             f"{data.meta.get('path', 'input')}: the profile's mounting {profile.mounting} is not applied "
-            "(plain CSV and BROAD files are in body axes already)"]
+            "(plain CSV, BROAD and flight logs are in body axes already)"]
     return out

@@ -19,7 +19,8 @@ from ..resources import data_dir
 
 log = logging.getLogger(__name__)
 
-EXTENSIONS = (".rec", ".csv", ".csv.gz", ".hdf5", ".h5")
+# ours, BROAD's, and flight controllers' logs: PX4 ULog, ArduPilot DataFlash (binary, text), ROS 2 bag storage
+EXTENSIONS = (".rec", ".csv", ".csv.gz", ".hdf5", ".h5", ".ulg", ".bin", ".log", ".mcap", ".db3")
 MAX_DEPTH = 3  # folder levels listed below each folder
 MAX_LISTED = 2000
 

@@ -263,7 +263,7 @@ class ReplaySession:
         return Snapshot(
             samples=i + 1, t=float(d.t[i]), q=q.copy(), euler=rot.quat_to_euler(q), gyr=d.gyr[i], acc=d.acc[i],
             mag=row(d.mag), ref_q=row(d.ref_q), device_q=row(d.device_q), flags=self.flags_at(i), compare=compare,
-            rate_hz=self.rate, filter_name=self.main,
+            rate_hz=self.rate, filter_name=self.main, ref_name=d.ref_name or "truth",
             estimate_source="device" if main.from_device[i] else "filter", source=dict(source or {}),
             speed=None if d.speed is None or not np.isfinite(d.speed[i]) else float(d.speed[i]),
         )
@@ -379,13 +379,13 @@ def session_from_data(data: ImuData, filters=("default",), progress: Progress | 
 
 
 def open_replay(path, filters=("default",), progress: Progress | None = None, *, config=None,
-                params: dict | None = None) -> ReplaySession:
+                params: dict | None = None, imu: int | None = None) -> ReplaySession:
     """Decode ``path`` (recording, plain CSV, BROAD HDF5), run ``filters`` over it in batch (the first
     is the main one, the others are compared) and index it for seeking.
 
     ``progress(fraction, what)`` is called while it works; ``config`` is a device profile for a
     recording of a raw device. The reader's warnings (damaged lines, a cut-off end) are in
-    ``session.warnings``.
+    ``session.warnings``. ``imu``: which IMU of a flight log.
     """
     from .. import formats
 
@@ -394,7 +394,7 @@ def open_replay(path, filters=("default",), progress: Progress | None = None, *,
     if progress is not None:
         progress(0.0, f"reading {Path(path).name}")
     t0 = time.perf_counter()
-    data = formats.load(path, config=config)
+    data = formats.load(path, config=config, imu=imu)
     timings = {"read": time.perf_counter() - t0}
     if progress is not None:
         progress(_LOAD_SHARE, f"read {len(data)} samples")

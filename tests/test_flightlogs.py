@@ -1,0 +1,220 @@
+"""Flight controller logs (PX4 ULog, ArduPilot DataFlash, ROS 2 bags) read as any other file.
+
+Logs are written here from the simulator's known motion (tests/flightlog_writers.py), so frames,
+units and the declination are checked against the truth, not only against a flight controller; the
+one real PX4 log of the shared data is read too (skipped where absent).
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from ahrs_viz import formats
+from ahrs_viz import rotation as rot
+from ahrs_viz.batch import evaluate
+from ahrs_viz.errors import FormatError, UserError
+from ahrs_viz.formats.plain_csv import write_csv
+from ahrs_viz.sim.simulator import simulate
+
+from cli_proc import run_cli
+from conftest import SHARED
+from flightlog_writers import write_bag, write_dataflash_bin, write_dataflash_text, write_ulog
+
+PX4_LOG = SHARED / "data" / "flightlogs" / "sample_px4_events.ulg"
+GPS = (47.4, 8.5, 500.0)  # Zurich
+DECL = 10.0  # degrees: the declination the logs' FC "used" (as a parameter)
+
+
+@pytest.fixture(scope="module")
+def flight():
+    return simulate("airshow", 16, 100, seed=3)
+
+
+@pytest.fixture(scope="module")
+def gentle():
+    return simulate("turn", 16, 100, seed=5)  # ROS bags carry no speed: a motion that needs no correction
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory, flight, gentle):
+    d = tmp_path_factory.mktemp("logs")
+    px4 = {"EKF2_DECL_TYPE": 0, "EKF2_MAG_DECL": DECL}
+    ap = {"COMPASS_AUTODEC": 0, "COMPASS_DEC": float(np.radians(DECL))}
+    write_csv(d / "flight.csv", flight)
+    write_csv(d / "gentle.csv", gentle.__class__(**{**gentle.__dict__, "speed": None}))
+    write_ulog(d / "flight.ulg", flight, params=px4, truth_declination_deg=DECL, gps=GPS)
+    write_dataflash_bin(d / "flight.bin", flight, params=ap, truth_declination_deg=DECL, gps=GPS)
+    write_dataflash_text(d / "flight.log", flight, params=ap, truth_declination_deg=DECL, gps=GPS)
+    write_bag(d / "bag", gentle)
+    write_bag(d / "mcapbag", gentle, mcap=True)
+    return d
+
+
+def angle_deg(q, q_ref):
+    return np.rad2deg(rot.quat_angle(rot.quat_multiply(q, rot.quat_conjugate(q_ref))))
+
+
+@pytest.mark.parametrize("name, kind, fc", [("flight.ulg", "ulog", "PX4 EKF2"),
+                                            ("flight.bin", "dataflash", "ArduPilot EKF"),
+                                            ("flight.log", "dataflash", "ArduPilot EKF")])
+def test_fc_logs_carry_the_truth_in_frd_ned_si(logs, flight, name, kind, fc):
+    data = formats.load(logs / name)
+    assert formats.detect_format(logs / name) == kind
+    assert data.ref_name == fc
+    assert len(data) == len(flight)
+    np.testing.assert_allclose(data.t - data.t[0], flight.t - flight.t[0], atol=1e-6)  # sorted by the FC's clock
+    np.testing.assert_allclose(data.gyr, flight.gyr, atol=1e-5)  # rad/s, FRD
+    np.testing.assert_allclose(data.acc, flight.acc, atol=1e-4)  # m/s², specific force
+    np.testing.assert_allclose(data.mag, flight.mag, atol=0.051)  # µT (DataFlash: whole milligauss)
+    # the FC's estimate (written true-north, at half the rate) back in the magnetic frame, interpolated
+    assert data.meta["reference_declination_deg"] == pytest.approx(DECL, abs=1e-5)
+    assert np.nanmax(angle_deg(data.ref_q, flight.ref_q)) < 0.05
+    assert np.nanmedian(np.abs(data.speed - flight.speed)) < 0.01
+
+
+@pytest.mark.parametrize("name", ["flight.ulg", "flight.bin", "flight.log"])
+def test_fc_logs_evaluate_as_the_same_data_in_csv(logs, name):
+    csv = evaluate(formats.load(logs / "flight.csv"), "default")
+    log = evaluate(formats.load(logs / name), "default")
+    assert abs(log["total_rmse_deg"] - csv["total_rmse_deg"]) < 0.5
+    assert abs(log["heading_rmse_deg"] - csv["heading_rmse_deg"]) < 0.5
+
+
+@pytest.mark.parametrize("bag", ["bag", "mcapbag"])
+def test_ros_bags_turn_flu_enu_into_frd_ned(logs, gentle, bag):
+    data = formats.load(logs / bag)
+    assert formats.detect_format(logs / bag) == "rosbag"
+    assert data.ref_name == "/imu/data orientation"
+    np.testing.assert_allclose(data.gyr, gentle.gyr, atol=1e-9)
+    np.testing.assert_allclose(data.acc, gentle.acc, atol=1e-9)
+    np.testing.assert_allclose(data.mag, gentle.mag, atol=1e-6)  # tesla -> µT
+    assert np.nanmax(angle_deg(data.ref_q, gentle.ref_q)) < 1e-6
+    csv = evaluate(formats.load(logs / "gentle.csv"), "default")
+    assert abs(evaluate(data, "default")["total_rmse_deg"] - csv["total_rmse_deg"]) < 0.5
+
+
+def test_a_bare_mcap_or_db3_file_reads_as_its_bag(logs):
+    for f in [*logs.joinpath("mcapbag").glob("*.mcap"), *logs.joinpath("bag").glob("*.db3")]:
+        assert len(formats.load(f)) == len(formats.load(f.parent))
+
+
+def test_px4_declination_from_the_world_magnetic_model_at_the_gps_fix(tmp_path, flight):
+    from ahrs_viz.earth import magnetic_field
+
+    wmm = magnetic_field(*GPS).declination_deg
+    p = tmp_path / "geo.ulg"
+    write_ulog(p, flight, params={"EKF2_DECL_TYPE": 1, "EKF2_MAG_DECL": 0.0}, truth_declination_deg=wmm, gps=GPS)
+    data = formats.load(p)
+    assert data.meta["reference_declination_deg"] == pytest.approx(wmm, abs=1e-6)
+    assert "World Magnetic Model" in data.meta["reference_declination_from"]
+    assert np.nanmax(angle_deg(data.ref_q, flight.ref_q)) < 0.05
+
+
+def test_six_axis_and_no_reference_are_said(tmp_path, flight):
+    p = tmp_path / "bare.ulg"
+    write_ulog(p, flight, attitude=False, magnetometer=False)
+    data = formats.load(p)
+    assert data.mag is None and data.ref_q is None
+    text = " ".join(data.meta["warnings"])
+    assert "6-axis" in text and "no reference" in text
+    with pytest.raises(UserError, match="no reference"):
+        evaluate(data, "default")
+    b = tmp_path / "bare"
+    write_bag(b, flight, orientation=False, magnetometer=False)
+    data = formats.load(b)
+    assert data.mag is None and data.ref_q is None and len(data.meta["warnings"]) == 2
+
+
+def test_imu_option_picks_or_names_the_instances(logs, tmp_path):
+    with pytest.raises(UserError, match="no IMU instance 3"):
+        formats.load(logs / "flight.ulg", imu=3)
+    with pytest.raises(UserError, match=r"instances in the log: 0"):
+        formats.load(logs / "flight.bin", imu=2)
+    with pytest.raises(UserError, match=r"0: /imu/data"):
+        formats.load(logs / "bag", imu=1)
+    assert len(formats.load(logs / "flight.bin", imu=0)) > 0
+    with pytest.raises(UserError, match="--imu picks a sensor of a flight log"):
+        formats.load(logs / "flight.csv", imu=0)
+
+
+def test_damaged_logs_keep_their_readable_part(logs, tmp_path):
+    for name in ("flight.ulg", "flight.bin"):
+        raw = (logs / name).read_bytes()
+        cut = tmp_path / f"cut-{name}"
+        cut.write_bytes(raw[: len(raw) // 2])
+        part = formats.load(cut)
+        assert 0.3 * 1600 < len(part) < 0.7 * 1600  # about half of the 1600 samples
+        bad = tmp_path / f"bad-{name}"
+        bad.write_bytes(raw[: len(raw) // 2] + bytes(range(256)) * 8 + raw[len(raw) // 2:])
+        assert len(formats.load(bad)) > 0.9 * 1600
+    with pytest.raises(FormatError, match="cut-head.ulg"):
+        (tmp_path / "cut-head.ulg").write_bytes((logs / "flight.ulg").read_bytes()[:12])
+        formats.load(tmp_path / "cut-head.ulg")
+
+
+@pytest.mark.parametrize("content", [b"ULog\x01\x12\x35\x01" + b"\xff" * 64, b"\xa3\x95\x80" + b"\x00" * 40,
+                                     b"FMT, nonsense\nIMU, 1, 2\n", b"\x89MCAP0\r\n" + b"\x00" * 50])
+def test_hostile_logs_are_one_line_naming_the_file(tmp_path, content):
+    p = tmp_path / "hostile.bin"
+    p.write_bytes(content)
+    r = run_cli("eval", p, "--json")
+    assert r.returncode != 0
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "hostile.bin" in lines[0] and "Traceback" not in r.stderr
+
+
+def test_a_bag_folder_with_a_broken_metadata_file(tmp_path):
+    b = tmp_path / "broken"
+    b.mkdir()
+    (b / "metadata.yaml").write_text("rosbag2_bagfile_information: [unclosed\n")
+    with pytest.raises(FormatError, match="broken"):
+        formats.load(b)
+
+
+def test_replay_ghost_is_named_after_the_flight_controller(logs):
+    from ahrs_viz.dashboard.plots import TRUTH, ghost_color
+    from ahrs_viz.dashboard.view import view_model
+    from ahrs_viz.replay import session_from_data
+
+    session = session_from_data(formats.load(logs / "flight.ulg"), ["default"])
+    vm = view_model(session.snapshot(len(session) // 2))
+    assert "PX4 EKF2" in vm.ghosts and "truth" not in vm.ghosts
+    assert session.has_reference and np.isfinite(session.tracks[session.main].errors["total"]).any()  # charted
+    assert ghost_color("PX4 EKF2", []) == TRUTH
+
+
+def test_files_tab_lists_flight_logs(logs, tmp_path):
+    from ahrs_viz.replay.folders import Folder, list_recordings
+
+    names = {e.name for e in list_recordings([Folder("logs", logs)])}
+    assert {"flight.ulg", "flight.bin", "flight.log", "flight.csv"} <= names
+    assert any(n.endswith(".mcap") for n in names) and any(n.endswith(".db3") for n in names)
+
+
+def test_cli_eval_and_process_take_a_log(logs, tmp_path):
+    r = run_cli("eval", logs / "flight.bin", "--filter", "default", "--json")
+    assert r.returncode == 0, r.stderr
+    m = json.loads(r.stdout)
+    assert all(np.isfinite(v) for v in m.values())
+    out = tmp_path / "est.csv"
+    r = run_cli("process", logs / "bag", "--output", out)
+    assert r.returncode == 0, r.stderr
+    assert len(out.read_text().splitlines()) == 1 + 1600
+
+
+def test_real_px4_log_evaluates_against_ekf2():
+    if not PX4_LOG.is_file():
+        pytest.skip(f"the shared PX4 log is absent ({PX4_LOG}; set AHRS_VIZ_SHARED)")
+    data = formats.load(PX4_LOG)
+    assert data.ref_name == "PX4 EKF2" and data.meta["imu"] == "sensor_combined"
+    assert data.meta["magnetometer"] == "vehicle_magnetometer"
+    assert 240 < data.sample_rate < 260  # sensor_combined at 250 Hz, by the FC's timestamps
+    assert np.all(np.diff(data.t) > 0)
+    # a vehicle on the ground or hovering: gravity along body down, the field tens of µT
+    assert np.median(data.acc[:, 2]) == pytest.approx(-9.8, abs=0.3)
+    assert 25 < np.median(np.linalg.norm(data.mag, axis=1)) < 65
+    r = run_cli("eval", PX4_LOG, "--filter", "default", "--json")
+    assert r.returncode == 0, r.stderr
+    m = json.loads(r.stdout)
+    assert all(np.isfinite(v) for v in m.values()) and m["samples"] > 7000
