@@ -23,6 +23,8 @@ from ..errors import UserError
 from . import (TerminalProgress, add_config_flag, add_filter_flag, add_gps_flags, add_imu_flag, add_location_flags,
                check_filter, filter_params, gps_arg, info, load, location_arg, profile_arg, warn)
 
+CONNECT_TIMEOUT_S = 10  # to reach a Dask scheduler
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("eval", help="accuracy against the file's reference (BROAD's metrics)")
@@ -113,6 +115,7 @@ def run_tasks(files: list, task: tuple, jobs: int, scheduler: str | None) -> lis
         else:
             from concurrent.futures import ProcessPoolExecutor, as_completed
 
+            _warm(task[0])  # forked workers inherit the loaded kernels instead of each loading them again
             with ProcessPoolExecutor(max_workers=min(jobs, len(files))) as pool:
                 futures = {pool.submit(evaluate_file, path, *task): k for k, path in enumerate(files)}
                 try:
@@ -129,13 +132,25 @@ def run_tasks(files: list, task: tuple, jobs: int, scheduler: str | None) -> lis
     return out
 
 
+def _warm(names) -> None:
+    """Load (or compile) each filter's batch kernel here, on a few samples."""
+    from ..batch import run_filter
+    from ..samples import ImuData
+
+    n = 4
+    data = ImuData(t=np.arange(n) * 0.01, gyr=np.zeros((n, 3)), acc=np.tile([0.0, 0.0, -9.8], (n, 1)),
+                   mag=np.tile([20.0, 0.0, 40.0], (n, 1)))
+    for name in names:
+        run_filter(name, data)
+
+
 def _on_dask(files, task, scheduler: str, out: list, bar) -> None:
     try:
         from dask.distributed import Client, as_completed
     except ImportError:
         raise UserError("--scheduler needs Dask: pip install 'ahrs-viz[cluster]'") from None
     try:
-        client = Client(scheduler, timeout=10, set_as_default=False)
+        client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as e:
         raise UserError(f"--scheduler {scheduler}: cannot connect ({e})") from None
     with client:
