@@ -164,6 +164,24 @@ def test_hostile_logs_are_one_line_naming_the_file(tmp_path, content):
     assert len(lines) == 1 and "hostile.bin" in lines[0] and "Traceback" not in r.stderr
 
 
+def test_a_ulog_declaring_absurd_fields_is_refused_in_bounded_memory(tmp_path):
+    import resource
+    import struct
+
+    from flightlog_writers import _ulog_msg
+
+    out = [b"ULog\x01\x12\x35\x01" + struct.pack("<Q", 0), _ulog_msg("B", bytes(40)),
+           _ulog_msg("F", b"sensor_combined:uint64_t timestamp;float[1000000000] gyro_rad;float[3] accelerometer_m_s2;"),
+           _ulog_msg("A", struct.pack("<BH", 0, 0) + b"sensor_combined")]
+    out += [_ulog_msg("D", struct.pack("<HQ", 0, i * 1000) + bytes(24)) for i in range(1000)]
+    p = tmp_path / "absurd.ulg"
+    p.write_bytes(b"".join(out))
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    with pytest.raises(FormatError, match="absurd.ulg: no IMU data"):
+        formats.load(p)
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 200_000  # kB: no 4 GB array
+
+
 def test_a_bag_folder_with_a_broken_metadata_file(tmp_path):
     b = tmp_path / "broken"
     b.mkdir()

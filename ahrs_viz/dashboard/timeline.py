@@ -229,8 +229,9 @@ def error_charts_svg(session, t0: float, t1: float, now: float | None = None) ->
         f'<span style="white-space:nowrap;margin-right:8px"><span style="display:inline-block;width:14px;height:2px;'
         f'vertical-align:3px;background:{plots.MAIN if n == names[0] else plots.hex_color(plots.ghost_color(n, compare))}">'
         f'</span> {html.escape(n)}</span>' for n in names)
+    ref = html.escape(session.data.ref_name or "the reference")  # a flight log's: the FC's own estimate
     return (f'<div style="font-size:11px;font-family:system-ui,sans-serif;color:#333;margin:2px 0">error against '
-            f'the reference, {fmt_time(t0, 1)} to {fmt_time(t1, 1)} (largest in each pixel): {legend}</div>'
+            f'{ref}, {fmt_time(t0, 1)} to {fmt_time(t1, 1)} (largest in each pixel): {legend}</div>'
             f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {_n(W)} {_n(h_total)}" width="100%" '
             f'style="display:block" {FONT} id="timeline-errors">{"".join(parts)}</svg>')
 
@@ -240,7 +241,8 @@ def metrics_html(session, t0: float, t1: float) -> str:
     rows = session.metrics_table(t0, t1)
     if not rows:
         return ('<div style="font-size:12px;color:#666;font-family:system-ui,sans-serif">No reference in this '
-                'file: no errors or metrics (plain CSV needs qw,qx,qy,qz; BROAD has opt_quat).</div>')
+                'file: no errors or metrics (plain CSV needs qw,qx,qy,qz; BROAD has opt_quat; a flight log '
+                'its attitude estimate).</div>')
     compare = session.filters[1:]
     th = 'style="padding:1px 6px;text-align:right;font-weight:600;color:#555"'
     head = (f'<tr><th></th><th colspan="3" {th}>whole file (RMSE °)</th><th colspan="3" {th}>range '

@@ -19,6 +19,7 @@ A ROS orientation is taken as relative to magnetic north (as an IMU's own fusion
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -79,7 +80,7 @@ def read_bag(path: str | Path, imu: int | None = None) -> ImuData:
             bad = 0
             for conn, bag_ns, raw in reader.messages(connections=conns):
                 try:
-                    msg = reader.deserialize(raw, conn.msgtype)
+                    msg: Any = reader.deserialize(raw, conn.msgtype)
                 except Exception:  # a message whose bytes do not decode: counted, skipped
                     bad += 1
                     continue

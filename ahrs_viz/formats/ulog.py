@@ -98,10 +98,11 @@ def read_ulog(path: str | Path, imu: int | None = None) -> ImuData:
         if "accelerometer_timestamp_relative" in d:
             acc[np.asarray(d["accelerometer_timestamp_relative"]) == RELATIVE_INVALID] = np.nan
         old_mag = _vec(d, "magnetometer_ga")
-        old_mag_t = t
         imu_used = "sensor_combined"
     else:
         gyros, accels = instances("sensor_gyro"), instances("sensor_accel")
+        if imu is None and not (set(gyros) & set(accels)):
+            raise FormatError(f"{path}: no IMU data in the log (topics sensor_combined, sensor_gyro and sensor_accel)")
         if imu is None:
             imu = _selected(topics, gyros)
         if imu not in gyros or imu not in accels:
