@@ -190,16 +190,21 @@ def test_a_bag_folder_with_a_broken_metadata_file(tmp_path):
         formats.load(b)
 
 
-def test_replay_ghost_is_named_after_the_flight_controller(logs):
+@pytest.mark.parametrize("name, ghost", [("flight.ulg", "PX4 EKF2"), ("flight.bin", "ArduPilot EKF"),
+                                         ("bag", "/imu/data orientation")])
+def test_replay_ghost_is_named_after_the_flight_controller(logs, name, ghost):
     from ahrs_viz.dashboard.plots import TRUTH, ghost_color
+    from ahrs_viz.dashboard.timeline import error_charts_svg
     from ahrs_viz.dashboard.view import view_model
     from ahrs_viz.replay import session_from_data
 
-    session = session_from_data(formats.load(logs / "flight.ulg"), ["default"])
+    session = session_from_data(formats.load(logs / name), ["default"])
     vm = view_model(session.snapshot(len(session) // 2))
-    assert "PX4 EKF2" in vm.ghosts and "truth" not in vm.ghosts
+    assert ghost in vm.ghosts and "truth" not in vm.ghosts
+    assert ghost in vm.errors or session.filters[0] in vm.errors  # the error now, against it
     assert session.has_reference and np.isfinite(session.tracks[session.main].errors["total"]).any()  # charted
-    assert ghost_color("PX4 EKF2", []) == TRUTH
+    assert f"error against {ghost}" in error_charts_svg(session, 0.0, session.duration)
+    assert ghost_color(ghost, []) == TRUTH
 
 
 def test_files_tab_lists_flight_logs(logs, tmp_path):
@@ -219,6 +224,16 @@ def test_cli_eval_and_process_take_a_log(logs, tmp_path):
     r = run_cli("process", logs / "bag", "--output", out)
     assert r.returncode == 0, r.stderr
     assert len(out.read_text().splitlines()) == 1 + 1600
+
+
+def test_export_a_log_range_to_csv_keeps_its_reference(logs, tmp_path):
+    out = tmp_path / "cut.csv"
+    r = run_cli("export", logs / "flight.ulg", "--from", "2", "--to", "10", "--output", out)
+    assert r.returncode == 0, r.stderr
+    cut, whole = formats.load(out), formats.load(logs / "flight.ulg")
+    i0 = int(np.searchsorted(whole.t - whole.t[0], 2.0 - 1e-9))
+    assert len(cut) == 801 and cut.ref_q is not None
+    np.testing.assert_allclose(cut.ref_q, whole.ref_q[i0:i0 + 801], atol=1e-6)
 
 
 def test_real_px4_log_evaluates_against_ekf2():

@@ -115,8 +115,14 @@ def run_tasks(files: list, task: tuple, jobs: int, scheduler: str | None) -> lis
         else:
             from concurrent.futures import ProcessPoolExecutor, as_completed
 
-            _warm(task[0])  # forked workers inherit the loaded kernels instead of each loading them again
-            with ProcessPoolExecutor(max_workers=min(jobs, len(files))) as pool:
+            import multiprocessing as mp
+
+            # Forked workers inherit the kernels loaded here instead of each loading them again (where
+            # the platform forks; elsewhere each worker loads them from the on-disk cache).
+            ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+            if ctx is not None:
+                _warm(task[0])
+            with ProcessPoolExecutor(max_workers=min(jobs, len(files)), mp_context=ctx) as pool:
                 futures = {pool.submit(evaluate_file, path, *task): k for k, path in enumerate(files)}
                 try:
                     for done, f in enumerate(as_completed(futures), start=1):
