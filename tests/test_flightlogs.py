@@ -182,6 +182,62 @@ def test_a_ulog_declaring_absurd_fields_is_refused_in_bounded_memory(tmp_path):
     assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 200_000  # kB: no 4 GB array
 
 
+def test_a_ulog_cut_inside_a_damaged_definitions_section_does_not_hang(tmp_path):
+    """pyulog steps back by a corrupt header's size even when the read came up short (the file ends):
+    where that lands on a message boundary before the header, it reads to the header again, for ever
+    (what a fuzzed log did), without the read budget."""
+    import struct
+
+    from flightlog_writers import _ulog_msg
+
+    out = [b"ULog\x01\x12\x35\x01" + struct.pack("<Q", 0), _ulog_msg("B", bytes(40))]
+    # an info message of 19989 bytes, then a zeroed-type header promising 20000 bytes with 10 left:
+    # pyulog seeks back 2 + 20000 from the end, to the info message's start, and reads on to the header
+    key = b"char[19969] note"
+    out.append(_ulog_msg("I", bytes([len(key)]) + key + bytes(19969)))
+    assert len(out[-1]) == 19989
+    out.append(struct.pack("<HB", 20000, 0) + bytes(10))
+    p = tmp_path / "loop.ulg"
+    p.write_bytes(b"".join(out))
+    with pytest.raises(FormatError, match="loop.ulg: damaged beyond recovery"):
+        formats.load(p)
+
+
+def test_mutated_logs_are_read_or_refused_never_crash(logs, tmp_path):
+    """Cuts, flipped bytes, spliced garbage and zeroed blocks (seeded): each file reads, or is one
+    FormatError/UserError, quickly (benchmark-sized runs of the same found pyulog's loop above)."""
+    import random
+    import warnings
+
+    rng = random.Random(19)
+    sources = {"ulg": (logs / "flight.ulg").read_bytes(), "bin": (logs / "flight.bin").read_bytes(),
+               "mcap": next(logs.joinpath("mcapbag").glob("*.mcap")).read_bytes()}
+    for k in range(36):
+        ext = list(sources)[k % 3]
+        raw = bytearray(sources[ext])
+        op = k // 3 % 4
+        i = rng.randrange(len(raw))
+        if op == 0:
+            raw = raw[:i]
+        elif op == 1:
+            for _ in range(rng.randrange(1, 50)):
+                raw[rng.randrange(len(raw))] = rng.randrange(256)
+        elif op == 2:
+            raw = raw[:i] + bytes(rng.randrange(256) for _ in range(rng.randrange(1, 2000))) + raw[i:]
+        else:
+            raw[i:i + 5000] = bytes(len(raw[i:i + 5000]))
+        p = tmp_path / f"m{k}.{ext}"
+        p.write_bytes(bytes(raw))
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)  # no numpy overflow escapes either
+            try:
+                data = formats.load(p)
+            except UserError as e:
+                assert str(e).startswith(str(p)) and "\n" not in str(e)
+            else:
+                assert len(data) > 0 and np.all(np.isfinite(data.t))
+
+
 def test_a_bag_folder_with_a_broken_metadata_file(tmp_path):
     b = tmp_path / "broken"
     b.mkdir()

@@ -115,7 +115,7 @@ def read_bag(path: str | Path, imu: int | None = None) -> ImuData:
     ref = None
     good = np.all(np.isfinite(q), axis=1)
     if good.any():
-        with np.errstate(invalid="ignore", divide="ignore"):
+        with np.errstate(all="ignore"):
             q = q / np.linalg.norm(q, axis=1, keepdims=True)
             ref = q if ned else rot.remap_attitude(rot.earth_frame_to_ned(q, "ENU"), M)
     mag = None

@@ -68,7 +68,7 @@ def interpolate_quat(t_src, q_src, t, max_gap: float = 0.5):
     ok = gap <= max_gap
     a, b = q_src[i0], q_src[i1]
     b = np.where(np.sum(a * b, axis=1, keepdims=True) < 0, -b, b)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(all="ignore"):
         w = ((t[inside] - t_src[i0]) / np.where(gap > 0, gap, 1.0))[:, None]
         q = rot.quat_normalize((1 - w) * a + w * b)
     q[~ok] = np.nan

@@ -20,7 +20,9 @@ set and the log has a fix, else ``EKF2_MAG_DECL``; the reference is turned by it
 frame the filters work in (``meta["reference_declination_deg"]`` says which was used).
 
 A damaged log is read as far as pyulog can (it resynchronises after corrupt bytes, stops at a
-cut-off end), with a warning; one it cannot read at all is one line naming the file.
+cut-off end), with a warning; one it cannot read at all is one line naming the file. pyulog reads
+through :class:`BoundedReader`, which stops a parse that keeps re-reading the file (a damaged
+definitions section can make pyulog loop).
 """
 
 from __future__ import annotations
@@ -72,8 +74,10 @@ def read_ulog(path: str | Path, imu: int | None = None) -> ImuData:
         raise UserError(f"{path}: reading PX4 ULog needs pyulog: pip install pyulog") from None
     chatter = io.StringIO()
     try:
-        with contextlib.redirect_stdout(chatter):  # pyulog prints its warnings; they become one of ours
-            log = ULog(str(path), list(TOPICS), disable_str_exceptions=True)
+        with contextlib.redirect_stdout(chatter), BoundedReader(path) as f:  # pyulog prints its warnings
+            log = ULog(f, list(TOPICS), disable_str_exceptions=True)
+    except ReadBudgetExceeded:
+        raise FormatError(f"{path}: damaged beyond recovery (pyulog kept re-reading it); not read") from None
     except Exception as e:  # pyulog raises what it meets (ULogException, struct.error, IndexError ...)
         raise FormatError(f"{path}: not a readable PX4 ULog ({e or type(e).__name__})") from None
     warnings = []
@@ -153,7 +157,7 @@ def read_ulog(path: str | Path, imu: int | None = None) -> ImuData:
         q = np.column_stack([np.asarray(d[f"q[{k}]"], dtype=float) for k in range(4)]) if "q[0]" in d else None
         if q is not None:
             tq, q, _ = streams.ordered(_time_s(d), q)
-            with np.errstate(invalid="ignore", divide="ignore"):
+            with np.errstate(all="ignore"):
                 q = q / np.linalg.norm(q, axis=1, keepdims=True)
             good = np.all(np.isfinite(q), axis=1)
             ref = streams.interpolate_quat(tq[good], q[good], t)
@@ -168,6 +172,42 @@ def read_ulog(path: str | Path, imu: int | None = None) -> ImuData:
     data.meta["sample_rate"] = data.sample_rate
     return data
 
+
+
+class ReadBudgetExceeded(Exception):
+    """More bytes read than any real log needs: the parser is going round in circles."""
+
+
+class BoundedReader:
+    """The file, for pyulog, with a budget of bytes read: pyulog's recovery from a damaged
+    definitions section can seek back further than it read (at a cut-off end) and loop for ever;
+    a normal log is read about once, so 64 times the file's size (+1 MiB) ends only such a loop."""
+
+    def __init__(self, path: Path) -> None:
+        self._f = open(path, "rb")
+        self._left = 64 * path.stat().st_size + (1 << 20)
+
+    def read(self, n: int = -1) -> bytes:
+        data = self._f.read(n)
+        self._left -= max(1, len(data))
+        if self._left < 0:
+            raise ReadBudgetExceeded()
+        return data
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        return self._f.seek(offset, whence)
+
+    def tell(self) -> int:
+        return self._f.tell()
+
+    def close(self) -> None:
+        self._f.close()
+
+    def __enter__(self) -> "BoundedReader":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._f.close()
 
 
 def _selected(topics, gyros) -> int:
