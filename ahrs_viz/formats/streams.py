@@ -21,6 +21,7 @@ from .. import rotation as rot
 from ..errors import FormatError
 from ..samples import ImuData
 
+MIN_RATE_HZ = 20.0  # below it the log's IMU cannot follow an attitude: said
 MAX_ROWS = 20_000_000  # IMU rows kept from one log (about a day at 250 Hz): bounds memory whatever it declares
 
 
@@ -113,6 +114,11 @@ def assemble(path, kind: str, t, gyr, acc, *, mag=None, ref=None, speed=None, re
                         "compare with")
     if speed is not None and not np.any(np.isfinite(speed)):
         speed = None
+    dt = np.diff(t)
+    rate = 1.0 / float(np.median(dt[dt > 0])) if np.any(dt > 0) else 0.0
+    if 0 < rate < MIN_RATE_HZ:
+        warnings.append(f"{path}: the IMU is logged at {rate:.1f} Hz only: too slow to follow an attitude "
+                        "(a flight controller logs single sensors slowly unless told otherwise)")
     m = {"format": kind, "path": str(path), "warnings": warnings, "bad_lines": 0}
     m.update(meta or {})
     return ImuData(t=t, gyr=gyr, acc=acc, mag=mag, ref_q=ref, speed=speed, ref_name=ref_name, meta=m)

@@ -2,7 +2,7 @@
 
 Topics read (PX4 uORB messages; body FRD, earth NED, as ahrs-viz's own conventions):
 
-- IMU: ``sensor_combined`` (``gyro_rad`` rad/s, ``accelerometer_m_s2`` m/s², the IMU the FC
+- IMU: ``sensor_combined`` (``gyro_rad`` rad/s, ``gyro_rad_s`` in old logs, ``accelerometer_m_s2`` m/s², the IMU the FC
   selected), or with ``imu=N`` the per-sensor topics ``sensor_gyro`` / ``sensor_accel`` instance N
   (``x, y, z``; also used when a log has no ``sensor_combined``, then the instance
   ``sensor_selection`` names);
@@ -96,7 +96,7 @@ def read_ulog(path: str | Path, imu: int | None = None) -> ImuData:
     if imu is None and ("sensor_combined", 0) in topics:
         d = topics[("sensor_combined", 0)]
         t = np.asarray(d["timestamp"], dtype=float) * 1e-6
-        gyr, acc = _vec(d, "gyro_rad"), _vec(d, "accelerometer_m_s2")
+        gyr, acc = _vec(d, "gyro_rad") if "gyro_rad[0]" in d else _vec(d, "gyro_rad_s"), _vec(d, "accelerometer_m_s2")
         if gyr is None or acc is None:
             raise FormatError(f"{path}: sensor_combined lacks gyro_rad or accelerometer_m_s2")
         if "accelerometer_timestamp_relative" in d:
