@@ -380,7 +380,7 @@ def session_from_data(data: ImuData, filters=("default",), progress: Progress | 
 
 def open_replay(path, filters=("default",), progress: Progress | None = None, *, config=None,
                 params: dict | None = None, imu: int | None = None) -> ReplaySession:
-    """Decode ``path`` (recording, plain CSV, BROAD HDF5), run ``filters`` over it in batch (the first
+    """Decode ``path`` (any format of :mod:`ahrs_viz.formats`), run ``filters`` over it in batch (the first
     is the main one, the others are compared) and index it for seeking.
 
     ``progress(fraction, what)`` is called while it works; ``config`` is a device profile for a
