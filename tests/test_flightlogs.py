@@ -261,6 +261,10 @@ def test_replay_ghost_is_named_after_the_flight_controller(logs, name, ghost):
     assert session.has_reference and np.isfinite(session.tracks[session.main].errors["total"]).any()  # charted
     assert f"error against {ghost}" in error_charts_svg(session, 0.0, session.duration)
     assert ghost_color(ghost, []) == TRUTH
+    from ahrs_viz.replay import Player
+
+    rows = dict(view_model(Player(session, playing=False).latest()).status_rows)
+    assert rows["reference"].startswith(ghost)  # the status panel says what the reference is
 
 
 def test_files_tab_lists_flight_logs(logs, tmp_path):

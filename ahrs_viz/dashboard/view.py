@@ -203,6 +203,8 @@ def status_rows(s: Snapshot) -> list[tuple[str, str]]:
         if src.get("gps_fixes") is not None:
             gps += f", {src['gps_fixes']} fixes, {src.get('gps_bad_lines', 0)} bad"
         rows.append(("GPS", gps))
+    if src.get("reference"):
+        rows.append(("reference", str(src["reference"])))
     speed = getattr(s, "speed", None)
     if speed is not None and math.isfinite(speed):
         rows.append(("speed", f"{speed:.1f} m/s (centripetal correction)"))

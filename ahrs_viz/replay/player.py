@@ -223,6 +223,12 @@ class Player:
             out["course_deg"] = float(course[i])
         if meta.get("gps"):
             out["gps_state"] = f"{Path(meta['gps']['path']).name} ({meta['gps']['aligned']})"
+        if s.data.ref_name and s.has_reference:  # a flight log's: the FC's estimate (and the declination it took)
+            ref = s.data.ref_name
+            if meta.get("reference_declination_deg") is not None:
+                ref += (f", turned by its declination {meta['reference_declination_deg']:+.2f}° "
+                        f"({meta.get('reference_declination_from', '')})")
+            out["reference"] = ref
         return out
 
     def latest(self) -> Snapshot:
