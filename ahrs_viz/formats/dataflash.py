@@ -89,19 +89,17 @@ def _columns_text(reader, warnings, path) -> dict:
         if m is None:
             break
         name = m.get_type()
-        cols = got.setdefault(name, {})
-        for c in m.get_fieldnames():
-            cols.setdefault(c, []).append(getattr(m, c, None))
+        cols = got.get(name)
+        if cols is None:  # the columns of the type's first message; later ones fill the same (NaN if absent)
+            cols = got[name] = {c: [] for c in m.get_fieldnames()}
+        for c, values in cols.items():
+            values.append(getattr(m, c, None))
         n_imu += name.startswith("IMU")
         if n_imu > streams.MAX_ROWS:
             warnings.append(f"{path}: more than {streams.MAX_ROWS} IMU samples; the first are read")
             break
-    out = {}
-    for name, cols in got.items():
-        n = min(len(v) for v in cols.values())
-        out[name] = {c: (np.array(v[:n], dtype=object) if c == "Name" else np.array(v[:n], dtype=float))
-                     for c, v in cols.items()}
-    return out
+    return {name: {c: (np.array(v, dtype=object) if c == "Name" else np.array(v, dtype=float)) for c, v in cols.items()}
+            for name, cols in got.items()}
 
 
 def read_dataflash(path: str | Path, imu: int | None = None) -> ImuData:
