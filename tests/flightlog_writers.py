@@ -84,6 +84,31 @@ def write_ulog(path, data, *, params=None, truth_declination_deg=0.0, gps=None, 
         f.write(b"".join(out))
 
 
+def write_ulog_per_sensor(path, data, *, selected=1, instances=2):
+    """``data`` as a ULog with no ``sensor_combined``: ``sensor_gyro``/``sensor_accel`` instances
+    0..instances-1 (instance k's gyro offset by k × 0.01 rad/s, to tell them apart), device ids
+    100 + k, and ``sensor_selection`` naming instance ``selected``."""
+    fmts = {"sensor_gyro": "uint64_t timestamp;uint64_t timestamp_sample;uint32_t device_id;float x;float y;float z;",
+            "sensor_accel": "uint64_t timestamp;uint64_t timestamp_sample;uint32_t device_id;float x;float y;float z;",
+            "sensor_selection": "uint64_t timestamp;uint32_t accel_device_id;uint32_t gyro_device_id;"}
+    t_us = np.round(np.asarray(data.t) * 1e6).astype(np.int64) + 1_000_000
+    out = [b"ULog\x01\x12\x35" + bytes([1]) + struct.pack("<Q", int(t_us[0])), _ulog_msg("B", bytes(40))]
+    out += [_ulog_msg("F", f"{n}:{f}".encode()) for n, f in fmts.items()]
+    subs = [("sensor_selection", 0)] + [(n, k) for k in range(instances) for n in ("sensor_gyro", "sensor_accel")]
+    for msg_id, (name, k) in enumerate(subs):
+        out.append(_ulog_msg("A", struct.pack("<BH", k, msg_id) + name.encode()))
+    ids = {s: i for i, s in enumerate(subs)}
+    out.append(_ulog_msg("D", struct.pack("<HQII", 0, int(t_us[0]), 100 + selected, 100 + selected)))
+    for i, ts in enumerate(t_us):
+        for k in range(instances):
+            g = data.gyr[i] + 0.01 * k
+            out.append(_ulog_msg("D", struct.pack("<HQQI3f", ids[("sensor_gyro", k)], int(ts), int(ts), 100 + k, *g)))
+            out.append(_ulog_msg("D", struct.pack("<HQQI3f", ids[("sensor_accel", k)], int(ts), int(ts), 100 + k,
+                                                  *data.acc[i])))
+    with open(path, "wb") as f:
+        f.write(b"".join(out))
+
+
 # --------------------------------------------------------------------------- ArduPilot DataFlash
 
 DF_FORMATS = {  # ArduPilot's own formats for these messages (LogStructure.h)
@@ -97,7 +122,7 @@ DF_STRUCT = {"Q": "Q", "B": "B", "f": "f", "h": "h", "c": "h", "C": "H", "I": "I
              "N": "16s"}
 
 
-def _df_records(data, params, truth_declination_deg, gps):
+def _df_records(data, params, truth_declination_deg, gps, imus=1):
     """(name, values as logged: scaled integers where the format says) in time order."""
     t_us = np.round(np.asarray(data.t) * 1e6).astype(np.int64) + 1_000_000
     half = -math.radians(truth_declination_deg) / 2
@@ -106,7 +131,8 @@ def _df_records(data, params, truth_declination_deg, gps):
     recs = [("PARM", (int(t_us[0]), k, float(v))) for k, v in (params or {}).items()]
     for i, ts in enumerate(t_us):
         ts = int(ts)
-        recs.append(("IMU", (ts, 0, *map(float, data.gyr[i]), *map(float, data.acc[i]))))
+        for k in range(imus):  # instance k's gyro offset by k × 0.01 rad/s, to tell them apart
+            recs.append(("IMU", (ts, k, *map(float, data.gyr[i] + 0.01 * k), *map(float, data.acc[i]))))
         recs.append(("MAG", (ts, 0, *(int(round(x * 10.0)) for x in data.mag[i]))))  # µT -> milligauss
         if i % 2 == 0:
             r, p, y = euler[i]
@@ -119,7 +145,7 @@ def _df_records(data, params, truth_declination_deg, gps):
     return recs
 
 
-def write_dataflash_bin(path, data, *, params=None, truth_declination_deg=0.0, gps=None):
+def write_dataflash_bin(path, data, *, params=None, truth_declination_deg=0.0, gps=None, imus=1):
     fmt_struct = "<BB4s16s64s"
     out = [b"\xa3\x95\x80" + struct.pack(fmt_struct, 128, 89, b"FMT", b"BBnNZ", b"Type,Length,Name,Format,Columns")]
     packers = {}
@@ -128,7 +154,7 @@ def write_dataflash_bin(path, data, *, params=None, truth_declination_deg=0.0, g
         packers[name] = (typ, st)
         out.append(b"\xa3\x95\x80" + struct.pack(fmt_struct, typ, st.size + 3, name.encode(), fmt.encode(),
                                                  cols.encode()))
-    for name, values in _df_records(data, params, truth_declination_deg, gps):
+    for name, values in _df_records(data, params, truth_declination_deg, gps, imus):
         typ, st = packers[name]
         values = tuple(v.encode() if isinstance(v, str) else v for v in values)
         out.append(bytes([0xA3, 0x95, typ]) + st.pack(*values))

@@ -19,7 +19,7 @@ from ahrs_viz.sim.simulator import simulate
 
 from cli_proc import run_cli
 from conftest import SHARED
-from flightlog_writers import write_bag, write_dataflash_bin, write_dataflash_text, write_ulog
+from flightlog_writers import write_bag, write_dataflash_bin, write_dataflash_text, write_ulog, write_ulog_per_sensor
 
 PX4_LOG = SHARED / "data" / "flightlogs" / "sample_px4_events.ulg"
 GPS = (47.4, 8.5, 500.0)  # Zurich
@@ -139,6 +139,26 @@ def test_six_axis_and_no_reference_are_said(tmp_path, flight):
     write_bag(b, flight, orientation=False, magnetometer=False)
     data = formats.load(b)
     assert data.mag is None and data.ref_q is None and len(data.meta["warnings"]) == 2
+
+
+def test_ulog_per_sensor_topics_take_the_selected_imu_or_the_one_asked(tmp_path, flight):
+    p = tmp_path / "two-imus.ulg"
+    write_ulog_per_sensor(p, flight, selected=1)
+    data = formats.load(p)  # no sensor_combined: the instance sensor_selection names
+    assert data.meta["imu"] == "sensor_gyro/sensor_accel instance 1" and data.meta["imu_instances"] == [0, 1]
+    np.testing.assert_allclose(data.gyr, flight.gyr + 0.01, atol=1e-5)
+    np.testing.assert_allclose(data.acc, flight.acc, atol=1e-4)
+    np.testing.assert_allclose(formats.load(p, imu=0).gyr, flight.gyr, atol=1e-5)
+    with pytest.raises(UserError, match=r"no IMU instance 2 .*: 0, 1\)"):
+        formats.load(p, imu=2)
+
+
+def test_dataflash_imu_instances(tmp_path, flight):
+    p = tmp_path / "two-imus.bin"
+    write_dataflash_bin(p, flight, imus=2)
+    assert formats.load(p).meta["imu_instances"] == [0, 1]
+    np.testing.assert_allclose(formats.load(p).gyr, flight.gyr, atol=1e-5)  # instance 0 by default
+    np.testing.assert_allclose(formats.load(p, imu=1).gyr, flight.gyr + 0.01, atol=1e-5)
 
 
 def test_imu_option_picks_or_names_the_instances(logs, tmp_path):
