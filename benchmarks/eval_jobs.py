@@ -5,8 +5,9 @@
 Writes FILES simulated flights (airshow, 100 Hz, SECONDS each) as plain CSV in a temporary folder,
 then times the real CLI (a fresh process each, as a user runs it) over all of them with one job
 and with JOBS, twice each, keeping the faster. Prints the wall times, the speed-up, the ideal
-(min(JOBS, cores, files)) and the load average beside them: on a shared machine the other
-processes take their share of the cores, so the figure is this machine's at this moment.
+(min(JOBS, cores, files)), the load average and the machine's idle CPU share during each run
+beside them: on a shared machine the other processes take their share of the cores, so the
+figure is this machine's at this moment.
 """
 
 from __future__ import annotations
@@ -29,10 +30,26 @@ def machine() -> str:
             f"load average {load:.2f}; Python {platform.python_version()}")
 
 
+def cpu_times() -> tuple[float, float]:
+    """(idle, total) jiffies of the whole machine (Linux /proc/stat; zeros elsewhere)."""
+    try:
+        with open("/proc/stat") as f:
+            v = [float(x) for x in f.readline().split()[1:]]
+        return v[3] + v[4], sum(v)
+    except (OSError, ValueError, IndexError):
+        return 0.0, 0.0
+
+
+IDLE: list[float] = []  # the machine's idle share during each timed run
+
+
 def timed(cmd: list[str]) -> float:
+    i0, a0 = cpu_times()
     t0 = time.perf_counter()
-    r = subprocess.run(cmd, capture_output=True, text=True)
+    r = subprocess.run(cmd, capture_output=True, text=True, check=False)
     dt = time.perf_counter() - t0
+    i1, a1 = cpu_times()
+    IDLE.append((i1 - i0) / (a1 - a0) if a1 > a0 else float("nan"))
     if r.returncode != 0:
         sys.exit(f"failed: {' '.join(cmd)}\n{r.stderr}")
     return dt
@@ -65,6 +82,8 @@ def main() -> int:
     print(f"eval of {args.files} files x {args.seconds:.0f} s at 100 Hz, filters {args.filters}:")
     print(f"  --jobs 1: {one:6.2f} s")
     print(f"  --jobs {args.jobs}: {many:6.2f} s   speed-up {one / many:.2f}x (ideal {ideal}x)")
+    print(f"  the machine's idle CPU share during the runs: {', '.join(f'{x:.0%}' for x in IDLE[1:])} "
+          "(near 0 %: other processes hold the cores, no speed-up is possible)")
     print(machine())
     return 0
 
