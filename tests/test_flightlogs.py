@@ -126,6 +126,15 @@ def test_px4_declination_from_the_world_magnetic_model_at_the_gps_fix(tmp_path, 
     assert np.nanmax(angle_deg(data.ref_q, flight.ref_q)) < 0.05
 
 
+def test_absurd_parameters_do_not_stop_a_log(tmp_path, flight):
+    p = tmp_path / "params.ulg"
+    write_ulog(p, flight, params={"EKF2_DECL_TYPE": float("nan"), "EKF2_MAG_DECL": float("inf"),
+                                  "SYS_MC_EST_GROUP": float("nan")})
+    data = formats.load(p)
+    assert data.ref_name == "PX4 EKF2" and data.meta["reference_declination_deg"] == 0.0
+    assert "none known" in data.meta["reference_declination_from"]
+
+
 def test_six_axis_and_no_reference_are_said(tmp_path, flight):
     p = tmp_path / "bare.ulg"
     write_ulog(p, flight, attitude=False, magnetometer=False)

@@ -71,7 +71,11 @@ def load(path: str | Path, config=None, calibrated: bool = True, imu: int | None
             from . import dataflash, rosbag, ulog
 
             reader = {"ulog": ulog.read_ulog, "dataflash": dataflash.read_dataflash, "rosbag": rosbag.read_bag}[kind]
-            data = reader(path, imu=imu)
+            try:
+                data = reader(path, imu=imu)
+            except (ValueError, TypeError, IndexError, KeyError, OverflowError, MemoryError) as e:
+                # what a log's content still throws past its reader's checks: the file's fault, one line
+                raise FormatError(f"{path}: cannot read it as {kind} ({type(e).__name__}: {e})") from None
         else:
             data = broad.read_broad(path) if kind == "broad" else plain_csv.read_csv(path)
     except (EOFError, zlib.error, OSError, UnicodeDecodeError) as e:

@@ -204,6 +204,6 @@ def _declination(params: dict, fix) -> tuple[float, str]:
         d = streams.wmm_declination([fix[0]], [fix[1]], [fix[2]])
         if d is not None:
             return float(d), f"World Magnetic Model at the first GPS fix ({fix[0]:.5f}, {fix[1]:.5f})"
-    if "COMPASS_DEC" in params and math.isfinite(params["COMPASS_DEC"]):
+    if "COMPASS_DEC" in params and math.isfinite(params["COMPASS_DEC"]) and abs(params["COMPASS_DEC"]) <= math.pi:
         return math.degrees(params["COMPASS_DEC"]), "parameter COMPASS_DEC"
     return 0.0, "none known (taken as 0)"

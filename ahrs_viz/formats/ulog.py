@@ -30,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import datetime as _dt
 import io
+import math
 from pathlib import Path
 
 import numpy as np
@@ -116,8 +117,11 @@ def read_ulog(path: str | Path, imu: int | None = None) -> ImuData:
                             ("; without --imu sensor_combined is read" if ("sensor_combined", 0) in topics else "")
                             + ")")
         g, a = topics[("sensor_gyro", imu)], topics[("sensor_accel", imu)]
-        t, gyr, _ = streams.ordered(_time_s(g), _vec(g, "xyz"))
-        ta, acc_src, _ = streams.ordered(_time_s(a), _vec(a, "xyz"))
+        gv, av = _vec(g, "xyz"), _vec(a, "xyz")
+        if gv is None or av is None:
+            raise FormatError(f"{path}: sensor_gyro or sensor_accel instance {imu} lacks its x, y, z fields")
+        t, gyr, _ = streams.ordered(_time_s(g), gv)
+        ta, acc_src, _ = streams.ordered(_time_s(a), av)
         acc = streams.hold(ta, acc_src, t, max_age=0.1)
         old_mag = None
         imu_used = f"sensor_gyro/sensor_accel instance {imu}"
@@ -163,7 +167,7 @@ def read_ulog(path: str | Path, imu: int | None = None) -> ImuData:
             ref = streams.interpolate_quat(tq[good], q[good], t)
             decl, decl_from = _declination(params, fix)
             ref = streams.true_to_magnetic(ref, decl)
-            ref_name = "PX4 attitude_estimator_q" if int(params.get("SYS_MC_EST_GROUP", 2)) == 3 else "PX4 EKF2"
+            ref_name = "PX4 attitude_estimator_q" if _int_param(params, "SYS_MC_EST_GROUP", 2) == 3 else "PX4 EKF2"
     meta = {"imu": imu_used, "magnetometer": mag_used, "sample_rate": None,
             "reference_declination_deg": decl, "reference_declination_from": decl_from,
             "imu_instances": instances("sensor_gyro")}
@@ -210,6 +214,14 @@ class BoundedReader:
         self._f.close()
 
 
+def _int_param(params: dict, name: str, default: int) -> int:
+    """An integer parameter, or ``default`` where it is absent or not a number (a damaged log)."""
+    try:
+        return int(params.get(name, default))
+    except (TypeError, ValueError, OverflowError):
+        return default
+
+
 def _selected(topics, gyros) -> int:
     """The gyro instance the FC selected (``sensor_selection.gyro_device_id``), else the first."""
     sel = topics.get(("sensor_selection", 0))
@@ -253,11 +265,12 @@ def _gps(d: dict, t):
 
 def _declination(params: dict, fix) -> tuple[float, str]:
     """The declination (degrees east) PX4's estimate used, and where that figure comes from."""
-    kind = params.get("EKF2_DECL_TYPE")
-    if (kind is None or int(kind) & 1) and fix is not None:
+    kind = _int_param(params, "EKF2_DECL_TYPE", 1)  # (PX4's default, 7, has bit 0 set)
+    if kind & 1 and fix is not None:
         d = streams.wmm_declination([fix[0]], [fix[1]], [fix[2]], fix[3])
         if d is not None:
             return float(d), f"World Magnetic Model at the first GPS fix ({fix[0]:.5f}, {fix[1]:.5f})"
-    if "EKF2_MAG_DECL" in params:
-        return float(params["EKF2_MAG_DECL"]), "parameter EKF2_MAG_DECL"
+    decl = params.get("EKF2_MAG_DECL")
+    if isinstance(decl, (int, float)) and math.isfinite(decl) and abs(decl) <= 180:
+        return float(decl), "parameter EKF2_MAG_DECL"
     return 0.0, "none known (taken as 0)"
