@@ -65,6 +65,8 @@ def _columns_bin(reader, name: str) -> dict | None:
         return None
     fmt = reader.formats[tid]
     spec = re.findall(r"(\d*)([a-zA-Z])", fmt.msg_struct)
+    if any(c != "s" and c not in NUMPY for _, c in spec):
+        return None  # a field type this bulk path does not know: the message type is left out
     dtype = np.dtype([(f"f{k}", f"S{n or 1}" if c == "s" else NUMPY[c]) for k, (n, c) in enumerate(spec)])
     size = fmt.len - 3
     if dtype.itemsize != size or len(fmt.columns) != len(spec):
