@@ -46,8 +46,9 @@ class ImuData:
     reference is NaN where markers were occluded). ``movement`` is BROAD's mask of the samples over
     which errors are computed. ``speed`` is the forward speed (m/s along body x: a GPS ground speed
     or an airspeed) for the centripetal correction, NaN where unknown; ``speed_dot`` its rate of change
-    (the along-track acceleration a GPS track gives), taken off the accelerometer's x. ``meta`` carries what the
-    reader knows of the source (format, path, sample rate, warnings, bad-line counts).
+    (the along-track acceleration a GPS track gives), taken off the accelerometer's x. ``ref_name``
+    names the reference where it is not the truth (a flight controller's own estimate: "PX4 EKF2").
+    ``meta`` carries what the reader knows of the source (format, path, sample rate, warnings, bad-line counts).
     """
 
     t: np.ndarray
@@ -61,6 +62,7 @@ class ImuData:
     speed: np.ndarray | None = None  # (N,) m/s along body x; NaN where unknown
     gap: np.ndarray | None = None  # (N,) bool: a gap in the device's data before the sample
     speed_dot: np.ndarray | None = None  # (N,) m/s²: its rate of change (a GPS track's v̇), NaN where unknown
+    ref_name: str | None = None  # what the reference is, as the dashboard names its ghost (None: "truth")
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -120,7 +122,7 @@ class ImuData:
         kw = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            kw[f.name] = v if f.name == "meta" or v is None else v[start:stop]
+            kw[f.name] = v if f.name in ("meta", "ref_name") or v is None else v[start:stop]
         return ImuData(**kw)
 
     @classmethod
