@@ -300,3 +300,79 @@ def test_the_save_calibration_button_writes_only_device_profiles_inside_the_allo
     for why in ("outside the folders", "not a device profile", "a hidden file", "not a file name", ".yaml file"):
         assert why in logged, why
     assert "refused from browser client" in logged  # (the 5000 characters, by the controls' guard)
+
+
+# --------------------------------------------------------------------------- who may connect: Host and Origin
+
+def raw_request(port: int, head: bytes) -> bytes:
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+        s.sendall(head)
+        data = b""
+        while b"\r\n\r\n" not in data:
+            chunk = s.recv(65536)
+            if not chunk:
+                break
+            data += chunk
+        return data
+
+
+def upgrade(port: int, host: bytes, origin: bytes | None) -> bytes:
+    import viser
+
+    return raw_request(port, b"GET / HTTP/1.1\r\nHost: " + host + b"\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                       b"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
+                       b"Sec-WebSocket-Protocol: viser-v" + viser.__version__.encode() + b"\r\n"
+                       + (b"" if origin is None else b"Origin: " + origin + b"\r\n") + b"\r\n")
+
+
+def status(reply: bytes) -> int:
+    return int(reply.split(b" ", 2)[1])
+
+
+@pytest.mark.parametrize("host", [b"evil.example", b"evil.example:8080", b"127.0.0.1.evil.example", b"localhost.evil",
+                                  b"10.0.0.1", b"", b"x" * 400])
+def test_a_request_for_another_host_name_gets_no_page(dash, host):
+    reply = raw_request(dash.port, b"GET / HTTP/1.1\r\nHost: " + host + b"\r\nConnection: close\r\n\r\n")
+    assert status(reply) == 403 and b"<html" not in reply.lower()
+    assert status(upgrade(dash.port, host, None)) == 403
+
+
+@pytest.mark.parametrize("host", [b"127.0.0.1", b"localhost", b"LOCALHOST.", b"[::1]"])
+def test_the_page_is_served_for_the_names_of_this_machine(dash, host):
+    host += b":%d" % dash.port
+    reply = raw_request(dash.port, b"GET / HTTP/1.1\r\nHost: " + host + b"\r\nConnection: close\r\n\r\n")
+    assert status(reply) == 200
+    assert status(upgrade(dash.port, host, b"http://" + host)) == 101
+
+
+@pytest.mark.parametrize("origin", [b"http://evil.example", b"https://127.0.0.1.evil.example", b"null",
+                                    b"http://127.0.0.1:1", b"file://", b"http://localhost:%d"])
+def test_a_websocket_from_another_sites_page_is_refused(dash, origin):
+    if b"%d" in origin:
+        origin = origin % dash.port  # localhost is this machine, but not the page's own origin (127.0.0.1)
+    reply = upgrade(dash.port, b"127.0.0.1:%d" % dash.port, origin)
+    assert status(reply) == 403
+    assert not dash.server.get_clients()
+
+
+def test_allow_host_admits_a_classroom_name():
+    pipeline = Pipeline(ReplaySource(motion(seconds=2.0)), "dcm")
+    d = Dashboard(pipeline, host="127.0.0.1", port=0, allow_hosts=["Lab-PC.school.example"])
+    try:
+        host = b"lab-pc.school.example:%d" % d.port
+        assert status(raw_request(d.port, b"GET / HTTP/1.1\r\nHost: " + host + b"\r\n\r\n")) == 200
+        assert status(upgrade(d.port, host, b"http://" + host)) == 101
+        assert status(raw_request(d.port, b"GET / HTTP/1.1\r\nHost: evil.example\r\n\r\n")) == 403
+    finally:
+        d.stop()
+
+
+def test_the_host_rules_by_bound_address():
+    names = security.allowed_hosts("0.0.0.0")
+    assert socket.gethostname().lower() in names and "localhost" in names
+    assert security.host_ok("192.168.7.9:8080", "0.0.0.0", names)  # an address it answers on: no rebinding
+    assert not security.host_ok("evil.example", "0.0.0.0", names)
+    local = security.allowed_hosts("127.0.0.1")
+    assert socket.gethostname().lower() not in local or socket.gethostname().lower() == "localhost"
+    assert not security.host_ok("192.168.7.9", "127.0.0.1", local)
+    assert security.host_ok("[::1]:80", "127.0.0.1", local)

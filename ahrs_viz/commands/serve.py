@@ -62,7 +62,8 @@ def serve_feed(feed, args, settings, start=None, stop=None, folders=(), started=
         dash = Dashboard(feed, host=args.host, port=args.port, refresh_hz=ds.refresh_hz, plot_hz=ds.plot_hz,
                          model=ds.model, declination_deg=declination, plot_window_s=ds.plot_window_s,
                          folders=folders, location=location, profile_path=_profile_file(args),
-                         profile_folders=ds.profile_folders, pose_hz=ds.pose_hz)
+                         profile_folders=ds.profile_folders, pose_hz=ds.pose_hz,
+                         allow_hosts=getattr(args, "allow_host", None) or ())
     except OSError as e:
         raise UserError(f"cannot serve on {args.host}:{args.port}: {e.strerror or e}") from None
     if dash.port != args.port and args.port != 0:

@@ -95,12 +95,15 @@ class Dashboard:
     def __init__(self, pipeline: Pipeline, host: str = "127.0.0.1", port: int = 8080,
                  refresh_hz: float = REFRESH_HZ, plot_hz: float = PLOT_HZ, *, model: str = "aircraft",
                  declination_deg: float | None = None, plot_window_s: float = 20.0, folders=(), location=None,
-                 profile_path: str | None = None, profile_folders=(), pose_hz: float = POSE_HZ) -> None:
+                 profile_path: str | None = None, profile_folders=(), pose_hz: float = POSE_HZ,
+                 allow_hosts=()) -> None:
         import viser
 
         self.pipeline = pipeline
         self.requested_port = port
         self.server = viser.ViserServer(host=host, port=port, label="ahrs-viz", verbose=False)
+        # other sites' pages and rebound names are refused before they reach viser (security.py)
+        self.handshake = security.guard_handshake(self.server, host, allow_hosts)
         self.host = host
         self.port = self.server.get_port()
         self.refresh_hz = float(refresh_hz)

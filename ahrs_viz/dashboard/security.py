@@ -167,3 +167,157 @@ def lock_down(server) -> Guard:
 
     server.request_share_url = no_share_url  # also for code in this process that would ask
     return guard
+
+
+# --------------------------------------------------------------------------- who may connect (Host, Origin)
+
+LOOPBACK = ("127.0.0.1", "localhost", "::1")
+WILDCARD = ("0.0.0.0", "", "::")
+
+
+def allowed_hosts(bind: str, extra=()) -> frozenset[str]:
+    """The names a request's ``Host`` may carry for a server bound to ``bind``: the bound address and
+    ``localhost`` always; this machine's names too when bound to a network address; ``extra``
+    (``--allow-host``) besides. IP literals are checked apart (see :func:`host_ok`)."""
+    import socket
+
+    names = {bind.strip("[]").lower(), "localhost", *(h.lower().rstrip(".") for h in extra if h)}
+    if bind in WILDCARD or bind not in LOOPBACK:
+        for name in (socket.gethostname(), socket.getfqdn()):
+            if name:
+                names |= {name.lower(), name.lower().split(".")[0] + ".local"}
+    names.discard("")
+    return frozenset(names)
+
+
+def _split_host(value: str) -> str:
+    """``Host``/``Origin`` authority without its port, lower case, no trailing dot."""
+    value = value.strip().lower()
+    if value.startswith("["):
+        return value[1:value.find("]")] if "]" in value else value
+    if value.count(":") == 1:
+        value = value.rsplit(":", 1)[0]
+    return value.rstrip(".")
+
+
+def host_ok(host_header: str | None, bind: str, names: frozenset[str]) -> bool:
+    """Whether a request with this ``Host`` is for this server, not for a name an attacker pointed
+    at it (DNS rebinding). An IP literal cannot be rebound: allowed when it is the bound address, a
+    loopback address while bound to loopback, or any address while bound to all (0.0.0.0)."""
+    import ipaddress
+
+    if not host_header or len(host_header) > 300:
+        return False
+    host = _split_host(host_header)
+    try:
+        ip = ipaddress.ip_address(host)
+    except ValueError:
+        return host in names
+    if bind in WILDCARD:
+        return True
+    try:
+        bound = ipaddress.ip_address(bind.strip("[]"))
+    except ValueError:  # bound by a name: its loopback-ness is unknown, only exact names pass
+        return bind in LOOPBACK and ip.is_loopback
+    return ip == bound or (bound.is_loopback and ip.is_loopback)
+
+
+def origin_ok(origin: str | None, host_header: str | None) -> bool:
+    """A websocket upgrade from a browser carries the page's ``Origin``: it must be this server's own
+    page (same host and port as the request's ``Host``). No ``Origin`` (not a browser: a script on
+    this machine, which needs no web page to connect) passes; ``null`` (a sandboxed or file page) does not."""
+    if origin is None:
+        return True
+    from urllib.parse import urlsplit
+
+    try:
+        u = urlsplit(origin.strip())
+        port = u.port
+    except ValueError:
+        return False
+    if u.scheme not in ("http", "https") or not u.hostname or not host_header:
+        return False
+    default = 80 if u.scheme == "http" else 443
+    want = _split_host(host_header), _port_of(host_header, default)
+    return (u.hostname.rstrip(".").lower(), port or default) == want
+
+
+def _port_of(host_header: str, default: int) -> int:
+    h = host_header.strip()
+    tail = h.rsplit("]", 1)[-1] if h.startswith("[") else (h if h.count(":") == 1 else "")
+    if ":" in tail:
+        try:
+            return int(tail.rsplit(":", 1)[1])
+        except ValueError:
+            return -1
+    return default
+
+
+class HandshakeGuard:
+    """The check in front of every HTTP request and websocket upgrade of one viser server."""
+
+    def __init__(self, bind: str, hosts: frozenset[str]) -> None:
+        self.bind = bind
+        self.hosts = hosts
+        self.refused = 0
+
+    def why_refused(self, headers) -> str:
+        host = headers.get("Host")
+        if not host_ok(host, self.bind, self.hosts):
+            return f"Host {host!r:.80} is not a name this server answers on (see --allow-host)"
+        if headers.get("Upgrade", "").lower() == "websocket" and not origin_ok(headers.get("Origin"), host):
+            return f"a websocket from the page of another site (Origin {headers.get('Origin')!r:.80})"
+        return ""
+
+    def process_request(self, inner):
+        """``inner`` (viser's own process_request, or None) behind the check."""
+        import http
+
+        from websockets.datastructures import Headers
+        from websockets.http11 import Response
+
+        def process(connection, request):
+            why = self.why_refused(request.headers)
+            if why:
+                self.refused += 1
+                if self.refused <= LOG_FIRST or self.refused % 1000 == 0:
+                    log.warning("refused a request (%d so far): %s", self.refused, why)
+                body = b"refused: " + why.encode("ascii", "replace") + b"\n"
+                return Response(http.HTTPStatus.FORBIDDEN, "Forbidden",
+                                Headers({"Content-Type": "text/plain; charset=utf-8",
+                                         "Content-Length": str(len(body)), "Connection": "close"}), body)
+            return None if inner is None else inner(connection, request)
+
+        return process
+
+
+def guard_handshake(server, bind: str, extra_hosts=()) -> HandshakeGuard:
+    """Refuse, on the running :class:`viser.ViserServer` ``server`` bound to ``bind``, every HTTP
+    request whose ``Host`` is not one it answers on (:func:`allowed_hosts` of ``bind`` and
+    ``extra_hosts``) and every websocket upgrade whose ``Origin`` is another site's: 403, logged.
+
+    Call it right after making the server (viser starts listening in its constructor; it has no
+    hook for this, so the check wraps the ``process_request`` of the websockets server underneath).
+    Raises RuntimeError when that server cannot be found (a viser whose insides changed): an
+    unguarded dashboard must not start silently."""
+    import gc
+
+    from websockets.asyncio.server import Server
+
+    ws = server._websock_server
+    found = [o for o in gc.get_objects() if isinstance(o, Server) and _closes_over(o.handler, ws)]
+    if len(found) != 1:
+        raise RuntimeError(f"cannot guard the viser server's handshake ({len(found)} websockets servers found)")
+    guard = HandshakeGuard(bind, allowed_hosts(bind, extra_hosts))
+    found[0].process_request = guard.process_request(found[0].process_request)
+    return guard
+
+
+def _closes_over(fn, obj) -> bool:
+    for cell in getattr(fn, "__closure__", None) or ():
+        try:
+            if cell.cell_contents is obj:
+                return True
+        except ValueError:  # an empty cell
+            continue
+    return False
