@@ -1,4 +1,8 @@
-"""Configuration: YAML (``yaml.safe_load`` only) into frozen dataclasses.
+"""Configuration: YAML (a bounded ``yaml.SafeLoader``: :func:`load_yaml_text`) into frozen dataclasses.
+
+The loader refuses, in one line, what a hostile file would use to exhaust memory or time: more than
+:data:`MAX_YAML_BYTES`, nesting deeper than :data:`MAX_DEPTH`, aliases expanding to more than
+:data:`MAX_NODES` nodes (billion laughs), integers of more than :data:`MAX_INT_DIGITS` digits.
 
 Every error names the file, the key (as a dotted path) and the value: an unknown key, a wrong type
 or a value out of range is refused rather than guessed at.
@@ -10,6 +14,7 @@ A dataclass field may carry ``metadata={"range": (lo, hi)}`` (either bound None)
 from __future__ import annotations
 
 import dataclasses
+import reprlib
 import types
 import typing
 from dataclasses import dataclass, field
@@ -29,22 +34,123 @@ class ConfigError(UserError):
     pass
 
 
+MAX_YAML_BYTES = 1 << 20  # a configuration or profile is a few kB
+MAX_DEPTH = 50  # nesting of mappings and lists
+MAX_NODES = 100_000  # nodes once aliases are expanded
+MAX_INT_DIGITS = 30
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` with bounds on depth, alias expansion and integer size."""
+
+    def __init__(self, stream) -> None:
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise yaml.YAMLError(f"nested deeper than {MAX_DEPTH} levels")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def get_single_node(self):
+        node = super().get_single_node()
+        if node is not None:
+            _count_nodes(node)
+        return node
+
+    def construct_yaml_int(self, node):
+        digits = sum(c.isalnum() for c in str(node.value))
+        if digits > MAX_INT_DIGITS:
+            raise yaml.YAMLError(f"line {node.start_mark.line + 1}: an integer of {digits} digits "
+                                 f"(at most {MAX_INT_DIGITS})")
+        return super().construct_yaml_int(node)
+
+
+_BoundedLoader.add_constructor("tag:yaml.org,2002:int", _BoundedLoader.construct_yaml_int)
+
+
+def _count_nodes(root) -> None:
+    """Refuse a document that expands (aliases followed) to more than MAX_NODES nodes; each distinct
+    node is sized once, so this costs the document's size, not its expansion."""
+    size: dict[int, int] = {}
+    order, stack = [], [root]
+    while stack:  # (no recursion: the depth is bounded, but plainly so)
+        node = stack.pop()
+        if id(node) in size:
+            continue
+        size[id(node)] = 0
+        order.append(node)
+        if isinstance(node, yaml.SequenceNode):
+            stack.extend(node.value)
+        elif isinstance(node, yaml.MappingNode):
+            stack.extend(x for kv in node.value for x in kv)
+    for node in reversed(order):
+        if isinstance(node, yaml.SequenceNode):
+            n = 1 + sum(size[id(c)] for c in node.value)
+        elif isinstance(node, yaml.MappingNode):
+            n = 1 + sum(size[id(x)] for kv in node.value for x in kv)
+        else:
+            n = 1
+        size[id(node)] = min(n, MAX_NODES + 1)
+        if n > MAX_NODES:
+            raise yaml.YAMLError(f"aliases expand it to more than {MAX_NODES} values (a 'billion laughs' file?)")
+
+
+def nesting(value) -> int:
+    """How deep lists and mappings nest in ``value`` (without recursion)."""
+    deepest, stack = 0, [(value, 1)]
+    while stack:
+        v, d = stack.pop()
+        if isinstance(v, dict):
+            v = list(v.values())
+        if isinstance(v, (list, tuple)):
+            deepest = max(deepest, d)
+            stack.extend((x, d + 1) for x in v)
+    return deepest
+
+
+def load_yaml_text(text: str, source: str = "<yaml>"):
+    """``text`` as YAML with the bounds above; any problem is one :class:`ConfigError` line."""
+    if len(text) > MAX_YAML_BYTES:
+        raise ConfigError(f"{source}: {len(text)} characters, more than the {MAX_YAML_BYTES} a configuration may have")
+    try:
+        loader = _BoundedLoader(text)
+        try:
+            return loader.get_single_data()
+        finally:
+            loader.dispose()
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f":{mark.line + 1}" if mark is not None else ""
+        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+        raise ConfigError(f"{source}{where}: not valid YAML ({problem[:200]})") from None
+    except (RecursionError, ValueError, OverflowError) as e:  # (bounded above; belt and braces)
+        raise ConfigError(f"{source}: not valid YAML ({type(e).__name__}: {str(e)[:200]})") from None
+
+
+def _show(value) -> str:
+    """A value in an error message: its repr, cut (a hostile value may be huge)."""
+    r = reprlib.repr(value)
+    return r if len(r) <= 120 else r[:117] + "..."
+
+
 def read_yaml(path: str | Path) -> dict:
     """A YAML mapping from ``path``; errors name the file (and line, for syntax errors)."""
     path = Path(path)
     try:
+        if path.stat().st_size > MAX_YAML_BYTES:
+            raise ConfigError(f"{path}: {path.stat().st_size} bytes, more than the {MAX_YAML_BYTES} a "
+                              "configuration may have")
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such file") from None
     except (OSError, UnicodeDecodeError) as e:
         raise ConfigError(f"{path}: cannot read ({getattr(e, 'strerror', None) or e})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f":{mark.line + 1}" if mark is not None else ""
-        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
-        raise ConfigError(f"{path}{where}: not valid YAML ({problem})") from None
+    data = load_yaml_text(text, str(path))
     if data is None:
         return {}
     if not isinstance(data, dict):
@@ -70,46 +176,46 @@ def _convert(value: Any, tp, where: str, source: str, meta: dict):
                 return _convert(value, a, where, source, meta)
             except ConfigError:
                 continue
-        raise ConfigError(f"{source}: {where}: {value!r} is not one of {', '.join(_type_name(a) for a in inner)}")
+        raise ConfigError(f"{source}: {where}: {_show(value)} is not one of {', '.join(_type_name(a) for a in inner)}")
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
-            raise ConfigError(f"{source}: {where}: expected a mapping, found {value!r}")
+            raise ConfigError(f"{source}: {where}: expected a mapping, found {_show(value)}")
         return from_dict(tp, value, source, prefix=f"{where}.")
     if origin in (list, tuple):
         if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{source}: {where}: expected a list, found {value!r}")
+            raise ConfigError(f"{source}: {where}: expected a list, found {_show(value)}")
         if origin is tuple and args and args[-1] is not Ellipsis:
             if len(value) != len(args):
-                raise ConfigError(f"{source}: {where}: expected {len(args)} values, found {len(value)} ({value!r})")
+                raise ConfigError(f"{source}: {where}: expected {len(args)} values, found {len(value)} ({_show(value)})")
             return tuple(_convert(v, a, f"{where}[{i}]", source, {}) for i, (v, a) in enumerate(zip(value, args)))
         item = args[0] if args else Any
         out = [_convert(v, item, f"{where}[{i}]", source, {}) for i, v in enumerate(value)]
         return tuple(out) if origin is tuple else out
     if origin is dict:
         if not isinstance(value, dict):
-            raise ConfigError(f"{source}: {where}: expected a mapping, found {value!r}")
+            raise ConfigError(f"{source}: {where}: expected a mapping, found {_show(value)}")
         return dict(value)
     if tp is Any:
         return value
     if tp is bool:
         if not isinstance(value, bool):
-            raise ConfigError(f"{source}: {where}: expected true or false, found {value!r}")
+            raise ConfigError(f"{source}: {where}: expected true or false, found {_show(value)}")
         return value
     if tp in (int, float):
         if isinstance(value, bool) or not isinstance(value, (int, float)) or (tp is int and isinstance(value, float)
                                                                                and not value.is_integer()):
-            raise ConfigError(f"{source}: {where}: expected a number ({tp.__name__}), found {value!r}")
+            raise ConfigError(f"{source}: {where}: expected a number ({tp.__name__}), found {_show(value)}")
         value = tp(value)
         lo, hi = meta.get("range", (None, None))
         if (lo is not None and value < lo) or (hi is not None and value > hi) or value != value:
-            raise ConfigError(f"{source}: {where}: {value!r} is out of range [{lo}, {hi}]")
+            raise ConfigError(f"{source}: {where}: {_show(value)} is out of range [{lo}, {hi}]")
         return value
     if tp is str:
         if not isinstance(value, str):
-            raise ConfigError(f"{source}: {where}: expected text, found {value!r}")
+            raise ConfigError(f"{source}: {where}: expected text, found {_show(value)}")
         choices = meta.get("choices")
         if choices and value not in choices:
-            raise ConfigError(f"{source}: {where}: {value!r} is not one of {', '.join(map(str, choices))}")
+            raise ConfigError(f"{source}: {where}: {_show(value)} is not one of {', '.join(map(str, choices))}")
         return value
     return value
 
@@ -117,13 +223,13 @@ def _convert(value: Any, tp, where: str, source: str, meta: dict):
 def from_dict(cls: type[T], data: dict, source: str = "<config>", prefix: str = "") -> T:
     """Build dataclass ``cls`` from ``data``, refusing unknown keys and bad values with a clear message."""
     if not isinstance(data, dict):
-        raise ConfigError(f"{source}: {prefix.rstrip('.') or 'top level'}: expected a mapping, found {data!r}")
+        raise ConfigError(f"{source}: {prefix.rstrip('.') or 'top level'}: expected a mapping, found {_show(data)}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = [k for k in data if k not in fields]
     if unknown:
         k = unknown[0]
-        raise ConfigError(f"{source}: {prefix}{k}: unknown key (value {data[k]!r}); known keys: "
+        raise ConfigError(f"{source}: {prefix}{k}: unknown key (value {_show(data[k])}); known keys: "
                           f"{', '.join(fields)}")
     kwargs = {}
     for name, value in data.items():

@@ -143,8 +143,16 @@ class RecordingWriter:
         header.update({k: str(v) for k, v in (extra or {}).items()})
         if profile_data is not None:
             header["profile_data"] = json.dumps(profile_data, separators=(",", ":"), sort_keys=True)
-        self._f.write(header_text(header))
-        self._f.flush()
+        try:
+            self._f.write(header_text(header))
+            self._f.flush()
+        except OSError as e:  # a disk full already: no empty file left behind, one line said
+            try:
+                self._f.close()
+            except OSError:
+                pass
+            self.path.unlink(missing_ok=True)
+            raise UserError(f"{self.path}: cannot write the recording ({_why(e)})") from None
         self._last_flush = clock()
         self.entries = 0
         self.bytes_written = self._f.tell()
@@ -276,10 +284,18 @@ def recording_device(rec: Recording, config=None, calibrated: bool = True):
     if profile is None and rec.header.get("profile_data"):
         from .sensors import profiles
 
+        from .config import MAX_DEPTH, MAX_YAML_BYTES, nesting
+
+        text = rec.header["profile_data"]
+        if len(text) > MAX_YAML_BYTES:
+            raise FormatError(f"{rec.path}: profile_data in the header is {len(text)} characters (at most "
+                              f"{MAX_YAML_BYTES})")
         try:
-            data = json.loads(rec.header["profile_data"])
-        except ValueError as e:
-            raise FormatError(f"{rec.path}: profile_data in the header is not JSON ({e})") from None
+            data = json.loads(text)
+        except (ValueError, RecursionError) as e:
+            raise FormatError(f"{rec.path}: profile_data in the header is not JSON ({str(e)[:200]})") from None
+        if nesting(data) > MAX_DEPTH:
+            raise FormatError(f"{rec.path}: profile_data in the header is nested deeper than {MAX_DEPTH} levels")
         profile = profiles.profile_from_dict(data, source=f"{rec.path} (header profile_data)")
     return Device(rec.protocol, profile, explicit=profile is not None, calibrated=calibrated)
 

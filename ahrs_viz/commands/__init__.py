@@ -199,3 +199,42 @@ def add_filter_flag(p: argparse.ArgumentParser, many: bool = False) -> None:
     else:
         p.add_argument("--filter", default=None, metavar="NAME",
                        help="filter to run (default: the config's, normally 'default'); see 'ahrs-viz filters'")
+
+
+# --------------------------------------------------------------------------- the rules for every file a command writes
+
+
+def add_force_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--force", action="store_true", help="replace the output file if it exists (never an input)")
+
+
+def same_file(a, b) -> bool:
+    """Whether paths ``a`` and ``b`` name one file (through ``./``, symlinks or hard links)."""
+    import os
+
+    try:
+        sa, sb = os.stat(a), os.stat(b)
+    except (OSError, ValueError):
+        return False
+    return (sa.st_dev, sa.st_ino) == (sb.st_dev, sb.st_ino)
+
+
+def check_output(out, inputs=(), force: bool = False, flag: str = "--output"):
+    """The :class:`~pathlib.Path` a command may write ``out`` to, checked before any work is done:
+    never one of ``inputs`` (whatever the spelling: ``./``, a symlink, a hard link), never a folder,
+    and an existing file only with ``--force``. Every refusal is one line."""
+    from pathlib import Path
+
+    from ..errors import UserError
+
+    path = Path(out)
+    for src in inputs:
+        if src and same_file(path, src):
+            raise UserError(f"{path}: is the input file {src}; choose another {flag}")
+    if path.is_dir():
+        raise UserError(f"{path}: is a folder; give {flag} a file name")
+    if (path.exists() or path.is_symlink()) and not force:
+        raise UserError(f"{path}: exists already (--force replaces it)")
+    if not path.parent.is_dir():
+        raise UserError(f"{path}: the folder {path.parent} does not exist")
+    return path

@@ -85,6 +85,10 @@ def _check_output(path) -> None:
 
 def _data(args):
     if args.output is not None:
+        from . import same_file
+
+        if same_file(args.output, args.file):
+            raise UserError(f"{args.output}: is the input file {args.file}; choose another --output")
         _check_output(args.output)
     data = load(args.file, calibrated=False)  # fit from what the decoder gives, as the stage applies it
     t0 = data.t[0] if len(data) else 0.0

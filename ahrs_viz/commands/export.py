@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import UserError
-from . import TerminalProgress, check_filter, info, load
+from . import TerminalProgress, add_force_flag, check_filter, check_output, info, load
 
 
 def add_parser(sub) -> None:
@@ -24,7 +24,7 @@ def add_parser(sub) -> None:
                    help="end, seconds after the first sample (default: the end)")
     p.add_argument("--output", "-o", required=True, metavar="OUT.csv|OUT.rec|OUT.html",
                    help="what to write, by its name: .csv or .csv.gz, .rec (from a recording), .html")
-    p.add_argument("--force", action="store_true", help="replace OUT if it exists")
+    add_force_flag(p)
     g = p.add_argument_group("3D HTML")
     g.add_argument("--filter", default=None, metavar="NAME", help="the filter shown as the model (default: default)")
     g.add_argument("--compare", action="append", default=[], metavar="NAME", help="also a ghost (repeatable)")
@@ -36,12 +36,10 @@ def run(args) -> int:
     from ..replay import export as ex
 
     kind = ex.output_kind(args.output)
-    out = Path(args.output)
     src = Path(args.file)
-    if out.exists() and src.exists() and out.resolve() == src.resolve():
-        raise UserError(f"{out}: is the input file; choose another --output")
-    if out.exists() and not args.force:
-        raise UserError(f"{out}: exists already (--force replaces it)")
+    from ..sensors.gps import companion_path
+
+    out = check_output(args.output, [src, companion_path(src)], args.force)
     if kind == "html":
         from ..dashboard.scene_export import write_scene_html
         from ..replay import open_replay

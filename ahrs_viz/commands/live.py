@@ -28,6 +28,7 @@ def add_parser(sub) -> None:
     p.add_argument("--record", metavar="FILE",
                    help=f"where to record every line (default {RECORDINGS}/<date>_<time>.rec in the current folder)")
     p.add_argument("--no-record", action="store_true", help="do not record")
+    p.add_argument("--force", action="store_true", help="replace an existing --record file (and its .gps.rec)")
     p.add_argument("--gps", metavar="PORT",
                    help="a GPS receiver (NMEA 0183) on a second serial port: its ground speed feeds the "
                         "centripetal correction, its course the compass; recorded beside the IMU as <name>.gps.rec")
@@ -51,12 +52,17 @@ def default_recording(now: _dt.datetime | None = None, folder: Path = Path(RECOR
     return path
 
 
-def check_recording(path: Path) -> tuple[Path | None, str]:
+def check_recording(path: Path, force: bool = False) -> tuple[Path | None, str]:
     """``(path, "")`` when the recording can be made there; ``(None, why)`` when its folder cannot be
     made or written (read-only, no permission): the live view then runs without recording. An
-    existing file is refused outright (never overwritten)."""
-    if path.exists():
-        raise UserError(f"{path}: exists already; choose another --record name")
+    existing file is refused unless ``force`` (``--force``: it is then removed first, and never a
+    folder)."""
+    if path.is_dir():
+        raise UserError(f"{path}: is a folder; give --record a file name")
+    if path.exists() or path.is_symlink():
+        if not force:
+            raise UserError(f"{path}: exists already; choose another --record name (--force replaces it)")
+        path.unlink()
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:
@@ -79,12 +85,13 @@ def run(args) -> int:
     profile = load_profile(args.config) if args.config else None
     record, not_recording = None, ""
     if not args.no_record:
-        record, not_recording = check_recording(Path(args.record) if args.record else default_recording())
+        record, not_recording = check_recording(Path(args.record) if args.record else default_recording(),
+                                                args.force)
     gps_record = None
     if args.gps and record is not None:
         from ..sensors.gps import companion_path
 
-        gps_record, _ = check_recording(companion_path(record))  # (its folder is the recording's)
+        gps_record, _ = check_recording(companion_path(record), args.force)  # (its folder is the recording's)
     source = SerialSource(args.serial, args.protocol, baud=args.baud, profile=profile, record=record)
     if record is not None:
         info(f"recording to {record}")

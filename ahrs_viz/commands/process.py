@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from ..errors import UserError
-from . import (add_config_flag, add_filter_flag, add_gps_flags, add_location_flags, check_filter,
-               filter_params, gps_arg, info, load, location_arg, profile_arg)
+from . import (add_config_flag, add_filter_flag, add_force_flag, add_gps_flags, add_location_flags, check_filter,
+               check_output, filter_params, gps_arg, info, load, location_arg, profile_arg)
 
 
 def add_parser(sub) -> None:
@@ -13,6 +13,7 @@ def add_parser(sub) -> None:
     add_filter_flag(p)
     p.add_argument("--output", "-o", required=True, metavar="OUT.csv",
                    help="where to write t,qw,qx,qy,qz,roll_deg,pitch_deg,yaw_deg")
+    add_force_flag(p)
     add_config_flag(p)
     add_gps_flags(p)
     add_location_flags(p)
@@ -24,6 +25,7 @@ def run(args) -> int:
 
     from ..config import load_settings
 
+    check_output(args.output, [args.file, args.gps, args.config], args.force)
     name = check_filter(args.filter or "default")
     params = filter_params(args, name, location_arg(args, load_settings())[1])
     data = load(args.file, config=profile_arg(args), gps=gps_arg(args), gps_offset=args.gps_offset)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ..errors import UserError
-from . import info
+from . import add_force_flag, check_output, info
 
 ASCII = str.maketrans({"°": " deg", "±": "+/-", "µ": "u", "—": "-", "–": "-", "²": "^2", "√": "sqrt"})
 
@@ -15,6 +15,7 @@ def add_parser(sub) -> None:
     p.add_argument("--seconds", "-s", type=float, default=60.0, metavar="S", help="how long (default 60)")
     p.add_argument("--rate", "-r", type=float, default=100.0, metavar="HZ", help="sample rate (default 100)")
     p.add_argument("--output", "-o", metavar="FILE.csv", help="where to write (.csv or .csv.gz)")
+    add_force_flag(p)
     p.add_argument("--ideal", action="store_true", help="ideal sensors: every error off")
     p.add_argument("--seed", type=int, default=None, metavar="N",
                    help="random seed (default: a fresh one, printed so the run can be repeated)")
@@ -37,6 +38,7 @@ def run(args) -> int:
         return 0
     if not args.output:
         raise UsageError("--output FILE.csv is required (or --list)")
+    check_output(args.output, [args.maneuver, args.profile], args.force)
     seconds = check_seconds(args.seconds, "--seconds")
     rate = check_rate(args.rate, "--rate")
     if args.seed is not None and args.seed < 0:

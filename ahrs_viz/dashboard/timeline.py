@@ -80,13 +80,17 @@ def fmt_time(s: float, digits: int = 2) -> str:
 def nice_ticks(t0: float, t1: float, n: int = 7) -> list[float]:
     """About ``n`` round times (1, 2, 5 × 10^k s, or minutes) between t0 and t1."""
     span = t1 - t0
-    if not span > 0:
+    if not (span > 0 and math.isfinite(span)):
         return [t0]
     raw = span / max(1, n)
     steps = (0.1, 0.2, 0.5, 1, 2, 5, 10, 15, 30, 60, 120, 300, 600, 900, 1800, 3600, 7200)
-    step = next((s for s in steps if s >= raw), steps[-1])
+    step = next((s for s in steps if s >= raw), None)
+    if step is None:  # beyond two hours a tick: 1, 2 or 5 x 10^k s, so the count stays about n
+        k = 10.0 ** math.floor(math.log10(raw))
+        step = next(m * k for m in (1, 2, 5, 10) if m * k >= raw)
     first = math.ceil(t0 / step - 1e-9) * step
-    return [round(first + k * step, 6) for k in range(int((t1 - first) / step + 1e-9) + 1)]
+    count = min(int((t1 - first) / step + 1e-9) + 1, 4 * max(1, n) + 2)  # (bounded whatever the span)
+    return [round(first + k * step, 6) for k in range(count)]
 
 
 def _x(t: float, t0: float, t1: float) -> float:

@@ -12,6 +12,7 @@ from pathlib import Path
 from ..errors import FormatError, UserError
 from ..samples import ImuData
 from . import broad, plain_csv
+from .limits import check_rows, check_times
 
 FORMATS = ("csv", "broad", "recording")
 
@@ -54,6 +55,9 @@ def load(path: str | Path, config=None, calibrated: bool = True) -> ImuData:
         # a cut .gz, a disk error, bytes that are no text: the file's fault, said in one line
         why = getattr(e, "strerror", None) or str(e) or type(e).__name__
         raise FormatError(f"{path}: cannot read it as {kind} ({why})") from None
+    check_rows(path, len(data.t), "samples")
+    if kind != "csv":  # (a CSV's reader checks its rows itself, naming their lines)
+        check_times(path, data.t, 1, "sample")
     if config is not None and calibrated:
         data = apply_profile(data, config)
     return data

@@ -22,6 +22,7 @@ import numpy as np
 from .. import rotation as rot
 from ..errors import FormatError, UserError
 from ..samples import ImuData
+from .limits import check_rows
 
 HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 BROAD_TO_FRD = rot.axis_remap_matrix("+x-y-z")
@@ -36,7 +37,13 @@ def looks_like_hdf5(path: Path) -> bool:
         return f.read(8) == HDF5_MAGIC
 
 
+MAX_RATE_HZ = 100_000.0
+
+
 def read_broad(path: str | Path) -> ImuData:
+    """A BROAD trial. Only plain datasets stored in the file itself are read: external storage
+    (raw bytes of another file, ``/etc/passwd`` read as gyro data), external links, virtual
+    datasets and soft links are refused, as are shapes, lengths and attributes that are not BROAD's."""
     path = Path(path)
     try:
         import h5py
@@ -45,19 +52,23 @@ def read_broad(path: str | Path) -> ImuData:
     try:
         f = h5py.File(path, "r")
     except OSError as e:
-        raise FormatError(f"{path}: not a readable HDF5 file ({e})") from None
-    with f:
-        missing = [k for k in ("imu_gyr", "imu_acc", "imu_mag") if k not in f]
-        if missing:
-            raise FormatError(f"{path}: HDF5 file lacks {', '.join(missing)}: not a BROAD trial")
-        gyr = np.asarray(f["imu_gyr"], dtype=float)
-        acc = np.asarray(f["imu_acc"], dtype=float)
-        mag = np.asarray(f["imu_mag"], dtype=float)
-        rate = float(f.attrs.get("sampling_rate", 0.0))
-        if not rate > 0:
-            raise FormatError(f"{path}: attribute sampling_rate is missing or not positive ({rate})")
-        ref = np.asarray(f["opt_quat"], dtype=float) if "opt_quat" in f else None
-        movement = np.asarray(f["movement"], dtype=bool) if "movement" in f else None
+        raise FormatError(f"{path}: not a readable HDF5 file ({str(e)[:200]})") from None
+    try:
+        with f:
+            missing = [k for k in ("imu_gyr", "imu_acc", "imu_mag") if k not in _names(f)]
+            if missing:
+                raise FormatError(f"{path}: HDF5 file lacks {', '.join(missing)}: not a BROAD trial")
+            gyr, acc, mag = (_dataset(f, path, k, 3) for k in ("imu_gyr", "imu_acc", "imu_mag"))
+            rate = _rate(f, path)
+            ref = _dataset(f, path, "opt_quat", 4) if "opt_quat" in _names(f) else None
+            movement = _dataset(f, path, "movement", None) if "movement" in _names(f) else None
+    except (OSError, KeyError, RuntimeError, TypeError, ValueError) as e:  # h5py's for a damaged file
+        raise FormatError(f"{path}: damaged HDF5 file ({type(e).__name__}: {str(e)[:200]})") from None
+    lengths = {k: len(a) for k, a in (("imu_gyr", gyr), ("imu_acc", acc), ("imu_mag", mag), ("opt_quat", ref),
+                                      ("movement", movement)) if a is not None}
+    if len(set(lengths.values())) != 1:
+        raise FormatError(f"{path}: datasets differ in length ({', '.join(f'{k} {n}' for k, n in lengths.items())})")
+    movement = None if movement is None else movement.astype(bool)
     n = len(gyr)
     M = BROAD_TO_FRD
     if ref is not None:
@@ -75,3 +86,47 @@ def read_broad(path: str | Path) -> ImuData:
         meta={"format": "broad", "path": str(path), "sample_rate": rate, "warnings": [], "bad_lines": 0,
               "credit": CREDIT},
     )
+
+
+def _names(f) -> list[str]:
+    return list(f.keys())
+
+
+def _dataset(f, path: Path, name: str, width: int | None) -> np.ndarray:
+    """Dataset ``name`` as floats, (N, width) or (N,) when ``width`` is None; refused in one line
+    when it is not a plain dataset of this file or not of that shape."""
+    import h5py
+
+    link = f.get(name, getlink=True)
+    if isinstance(link, h5py.ExternalLink):
+        raise FormatError(f"{path}: {name} is a link to another file ({link.filename}): refused, "
+                          "ahrs-viz reads only what a trial holds itself")
+    if not isinstance(link, h5py.HardLink):
+        raise FormatError(f"{path}: {name} is a {type(link).__name__}, not a dataset: refused")
+    d = f[name]
+    if not isinstance(d, h5py.Dataset):
+        raise FormatError(f"{path}: {name} is a {type(d).__name__.lower()}, not a dataset")
+    if d.is_virtual:
+        raise FormatError(f"{path}: {name} is a virtual dataset (made of other files): refused, "
+                          "ahrs-viz reads only what a trial holds itself")
+    if d.external:
+        raise FormatError(f"{path}: {name} is stored outside the file (in {d.external[0][0]!r:.100}): refused, "
+                          "ahrs-viz reads only what a trial holds itself")
+    want = "(N,)" if width is None else f"(N, {width})"
+    if d.shape is None or len(d.shape) != (1 if width is None else 2) or (width is not None and d.shape[1] != width):
+        raise FormatError(f"{path}: {name} has shape {d.shape}, expected {want}")
+    if d.dtype.kind not in "fiub":
+        raise FormatError(f"{path}: {name} holds {d.dtype}, not numbers")
+    check_rows(path, d.shape[0], f"rows in {name}")
+    return np.asarray(d[()], dtype=float)
+
+
+def _rate(f, path: Path) -> float:
+    value = f.attrs.get("sampling_rate", None)
+    a = np.asarray(value) if value is not None else None
+    if a is None or a.size != 1 or a.dtype.kind not in "fiu":
+        raise FormatError(f"{path}: attribute sampling_rate is missing or not one number ({value!r:.80})")
+    rate = float(a.reshape(()))
+    if not 0 < rate <= MAX_RATE_HZ:
+        raise FormatError(f"{path}: attribute sampling_rate {rate} Hz is not in (0, {MAX_RATE_HZ:g}]")
+    return rate

@@ -9,8 +9,10 @@ Columns (by name, in any order; others are ignored):
 - ``speed_mps``: forward speed along body x (m/s; GPS ground speed, airspeed) for the centripetal
   correction; ``nan`` where unknown.
 
-Lines starting with ``#`` are comments. A row that does not parse is counted, skipped and named
-in a warning; a gzip-compressed file (``.csv.gz``) is read the same way.
+Lines starting with ``#`` are comments. A row that does not parse, or has more or fewer fields than
+the header, is counted, skipped and named in a warning; a gzip-compressed file (``.csv.gz``) is read
+the same way. A UTF-8 byte-order mark (as spreadsheets save CSV) is ignored. A file is refused, in
+one line, beyond the bounds of :mod:`ahrs_viz.formats.limits` (text size, line length, rows, time span).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FormatError
+from .limits import MAX_LINE_BYTES, MAX_TEXT_BYTES, check_rows, check_times
 from ..samples import ImuData
 
 REQUIRED = ("t", "gx", "gy", "gz", "ax", "ay", "az")
@@ -38,14 +41,19 @@ def _open_text(path: Path) -> io.TextIOBase:
     with open(path, "rb") as f:
         magic = f.read(2)
     if magic == b"\x1f\x8b":
-        return io.TextIOWrapper(gzip.open(path, "rb"), encoding="utf-8", errors="replace", newline="")
-    return open(path, "r", encoding="utf-8", errors="replace", newline="")
+        return io.TextIOWrapper(gzip.open(path, "rb"), encoding="utf-8-sig", errors="replace", newline="")
+    return open(path, "r", encoding="utf-8-sig", errors="replace", newline="")
 
 
 def read_header(path: Path) -> tuple[list[str], int]:
     """Column names and the 1-based line number of the header row."""
     with _open_text(path) as f:
-        for lineno, line in enumerate(f, start=1):
+        for lineno in range(1, 1001):  # (a header after 1000 comment lines is no CSV of ours)
+            line = f.readline(MAX_LINE_BYTES)  # bounded: a gzip bomb may be one endless line
+            if not line:
+                break
+            if len(line) >= MAX_LINE_BYTES:
+                raise FormatError(f"{path}:{lineno}: line longer than {MAX_LINE_BYTES} bytes")
             s = line.strip()
             if not s or s.startswith("#"):
                 continue
@@ -80,6 +88,7 @@ def read_csv(path: str | Path) -> ImuData:
     table, warnings, bad = _parse_rows(path, header_line, len(cols), idx, bad_at)
     if len(table) == 0:
         raise FormatError(f"{path}: no data rows after the header")
+    check_times(path, table[:, wanted.index("t")], 1, "data row")
     col = {name: table[:, k] for k, name in enumerate(wanted)}
 
     def group(names):
@@ -109,19 +118,37 @@ def read_csv(path: str | Path) -> ImuData:
 
 def _read_text(path: Path) -> tuple[str, str | None]:
     """The whole text, and what went wrong where a compressed file is damaged or cut off: then the
-    text is what decompressed before the damage (the rows up to it still count)."""
+    text is what decompressed before the damage (the rows up to it still count). Refused beyond
+    :data:`MAX_TEXT_BYTES` of text or a line of :data:`MAX_LINE_BYTES` (a gzip bomb: 1 MB that
+    inflates to a 1 GiB line), checked as it inflates, so memory stays bounded."""
+    size = path.stat().st_size
+    lines = _LineCheck(path)
+    if size > MAX_TEXT_BYTES:
+        raise FormatError(f"{path}: {size} bytes, more than the {MAX_TEXT_BYTES} ahrs-viz reads as text")
     raw = path.read_bytes()
     if raw[:2] != b"\x1f\x8b":
-        return raw.decode("utf-8", "replace"), None
+        lines.feed(raw)
+        return raw.decode("utf-8-sig", "replace"), None
     out: list[bytes] = []
+    total = 0
     problem = None
     while raw:
         d = zlib.decompressobj(16 + zlib.MAX_WBITS)  # one gzip member
         i, step = 0, 1 << 16
         try:
             while i < len(raw) and not d.eof:  # in pieces: damage loses at most the piece it is in
-                out.append(d.decompress(raw[i:i + step]))
+                piece = d.decompress(raw[i:i + step], 1 << 20)
                 i += step
+                while True:
+                    total += len(piece)
+                    if total > MAX_TEXT_BYTES:
+                        raise FormatError(f"{path}: inflates to more than {MAX_TEXT_BYTES} bytes of text "
+                                          "(a compression bomb?)")
+                    lines.feed(piece)
+                    out.append(piece)
+                    if not d.unconsumed_tail:
+                        break
+                    piece = d.decompress(d.unconsumed_tail, 1 << 20)
         except zlib.error as e:
             problem = f"damaged compressed data ({e})"
             break
@@ -129,7 +156,29 @@ def _read_text(path: Path) -> tuple[str, str | None]:
             problem = "the compressed file ends early (cut off)"
             break
         raw = (d.unused_data + raw[i:]).lstrip(b"\x00")  # the next member, if any
-    return b"".join(out).decode("utf-8", "replace"), problem
+    return b"".join(out).decode("utf-8-sig", "replace"), problem
+
+
+class _LineCheck:
+    """Refuses a line longer than MAX_LINE_BYTES, fed the text piece by piece."""
+
+    def __init__(self, path) -> None:
+        self.path, self.run, self.lineno = path, 0, 1
+
+    def feed(self, piece: bytes) -> None:
+        nl = np.flatnonzero(np.frombuffer(piece, dtype=np.uint8) == 10)
+        if len(nl) == 0:
+            longest, at = self.run + len(piece), 0
+            self.run += len(piece)
+        else:
+            lens = np.diff(nl, prepend=-1) - 1
+            lens[0] += self.run
+            at = int(np.argmax(lens))
+            longest = int(lens[at])
+            self.run = len(piece) - 1 - int(nl[-1])
+        if max(longest, self.run) > MAX_LINE_BYTES:
+            raise FormatError(f"{self.path}:{self.lineno + at}: line longer than {MAX_LINE_BYTES} bytes")
+        self.lineno += len(nl)
 
 
 def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at: list | None = None):
@@ -143,6 +192,8 @@ def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at
     warnings: list[str] = []
     bad = 0
     lines = text.splitlines(keepends=True)
+    del text
+    check_rows(path, len(lines) - header_line)
     if lines and not lines[-1].endswith(("\n", "\r")) and len(lines) > header_line:
         bad += 1
         warnings.append(f"{path}:{len(lines)}: " + (f"{problem}: read up to line {len(lines) - 1}" if problem else
@@ -157,7 +208,13 @@ def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at
     try:
         with _warnings.catch_warnings():
             _warnings.simplefilter("ignore", UserWarning)  # "input contained no data": said below, in one line
-            table = np.loadtxt(body, delimiter=",", comments="#", usecols=idx, ndmin=2).reshape(-1, len(idx))
+            table = np.loadtxt(body, delimiter=",", comments="#", ndmin=2)
+        if len(table) == 0:
+            table = np.zeros((0, len(idx)))
+        elif table.shape[1] != ncols:  # (loadtxt wants every row as wide as the first only)
+            raise ValueError
+        else:
+            table = table[:, idx].reshape(-1, len(idx))
         if cut is not None and bad_at is not None:
             bad_at.append((len(table), f"line {cut}: cut off"))
         return table, warnings, bad
