@@ -66,12 +66,27 @@ def run(args) -> int:
         raise UserError("no file could be evaluated")
     if args.json:
         if len(rows) == 1 and not skipped:
-            print(json.dumps({k: rows[0][k] for k in METRIC_KEYS}))
+            print(json.dumps(json_safe({k: rows[0][k] for k in METRIC_KEYS}), allow_nan=False))
         else:
-            print(json.dumps({"results": rows, "means": means(rows, names), "skipped": skipped}, indent=2))
+            print(json.dumps(json_safe({"results": rows, "means": means(rows, names), "skipped": skipped}),
+                             indent=2, allow_nan=False))
         return 1 if skipped else 0
     print_table(rows, names, len(args.files) - len(skipped) > 1)
     return 1 if skipped else 0
+
+
+def json_safe(v):
+    """``v`` with every NaN or infinity as null (JSON has neither; a metric is NaN when no sample
+    is in the file's ``movement``)."""
+    if isinstance(v, dict):
+        return {k: json_safe(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [json_safe(x) for x in v]
+    if isinstance(v, (float, np.floating)):
+        return float(v) if np.isfinite(v) else None
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
 
 
 def means(rows, names) -> dict:

@@ -310,7 +310,34 @@ def guard_handshake(server, bind: str, extra_hosts=()) -> HandshakeGuard:
         raise RuntimeError(f"cannot guard the viser server's handshake ({len(found)} websockets servers found)")
     guard = HandshakeGuard(bind, allowed_hosts(bind, extra_hosts))
     found[0].process_request = guard.process_request(found[0].process_request)
+    logger = getattr(found[0].logger, "logger", found[0].logger)  # (a LoggerAdapter's logger)
+    if not any(isinstance(f, MalformedMessages) for f in logger.filters):
+        logger.addFilter(MalformedMessages())
     return guard
+
+
+class MalformedMessages(logging.Filter):
+    """A client whose message viser cannot decode is dropped by the websockets library, which logs
+    a full traceback each time: here one WARNING line instead, the first LOG_FIRST then one in 1000."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.count = 0
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        exc = record.exc_info
+        if record.msg != "connection handler failed" or not exc or exc[2] is None:
+            return True
+        import traceback
+
+        if not any(f.name in ("deserialize", "_message_consumer") for f in traceback.extract_tb(exc[2])):
+            return True  # not a client's message: a real failure keeps its traceback
+        self.count += 1
+        record.msg = "dropped a browser client that sent a malformed message (%s: %.100s; %d so far)"
+        record.args = (exc[0].__name__, str(exc[1]), self.count)
+        record.exc_info, record.exc_text = None, None
+        record.levelno, record.levelname = logging.WARNING, "WARNING"
+        return self.count <= LOG_FIRST or self.count % 1000 == 0
 
 
 def _closes_over(fn, obj) -> bool:
