@@ -216,8 +216,13 @@ def looks_like_recording(path: str | Path) -> bool:
 
 def read_recording(path: str | Path) -> Recording:
     """Read a recording's header and entries. Damage is skipped with a warning naming the line."""
+    from .limits import MAX_RECORDING_BYTES
+
     path = Path(path)
     try:
+        if path.stat().st_size > MAX_RECORDING_BYTES:
+            raise FormatError(f"{path}: {path.stat().st_size} bytes, more than the {MAX_RECORDING_BYTES} ahrs-viz "
+                              "reads as one recording")
         data = path.read_bytes()
     except FileNotFoundError:
         raise UserError(f"{path}: no such file") from None

@@ -1,6 +1,11 @@
 """Fuzz the line decoders with mutated real lines and count what happens, up to the filter.
 
-    python benchmarks/fuzz.py [--lines 1000000] [--seed 0] [--filter all|NAME,NAME]
+    python benchmarks/fuzz.py [--lines 1000000] [--seed 0] [--filter all|NAME,NAME] [--files 100]
+
+``--files N`` also fuzzes whole files, N of each kind (plain CSV, gzip, BROAD HDF5, YAML,
+recordings; benchmarks/fuzz_files.py): each must load or end in one line naming it; printed per
+kind: tracebacks, hangs, lines that are not one bounded line, the peak memory and the slowest read.
+``--lines 0`` runs the files alone.
 
 The real lines are what each protocol's encoder writes (every output mode of the MinIMU-9 sketch,
 the Razor firmware and the raw protocol) for the simulator's airshow, the shipped recording and two
@@ -137,8 +142,12 @@ def main() -> int:
     ap.add_argument("--filter", default="all",
                     help="the filter(s) behind the estimator, comma-separated (default: all: every registered one)")
     ap.add_argument("--seconds", type=float, default=20.0, help="seconds of each motion encoded (default 20)")
+    ap.add_argument("--files", type=int, default=0, help="hostile files of each kind (default 0: none)")
     args = ap.parse_args()
     print(f"machine: {machine()}")
+    bad_files = fuzz_files_report(args.files, args.seed) if args.files > 0 else 0
+    if args.lines <= 0:
+        return 1 if bad_files else 0
     t0 = time.perf_counter()
     real = streams(args.seconds, args.seed)
     print(f"real lines: {sum(map(len, real.values()))} from {len(CONFIGS)} encoder configurations "
@@ -194,7 +203,28 @@ def main() -> int:
         print("\nfirst problems:")
         for line in problems.examples[:20]:
             print("  " + line)
-    return 1 if any(problems.values()) else 0
+    return 1 if any(problems.values()) or bad_files else 0
+
+
+def fuzz_files_report(n: int, seed: int) -> int:
+    """Print the file fuzzing's table; returns the number of broken invariants."""
+    import resource
+
+    from fuzz_files import HANG_S, fuzz_files
+
+    t0 = time.perf_counter()
+    res = fuzz_files(n, seed)
+    print(f"\nfiles ({n} of each kind, {time.perf_counter() - t0:.1f} s; a hang is over {HANG_S:g} s):")
+    print(f"{'kind':<10} {'cases':>6} {'loaded':>7} {'refused':>8} {'tracebacks':>11} {'hangs':>6} "
+          f"{'not 1 line':>11} {'peak MiB':>9} {'slowest s':>10}")
+    for kind, r in res.items():
+        print(f"{kind:<10} {r['cases']:>6} {r['loaded']:>7} {r['refused']:>8} {r['tracebacks']:>11} {r['hangs']:>6} "
+              f"{r['bad_lines']:>11} {r['peak_mib']:>9.1f} {r['slowest_s']:>10.2f}")
+    print(f"process peak RSS: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
+    examples = [e for r in res.values() for e in r["examples"]]
+    for e in examples[:20]:
+        print("  " + e)
+    return sum(r["tracebacks"] + r["hangs"] + r["bad_lines"] for r in res.values())
 
 
 if __name__ == "__main__":

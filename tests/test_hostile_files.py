@@ -2,7 +2,6 @@
 memory or time, and ends in one line naming it and its problem; no command writes over its input or
 replaces a file without --force."""
 
-import gzip
 import json
 import logging
 import os

@@ -12,7 +12,7 @@ from pathlib import Path
 from ..errors import FormatError, UserError
 from ..samples import ImuData
 from . import broad, plain_csv
-from .limits import check_rows, check_times
+from ..limits import check_rows, check_times
 
 FORMATS = ("csv", "broad", "recording")
 

@@ -22,7 +22,7 @@ import numpy as np
 from .. import rotation as rot
 from ..errors import FormatError, UserError
 from ..samples import ImuData
-from .limits import check_rows
+from ..limits import check_rows
 
 HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 BROAD_TO_FRD = rot.axis_remap_matrix("+x-y-z")

@@ -12,7 +12,7 @@ Columns (by name, in any order; others are ignored):
 Lines starting with ``#`` are comments. A row that does not parse, or has more or fewer fields than
 the header, is counted, skipped and named in a warning; a gzip-compressed file (``.csv.gz``) is read
 the same way. A UTF-8 byte-order mark (as spreadsheets save CSV) is ignored. A file is refused, in
-one line, beyond the bounds of :mod:`ahrs_viz.formats.limits` (text size, line length, rows, time span).
+one line, beyond the bounds of :mod:`ahrs_viz.limits` (text size, line length, rows, time span).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FormatError
-from .limits import MAX_LINE_BYTES, MAX_TEXT_BYTES, check_rows, check_times
+from ..limits import MAX_LINE_BYTES, MAX_TEXT_BYTES, check_rows, check_times
 from ..samples import ImuData
 
 REQUIRED = ("t", "gx", "gy", "gz", "ax", "ay", "az")

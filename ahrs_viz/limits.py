@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import FormatError
+from .errors import FormatError
 
 MAX_SAMPLES = 20_000_000  # rows of one file (55 h at 100 Hz; about 2 GB of arrays)
 MAX_SPAN_S = 30 * 86400.0  # s: from the first sample to the last
-MAX_TEXT_BYTES = 1 << 30  # bytes of text a (decompressed) file may hold: 1 GiB
+MAX_TEXT_BYTES = 256 << 20  # bytes of CSV text (decompressed): 256 MiB, some 3 million rows
+MAX_RECORDING_BYTES = 1 << 30  # a recording: 1 GiB, some 50 hours at 100 Hz
 MAX_LINE_BYTES = 1 << 16  # bytes of one line of text
 
 
