@@ -300,3 +300,15 @@ def test_malformed_websocket_messages_are_one_throttled_line(caplog):
     dropped = [r for r in caplog.records if "malformed message" in r.getMessage()]
     assert len(dropped) == security.LOG_FIRST
     assert not any(r.exc_info for r in caplog.records if r.name.startswith("websockets"))
+
+
+def test_markers_are_bounded_however_many_gaps_a_file_has():
+    from ahrs_viz.replay.markers import MAX_PER_KIND, find_markers
+
+    n = 20000
+    t = np.cumsum(np.where(np.arange(n) % 2, 0.01, 1.0))  # a gap every other sample
+    d = ImuData(t=t, gyr=np.zeros((n, 3)), acc=np.tile([0, 0, -9.8], (n, 1)))
+    markers, masks = find_markers(t - t[0], d, np.tile([1.0, 0, 0, 0], (n, 1)), 100.0)
+    gaps = [m for m in markers if m.kind == "gap"]
+    assert len(gaps) == MAX_PER_KIND and "more gap markers, not listed" in gaps[-1].detail
+    assert masks["gap"].sum() > MAX_PER_KIND  # the mask keeps every gap: only the list is cut

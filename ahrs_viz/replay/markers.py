@@ -35,6 +35,7 @@ MAG_BRIDGE_S = 1.0  # s: shorter calm stretches between two disturbances are bri
 GAP_PERIODS = 3.0  # a step longer than this many sample periods ...
 GAP_MIN_S = 0.05  # ... and than this is a gap
 GROUP_S = 1.0  # bad lines this close together are one marker
+MAX_PER_KIND = 500  # markers listed of each kind (a file of alternating gaps would give one per sample)
 
 
 @dataclass(frozen=True)
@@ -164,8 +165,24 @@ def find_markers(t: np.ndarray, data, q: np.ndarray, rate: float) -> tuple[list[
         detail = f"time goes back by {-dt:.3g} s" if dt < 0 else f"no samples for {dt:.3g} s"
         markers.append(Marker("gap", float(t[i - 1]), float(t[i]), int(i - 1), int(i + 1), detail))
     markers += _bad_line_markers(t, data.meta.get("bad_at") or [])
+    markers = bounded(markers)
     markers.sort(key=lambda m: (m.start, KINDS.index(m.kind)))
     return markers, {"rest": rest, "mag": mag, "gap": gap}
+
+
+def bounded(markers: list[Marker]) -> list[Marker]:
+    """At most MAX_PER_KIND of each kind, the first ones; the last kept says how many more there are."""
+    import dataclasses
+
+    out = []
+    for kind in KINDS:
+        ms = sorted((m for m in markers if m.kind == kind), key=lambda m: m.start)
+        if len(ms) > MAX_PER_KIND:
+            last = ms[MAX_PER_KIND - 1]
+            ms = ms[:MAX_PER_KIND - 1] + [dataclasses.replace(
+                last, detail=f"{last.detail} (and {len(ms) - MAX_PER_KIND} more {LABELS[kind]} markers, not listed)")]
+        out += ms
+    return out
 
 
 def _bad_line_markers(t: np.ndarray, bad_at) -> list[Marker]:
