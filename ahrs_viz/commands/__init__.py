@@ -236,5 +236,5 @@ def check_output(out, inputs=(), force: bool = False, flag: str = "--output"):
     if (path.exists() or path.is_symlink()) and not force:
         raise UserError(f"{path}: exists already (--force replaces it)")
     if not path.parent.is_dir():
-        raise UserError(f"{path}: the folder {path.parent} does not exist")
+        raise UserError(f"{path}: cannot write (the folder {path.parent} does not exist)")
     return path
