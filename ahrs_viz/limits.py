@@ -12,15 +12,16 @@ import numpy as np
 from .errors import FormatError
 
 MAX_SAMPLES = 20_000_000  # rows of one file (55 h at 100 Hz; about 2 GB of arrays)
+MAX_CSV_ROWS = 5_000_000  # lines of one CSV (14 h at 100 Hz): each is a Python string while parsed
 MAX_SPAN_S = 30 * 86400.0  # s: from the first sample to the last
 MAX_TEXT_BYTES = 256 << 20  # bytes of CSV text (decompressed): 256 MiB, some 3 million rows
 MAX_RECORDING_BYTES = 1 << 30  # a recording: 1 GiB, some 50 hours at 100 Hz
 MAX_LINE_BYTES = 1 << 16  # bytes of one line of text
 
 
-def check_rows(path, n: int, what: str = "rows") -> None:
-    if n > MAX_SAMPLES:
-        raise FormatError(f"{path}: {n} {what}, more than the {MAX_SAMPLES} ahrs-viz reads from one file")
+def check_rows(path, n: int, what: str = "rows", limit: int = MAX_SAMPLES) -> None:
+    if n > limit:
+        raise FormatError(f"{path}: {n} {what}, more than the {limit} ahrs-viz reads from one file")
 
 
 def check_times(path, t: np.ndarray, row0: int = 0, unit: str = "row") -> None:

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FormatError
-from ..limits import MAX_LINE_BYTES, MAX_TEXT_BYTES, check_rows, check_times
+from ..limits import MAX_CSV_ROWS, MAX_LINE_BYTES, MAX_TEXT_BYTES, check_rows, check_times
 from ..samples import ImuData
 
 REQUIRED = ("t", "gx", "gy", "gz", "ax", "ay", "az")
@@ -156,7 +156,9 @@ def _read_text(path: Path) -> tuple[str, str | None]:
             problem = "the compressed file ends early (cut off)"
             break
         raw = (d.unused_data + raw[i:]).lstrip(b"\x00")  # the next member, if any
-    return b"".join(out).decode("utf-8-sig", "replace"), problem
+    raw = b"".join(out)
+    del out  # (at most two copies of the text at once: the bytes and the string)
+    return raw.decode("utf-8-sig", "replace"), problem
 
 
 class _LineCheck:
@@ -191,9 +193,9 @@ def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at
     text, problem = _read_text(path)
     warnings: list[str] = []
     bad = 0
+    check_rows(path, text.count("\n") - header_line, "lines", MAX_CSV_ROWS)  # before a string is made of each
     lines = text.splitlines(keepends=True)
     del text
-    check_rows(path, len(lines) - header_line)
     if lines and not lines[-1].endswith(("\n", "\r")) and len(lines) > header_line:
         bad += 1
         warnings.append(f"{path}:{len(lines)}: " + (f"{problem}: read up to line {len(lines) - 1}" if problem else
