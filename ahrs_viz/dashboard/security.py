@@ -310,7 +310,9 @@ def guard_handshake(server, bind: str, extra_hosts=()) -> HandshakeGuard:
         raise RuntimeError(f"cannot guard the viser server's handshake ({len(found)} websockets servers found)")
     guard = HandshakeGuard(bind, allowed_hosts(bind, extra_hosts))
     found[0].process_request = guard.process_request(found[0].process_request)
-    logger = getattr(found[0].logger, "logger", found[0].logger)  # (a LoggerAdapter's logger)
+    logger = found[0].logger
+    if isinstance(logger, logging.LoggerAdapter):
+        logger = logger.logger
     if not any(isinstance(f, MalformedMessages) for f in logger.filters):
         logger.addFilter(MalformedMessages())
     return guard
