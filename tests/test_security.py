@@ -376,3 +376,12 @@ def test_the_host_rules_by_bound_address():
     assert socket.gethostname().lower() not in local or socket.gethostname().lower() == "localhost"
     assert not security.host_ok("192.168.7.9", "127.0.0.1", local)
     assert security.host_ok("[::1]:80", "127.0.0.1", local)
+
+
+def test_allow_host_on_the_command_line():
+    with Cli("demo", "--port", "0", "--no-browser", "--allow-host", "lab-pc.school.example") as proc:
+        port = int(proc.url(timeout=60).rstrip("/").rsplit(":", 1)[1])
+        assert status(raw_request(port, b"GET / HTTP/1.1\r\nHost: lab-pc.school.example\r\n\r\n")) == 200
+        assert status(raw_request(port, b"GET / HTTP/1.1\r\nHost: evil.example\r\n\r\n")) == 403
+        assert proc.stop() == 0
+    assert "Traceback" not in proc.stderr and "refused a request" in proc.stderr
