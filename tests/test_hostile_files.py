@@ -312,3 +312,18 @@ def test_markers_are_bounded_however_many_gaps_a_file_has():
     gaps = [m for m in markers if m.kind == "gap"]
     assert len(gaps) == MAX_PER_KIND and "more gap markers, not listed" in gaps[-1].detail
     assert masks["gap"].sum() > MAX_PER_KIND  # the mask keeps every gap: only the list is cut
+
+
+def test_a_gzip_bomb_of_short_lines_stops_at_the_line_bound(tmp_path, capsys):
+    from ahrs_viz.limits import MAX_CSV_ROWS
+
+    path = tmp_path / "lines.csv.gz"
+    c = zlib.compressobj(9, zlib.DEFLATED, 16 + zlib.MAX_WBITS)
+    block = b"0,0,0,0,0,0,9\n" * (1 << 16)
+    with open(path, "wb") as f:
+        f.write(c.compress(b"t,gx,gy,gz,ax,ay,az\n"))
+        for _ in range(MAX_CSV_ROWS // (1 << 16) + 2):
+            f.write(c.compress(block))
+        f.write(c.flush())
+    line = one_line(["process", path, "-o", tmp_path / "o.csv"], capsys)
+    assert str(path) in line and f"more than {MAX_CSV_ROWS} lines" in line, line

@@ -162,7 +162,8 @@ def _read_text(path: Path) -> tuple[str, str | None]:
 
 
 class _LineCheck:
-    """Refuses a line longer than MAX_LINE_BYTES, fed the text piece by piece."""
+    """Refuses a line longer than MAX_LINE_BYTES, or more lines than a CSV may have (the header
+    among the first 1000), fed the text piece by piece: a bomb stops as soon as it is one."""
 
     def __init__(self, path) -> None:
         self.path, self.run, self.lineno = path, 0, 1
@@ -181,6 +182,8 @@ class _LineCheck:
         if max(longest, self.run) > MAX_LINE_BYTES:
             raise FormatError(f"{self.path}:{self.lineno + at}: line longer than {MAX_LINE_BYTES} bytes")
         self.lineno += len(nl)
+        if self.lineno > MAX_CSV_ROWS + 1000:
+            raise FormatError(f"{self.path}: more than {MAX_CSV_ROWS} lines, more than ahrs-viz reads from one file")
 
 
 def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at: list | None = None):
