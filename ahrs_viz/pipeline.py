@@ -48,6 +48,7 @@ class Snapshot:
     acc: np.ndarray | None = None
     mag: np.ndarray | None = None
     ref_q: np.ndarray | None = None
+    ref_name: str = "truth"  # what ref_q is (a flight controller's estimate: "PX4 EKF2"), the ghost's name
     device_q: np.ndarray | None = None
     speed: float | None = None  # m/s along body x the filters were given (None: none)
     flags: dict = field(default_factory=dict)  # (made by latest(): the filter's flags after this sample)
@@ -205,7 +206,8 @@ class Pipeline:
         now = time.monotonic()
         with self._lock:
             speed = getattr(sample, "speed", None)
-            q = self.estimator.update(sample.t, sample.gyr, sample.acc, sample.mag, sample.device_q, speed)
+            q = self.estimator.update(sample.t, sample.gyr, sample.acc, sample.mag, sample.device_q, speed,
+                                      getattr(sample, "speed_dot", None), gap=bool(getattr(sample, "gap", False)))
             euler = rot.q_to_euler(q)
             self._arrivals.append(now)
             s = self._snapshot
@@ -227,6 +229,8 @@ class Pipeline:
                 for i, (k, c) in enumerate(self.compare.items()):
                     if takes_speed(c):
                         c.set_speed(0.0 if speed is None else speed)
+                    if getattr(sample, "gap", False):
+                        c.reacquire()
                     qc = c.update(sample.t, sample.gyr, sample.acc, sample.mag)
                     if c.initialised:  # an uninitialised filter's identity is no estimate to show
                         s.compare[k] = qc

@@ -54,7 +54,11 @@ class TerminalProgress:
 
 
 def stop_on_sigterm() -> None:
-    """Make SIGTERM (kill, a service manager) stop like Ctrl-C: ports closed, recordings flushed, links removed."""
+    """Make SIGTERM (kill, a service manager) stop like Ctrl-C: ports closed, recordings flushed, links removed.
+
+    SIGINT too when it arrives ignored: a shell starts a background job (``ahrs-viz fake-device ... &``)
+    with SIGINT ignored, and Python then never raises KeyboardInterrupt, so neither Ctrl-C nor a
+    script's ``kill -INT`` could stop it."""
     import signal
     import threading
 
@@ -63,31 +67,39 @@ def stop_on_sigterm() -> None:
 
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, interrupt)
+        if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
-def load(path: str, config=None, calibrated: bool = True, gps=False, gps_offset: float | None = None):
-    """Read any supported file, printing its warnings.
+def load(path: str, config=None, calibrated: bool = True, gps=False, gps_offset: float | None = None,
+         imu: int | None = None, notes: list | None = None):
+    """Read any supported file, printing its warnings. ``imu``: which IMU of a flight log (``--imu``);
+    ``notes``: a list that receives ("warning" | "info", text) instead of printing (a worker process).
 
     ``gps``: a GPS file whose speed (and course) the samples get; None: the companion recording
     ``X.gps.rec`` of a recording ``X.rec`` when there is one; False: none.
     """
     from .. import formats
 
-    data = formats.load(path, config=config, calibrated=calibrated)
+    say_warn = warn if notes is None else (lambda m: notes.append(("warning", m)))
+    say_info = info if notes is None else (lambda m: notes.append(("info", m)))
+    data = formats.load(path, config=config, calibrated=calibrated, imu=imu)
     for w in data.meta.get("warnings", []):
-        warn(w)
+        say_warn(w)
     if gps is None and data.meta.get("format") == "recording":
         from ..sensors.gps import companion_path
 
         companion = companion_path(path)
         gps = str(companion) if companion.is_file() else False
     if gps:
-        from ..sensors.gps import attach_track, read_gps
+        from ..batch import attach_gps
+        from ..sensors.gps import read_gps
 
-        data = attach_track(data, read_gps(gps), gps_offset)
+        data = attach_gps(data, read_gps(gps), gps_offset)
         g = data.meta["gps"]
-        info(f"GPS from {gps}: {g['fixes']} fixes ({g['bad_lines']} bad lines), aligned by {g['aligned']}; "
-             f"{g['with_speed']} of {len(data)} samples have a speed")
+        src = "the position track's (and its v̇)" if g.get("speed_from") == "track" else "the receiver's"
+        say_info(f"GPS from {gps}: {g['fixes']} fixes ({g['bad_lines']} bad lines), aligned by {g['aligned']}; "
+                 f"{g['with_speed']} of {len(data)} samples have a speed, {src}")
     return data
 
 
@@ -107,6 +119,12 @@ def gps_arg(args):
     if getattr(args, "no_gps", False):
         return False
     return getattr(args, "gps", None)
+
+
+def add_imu_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--imu", type=int, default=None, metavar="N",
+                   help="a flight log's IMU N (ULog: sensor_gyro/sensor_accel instance; DataFlash: IMU instance; "
+                        "ROS 2 bag: the N-th Imu topic, sorted); default: the one the flight controller selected")
 
 
 def add_config_flag(p: argparse.ArgumentParser) -> None:
@@ -137,6 +155,9 @@ def add_server_flags(p: argparse.ArgumentParser) -> None:
                    help="address to bind (default 127.0.0.1: this machine only; 0.0.0.0 opens it to the network)")
     g.add_argument("--port", type=int, default=8080, help="port to serve on (default 8080; the next free one if taken)")
     g.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    g.add_argument("--allow-host", action="append", default=None, metavar="NAME",
+                   help="also answer requests for this host name (repeatable; e.g. a classroom's DNS name): "
+                        "pages are served only for the bound address, localhost and this machine's names")
     g.add_argument("--compare", action="append", default=None, metavar="NAME",
                    help="also run this filter, shown as a translucent ghost (repeatable; see 'ahrs-viz filters')")
     g.add_argument("--declination", type=float, default=None, metavar="DEG",
@@ -196,3 +217,42 @@ def add_filter_flag(p: argparse.ArgumentParser, many: bool = False) -> None:
     else:
         p.add_argument("--filter", default=None, metavar="NAME",
                        help="filter to run (default: the config's, normally 'default'); see 'ahrs-viz filters'")
+
+
+# --------------------------------------------------------------------------- the rules for every file a command writes
+
+
+def add_force_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--force", action="store_true", help="replace the output file if it exists (never an input)")
+
+
+def same_file(a, b) -> bool:
+    """Whether paths ``a`` and ``b`` name one file (through ``./``, symlinks or hard links)."""
+    import os
+
+    try:
+        sa, sb = os.stat(a), os.stat(b)
+    except (OSError, ValueError):
+        return False
+    return (sa.st_dev, sa.st_ino) == (sb.st_dev, sb.st_ino)
+
+
+def check_output(out, inputs=(), force: bool = False, flag: str = "--output"):
+    """The :class:`~pathlib.Path` a command may write ``out`` to, checked before any work is done:
+    never one of ``inputs`` (whatever the spelling: ``./``, a symlink, a hard link), never a folder,
+    and an existing file only with ``--force``. Every refusal is one line."""
+    from pathlib import Path
+
+    from ..errors import UserError
+
+    path = Path(out)
+    for src in inputs:
+        if src and same_file(path, src):
+            raise UserError(f"{path}: is the input file {src}; choose another {flag}")
+    if path.is_dir():
+        raise UserError(f"{path}: is a folder; give {flag} a file name")
+    if (path.exists() or path.is_symlink()) and not force:
+        raise UserError(f"{path}: exists already (--force replaces it)")
+    if not path.parent.is_dir():
+        raise UserError(f"{path}: cannot write (the folder {path.parent} does not exist)")
+    return path

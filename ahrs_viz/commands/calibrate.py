@@ -85,6 +85,10 @@ def _check_output(path) -> None:
 
 def _data(args):
     if args.output is not None:
+        from . import same_file
+
+        if same_file(args.output, args.file):
+            raise UserError(f"{args.output}: is the input file {args.file}; choose another --output")
         _check_output(args.output)
     data = load(args.file, calibrated=False)  # fit from what the decoder gives, as the stage applies it
     t0 = data.t[0] if len(data) else 0.0
@@ -135,8 +139,10 @@ def run_mag(args) -> int:
     if not args.max_residual > 0:
         raise UserError(f"--max-residual {args.max_residual}: must be greater than 0")
     c = cal.MAG_METHODS[args.method](data.mag, min_coverage=args.min_coverage, max_residual=args.max_residual)
-    info(f"magnetometer ({c.method}, {c.samples} samples): hard iron {_fmt(c.hard_iron)}, field {c.field:.4g}, "
-         f"residual {c.residual:.3g} ({c.residual / c.field:.1%}), coverage {c.coverage:.0%}")
+    # ImuData holds µT whatever the file's units; the residual's share of the field to 2 figures (0.0% said nothing)
+    info(f"magnetometer ({c.method}, {c.samples} samples): hard iron {_fmt(c.hard_iron)} µT, field {c.field:.4g} µT, "
+         f"residual {c.residual:.3g} µT RMS ({100 * c.residual / c.field:.2g} % of the field), "
+         f"coverage {c.coverage:.0%}")
     info("soft iron " + ", ".join(_fmt(row) for row in c.soft_iron))
     if data.ref_q is not None:
         ok = np.all(np.isfinite(data.ref_q), axis=1) & np.all(np.isfinite(data.mag), axis=1)

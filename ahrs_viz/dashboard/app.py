@@ -29,7 +29,7 @@ from .. import rotation as rot
 from ..errors import UserError
 from ..pipeline import MAX_COMPARE, Pipeline
 from ..resources import data_file
-from . import calibration_mode, plots, security, theory
+from . import calibration_mode, plots, security, theory, track_panel
 from .pose import POSE_HZ, PoseFeed
 from .view import FRD_TO_FLU, Display, ViewModel, legend_html, render_instruments, view_model
 
@@ -95,12 +95,15 @@ class Dashboard:
     def __init__(self, pipeline: Pipeline, host: str = "127.0.0.1", port: int = 8080,
                  refresh_hz: float = REFRESH_HZ, plot_hz: float = PLOT_HZ, *, model: str = "aircraft",
                  declination_deg: float | None = None, plot_window_s: float = 20.0, folders=(), location=None,
-                 profile_path: str | None = None, profile_folders=(), pose_hz: float = POSE_HZ) -> None:
+                 profile_path: str | None = None, profile_folders=(), pose_hz: float = POSE_HZ,
+                 allow_hosts=()) -> None:
         import viser
 
         self.pipeline = pipeline
         self.requested_port = port
         self.server = viser.ViserServer(host=host, port=port, label="ahrs-viz", verbose=False)
+        # other sites' pages and rebound names are refused before they reach viser (security.py)
+        self.handshake = security.guard_handshake(self.server, host, allow_hosts)
         self.host = host
         self.port = self.server.get_port()
         self.refresh_hz = float(refresh_hz)
@@ -463,6 +466,8 @@ class Dashboard:
         self.repr_html = gui.add_html("")
         with gui.add_folder("DCM filter: drift correction"):
             self.drift_html = gui.add_html("")
+        with gui.add_folder("GPS track: position Kalman filter"):
+            self.track_panel = track_panel.TrackPanel(gui)
         with gui.add_folder("Gimbal lock"):
             gui.add_markdown("Euler angles as three nested rings (shown in the model's place): yaw turns the "
                              "blue ring about *down*, pitch the green ring, roll the red ring. At pitch ±90° the "
@@ -613,6 +618,7 @@ class Dashboard:
             drift = theory.drift_html(p.filter_state())
             if drift != self.drift_html.content:
                 self.drift_html.content = drift
+            self.track_panel.refresh(getattr(p, "source", p), s.t)  # a live pipeline or a replay player
         self.calib.refresh(time.monotonic())
         if self.timeline is not None:
             self.timeline.refresh_slow()

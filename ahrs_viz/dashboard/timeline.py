@@ -80,13 +80,17 @@ def fmt_time(s: float, digits: int = 2) -> str:
 def nice_ticks(t0: float, t1: float, n: int = 7) -> list[float]:
     """About ``n`` round times (1, 2, 5 × 10^k s, or minutes) between t0 and t1."""
     span = t1 - t0
-    if not span > 0:
+    if not (span > 0 and math.isfinite(span)):
         return [t0]
     raw = span / max(1, n)
     steps = (0.1, 0.2, 0.5, 1, 2, 5, 10, 15, 30, 60, 120, 300, 600, 900, 1800, 3600, 7200)
-    step = next((s for s in steps if s >= raw), steps[-1])
+    step = next((s for s in steps if s >= raw), None)
+    if step is None:  # beyond two hours a tick: 1, 2 or 5 x 10^k s, so the count stays about n
+        k = 10.0 ** math.floor(math.log10(raw))
+        step = next(m * k for m in (1, 2, 5, 10) if m * k >= raw)
     first = math.ceil(t0 / step - 1e-9) * step
-    return [round(first + k * step, 6) for k in range(int((t1 - first) / step + 1e-9) + 1)]
+    count = min(int((t1 - first) / step + 1e-9) + 1, 4 * max(1, n) + 2)  # (bounded whatever the span)
+    return [round(first + k * step, 6) for k in range(count)]
 
 
 def _x(t: float, t0: float, t1: float) -> float:
@@ -229,8 +233,9 @@ def error_charts_svg(session, t0: float, t1: float, now: float | None = None) ->
         f'<span style="white-space:nowrap;margin-right:8px"><span style="display:inline-block;width:14px;height:2px;'
         f'vertical-align:3px;background:{plots.MAIN if n == names[0] else plots.hex_color(plots.ghost_color(n, compare))}">'
         f'</span> {html.escape(n)}</span>' for n in names)
+    ref = html.escape(session.data.ref_name or "the reference")  # a flight log's: the FC's own estimate
     return (f'<div style="font-size:11px;font-family:system-ui,sans-serif;color:#333;margin:2px 0">error against '
-            f'the reference, {fmt_time(t0, 1)} to {fmt_time(t1, 1)} (largest in each pixel): {legend}</div>'
+            f'{ref}, {fmt_time(t0, 1)} to {fmt_time(t1, 1)} (largest in each pixel): {legend}</div>'
             f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {_n(W)} {_n(h_total)}" width="100%" '
             f'style="display:block" {FONT} id="timeline-errors">{"".join(parts)}</svg>')
 
@@ -240,7 +245,8 @@ def metrics_html(session, t0: float, t1: float) -> str:
     rows = session.metrics_table(t0, t1)
     if not rows:
         return ('<div style="font-size:12px;color:#666;font-family:system-ui,sans-serif">No reference in this '
-                'file: no errors or metrics (plain CSV needs qw,qx,qy,qz; BROAD has opt_quat).</div>')
+                'file: no errors or metrics (plain CSV needs qw,qx,qy,qz; BROAD has opt_quat; a flight log '
+                'its attitude estimate).</div>')
     compare = session.filters[1:]
     th = 'style="padding:1px 6px;text-align:right;font-weight:600;color:#555"'
     head = (f'<tr><th></th><th colspan="3" {th}>whole file (RMSE °)</th><th colspan="3" {th}>range '
