@@ -137,6 +137,9 @@ def add_server_flags(p: argparse.ArgumentParser) -> None:
                    help="address to bind (default 127.0.0.1: this machine only; 0.0.0.0 opens it to the network)")
     g.add_argument("--port", type=int, default=8080, help="port to serve on (default 8080; the next free one if taken)")
     g.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    g.add_argument("--audience", default=None, metavar="HOST:PORT",
+                   help="also serve a watch-only page for a class there (e.g. 0.0.0.0:8081): it mirrors this "
+                        "page and has no control; this page keeps the controls (and may stay on 127.0.0.1)")
     g.add_argument("--compare", action="append", default=None, metavar="NAME",
                    help="also run this filter, shown as a translucent ghost (repeatable; see 'ahrs-viz filters')")
     g.add_argument("--declination", type=float, default=None, metavar="DEG",

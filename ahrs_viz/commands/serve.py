@@ -58,13 +58,19 @@ def serve_feed(feed, args, settings, start=None, stop=None, folders=(), started=
     if args.host not in LOCAL_HOSTS:
         warn(f"binding {args.host}: anyone who can reach this machine on port {args.port} can watch "
              "and use the controls")
+    audience = None
+    if getattr(args, "audience", None):
+        from ..dashboard.audience import parse_host_port
+
+        audience = parse_host_port(args.audience)
     try:
         dash = Dashboard(feed, host=args.host, port=args.port, refresh_hz=ds.refresh_hz, plot_hz=ds.plot_hz,
                          model=ds.model, declination_deg=declination, plot_window_s=ds.plot_window_s,
                          folders=folders, location=location, profile_path=_profile_file(args),
-                         profile_folders=ds.profile_folders, pose_hz=ds.pose_hz)
+                         profile_folders=ds.profile_folders, pose_hz=ds.pose_hz, audience=audience)
     except OSError as e:
-        raise UserError(f"cannot serve on {args.host}:{args.port}: {e.strerror or e}") from None
+        where = f"{args.host}:{args.port}" if audience is None else f"{args.host}:{args.port} or --audience {args.audience}"
+        raise UserError(f"cannot serve on {where}: {e.strerror or e}") from None
     if dash.port != args.port and args.port != 0:
         info(f"port {args.port} is taken; using {dash.port}")
     freeze_startup_objects()
@@ -73,6 +79,9 @@ def serve_feed(feed, args, settings, start=None, stop=None, folders=(), started=
             start()
         dash.start()
         print(f"ahrs-viz: dashboard at {dash.url}  (Ctrl-C stops)", flush=True)
+        if dash.audience is not None:
+            print(f"ahrs-viz: audience page (watch only) at {dash.audience.url} on {dash.audience.host}",
+                  flush=True)
         if started is not None:
             started(dash)
         if not args.no_browser:

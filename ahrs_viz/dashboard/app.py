@@ -22,80 +22,36 @@ import threading
 import time
 from pathlib import Path
 
-import numpy as np
-
 from .. import fusion
-from .. import rotation as rot
 from ..errors import UserError
-from ..pipeline import MAX_COMPARE, Pipeline
-from ..resources import data_file
+from ..pipeline import MAX_COMPARE
 from . import calibration_mode, plots, security, theory
+from .feed import Feed
+from .panels import InstrumentsPanel, PlotPanel
 from .pose import POSE_HZ, PoseFeed
-from .view import FRD_TO_FLU, Display, ViewModel, legend_html, render_instruments, view_model
+from .scene import CAMERA_PRESETS, INITIAL_CAMERA, MODELS, Scene, camera_pose  # noqa: F401 (re-exported)
+from .view import Display, ViewModel, legend_html, render_instruments, view_model
 
 log = logging.getLogger(__name__)
 
 REFRESH_HZ = 30.0  # instruments and status (the 3D pose: pose.POSE_HZ, as samples arrive)
 PLOT_HZ = 10.0  # plots and the theory panel
 MAX_ALIGN_WAIT = 0.02  # s: the refresh waits at most this long for a sample to follow (a slow source)
-MODELS = ("aircraft", "board")
-CAMERA_PRESETS = ("chase", "top", "side", "free")
-GHOST_OPACITY = 0.3
-# Ghosts are drawn a little larger than the model, so one that agrees with the estimate still
-# shows as a coloured skin around it instead of vanishing inside it.
-GHOST_SCALE = 1.04
-INSTRUMENTS_WIDTH = 420  # px, the left panel
-CONTROLS_WIDTH = 420  # px, the right panel
-# viser's world is z-up; our earth frame is NED. The /ned scene node turns NED into an
-# east-north-up world (the same 180° rotation maps either way).
-NED_IN_WORLD = tuple(rot.ENU_TO_NED)
-GROUND_Z = -0.9  # the grid, below the model (world z is up)
-INITIAL_CAMERA = ((-1.6, -2.2, 1.2), (0.0, 0.0, -0.15))  # position, look-at (world)
+CONTROLS_WIDTH = 400  # px, the right panel
 
 __all__ = ["Dashboard", "ViewModel", "camera_pose", "view_model"]
 
 
-def camera_pose(preset: str, heading_deg: float = 0.0):
-    """(position, look_at, up) in viser's world (x east, y north, z up) for a camera preset.
-
-    chase: behind and above the model along its heading; top: from above, north up; side: from
-    the east, looking west (north to the right, so a north-flying model has its nose on the right).
-    """
-    if preset == "top":
-        return (0.0, 0.0, 4.6), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0)
-    if preset == "side":
-        return (4.2, 0.0, 0.25), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)
-    if preset == "chase":
-        h = math.radians(heading_deg)
-        fwd = np.array([math.sin(h), math.cos(h), 0.0])
-        pos = -3.0 * fwd + np.array([0.0, 0.0, 1.1])
-        return tuple(float(x) for x in pos), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)
-    raise ValueError(f"unknown camera preset {preset!r}")
-
-
-def _model_mesh(name: str):
-    import trimesh
-
-    m = trimesh.load(data_file("static", "models", f"{name}.glb"), force="mesh")
-    return np.asarray(m.vertices, dtype=np.float32), np.asarray(m.faces, dtype=np.uint32)
-
-
-def _circle(radius: float, normal: str, n: int = 64) -> np.ndarray:
-    """Line segments (n, 2, 3) of a circle about the given axis."""
-    a = np.linspace(0, 2 * np.pi, n + 1)
-    c, s = radius * np.cos(a), radius * np.sin(a)
-    z = np.zeros_like(a)
-    pts = {"x": np.stack([z, c, s], 1), "y": np.stack([c, z, s], 1), "z": np.stack([c, s, z], 1)}[normal]
-    return np.stack([pts[:-1], pts[1:]], axis=1)
-
-
 class Dashboard:
-    """A viser server showing one feed (normally a :class:`Pipeline`)."""
+    """A viser server showing one feed (a :class:`~.feed.Feed`: a Pipeline, a replay's Player), with
+    its controls; with ``audience=(host, port)`` a second, watch-only server mirrors it
+    (:mod:`.audience`)."""
 
-    def __init__(self, pipeline: Pipeline, host: str = "127.0.0.1", port: int = 8080,
+    def __init__(self, pipeline: Feed, host: str = "127.0.0.1", port: int = 8080,
                  refresh_hz: float = REFRESH_HZ, plot_hz: float = PLOT_HZ, *, model: str = "aircraft",
                  declination_deg: float | None = None, plot_window_s: float = 20.0, folders=(), location=None,
-                 profile_path: str | None = None, profile_folders=(), pose_hz: float = POSE_HZ) -> None:
+                 profile_path: str | None = None, profile_folders=(), pose_hz: float = POSE_HZ,
+                 audience: tuple[str, int] | None = None) -> None:
         import viser
 
         self.pipeline = pipeline
@@ -118,17 +74,22 @@ class Dashboard:
         self._lock = threading.RLock()  # display settings and GUI rebuilds (callbacks run in viser's threads)
         self._cameras: dict[int, str] = {}  # client id -> camera preset
         self._chase_heading: dict[int, float] = {}
-        self._ghosts: dict[str, object] = {}
-        self._ghost_mesh = {}
-        self._plot_keys: dict[str, tuple] = {}
         self._param_handles: list = []
         self._stop = threading.Event()
+        self.audience = None  # the watch-only page (audience.py), made after this page
         # the calibration tab saves into profiles only inside these folders (calibration_mode.py)
         self._profile_folders = calibration_mode.profile_folders(
             tuple(profile_folders) + (() if profile_path is None else (str(Path(profile_path).parent),)))
         self._profile_path = profile_path or "my-board.yaml"
         self._build()
         self.pose = PoseFeed(self.server, self.body, self.display, pose_hz)
+        if audience is not None:
+            from .audience import Audience
+
+            self.audience = Audience(audience[0], audience[1], model=self.model,
+                                     seekable=bool(getattr(pipeline, "seekable", False)))
+            self.audience_pose = PoseFeed(self.audience.server, self.audience.scene.body, self.display, pose_hz)
+            self._update_rig()
         self.timeline = None
         if getattr(pipeline, "seekable", False):  # a replay: the timeline panel and the recordings browser
             from .timeline import Timeline
@@ -150,83 +111,25 @@ class Dashboard:
         server.gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False,
                                    brand_color=(40, 90, 200))
         server.gui.set_panel_label("ahrs-viz")
-        self._build_scene()
+        self.scene = Scene(server, self.model)
         self._build_instruments()
         self._build_main_panel()
         server.on_client_connect(self._on_connect)
         server.on_client_disconnect(self._on_disconnect)
         self.guard = security.lock_down(server)  # browsers: watch and use the controls, nothing else
 
-    def _build_scene(self) -> None:
-        scene = self.server.scene
-        scene.set_up_direction("+z")
-        scene.configure_environment_map(None)  # plain lighting: nothing to load, nothing to distract
-        scene.add_grid("/grid", width=8.0, height=8.0, cell_size=0.25, section_size=1.0, position=(0, 0, GROUND_Z))
-        # Earth axes: NED (x north red, y east green, z down blue) or, in the ENU display, E/N/U.
-        self.ned = scene.add_frame("/ned", show_axes=True, axes_length=1.6, axes_radius=0.008, wxyz=NED_IN_WORLD)
-        self.earth_labels = {
-            "NED": [scene.add_label(f"/ned/label_{t}", t, position=p, anchor="center-center")
-                    for t, p in (("N", (1.72, 0, 0)), ("E", (0, 1.72, 0)), ("D", (0, 0, 1.72)))],
-        }
-        self.enu = scene.add_frame("/enu", show_axes=True, axes_length=1.6, axes_radius=0.008, visible=False)
-        self.earth_labels["ENU"] = [scene.add_label(f"/enu/label_{t}", t, position=p, anchor="center-center")
-                                    for t, p in (("E", (1.72, 0, 0)), ("N", (0, 1.72, 0)), ("U", (0, 0, 1.72)))]
-        # The body: FRD axes (x red, y green, z blue), or FLU in the ENU display; the two models.
-        self.body = scene.add_frame("/ned/body", show_axes=True, axes_length=1.0, axes_radius=0.018)
-        self.body_labels = {"NED": [scene.add_label(f"/ned/body/label_{t.split()[0]}", t, position=p,
-                                                    anchor="center-left")
-                                    for t, p in (("x fwd", (1.05, 0, 0)), ("y right", (0, 1.05, 0)),
-                                                 ("z down", (0, 0, 1.05)))]}
-        self.flu = scene.add_frame("/ned/body/flu", show_axes=True, axes_length=1.0, axes_radius=0.018,
-                                   wxyz=tuple(FRD_TO_FLU), visible=False)
-        self.body_labels["ENU"] = [scene.add_label(f"/ned/body/flu/label_{t.split()[0]}", t, position=p,
-                                                   anchor="center-left")
-                                   for t, p in (("x fwd", (1.05, 0, 0)), ("y left", (0, 1.05, 0)),
-                                                ("z up", (0, 0, 1.05)))]
-        for lab in self.body_labels["ENU"] + self.earth_labels["ENU"]:
-            lab.visible = False
-        self.models = {}
-        for name in MODELS:
-            data = data_file("static", "models", f"{name}.glb").read_bytes()
-            self.models[name] = scene.add_glb(f"/ned/body/{name}", data, visible=name == self.model)
-        self._build_gimbal_rig()
-        cam = self.server.initial_camera
-        cam.position, cam.look_at = INITIAL_CAMERA
-        cam.up = (0.0, 0.0, 1.0)
-
-    def _build_gimbal_rig(self) -> None:
-        """Three nested rings, the ZYX Euler angles made of metal: yaw (blue) about the earth's
-        down axis, pitch (green) about the yaw ring's y, roll (red) about the pitch ring's x."""
-        scene = self.server.scene
-        self.rig = scene.add_frame("/gimbal", show_axes=False, wxyz=NED_IN_WORLD, visible=False)
-        self.rig_yaw = scene.add_frame("/gimbal/yaw", show_axes=False)
-        self.rig_pitch = scene.add_frame("/gimbal/yaw/pitch", show_axes=False)
-        self.rig_roll = scene.add_frame("/gimbal/yaw/pitch/roll", show_axes=False)
-        for node, radius, axis, color in (("/gimbal/yaw", 0.95, "z", (40, 80, 230)),
-                                          ("/gimbal/yaw/pitch", 0.8, "y", (30, 170, 60)),
-                                          ("/gimbal/yaw/pitch/roll", 0.65, "x", (220, 40, 40))):
-            scene.add_line_segments(f"{node}/ring", _circle(radius, axis), color, thickness=4.0,
-                                    thickness_units="screen")
-            i = "xyz".index(axis)
-            ax = np.zeros((1, 2, 3))
-            ax[0, 0, i], ax[0, 1, i] = -radius - 0.25, radius + 0.25
-            scene.add_line_segments(f"{node}/axle", ax, color, thickness=2.0, thickness_units="screen")
-        scene.add_label("/gimbal/yaw/label", "yaw axis", position=(0, 0, -1.3), anchor="center-center")
-        scene.add_label("/gimbal/yaw/pitch/roll/label", "roll axis", position=(1.0, 0, 0), anchor="center-left")
-        scene.add_label("/gimbal/title", "gimbal rig (Euler ZYX)", position=(0, 0, 1.35), anchor="center-center")
-        v, f = _model_mesh("aircraft")
-        scene.add_mesh_simple("/gimbal/yaw/pitch/roll/aircraft", v * 0.45, f, color=(255, 176, 0))
-
     def _build_instruments(self) -> None:
-        gui = self.server.gui
-        self.left = gui.add_panel()
-        with self.left.add_tab("Instruments"):
-            self.instruments_html = gui.add_html(self._instruments_page({}))
-            self.flags_html = gui.add_html("")
-            self.legend_html = gui.add_html("")
-            self.status_md = gui.add_markdown("starting…")
-        self.left.dock_left()
-        self.left.set_width(INSTRUMENTS_WIDTH)
+        self.instruments = InstrumentsPanel(self.server.gui)
+        self.left = self.instruments.panel
+        self.instruments_html = self.instruments.instruments_html
+        self.flags_html = self.instruments.flags_html
+        self.legend_html = self.instruments.legend_html
+        self.status_md = self.instruments.status_md
+
+    # the scene's nodes, under the names the tests and panels know
+    body = property(lambda self: self.scene.body)
+    models = property(lambda self: self.scene.models)
+    _ghosts = property(lambda self: self.scene.ghosts)
 
     def _build_main_panel(self) -> None:
         gui = self.server.gui
@@ -239,8 +142,8 @@ class Dashboard:
                                                 int(min(self.plot_window_s, self._history_seconds())),
                                                 hint="how far back the plots reach")
             self.window_slider.on_update(lambda _: setattr(self, "plot_window_s", float(self.window_slider.value)))
-            self.plot_handles: dict[str, object] = {}
-            self.plot_order: dict[str, float] = {}
+        self.plots = PlotPanel(gui, self.plot_container)
+        self.plot_handles = self.plots.handles
         with tabs.add_tab("Controls"):
             self._build_controls()
         with tabs.add_tab("Theory"):
@@ -400,25 +303,21 @@ class Dashboard:
     def _set_model(self, name: str) -> None:
         with self._lock:
             self.model = name
-            for n, h in self.models.items():
-                h.visible = n == name
-            for g in list(self._ghosts):
-                self._ghosts.pop(g).remove()
+            for sc in self._scenes():
+                sc.set_model(name)
+
+    def _scenes(self) -> list[Scene]:
+        return [self.scene] + ([] if self.audience is None else [self.audience.scene])
 
     def _set_display(self, **changes) -> None:
         with self._lock:
             for k, v in changes.items():
                 setattr(self.display, k, v)
-            enu = self.display.frame == "ENU"
-            self.ned.show_axes = not enu
-            self.enu.visible = enu
-            self.body.show_axes = not enu
-            self.flu.visible = enu
-            for lab in self.earth_labels["NED"] + self.body_labels["NED"]:
-                lab.visible = not enu
-            for lab in self.earth_labels["ENU"] + self.body_labels["ENU"]:
-                lab.visible = enu
-            self._plot_keys.clear()  # series labels change with the frame and the unit
+            for sc in self._scenes():
+                sc.set_frame(self.display.frame)
+            self.plots.forget()  # series labels change with the frame and the unit
+            if self.audience is not None:
+                self.audience.plots.forget()
 
     def _tare(self, what: str) -> None:
         s = self.pipeline.latest()
@@ -431,6 +330,8 @@ class Dashboard:
             else:
                 self.display.clear_tare()
             self.pose.refresh(q, s.samples, force=True)
+            if self.audience is not None:
+                self.audience_pose.refresh(q, s.samples, force=True)
 
     def _on_declination(self, _event) -> None:
         with self._lock:
@@ -461,7 +362,7 @@ class Dashboard:
         gui.add_markdown("The estimate three ways: the **DCM**, the **quaternion** and the **Euler angles** "
                          "(seed §2.4, eq. 3.26–3.28), live.")
         self.repr_html = gui.add_html("")
-        with gui.add_folder("DCM filter: drift correction"):
+        with gui.add_folder("Drift correction (the main filter)"):
             self.drift_html = gui.add_html("")
         with gui.add_folder("Gimbal lock"):
             gui.add_markdown("Euler angles as three nested rings (shown in the model's place): yaw turns the "
@@ -481,16 +382,14 @@ class Dashboard:
         if euler_deg is None:
             euler_deg = (self.rig_roll_s.value, self.rig_pitch_s.value, self.rig_yaw_s.value)
         r, p, y = (math.radians(float(a)) for a in euler_deg)
+        show = bool(self.rig_show.value)
+        html = theory.gimbal_html(r, p, y)
         with self.server.atomic():
-            show = bool(self.rig_show.value)
-            self.rig.visible = show
-            self.body.visible = not show  # the rig takes the model's place while it is shown
-            self.rig_yaw.wxyz = tuple(rot.euler_to_quat(0.0, 0.0, y))
-            self.rig_pitch.wxyz = tuple(rot.euler_to_quat(0.0, p, 0.0))
-            self.rig_roll.wxyz = tuple(rot.euler_to_quat(r, 0.0, 0.0))
-            html = theory.gimbal_html(r, p, y)
+            self.scene.show_rig(show, r, p, y)
             if self.rig_html.content != html:
                 self.rig_html.content = html
+        if self.audience is not None:
+            self.audience.show_rig(show, r, p, y, html)
 
     # ------------------------------------------------------------------ clients
 
@@ -505,52 +404,50 @@ class Dashboard:
 
     def start(self) -> "Dashboard":
         if hasattr(self.pipeline, "add_listener"):  # a live feed: the pose follows each sample
-            self.pipeline.add_listener(self.pose)
-            self.pose.attached = True
+            for pose in self._poses():
+                self.pipeline.add_listener(pose)
+                pose.attached = True
         self._thread.start()
         return self
 
+    def _poses(self) -> list[PoseFeed]:
+        return [self.pose] + ([] if self.audience is None else [self.audience_pose])
+
     def stop(self) -> None:
         if hasattr(self.pipeline, "remove_listener"):
-            self.pipeline.remove_listener(self.pose)
+            for pose in self._poses():
+                self.pipeline.remove_listener(pose)
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(2.0)
         self.server.stop()
-
-    @staticmethod
-    def _instruments_page(html: dict) -> str:
-        if not html:
-            return '<div style="height:360px"></div>'
-        return ('<div style="display:grid;grid-template-columns:1fr 1fr;gap:6px">'
-                f'<div>{html["adi"]}</div><div>{html["compass"]}</div></div>'
-                '<div style="display:grid;grid-template-columns:1fr 1fr 1fr;gap:6px;margin-top:6px">'
-                f'<div>{html["roll"]}</div><div>{html["pitch"]}</div><div>{html["yaw"]}</div></div>')
+        if self.audience is not None:
+            self.audience.stop()
 
     def refresh(self) -> ViewModel:
         """Push the newest snapshot to every browser: 3D pose, ghosts, instruments, status."""
         s = self.pipeline.latest()
         with self._lock:
             vm = view_model(s, self.display)
-            self.pose.refresh(s.q, s.samples)  # when the feed is idle; else it is on screen already
             html = render_instruments(vm)
-            page = self._instruments_page(html)
+            legend = self._legend(vm)
+            show_ghosts = bool(self.show_ghosts.value)
+            names = self.pipeline.compare_names
+            for pose in self._poses():
+                pose.refresh(s.q, s.samples)  # when the feed is idle; else it is on screen already
             with self.server.atomic():
-                self._update_ghosts(vm)
-                if page != self.instruments_html.content:
-                    self.instruments_html.content = page
-                if html["flags"] != self.flags_html.content:
-                    self.flags_html.content = html["flags"]
-                legend = self._legend(vm)
-                if legend != self.legend_html.content:
-                    self.legend_html.content = legend
-                if self.status_md.content != vm.status_md:
-                    self.status_md.content = vm.status_md
+                self.scene.update_ghosts(vm, names, show_ghosts)
+                self.instruments.show(html, legend, vm.status_md)
                 if self.rig_follow.value:
                     self._update_rig((vm.roll_deg, vm.pitch_deg, vm.yaw_deg))
+            if self.audience is not None:
+                self.audience.show(vm, html, legend, names, show_ghosts)
             self._update_cameras(vm)
         if self.timeline is not None:
             self.timeline.refresh()
+            if self.audience is not None:
+                self.audience.show_timeline(self.timeline.status_html.content, self.timeline.player.position(),
+                                            self.timeline.player.session.duration)
         self.last_vm, self.last_html, self.last_snapshot = vm, html, s
         self.updates += 1
         return vm
@@ -561,26 +458,6 @@ class Dashboard:
         if not self.show_ghosts.value:
             vm = dataclasses.replace(vm, ghosts={})
         return legend_html(vm, colors)
-
-    def _update_ghosts(self, vm: ViewModel) -> None:
-        show = bool(self.show_ghosts.value) and not self.rig_show.value
-        names = self.pipeline.compare_names
-        for name in list(self._ghosts):
-            if name not in vm.ghosts:
-                self._ghosts.pop(name).remove()
-        for name, q in vm.ghosts.items():
-            h = self._ghosts.get(name)
-            if h is None:
-                if self.model not in self._ghost_mesh:
-                    self._ghost_mesh[self.model] = _model_mesh(self.model)
-                v, f = self._ghost_mesh[self.model]
-                h = self.server.scene.add_mesh_simple(f"/ned/ghost_{name}", v, f,
-                                                      color=plots.ghost_color(name, names),
-                                                      opacity=GHOST_OPACITY, scale=GHOST_SCALE, cast_shadow=False,
-                                                      receive_shadow=False)
-                self._ghosts[name] = h
-            h.wxyz = tuple(float(x) for x in q)
-            h.visible = show
 
     def _update_cameras(self, vm: ViewModel) -> None:
         clients = self.server.get_clients()
@@ -603,63 +480,23 @@ class Dashboard:
         h = plots.window_rows(p.history, self.plot_window_s, s.rate_hz or 100.0)
         names = p.compare_names
         data = plots.plot_data(h, display, names)
+        q = display.in_frame(display.apply(s.q))
+        gyr = None if s.gyr is None else display.vector_in_frame(s.gyr)
+        rep = theory.representations_html(q, gyr, display.units, display.frame)
+        drift = theory.drift_html(p.filter_state(), display.units)
         with self.server.atomic():
-            self._push_plots(data, display, s.filter_name, names, h)
-            q = display.in_frame(display.apply(s.q))
-            gyr = None if s.gyr is None else display.vector_in_frame(s.gyr)
-            rep = theory.representations_html(q, gyr, display.units, display.frame)
+            self.plots.push(data, display, s.filter_name, names, self.plot_window_s)
             if rep != self.repr_html.content:
                 self.repr_html.content = rep
-            drift = theory.drift_html(p.filter_state())
             if drift != self.drift_html.content:
                 self.drift_html.content = drift
+        if self.audience is not None:
+            self.audience.show_plots(data, display, s.filter_name, names, self.plot_window_s, rep, drift)
         self.calib.refresh(time.monotonic())
         if self.timeline is not None:
             self.timeline.refresh_slow()
         self.plot_updates += 1
         return data
-
-    def _push_plots(self, data: dict, display: Display, filter_name: str, names, h) -> None:
-        import viser.uplot as up
-
-        labels = plots.axis_labels(display)
-        if "error" in data:
-            has_dev = len(data["error"]) - 1 > 3 + len(names)
-            labels["error"] = plots.error_series_labels(filter_name, names, has_dev)
-        titles = {"attitude": "attitude", "gyro": "gyroscope", "accel": "accelerometer (specific force)",
-                  "mag": "magnetometer", "error": "error against the reference (°)"}
-        for order, key in enumerate(("attitude", "error", "gyro", "accel", "mag")):
-            handle = self.plot_handles.get(key)
-            if key not in data:
-                if handle is not None:
-                    handle.visible = False
-                continue
-            y_range = plots.y_range(key, display)
-            series_key = (tuple(labels[key]), self.plot_window_s, y_range)
-            if handle is not None and self._plot_keys.get(key) != series_key:
-                handle.remove()
-                handle = None
-            series = (up.Series(label="t (s)"),
-                      *[up.Series(label=lab, stroke=col, width=1.5) for lab, col in labels[key]])
-            if handle is None:
-                with self.plot_container:
-                    handle = self.server.gui.add_uplot(
-                        data[key], series, title=titles[key], height=150, order=1e6 + order,
-                        # A fixed x range: the window slides under it (the client's own x auto-scaling
-                        # is meant for zooming into growing data, not for a rolling window).
-                        scales={"x": up.Scale(time=False, auto=False, range=(-self.plot_window_s, 0.0)),
-                                **({} if y_range is None else {"y": up.Scale(auto=False, range=y_range)})},
-                        # ticks every quarter turn; uPlot drops ticks closer than `space` px
-                        axes=None if y_range is None else (
-                            up.Axis(), up.Axis(incrs=(y_range[1] / 2, y_range[1]), space=16)),
-                        padding=(10, 24, 0, 0) if y_range is not None else None,
-                        legend=up.Legend(show=True),
-                        cursor=up.Cursor(show=False))
-                self.plot_handles[key] = handle
-                self._plot_keys[key] = series_key
-            else:
-                handle.data = data[key]
-                handle.visible = True
 
     def _refresh_loop(self) -> None:
         period = 1.0 / self.refresh_hz

@@ -32,6 +32,7 @@ from ..errors import UserError
 from ..samples import GRAVITY
 from ..sensors import calibration as cal
 from ..sensors.calibration_store import safe_profile_path, update_profile
+from .scene import model_mesh
 from .view import md_cell
 
 MODES = ("off", "magnetometer", "accelerometer")
@@ -567,9 +568,7 @@ class CalibrationPanel:
             return
         dash = self.dash
         if self.pose_ghost is None:
-            from .app import _model_mesh
-
-            v, f = _model_mesh(dash.model)
+            v, f = model_mesh(dash.model)
             self.pose_ghost = dash.server.scene.add_mesh_simple("/ned/calib_pose", v, f, color=POSE_GHOST_COLOR,
                                                                 opacity=0.35, scale=1.04, cast_shadow=False,
                                                                 receive_shadow=False)

@@ -133,3 +133,23 @@ def axis_labels(display: Display) -> dict[str, list[tuple[str, str]]]:
         "accel": [(f"{b[i]} (m/s²)", XYZ[i]) for i in range(3)] + [("|a|", NORM)],
         "mag": [(f"{b[i]} (µT)", XYZ[i]) for i in range(3)] + [("|m|", NORM)],
     }
+
+
+AXIS_FONT = "14px system-ui, sans-serif"  # a projector's back row
+
+
+def attitude_ticks(display: Display) -> tuple[float, ...]:
+    """The attitude chart's y ticks: every quarter turn, in the display's unit (exact zero, no "−0")."""
+    q = math.pi / 2 if display.units == "rad" else 90.0
+    return (-2 * q, -q, 0.0, q, 2 * q)
+
+
+def uplot_axes(y_range, display: Display):
+    """uPlot axes: projector-sized values; a fixed range gets its quarter-turn ticks and room for
+    their minus signs."""
+    import viser.uplot as up
+
+    x = up.Axis(font=AXIS_FONT, size=40)
+    if y_range is None:
+        return (x, up.Axis(font=AXIS_FONT, size=62))
+    return (x, up.Axis(font=AXIS_FONT, size=62, splits=attitude_ticks(display)))

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
+from .scene import Scene
 from .view import Display, view_model
 
 FPS = 20.0
@@ -27,8 +28,9 @@ MAX_FRAMES = 20_000  # 16 min at 20 fps; longer ranges are played at a lower fra
 
 def scene_html(session, t_from: float, t_to: float, *, fps: float = FPS, model: str = "aircraft") -> tuple[str, int]:
     """(the page, frames) for the range ``[t_from, t_to]`` seconds since the file's first sample."""
+    import viser
+
     from ..replay.player import Player
-    from .app import Dashboard
 
     if not t_to > t_from:
         raise UserError(f"an empty range ({t_from:g} s to {t_to:g} s): nothing to play")
@@ -40,24 +42,22 @@ def scene_html(session, t_from: float, t_to: float, *, fps: float = FPS, model: 
     player = Player(session, playing=False)
     quiet = contextlib.redirect_stdout(io.StringIO())  # viser prints its URL banner: this server is private
     with quiet:
-        dash = Dashboard(player, host="127.0.0.1", port=0, model=model)
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     try:
-        from .app import INITIAL_CAMERA
-
-        dash.server.initial_camera.position, dash.server.initial_camera.look_at = INITIAL_CAMERA  # no panel here
+        scene = Scene(server, model)
         display = Display()
-        serializer = dash.server.get_scene_serializer()
+        serializer = server.get_scene_serializer()
         for t in times:
             player.seek(float(t))
             vm = view_model(player.latest(), display)
-            with dash.server.atomic():
-                dash.body.wxyz = vm.wxyz
-                dash._update_ghosts(vm)
+            with server.atomic():
+                scene.body.wxyz = vm.wxyz
+                scene.update_ghosts(vm, player.compare_names)
             serializer.insert_sleep(dt)
         return serializer.as_html(), frames
     finally:
         with contextlib.redirect_stdout(io.StringIO()):
-            dash.server.stop()
+            server.stop()
 
 
 def write_scene_html(session, t_from: float, t_to: float, output: str | Path, *, fps: float = FPS,

@@ -85,23 +85,85 @@ def _bar(frac: float, color: str) -> str:
             f'<div style="height:100%;width:{frac * 100:.1f}%;background:{color}"></div></div>')
 
 
-def drift_html(state: dict) -> str:
-    """The DCM filter's drift correction (seed §6.4 Drift_correction), live.
+def _angle(rad: float, units: str, digits: int = 2) -> str:
+    if not math.isfinite(float(rad)):
+        return "—"
+    if units == "rad":
+        return f"{_num(rad, 4)} rad"
+    return f"{_num(math.degrees(rad), digits)}°"
 
-    Shows what the filter's ``state()`` has: the accelerometer weight
+
+def _rate3(v, units: str) -> str:
+    if units == "rad":
+        return "(" + ", ".join(_num(x, 4) for x in v) + ") rad/s"
+    return "(" + ", ".join(_num(math.degrees(x), 3) for x in v) + ") °/s"
+
+
+def _lamp(on: bool, label: str, color: str) -> str:
+    bg = color if on else "#dfe3e8"
+    return (f'<span style="display:inline-block;padding:1px 8px;margin:2px 6px 2px 0;border-radius:9px;'
+            f'background:{bg};color:{"#fff" if on else "#555"};font-weight:600">{label}: {"yes" if on else "no"}'
+            f'</span>')
+
+
+def _rows(items) -> str:
+    return ('<table style="border-collapse:collapse;font-size:13px;margin-top:4px">'
+            + "".join(f'<tr><td style="padding:1px 8px 1px 0;color:#444">{a}</td>'
+                      f'<td style="padding:1px 0;font-variant-numeric:tabular-nums"><b>{b}</b></td></tr>'
+                      for a, b in items) + "</table>")
+
+
+def _decoupled_html(state: dict, units: str) -> str:
+    """The default filter's corrections ([VQF]): inclination from the low-passed specific force, the
+    heading offset δ from the magnetometer, the gyro bias estimate, the rest and disturbance states."""
+    items = []
+    if state.get("heading_offset") is not None:
+        items.append(("heading offset δ (about down)", _angle(state["heading_offset"], units)))
+    if state.get("mag_disagreement") is not None:
+        items.append(("heading disagreement (last)", _angle(state["mag_disagreement"], units)))
+    if state.get("gyro_bias") is not None:
+        items.append(("gyro bias estimate b", _rate3(state["gyro_bias"], units)))
+    if state.get("gyro_bias_sigma") is not None:
+        items.append(("its uncertainty σ<sub>b</sub>", _rate3(state["gyro_bias_sigma"], units)))
+    norm = state.get("mag_ref_norm")
+    if norm is not None:
+        items.append(("learned field: norm, dip", "not yet" if not norm > 0 else
+                      f"{norm:.1f} µT, {_angle(state.get('mag_ref_dip', float('nan')), units, 1)}"))
+    if state.get("mag_reject_time") is not None:
+        items.append(("time spent rejecting the field", f"{state['mag_reject_time']:.1f} s"))
+    lamps = (_lamp(bool(state.get("rest")), "at rest (bias measured)", "#1e8449")
+             + _lamp(bool(state.get("mag_disturbed")), "field disturbed (heading from the gyro)", "#c0392b"))
+    return (f'<div style="font-size:13px;font-family:system-ui,sans-serif">{lamps}{_rows(items)}'
+            f'<div style="{EQ}">q = (δ about down) ⊗ q<sub>acc</sub> ⊗ q<sub>gyr</sub>: q<sub>gyr</sub> integrates '
+            f'ω − b; q<sub>acc</sub> turns the specific force, low-passed in the almost-inertial frame, onto '
+            f'“up” (inclination); δ follows the magnetometer\'s heading with time constant τ<sub>mag</sub> '
+            f'(heading) [VQF Alg. 1]</div></div>')
+
+
+def drift_html(state: dict, units: str = "deg") -> str:
+    """The main filter's drift correction, live, in the display's unit.
+
+    The DCM filter (seed §6.4 Drift_correction): the accelerometer weight
     ``w = clamp(1 − 2·|1 − |a|/g|, 0, 1)``, the roll/pitch error ``e_rp = a × R₃``, the yaw error
     ``e_y = R₃ (R₁₁ sin ψ_m − R₂₁ cos ψ_m)``, and the PI terms ``Ω_P = Kp e``, ``Ω_I += Ki e``.
-    A filter without these terms gets a one-line note.
+    The default (decoupled) filter: its heading offset, bias estimate, rest and disturbance states.
+    Any other filter: its gyro bias estimate when it has one.
     """
     name = html.escape(str(state.get("name", "")))
+    if "heading_offset" in state:
+        return _decoupled_html(state, units)
     if "accel_weight" not in state:
         bias = state.get("gyro_bias")
-        extra = "" if bias is None else f"<br>gyro bias estimate: ({', '.join(_num(b, 4) for b in bias)}) rad/s"
-        return (f'<div style="font-size:12px;font-family:system-ui,sans-serif">The drift-correction terms are '
-                f'those of the DCM filter; <b>{name}</b> does not have them.{extra}</div>')
+        items = [] if bias is None else [("gyro bias estimate", _rate3(bias, units))]
+        if state.get("mag_heading") is not None and math.isfinite(float(state["mag_heading"])):
+            items.append(("tilt-compensated compass ψ<sub>m</sub>", _angle(state["mag_heading"], units, 1)))
+        if not items:
+            return (f'<div style="font-size:13px;font-family:system-ui,sans-serif"><b>{name}</b> keeps no '
+                    'drift-correction state to show.</div>')
+        return f'<div style="font-size:13px;font-family:system-ui,sans-serif">{_rows(items)}</div>'
     w = float(state["accel_weight"])
     rows = []
-    for key, label, eq in (("error_rollpitch", "e<sub>rp</sub> roll/pitch error", "a × R₃"),
+    for key, label, eq in (("error_rollpitch", "e<sub>rp</sub> roll/pitch error", "a × R₃ (unitless)"),
                            ("error_yaw", "e<sub>y</sub> yaw error", "R₃ (R₁₁ sin ψ<sub>m</sub> − R₂₁ cos ψ<sub>m</sub>)"),
                            ("omega_P", "Ω<sub>P</sub> proportional", "Kp·e (rad/s)"),
                            ("omega_I", "Ω<sub>I</sub> integral", "Σ Ki·e (rad/s) = −bias")):
@@ -110,15 +172,17 @@ def drift_html(state: dict) -> str:
             continue
         vals = "".join(f'<td style="{CELL}">{_num(x, 4)}</td>' for x in v)
         rows.append(f'<tr><td style="padding:1px 4px">{label}</td>{vals}'
-                    f'<td style="padding:1px 4px;color:#555;font-size:11px">{eq}</td></tr>')
+                    f'<td style="padding:1px 4px;color:#555;font-size:12px">{eq}</td></tr>')
     mag = state.get("mag_heading")
     mag_line = "" if mag is None or not math.isfinite(float(mag)) else (
+        f'<div>tilt-compensated compass ψ<sub>m</sub> = '
+        f'{(float(mag) % (2 * math.pi)):.3f} rad</div>' if units == "rad" else
         f'<div>tilt-compensated compass ψ<sub>m</sub> = {math.degrees(float(mag)) % 360:.1f}°</div>')
-    return (f'<div style="font-size:12px;font-family:system-ui,sans-serif">'
+    return (f'<div style="font-size:13px;font-family:system-ui,sans-serif">'
             f'<div><b>accelerometer weight</b> w = clamp(1 − 2·|1 − |a|/g|, 0, 1) = <b id="accel-weight">{w:.2f}</b>'
             f' — how much the accelerometer corrects roll and pitch now (1 at 1 g, 0 beyond ±0.5 g)</div>'
             f'{_bar(w, "#2e86de")}{mag_line}'
-            f'<table style="margin-top:4px;border-collapse:collapse;font-size:12px">'
+            f'<table style="margin-top:4px;border-collapse:collapse;font-size:13px">'
             f'<tr><td></td><td style="{CELL}">x</td><td style="{CELL}">y</td><td style="{CELL}">z</td><td></td></tr>'
             f'{"".join(rows)}</table>'
             f'<div style="{EQ}">Matrix_update: R ← R (I + [(ω + Ω<sub>P</sub> + Ω<sub>I</sub>) dt]<sub>×</sub>)</div>'
@@ -156,9 +220,10 @@ def gimbal_html(roll: float, pitch: float, yaw: float) -> str:
     er, ep, ey = (math.degrees(x) for x in rig["equivalent"])
     locked = a < 1.0
     color = "#c0392b" if a < 10 else "#333"
-    note = ("<b>Locked:</b> the roll (red) and yaw (blue) rings turn about the same axis; turning either "
-            "does the same thing, and there is no ring left to turn about the third direction."
-            if locked else "Move pitch to ±90° and watch the red roll axis swing onto the blue yaw axis.")
+    note = ("<b>Locked:</b> the green pitch ring lies in the blue yaw ring's plane and the red roll axle "
+            "lies on the blue yaw axle; turning either does the same thing, and no ring is left to turn "
+            "about the third direction." if locked else
+            "Move pitch to ±90° and watch the green ring swing into the blue ring's plane.")
     return (f'<div style="font-size:12px;font-family:system-ui,sans-serif">'
             f'Angle between the roll axis and the yaw axis: <b id="rig-angle" style="color:{color}">{a:.1f}°</b> '
             f'(= 90° − |θ|)<br>{note}<br>'

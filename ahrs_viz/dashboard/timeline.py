@@ -35,6 +35,7 @@ from ..replay import markers as mk
 from ..replay.folders import Entry, UnsafePath, export_folder, list_recordings, new_file
 from ..replay.player import SPEEDS, Player
 from . import plots
+from .scene import INITIAL_CAMERA
 from .view import md_cell
 
 log = logging.getLogger(__name__)
@@ -307,8 +308,6 @@ def marker_options(markers, limit: int = 500) -> tuple[str, ...]:
 
 def lowered_camera(drop: float = 0.85):
     """The dashboard's first view moved down by ``drop`` (world units): the model shows above the panel."""
-    from .app import INITIAL_CAMERA
-
     (px, py, pz), (lx, ly, lz) = INITIAL_CAMERA
     return (px, py, pz - drop), (lx, ly, lz - drop)
 
