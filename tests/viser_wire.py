@@ -35,6 +35,8 @@ class WireClient:
         self.camera_positions: list[tuple] = []  # SetCameraPositionMessage sent to this client
         self.theme: dict | None = None  # the last ThemeConfigurationMessage
         self.bytes = 0
+        self.gui: dict[str, dict] = {}  # uuid -> {"type": the creating message's type, "props": current props}
+        self.visible: dict[str, bool] = {}  # scene node -> its last SetSceneNodeVisibilityMessage
         self._stop = threading.Event()
         self._ready = threading.Event()
         self.error: BaseException | None = None
@@ -102,6 +104,14 @@ class WireClient:
                             self.camera_positions.append(tuple(m["position"]))
                         elif m["type"] == "ThemeConfigurationMessage":
                             self.theme = m
+                        elif m["type"] == "GuiUpdateMessage" and m.get("uuid") in self.gui:
+                            self.gui[m["uuid"]]["props"].update(m.get("updates") or {})
+                        elif m["type"] == "GuiRemoveMessage":
+                            self.gui.pop(m.get("uuid"), None)
+                        elif m["type"].startswith("Gui") and "uuid" in m and isinstance(m.get("props"), dict):
+                            self.gui[m["uuid"]] = {"type": m["type"], "props": dict(m["props"])}
+                        elif m["type"] == "SetSceneNodeVisibilityMessage":
+                            self.visible[m["name"]] = bool(m["visible"])
         except BaseException as e:  # reported by __enter__ or the test
             self.error = e
             self._ready.set()

@@ -1,0 +1,97 @@
+"""The presenter and the audience: two real websocket clients, one on each page.
+
+The audience's page must have no working control (none shown; a forged control update changes
+nothing), and what the presenter changes (units, frame, the model, the gimbal rig, the filter) must
+appear on it.
+"""
+
+import time
+
+import numpy as np
+import pytest
+
+from ahrs_viz.dashboard.app import Dashboard
+from ahrs_viz.dashboard.audience import parse_host_port
+from ahrs_viz.errors import UserError
+from ahrs_viz.pipeline import Pipeline
+from ahrs_viz.sources.replay import ReplaySource
+from dashboard_data import still_data
+from viser_wire import WireClient
+
+# What a browser can change through: every viser input control.
+CONTROL_TYPES = {"GuiButtonMessage", "GuiButtonGroupMessage", "GuiButtonHoldMessage", "GuiCheckboxMessage",
+                 "GuiDropdownMessage", "GuiMultiSliderMessage", "GuiNumberMessage", "GuiRgbMessage",
+                 "GuiRgbaMessage", "GuiSliderMessage", "GuiTextMessage", "GuiUploadButtonMessage",
+                 "GuiVector2Message", "GuiVector3Message", "GuiFormMessage"}
+
+
+def wait_for(cond, timeout=15.0, what="the condition"):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+@pytest.fixture
+def dash():
+    data = still_data(*np.deg2rad([20.0, 10.0, 60.0]), n=100_000)
+    p = Pipeline(ReplaySource(data), "dcm").start()
+    d = Dashboard(p, host="127.0.0.1", port=0, audience=("127.0.0.1", 0)).start()
+    yield d
+    d.stop()
+    p.stop()
+
+
+def _content(client, handle) -> str:
+    el = client.gui.get(handle._impl.uuid)
+    if el is None:
+        return ""
+    return str(el["props"].get("content", el["props"].get("_markdown", "")))  # html; markdown
+
+
+def test_audience_page_has_no_control_and_follows_the_presenter(dash):
+    aud = dash.audience
+    assert aud.port != dash.port
+    with WireClient(dash.url) as presenter, WireClient(aud.url) as student:
+        wait_for(lambda: "°" in _content(student, aud.instruments.instruments_html), what="the audience's instruments")
+        # nothing a student could change: no control at all on the page
+        types = {el["type"] for el in student.gui.values()}
+        assert types & CONTROL_TYPES == set(), types & CONTROL_TYPES
+        assert "GuiUplotMessage" in types or dash.plot_updates == 0
+        # ...and the presenter's page has them (the same client code sees them there)
+        assert {el["type"] for el in presenter.gui.values()} & CONTROL_TYPES
+
+        # A forged update from the audience page (the presenter's control ids, which a student
+        # might learn) reaches nothing: the audience server has no such control.
+        student.set_gui(dash.units_dd, "radians")
+        student.set_gui(dash.filter_dd, "mahony")
+        student.set_gui(dash.rig_show, True)
+        time.sleep(0.5)
+        assert dash.display.units == "deg" and dash.pipeline.filter_name == "dcm" and not dash.rig_show.value
+
+        # The presenter changes things: the audience sees each of them.
+        presenter.set_gui(dash.units_dd, "radians")
+        wait_for(lambda: " rad" in _content(student, aud.instruments.instruments_html), what="radians on the audience")
+        presenter.set_gui(dash.frame_dd, "ENU")
+        wait_for(lambda: student.visible.get("/enu") is True, what="the ENU axes on the audience")
+        presenter.set_gui(dash.model_dd, "board")
+        wait_for(lambda: student.visible.get("/ned/body/board") is True, what="the board model on the audience")
+        presenter.set_gui(dash.rig_show, True)
+        wait_for(lambda: student.visible.get("/gimbal") is True, what="the rig on the audience")
+        wait_for(lambda: "Angle between the roll axis" in _content(student, aud.rig_html), what="the rig's text")
+        presenter.set_gui(dash.filter_dd, "mahony")
+        wait_for(lambda: "mahony" in _content(student, aud.instruments.status_md), what="the filter on the audience")
+
+
+@pytest.mark.parametrize("text, expected", [("0.0.0.0:8081", ("0.0.0.0", 8081)), (":9000", ("0.0.0.0", 9000)),
+                                            ("[::1]:8082", ("::1", 8082)), ("lab-pc:0", ("lab-pc", 0))])
+def test_audience_address_parses(text, expected):
+    assert parse_host_port(text) == expected
+
+
+@pytest.mark.parametrize("text", ["8081", "host:port", "host:70000", ""])
+def test_audience_address_refused_with_one_line(text):
+    with pytest.raises(UserError, match="--audience"):
+        parse_host_port(text)
