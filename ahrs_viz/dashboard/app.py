@@ -119,7 +119,7 @@ class Dashboard:
         self.guard = security.lock_down(server)  # browsers: watch and use the controls, nothing else
 
     def _build_instruments(self) -> None:
-        self.instruments = InstrumentsPanel(self.server.gui)
+        self.instruments = InstrumentsPanel(self.server)
         self.left = self.instruments.panel
         self.instruments_html = self.instruments.instruments_html
         self.flags_html = self.instruments.flags_html

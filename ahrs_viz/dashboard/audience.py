@@ -70,7 +70,7 @@ class Audience:
                             brand_color=(40, 90, 200))
         gui.set_panel_label("ahrs-viz: watching")
         self.scene = Scene(server, model)
-        self.instruments = InstrumentsPanel(gui)
+        self.instruments = InstrumentsPanel(server)
         gui.main_panel.dock_right()
         gui.main_panel.set_width(AUDIENCE_WIDTH)
         self.timeline_html = None

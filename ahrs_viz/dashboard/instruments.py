@@ -118,8 +118,15 @@ def _side_view(scale: float = 1.0) -> str:
 # --------------------------------------------------------------------------- compass
 
 
+def bearing_text(deg: float, units: str = "deg") -> str:
+    """A bearing (clockwise from north) in the display's unit: ``106.8°`` or ``1.865 rad``."""
+    if units == "rad":
+        return f"{math.radians(deg % 360):.3f} rad"
+    return f"{deg % 360:05.1f}°"
+
+
 def compass_svg(heading_deg: float, *, true_heading_deg: float | None = None, course_deg: float | None = None,
-                declination_deg: float | None = None, title: str = "heading") -> str:
+                declination_deg: float | None = None, title: str = "heading", units: str = "deg") -> str:
     """A north-up compass rose with the aircraft turned to ``heading_deg`` (clockwise from north).
 
     ``true_heading_deg`` adds a bug at the true heading (magnetic + declination) and a second
@@ -145,12 +152,13 @@ def compass_svg(heading_deg: float, *, true_heading_deg: float | None = None, co
                  f'stroke-width="3" stroke-linecap="round"/>'
                  f'<g transform="translate({_f(cx)} {_f(cy)})">{_top_view(0.95)}</g></g>')
     parts.append(f'<polygon points="{_f(cx - 6)},2 {_f(cx + 6)},2 {_f(cx)},12" fill="{MARK}"/>')  # fixed index
-    lines = [(f"MAG {heading_deg % 360:05.1f}°", ACCENT)]
+    lines = [(f"MAG {bearing_text(heading_deg, units)}", ACCENT)]
     if true_heading_deg is not None:
-        d = "" if declination_deg is None else f"  (decl {declination_deg:+.1f}°)"
-        lines.append((f"TRUE {true_heading_deg % 360:05.1f}°{d}", TRUE_BUG))
+        d = "" if declination_deg is None else (
+            f"  (decl {math.radians(declination_deg):+.3f} rad)" if units == "rad" else f"  (decl {declination_deg:+.1f}°)")
+        lines.append((f"TRUE {bearing_text(true_heading_deg, units)}{d}", TRUE_BUG))
     if course_deg is not None:
-        lines.append((f"GPS course {course_deg % 360:05.1f}°", COURSE_BUG))
+        lines.append((f"GPS course {bearing_text(course_deg, units)}", COURSE_BUG))
     y = 208.0
     for s, color in lines:
         parts.append(_text(cx, y, s, 12, color, "bold"))
@@ -181,7 +189,7 @@ def compass_label_positions(cx: float = 100.0, cy: float = 100.0, r: float = 66.
 # --------------------------------------------------------------------------- attitude indicator
 
 
-def attitude_indicator_svg(roll_deg: float, pitch_deg: float, *, warn: bool = False) -> str:
+def attitude_indicator_svg(roll_deg: float, pitch_deg: float, *, warn: bool = False, caption: str | None = None) -> str:
     """Artificial horizon: sky/ground with a pitch ladder (every 5°, labelled every 10°) and a bank
     scale (0, 10, 20, 30, 45, 60°) with a sky pointer; the aircraft symbol is fixed in the middle."""
     cx = cy = 100.0
@@ -209,7 +217,9 @@ def attitude_indicator_svg(roll_deg: float, pitch_deg: float, *, warn: bool = Fa
     if warn:
         body += (f'<rect x="{_f(cx - 58)}" y="{_f(cy + 50)}" width="116" height="18" rx="4" fill="{WARN}"/>'
                  + _text(cx, cy + 59, "NEAR ±90° PITCH", 11, "#fff", "bold"))
-    body += _text(cx, 209, f"bank {roll_deg:+.1f}°   pitch {pitch_deg:+.1f}°", 12, MARK, "bold")
+    if caption is None:
+        caption = f"bank {roll_deg:+.1f}°   pitch {pitch_deg:+.1f}°"
+    body += _text(cx, 209, caption, 12, MARK, "bold")
     return _svg(body, 200, 218, f"attitude: roll {roll_deg:.1f}, pitch {pitch_deg:.1f} degrees")
 
 

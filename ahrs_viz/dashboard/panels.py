@@ -6,9 +6,13 @@ hold no control; what they show is computed by :mod:`.view` and :mod:`.plots`.
 from __future__ import annotations
 
 from . import plots
+from .scene import PHONE_WIDTH
 from .view import Display
 
 INSTRUMENTS_WIDTH = 400  # px, the left panel
+# viser's phone layout: one bottom sheet holding the main panel's content first and the other panels
+# after it, collapsed. A phone gets the instruments at the top of that sheet instead (its own copy,
+# in that client's GUI), right under the 3D view.
 PLOT_HEIGHT = 150
 PLOT_TITLES = {"attitude": "attitude", "gyro": "gyroscope", "accel": "accelerometer (specific force)",
                "mag": "magnetometer", "error": "error against the reference (°)"}
@@ -33,9 +37,15 @@ def _put(handle, content: str) -> None:
 
 
 class InstrumentsPanel:
-    """The left panel: instruments, lamps, the ghosts' legend and the status table."""
+    """The left panel: instruments, lamps, the ghosts' legend and the status table; on a phone, also
+    the instruments at the top of viser's bottom sheet (:data:`PHONE_WIDTH`)."""
 
-    def __init__(self, gui, width: float = INSTRUMENTS_WIDTH, order: float = 0.0) -> None:
+    def __init__(self, server, width: float = INSTRUMENTS_WIDTH, order: float = 0.0) -> None:
+        gui = server.gui
+        self._phones: dict[int, object] = {}  # client id -> that phone's own instruments html
+        self._page = instruments_page({})
+        server.on_client_connect(self._on_connect)
+        server.on_client_disconnect(lambda client: self._phones.pop(client.client_id, None))
         self.panel = gui.add_panel(order=order)
         with self.panel.add_tab("Instruments"):
             self.instruments_html = gui.add_html(instruments_page({}))
@@ -45,8 +55,15 @@ class InstrumentsPanel:
         self.panel.dock_left()
         self.panel.set_width(width)
 
+    def _on_connect(self, client) -> None:
+        if 0 < client.camera.image_width < PHONE_WIDTH:
+            self._phones[client.client_id] = client.gui.add_html(self._page, order=-1000.0)
+
     def show(self, html: dict, legend: str, status_md: str) -> None:
-        _put(self.instruments_html, instruments_page(html))
+        self._page = instruments_page(html)
+        _put(self.instruments_html, self._page)
+        for h in list(self._phones.values()):
+            _put(h, self._page)
         _put(self.flags_html, html["flags"])
         _put(self.legend_html, legend)
         _put(self.status_md, status_md)

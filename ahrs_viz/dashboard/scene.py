@@ -29,6 +29,11 @@ GHOST_SCALE = 1.04
 NED_IN_WORLD = tuple(rot.ENU_TO_NED)
 GROUND_Z = -0.9  # the grid, below the model (world z is up)
 INITIAL_CAMERA = ((-1.6, -2.2, 1.2), (0.0, 0.0, -0.15))  # position, look-at (world)
+# viser's phone layout (narrower than its "xs" breakpoint, 36em): the controls are a sheet over the
+# lower 60 % of the screen, so a phone's camera looks at a point below the model, which then shows
+# in the upper part, above the sheet.
+PHONE_WIDTH = 576
+PHONE_DROP = 1.3
 # The gimbal rig's rings: (node, radius, the axle it pivots about, the normal of its plane at zero
 # angle, colour). Each ring contains its own axle, like the metal thing: the yaw ring stands upright
 # about the vertical axle, the pitch ring lies level about the yaw ring's y axle, the roll ring
@@ -132,6 +137,14 @@ class Scene:
         cam = self.server.initial_camera
         cam.position, cam.look_at = INITIAL_CAMERA
         cam.up = (0.0, 0.0, 1.0)
+        self.server.on_client_connect(self._on_connect)
+
+    def _on_connect(self, client) -> None:
+        if 0 < client.camera.image_width < PHONE_WIDTH:
+            (px, py, pz), (lx, ly, lz) = INITIAL_CAMERA
+            with client.atomic():
+                client.camera.position = (px * 1.3, py * 1.3, pz * 1.3 - PHONE_DROP)
+                client.camera.look_at = (lx, ly, lz - PHONE_DROP)
 
     def _build_gimbal_rig(self) -> None:
         """Three nested rings, the ZYX Euler angles made of metal (:data:`RIG_RINGS`): each pivots

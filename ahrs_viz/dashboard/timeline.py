@@ -372,10 +372,9 @@ class Timeline:
             self.export_bg.on_click(lambda e: self._in_thread(self.export, e.target.value))
             self.files_progress = gui.add_progress_bar(0.0, visible=False, animated=True)
             self.files_msg = gui.add_markdown("")
-        self.panel.float(x=12, y=-12, width=PANEL_WIDTH)
-        # The panel covers the lower half of the 3D view: look at a point below the model, so it
-        # shows in the upper half (the same view as the live dashboard's, moved down).
-        self.dash.server.initial_camera.position, self.dash.server.initial_camera.look_at = lowered_camera()
+        # Docked under the right-hand panel: it covers neither the 3D view nor the instruments (a
+        # floating panel hid the model at 1280×720).
+        self.panel.dock_below(gui.main_panel)
         self.rescan()
 
     def _in_thread(self, fn, *args) -> None:

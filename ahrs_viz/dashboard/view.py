@@ -253,12 +253,14 @@ def view_model(s: Snapshot, display: Display | None = None) -> ViewModel:
     src = s.source or {}
     course = src.get("course_deg")
     course = float(course) if course is not None and math.isfinite(float(course)) else None
+    if course is not None and not np.allclose(d.tare_earth, rot.IDENTITY):  # the course turns with the heading tare
+        course = _wrap360(course - math.degrees(float(rot.quat_to_euler(d.tare_earth)[2])))
     true_heading = None if d.declination_deg is None else _wrap360(heading + d.declination_deg)
     rows = status_rows(s)
     ef = d.expected_field
     if ef is not None:
-        rows.insert(-1, ("earth field", f"{ef.total_uT:.1f} µT, dip {ef.inclination_deg:.1f}°, declination "
-                                        f"{ef.declination_deg:+.1f}° ({ef.model})"))
+        rows.insert(-1, ("earth field", f"{ef.total_uT:.1f} µT, dip {d.angle(math.radians(ef.inclination_deg)).lstrip('+')}, "
+                                        f"declination {d.angle(math.radians(ef.declination_deg))} ({ef.model})"))
     flags = _flags(s)
     md = "\n".join(["| | |", "|---|---|"] + [f"| {md_cell(k)} | {md_cell(v)} |" for k, v in rows])  # flags: lamps
     return ViewModel(
@@ -290,8 +292,10 @@ def render_instruments(vm: ViewModel) -> dict[str, str]:
         "compass": instruments.compass_svg(vm.heading_deg, true_heading_deg=vm.true_heading_deg,
                                            course_deg=vm.course_deg,
                                            declination_deg=None if vm.true_heading_deg is None
-                                           else _wrap180(vm.true_heading_deg - vm.heading_deg)),
-        "adi": instruments.attitude_indicator_svg(vm.roll_deg, vm.pitch_deg, warn=vm.gimbal_warning),
+                                           else _wrap180(vm.true_heading_deg - vm.heading_deg), units=vm.units),
+        # the caption: the roll and pitch of the dials (the display's frame and unit)
+        "adi": instruments.attitude_indicator_svg(vm.roll_deg, vm.pitch_deg, warn=vm.gimbal_warning,
+                                                  caption=f"roll {vm.display_text[0]}   pitch {vm.display_text[1]}"),
         "flags": instruments.flags_html(vm.flags, vm.gimbal_text),
     }
     for i, kind in enumerate(instruments.DIAL_KINDS):
@@ -313,7 +317,9 @@ def legend_html(vm: ViewModel, colors: dict[str, str]) -> str:
     out = f'<div>ghosts: {chips}</div>' if chips else ""
     if vm.errors:
         rows = "".join(f'<tr><td style="padding:0 8px 0 0">{html.escape(n)}</td>'
-                       + "".join(f'<td style="padding:0 6px;text-align:right">{v:.1f}°</td>' for v in e) + "</tr>"
+                       + "".join(f'<td style="padding:0 6px;text-align:right">'
+                                 f'{(f"{math.radians(v):.3f} rad" if vm.units == "rad" else f"{v:.1f}°")}</td>'
+                                 for v in e) + "</tr>"
                        for n, e in vm.errors.items())
         out += ('<table style="margin-top:3px;border-collapse:collapse"><tr style="color:#666">'
                 '<td>error now</td><td style="padding:0 6px">total</td><td style="padding:0 6px">heading</td>'
