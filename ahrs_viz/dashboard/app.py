@@ -318,6 +318,7 @@ class Dashboard:
             self.plots.forget()  # series labels change with the frame and the unit
             if self.audience is not None:
                 self.audience.plots.forget()
+        self._update_rig()  # its text follows the unit
 
     def _tare(self, what: str) -> None:
         s = self.pipeline.latest()
@@ -383,7 +384,7 @@ class Dashboard:
             euler_deg = (self.rig_roll_s.value, self.rig_pitch_s.value, self.rig_yaw_s.value)
         r, p, y = (math.radians(float(a)) for a in euler_deg)
         show = bool(self.rig_show.value)
-        html = theory.gimbal_html(r, p, y)
+        html = theory.gimbal_html(r, p, y, self.display.units)
         with self.server.atomic():
             self.scene.show_rig(show, r, p, y)
             if self.rig_html.content != html:

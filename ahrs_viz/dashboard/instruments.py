@@ -161,7 +161,7 @@ def compass_svg(heading_deg: float, *, true_heading_deg: float | None = None, co
         lines.append((f"GPS course {bearing_text(course_deg, units)}", COURSE_BUG))
     y = 208.0
     for s, color in lines:
-        parts.append(_text(cx, y, s, 12, color, "bold"))
+        parts.append(_text(cx, y, s, 13, color, "bold"))
         y += 15
     return _svg("".join(parts), 200, y - 4, f"{title} {heading_deg % 360:.1f} degrees")
 
@@ -219,7 +219,7 @@ def attitude_indicator_svg(roll_deg: float, pitch_deg: float, *, warn: bool = Fa
                  + _text(cx, cy + 59, "NEAR ±90° PITCH", 11, "#fff", "bold"))
     if caption is None:
         caption = f"bank {roll_deg:+.1f}°   pitch {pitch_deg:+.1f}°"
-    body += _text(cx, 209, caption, 12, MARK, "bold")
+    body += _text(cx, 210, caption, 13, MARK, "bold")
     return _svg(body, 200, 218, f"attitude: roll {roll_deg:.1f}, pitch {pitch_deg:.1f} degrees")
 
 
@@ -236,8 +236,8 @@ def _adi_static(cx: float, cy: float, r: float) -> tuple[str, str]:
         ladder.append(f'<line x1="{_f(cx - half)}" y1="{_f(y)}" x2="{_f(cx + half)}" y2="{_f(y)}" stroke="#fff" '
                       f'stroke-width="{1.6 if p % 10 == 0 else 1}"/>')
         if p % 10 == 0:
-            ladder.append(_text(cx - half - 10, y, str(abs(p)), 9, "#fff"))
-            ladder.append(_text(cx + half + 10, y, str(abs(p)), 9, "#fff"))
+            ladder.append(_text(cx - half - 10, y, str(abs(p)), 11, "#fff", "bold"))
+            ladder.append(_text(cx + half + 10, y, str(abs(p)), 11, "#fff", "bold"))
     horizon = (f'<rect x="-400" y="-1000" width="1000" height="{_f(1000 + cy)}" fill="{SKY}"/>'
                f'<rect x="-400" y="{_f(cy)}" width="1000" height="1000" fill="{GROUND}"/>'
                f'<line x1="-400" y1="{_f(cy)}" x2="600" y2="{_f(cy)}" stroke="#fff" stroke-width="2"/>'
@@ -309,12 +309,12 @@ def _dial_face(kind: str, frame: str, units: str, cx: float, cy: float, r: float
         x, y = dial_label_position(kind, v, frame, cx, cy)
         if kind == "yaw":  # the compass points; the subtitle says where yaw counts from
             name = names[frame.upper()][v]
-            parts.append(_text(x, y, name, 10, NORTH if name == "N" else DIM, "bold"))
+            parts.append(_text(x, y, name, 12, NORTH if name == "N" else DIM, "bold"))
         else:
             label = RAD_LABELS[v] if units == "rad" else ("180" if v == 180 else (f"{v:+d}" if v else "0"))
-            if v in (0, 180):
-                y -= 7  # above the dashed horizon, not struck through by it
-            parts.append(_text(x, y, label, 8, DIM))
+            if v in (0, 180):  # off the dashed horizon: above it, or below for pitch (the side view's fin is up)
+                y += 10 if kind == "pitch" else -9
+            parts.append(_text(x, y, label, 11, DIM, "bold"))
     return "".join(parts)
 
 
@@ -332,8 +332,8 @@ def dial_svg(kind: str, angle_deg: float, *, frame: str = "NED", value_text: str
     title = kind.upper()
     if kind == "yaw":
         title += " ↺ from E" if frame.upper() == "ENU" else " ↻ from N"
-    parts.append(_text(cx, 124, title, 9 if kind == "yaw" else 10, WARN if warn else DIM, "bold"))
-    parts.append(_text(cx, 139, value_text if value_text is not None else f"{angle_deg:+.1f}°", 14, MARK, "bold"))
+    parts.append(_text(cx, 124, title, 11, WARN if warn else DIM, "bold"))
+    parts.append(_text(cx, 140, value_text if value_text is not None else f"{angle_deg:+.1f}°", 15, MARK, "bold"))
     return _svg("".join(parts), 120, 147, f"{kind} {angle_deg:.1f}")
 
 
@@ -351,8 +351,8 @@ def flags_html(flags: list[tuple[str, str, bool, str]], gimbal: str = "") -> str
         tip = html.escape(detail or label, quote=True)
         lamps.append(f'<span data-flag="{key}" data-active="{int(active)}" title="{tip}" '
                      f'style="display:inline-block;margin:2px 3px 2px 0;padding:1px 7px;border:1px solid;'
-                     f'border-radius:9px;font-size:11px;font-weight:600;{style}">{html.escape(label)}</span>')
-    out = (f'<div style="line-height:1.5;font-family:system-ui,sans-serif"><span style="font-size:11px;'
+                     f'border-radius:9px;font-size:13px;font-weight:600;{style}">{html.escape(label)}</span>')
+    out = (f'<div style="line-height:1.5;font-family:system-ui,sans-serif"><span style="font-size:13px;'
            f'color:#666;margin-right:4px">status</span>{"".join(lamps)}</div>')
     if gimbal:
         out += (f'<div id="gimbal-warning" style="margin-top:5px;padding:5px 8px;border-radius:6px;'

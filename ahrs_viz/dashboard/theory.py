@@ -214,7 +214,7 @@ def gimbal_rig(roll: float, pitch: float, yaw: float) -> dict:
             "equivalent": tuple(float(a) for a in rot.quat_to_euler(q))}
 
 
-def gimbal_html(roll: float, pitch: float, yaw: float) -> str:
+def gimbal_html(roll: float, pitch: float, yaw: float, units: str = "deg") -> str:
     rig = gimbal_rig(roll, pitch, yaw)
     a = rig["roll_yaw_angle_deg"]
     er, ep, ey = (math.degrees(x) for x in rig["equivalent"])
@@ -224,8 +224,14 @@ def gimbal_html(roll: float, pitch: float, yaw: float) -> str:
             "lies on the blue yaw axle; turning either does the same thing, and no ring is left to turn "
             "about the third direction." if locked else
             "Move pitch to ±90° and watch the green ring swing into the blue ring's plane.")
-    return (f'<div style="font-size:12px;font-family:system-ui,sans-serif">'
-            f'Angle between the roll axis and the yaw axis: <b id="rig-angle" style="color:{color}">{a:.1f}°</b> '
-            f'(= 90° − |θ|)<br>{note}<br>'
-            f'The same attitude decodes back to φ {er:+.1f}°, θ {ep:+.1f}°, ψ {ey:+.1f}° '
+    if units == "rad":
+        ang, eq = f"{math.radians(a):.3f} rad", "π/2 − |θ|"
+        back = ", ".join(f"{n} {math.radians(v):+.3f} rad" for n, v in zip("φθψ", (er, ep, ey)))
+    else:
+        ang, eq = f"{a:.1f}°", "90° − |θ|"
+        back = ", ".join(f"{n} {v:+.1f}°" for n, v in zip("φθψ", (er, ep, ey)))
+    return (f'<div style="font-size:13px;font-family:system-ui,sans-serif">'
+            f'Angle between the roll axis and the yaw axis: <b id="rig-angle" style="color:{color}">{ang}</b> '
+            f'(= {eq})<br>{note}<br>'
+            f'The same attitude decodes back to {back} '
             f'(at the lock the decoder puts all of the turn about the vertical into yaw).</div>')

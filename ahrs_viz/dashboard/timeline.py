@@ -325,6 +325,7 @@ class Timeline:
         self._version = -1
         self._session = None
         self._user_t = 0.0  # when a user last dragged the slider
+        self._resync = 0  # pushes of the slider's value still owed to the browsers after a drag
         self._chart_t = 0.0
         self._strip_t = 0.0
         self._chart_key = None
@@ -446,6 +447,7 @@ class Timeline:
     def scrub(self, t: float) -> None:
         """The slider was dragged to ``t``: every view moves there; playing goes on from there."""
         self._user_t = time.monotonic()
+        self._resync = 2
         self.player.seek(t)
 
     def press(self, button: str) -> None:
@@ -580,10 +582,20 @@ class Timeline:
             opts = tuple(label if o in ("play", "pause") else o for o in TRANSPORT)
             if self.transport.options != opts:
                 self.transport.options = opts
-            if time.monotonic() - self._user_t > USER_HOLD_S:
-                v = round(now, 2)
+            idle = time.monotonic() - self._user_t
+            if idle > USER_HOLD_S:
+                v = min(max(round(now, 2), self.slider.min), self.slider.max)
                 if abs(self.slider.value - v) > self.slider.step / 2:
-                    self.slider.value = min(max(v, self.slider.min), self.slider.max)
+                    self.slider.value = v
+                elif self._resync and idle > USER_HOLD_S * (3 - self._resync):
+                    # A browser ignores the server's value while its slider is being dragged and
+                    # then keeps its own (once 54.2 s shown against 1:14.85 played): after a drag,
+                    # push the value again even though the server's copy already has it (viser
+                    # sends nothing for an unchanged value, hence the step there and back).
+                    self._resync -= 1
+                    other = v - self.slider.step if v - self.slider.step >= self.slider.min else v + self.slider.step
+                    self.slider.value = other
+                    self.slider.value = v
             mono = time.monotonic()
             if not p.playing or mono - self._strip_t >= STRIP_EVERY_S or mono - self._user_t < USER_HOLD_S:
                 strip = strip_svg(s.markers, s.duration, now, self.range)

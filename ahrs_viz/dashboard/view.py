@@ -324,4 +324,4 @@ def legend_html(vm: ViewModel, colors: dict[str, str]) -> str:
         out += ('<table style="margin-top:3px;border-collapse:collapse"><tr style="color:#666">'
                 '<td>error now</td><td style="padding:0 6px">total</td><td style="padding:0 6px">heading</td>'
                 f'<td style="padding:0 6px">inclination</td></tr>{rows}</table>')
-    return f'<div style="font-size:12px;font-family:system-ui,sans-serif">{out}</div>' if out else ""
+    return f'<div style="font-size:14px;font-family:system-ui,sans-serif">{out}</div>' if out else ""
