@@ -77,8 +77,12 @@ def test_horizon_banks_against_the_roll_and_drops_with_the_pitch(roll, pitch):
 def test_pitch_ladder_and_bank_scale_are_there():
     root = parse(ins.attitude_indicator_svg(0, 0))
     t = [el.text for el in by_id(root, "adi-horizon").iter(f"{{{NS['s']}}}text")]
-    for p in ("10", "20", "30", "90"):
+    for p in ("10", "20", "30"):
         assert t.count(p) == 4  # up and down, left and right
+    # numbers near the rim are left out: rolled, they would run into the bank ticks
+    assert "40" not in t and "90" not in t
+    t85 = [el.text for el in by_id(parse(ins.attitude_indicator_svg(45, 85)), "adi-horizon").iter(f"{{{NS['s']}}}text")]
+    assert t85.count("90") == 2 and t85.count("80") == 2 and "40" not in t85
     assert "NEAR ±90° PITCH" not in ET.tostring(root, encoding="unicode")
     assert "NEAR ±90° PITCH" in ins.attitude_indicator_svg(0, 85, warn=True)
 

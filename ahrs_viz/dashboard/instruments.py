@@ -201,7 +201,8 @@ def attitude_indicator_svg(roll_deg: float, pitch_deg: float, *, warn: bool = Fa
     body = (
         f'<defs><clipPath id="adi-clip"><circle cx="{_f(cx)}" cy="{_f(cy)}" r="{_f(r)}"/></clipPath></defs>'
         f'<g clip-path="url(#adi-clip)">'
-        f'<g id="adi-horizon" transform="{rot} translate(0 {_f(pitch_deg * k)})">{horizon}</g>'
+        f'<g id="adi-horizon" transform="{rot} translate(0 {_f(pitch_deg * k)})">{horizon}'
+        f'{_ladder_numbers(cx, cy, r, pitch_deg)}</g>'
         f'{bank}'
         f'<g id="adi-bank" transform="{rot}"><polygon points="{_f(px)},{_f(py)} {_f(px - 7)},{_f(py + 11)} '
         f'{_f(px + 7)},{_f(py + 11)}" fill="{ACCENT}" stroke="#000" stroke-width="0.8"/></g>'
@@ -223,6 +224,24 @@ def attitude_indicator_svg(roll_deg: float, pitch_deg: float, *, warn: bool = Fa
     return _svg(body, 200, 218, f"attitude: roll {roll_deg:.1f}, pitch {pitch_deg:.1f} degrees")
 
 
+LADDER_LABEL_DX = 36.0  # px from the centre line to a ladder number
+
+
+def _ladder_numbers(cx: float, cy: float, r: float, pitch_deg: float) -> str:
+    """The ladder's numbers (every 10°) that sit well inside the bank scale now: one near the rim
+    would run into the bank ticks when the horizon is rolled (the roll keeps its distance from the
+    centre; the pitch moves it)."""
+    k = ADI_PX_PER_DEG
+    out = []
+    for p in range(-90, 91, 10):
+        if p == 0 or math.hypot(LADDER_LABEL_DX + 6, (p - pitch_deg) * k) > r - 16:
+            continue
+        y = cy - p * k
+        out.append(_text(cx - LADDER_LABEL_DX, y, str(abs(p)), 11, "#fff", "bold"))
+        out.append(_text(cx + LADDER_LABEL_DX, y, str(abs(p)), 11, "#fff", "bold"))
+    return "".join(out)
+
+
 @functools.lru_cache(maxsize=None)
 def _adi_static(cx: float, cy: float, r: float) -> tuple[str, str]:
     """The horizon (sky, ground, pitch ladder) before it is moved, and the fixed bank scale."""
@@ -235,9 +254,6 @@ def _adi_static(cx: float, cy: float, r: float) -> tuple[str, str]:
         half = 26 if p % 10 == 0 else 12
         ladder.append(f'<line x1="{_f(cx - half)}" y1="{_f(y)}" x2="{_f(cx + half)}" y2="{_f(y)}" stroke="#fff" '
                       f'stroke-width="{1.6 if p % 10 == 0 else 1}"/>')
-        if p % 10 == 0:
-            ladder.append(_text(cx - half - 10, y, str(abs(p)), 11, "#fff", "bold"))
-            ladder.append(_text(cx + half + 10, y, str(abs(p)), 11, "#fff", "bold"))
     horizon = (f'<rect x="-400" y="-1000" width="1000" height="{_f(1000 + cy)}" fill="{SKY}"/>'
                f'<rect x="-400" y="{_f(cy)}" width="1000" height="1000" fill="{GROUND}"/>'
                f'<line x1="-400" y1="{_f(cy)}" x2="600" y2="{_f(cy)}" stroke="#fff" stroke-width="2"/>'
