@@ -56,10 +56,11 @@ def test_audience_page_has_no_control_and_follows_the_presenter(dash):
     assert aud.port != dash.port
     with WireClient(dash.url) as presenter, WireClient(aud.url) as student:
         wait_for(lambda: "°" in _content(student, aud.instruments.instruments_html), what="the audience's instruments")
+        wait_for(lambda: any(el["type"] == "GuiUplotMessage" for el in list(student.gui.values())),
+                 what="the plots on the audience")
         # nothing a student could change: no control at all on the page
-        types = {el["type"] for el in student.gui.values()}
+        types = {el["type"] for el in list(student.gui.values())}
         assert types & CONTROL_TYPES == set(), types & CONTROL_TYPES
-        assert "GuiUplotMessage" in types or dash.plot_updates == 0
         # ...and the presenter's page has them (the same client code sees them there)
         assert {el["type"] for el in presenter.gui.values()} & CONTROL_TYPES
 
@@ -95,3 +96,29 @@ def test_audience_address_parses(text, expected):
 def test_audience_address_refused_with_one_line(text):
     with pytest.raises(UserError, match="--audience"):
         parse_host_port(text)
+
+
+def test_demo_serves_the_audience_page_beside_the_presenters():
+    import signal
+    import urllib.request
+
+    from cli_proc import Cli
+
+    with Cli("demo", "--no-browser", "--port", "0", "--audience", "127.0.0.1:0") as proc:
+        url = proc.url()
+        line = proc.wait_for_text("audience page (watch only", timeout=30)
+        audience = line.split(" at ")[1].split()[0].rstrip(";")
+        assert audience != url
+        for u in (url, audience):
+            with urllib.request.urlopen(u, timeout=10) as r:
+                assert r.status == 200
+        assert proc.stop(signal.SIGINT) == 0
+        assert "Traceback" not in proc.stderr
+
+
+def test_a_bad_audience_address_is_one_line():
+    from cli_proc import run_cli
+
+    r = run_cli("demo", "--no-browser", "--port", "0", "--audience", "nowhere")
+    assert r.returncode != 0 and "Traceback" not in r.stderr
+    assert "--audience 'nowhere': give HOST:PORT" in r.stderr

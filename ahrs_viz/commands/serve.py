@@ -80,8 +80,10 @@ def serve_feed(feed, args, settings, start=None, stop=None, folders=(), started=
         dash.start()
         print(f"ahrs-viz: dashboard at {dash.url}  (Ctrl-C stops)", flush=True)
         if dash.audience is not None:
-            print(f"ahrs-viz: audience page (watch only) at {dash.audience.url} on {dash.audience.host}",
-                  flush=True)
+            a = dash.audience
+            where = "" if a.host in LOCAL_HOSTS else (
+                f"; bound to {a.host}: the class opens http://<this machine's address>:{a.port}/")
+            print(f"ahrs-viz: audience page (watch only, no controls) at {a.url}{where}", flush=True)
         if started is not None:
             started(dash)
         if not args.no_browser:
