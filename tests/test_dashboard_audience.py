@@ -122,3 +122,13 @@ def test_a_bad_audience_address_is_one_line():
     r = run_cli("demo", "--no-browser", "--port", "0", "--audience", "nowhere")
     assert r.returncode != 0 and "Traceback" not in r.stderr
     assert "--audience 'nowhere': give HOST:PORT" in r.stderr
+
+
+def test_the_audience_server_has_the_presenters_host_and_origin_guard(dash):
+    from test_security import raw_request, status, upgrade
+
+    port = dash.audience.port
+    assert status(raw_request(port, b"GET / HTTP/1.1\r\nHost: evil.example\r\nConnection: close\r\n\r\n")) == 403
+    assert status(upgrade(port, b"127.0.0.1:%d" % port, b"http://evil.example")) == 403
+    host = b"127.0.0.1:%d" % port
+    assert status(raw_request(port, b"GET / HTTP/1.1\r\nHost: " + host + b"\r\nConnection: close\r\n\r\n")) == 200

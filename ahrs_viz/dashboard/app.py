@@ -51,12 +51,14 @@ class Dashboard:
                  refresh_hz: float = REFRESH_HZ, plot_hz: float = PLOT_HZ, *, model: str = "aircraft",
                  declination_deg: float | None = None, plot_window_s: float = 20.0, folders=(), location=None,
                  profile_path: str | None = None, profile_folders=(), pose_hz: float = POSE_HZ,
-                 audience: tuple[str, int] | None = None) -> None:
+                 audience: tuple[str, int] | None = None, allow_hosts=()) -> None:
         import viser
 
         self.pipeline = pipeline
         self.requested_port = port
         self.server = viser.ViserServer(host=host, port=port, label="ahrs-viz", verbose=False)
+        # other sites' pages and rebound names are refused before they reach viser (security.py)
+        self.handshake = security.guard_handshake(self.server, host, allow_hosts)
         self.host = host
         self.port = self.server.get_port()
         self.refresh_hz = float(refresh_hz)
@@ -87,7 +89,7 @@ class Dashboard:
             from .audience import Audience
 
             self.audience = Audience(audience[0], audience[1], model=self.model,
-                                     seekable=bool(getattr(pipeline, "seekable", False)))
+                                     seekable=bool(getattr(pipeline, "seekable", False)), allow_hosts=allow_hosts)
             self.audience_pose = PoseFeed(self.audience.server, self.audience.scene.body, self.display, pose_hz)
             self._update_rig()
         self.timeline = None

@@ -8,8 +8,9 @@ is. It has no control: a student can turn their own camera (the mouse, a finger)
 
 The presenter's :class:`~.app.Dashboard` computes everything once and hands it here
 (:meth:`Audience.show`, :meth:`Audience.show_plots`, ...); this module reads no feed. The server
-gets the same :func:`~.security.lock_down` as the presenter's: with no control on the page, every
-control update a client could forge is refused.
+gets the same guards as the presenter's: :func:`~.security.guard_handshake` (pages only for the
+host names it answers on, websockets only from its own page) and :func:`~.security.lock_down`
+(with no control on the page, no control update can reach anything).
 """
 
 from __future__ import annotations
@@ -57,11 +58,14 @@ def progress_html(t: float, duration: float) -> str:
 class Audience:
     """The watch-only page on its own server."""
 
-    def __init__(self, host: str, port: int, *, model: str = "aircraft", seekable: bool = False) -> None:
+    def __init__(self, host: str, port: int, *, model: str = "aircraft", seekable: bool = False,
+                 allow_hosts=()) -> None:
         import viser
 
         with contextlib.redirect_stdout(io.StringIO()):  # the dashboard prints both addresses itself
             self.server = viser.ViserServer(host=host, port=port, label="ahrs-viz (audience)", verbose=False)
+        # the presenter's rules for who may load the page: the Host and Origin checks (security.py)
+        self.handshake = security.guard_handshake(self.server, host, allow_hosts)
         self.host = host
         self.port = self.server.get_port()
         server = self.server
@@ -88,9 +92,6 @@ class Audience:
             with gui.add_folder("Gimbal lock"):
                 self.rig_html = gui.add_html("")
         self.guard = security.lock_down(server)
-        install = getattr(security, "install_origin_guard", None)  # the Origin/Host check, where it exists
-        if install is not None:
-            install(server)
 
     @property
     def url(self) -> str:
