@@ -9,14 +9,14 @@ import time
 
 import numpy as np
 import pytest
+from dashboard_data import still_data
+from viser_wire import WireClient
 
 from ahrs_viz.dashboard.app import Dashboard
 from ahrs_viz.dashboard.audience import parse_host_port
 from ahrs_viz.errors import UserError
 from ahrs_viz.pipeline import Pipeline
 from ahrs_viz.sources.replay import ReplaySource
-from dashboard_data import still_data
-from viser_wire import WireClient
 
 # What a browser can change through: every viser input control.
 CONTROL_TYPES = {"GuiButtonMessage", "GuiButtonGroupMessage", "GuiButtonHoldMessage", "GuiCheckboxMessage",
@@ -132,3 +132,22 @@ def test_the_audience_server_has_the_presenters_host_and_origin_guard(dash):
     assert status(upgrade(port, b"127.0.0.1:%d" % port, b"http://evil.example")) == 403
     host = b"127.0.0.1:%d" % port
     assert status(raw_request(port, b"GET / HTTP/1.1\r\nHost: " + host + b"\r\nConnection: close\r\n\r\n")) == 200
+
+
+def test_a_replays_audience_sees_where_the_timeline_is():
+    from replay_data import events_data
+
+    from ahrs_viz.dashboard.timeline import fmt_time
+    from ahrs_viz.replay import Player, session_from_data
+
+    player = Player(session_from_data(events_data(), ["default"]), playing=False)
+    d = Dashboard(player, host="127.0.0.1", port=0, audience=("127.0.0.1", 0))
+    try:
+        for t in (3.0, 12.5):
+            player.seek(t)
+            d.refresh()
+            shown = d.audience.timeline_html.content
+            assert f"<b>{fmt_time(t)}</b>" in shown and "audience-timeline" in shown
+            assert d.timeline.strip_html.content in shown  # the markers' strip, the instant on it
+    finally:
+        d.stop()

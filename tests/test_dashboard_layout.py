@@ -14,6 +14,10 @@ import time
 
 import numpy as np
 import pytest
+from dashboard_data import still_data
+from headless import Chromium, ChromiumError, find_chromium
+from replay_data import events_data
+from viser_wire import WireClient
 
 from ahrs_viz import rotation as rot
 from ahrs_viz.dashboard.app import Dashboard
@@ -21,10 +25,6 @@ from ahrs_viz.dashboard.view import Display
 from ahrs_viz.pipeline import Pipeline
 from ahrs_viz.replay import Player, session_from_data
 from ahrs_viz.sources.replay import ReplaySource
-from dashboard_data import still_data
-from headless import Chromium, ChromiumError, find_chromium
-from replay_data import events_data
-from viser_wire import WireClient
 
 # The element on top at the centre of a target: the target itself (or inside it) when uncovered.
 UNCOVERED = """((sel, px, py) => {

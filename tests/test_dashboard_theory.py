@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from dashboard_data import still_data
 
 from ahrs_viz import fusion
 from ahrs_viz import rotation as rot
 from ahrs_viz.dashboard import theory
 from ahrs_viz.dashboard.scene import RIG_RINGS, rig_quats
-from dashboard_data import still_data
 
 AXES = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
 

@@ -17,14 +17,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
-from headless import Chromium  # noqa: E402  (tests/headless.py)
-from viser_wire import WireClient  # noqa: E402
+from headless import Chromium
+from viser_wire import WireClient
 
-from ahrs_viz.commands import load  # noqa: E402
-from ahrs_viz.dashboard.app import Dashboard  # noqa: E402
-from ahrs_viz.pipeline import Pipeline  # noqa: E402
-from ahrs_viz.sources.replay import ReplaySource  # noqa: E402
-from ahrs_viz.sources.simulator import SimulatorSource  # noqa: E402
+from ahrs_viz.commands import load
+from ahrs_viz.dashboard.app import Dashboard
+from ahrs_viz.pipeline import Pipeline
+from ahrs_viz.sources.replay import ReplaySource
+from ahrs_viz.sources.simulator import SimulatorSource
 
 SIZE = (1280, 720)
 

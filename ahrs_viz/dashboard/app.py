@@ -449,8 +449,9 @@ class Dashboard:
         if self.timeline is not None:
             self.timeline.refresh()
             if self.audience is not None:
-                self.audience.show_timeline(self.timeline.status_html.content, self.timeline.player.position(),
-                                            self.timeline.player.session.duration)
+                tl = self.timeline
+                self.audience.show_timeline(tl.status_html.content, tl.player.position(),
+                                            tl.player.session.duration, tl.strip_html.content)
         self.last_vm, self.last_html, self.last_snapshot = vm, html, s
         self.updates += 1
         return vm

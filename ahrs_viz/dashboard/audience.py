@@ -117,9 +117,10 @@ class Audience:
             self.scene.show_rig(show, roll, pitch, yaw)
             _put(self.rig_html, html)
 
-    def show_timeline(self, status_html: str, t: float, duration: float) -> None:
+    def show_timeline(self, status_html: str, t: float, duration: float, strip_html: str = "") -> None:
+        """The replay's time, a progress bar and the markers' strip (with the instant on it)."""
         if self.timeline_html is not None:
-            _put(self.timeline_html, status_html + progress_html(t, duration))
+            _put(self.timeline_html, status_html + progress_html(t, duration) + strip_html)
 
     def stop(self) -> None:
         with contextlib.redirect_stdout(io.StringIO()):
