@@ -170,6 +170,13 @@ def test_units_and_frames_change_every_number_without_a_console_error():
                     assert "y left" in " ".join(page.evaluate("[...document.querySelectorAll('.u-legend')].map(e => e.textContent)"))
                 errors = console_errors(page)
                 assert not errors, errors
+            for name in ("mahony", "dcm"):  # a filter change rebuilds the parameter sliders
+                control.set_gui(dash.filter_dd, name)
+                page.wait_for(f"[...document.querySelectorAll('td')].some(e => e.textContent.trim() === {name!r})",
+                              timeout=20)
+                time.sleep(1.0)
+                errors = console_errors(page)
+                assert not errors, errors
     finally:
         dash.stop()
         p.stop()
