@@ -93,6 +93,9 @@ class Dashboard:
             self.audience_pose = PoseFeed(self.audience.server, self.audience.scene.body, self.display, pose_hz)
             self._update_rig()
         self.timeline = None
+        # Further panels (a GPS track panel...): objects with refresh() (with the instruments) and/or
+        # refresh_slow() (with the plots); given this dashboard, they use only server, pipeline, model.
+        self.panels: list = []
         if getattr(pipeline, "seekable", False):  # a replay: the timeline panel and the recordings browser
             from .timeline import Timeline
 
@@ -452,6 +455,9 @@ class Dashboard:
                 tl = self.timeline
                 self.audience.show_timeline(tl.status_html.content, tl.player.position(),
                                             tl.player.session.duration, tl.strip_html.content)
+        for panel in self.panels:
+            if hasattr(panel, "refresh"):
+                panel.refresh()
         self.last_vm, self.last_html, self.last_snapshot = vm, html, s
         self.updates += 1
         return vm
@@ -499,6 +505,9 @@ class Dashboard:
         self.calib.refresh(time.monotonic())
         if self.timeline is not None:
             self.timeline.refresh_slow()
+        for panel in self.panels:
+            if hasattr(panel, "refresh_slow"):
+                panel.refresh_slow()
         self.plot_updates += 1
         return data
 
