@@ -151,3 +151,28 @@ def test_a_replays_audience_sees_where_the_timeline_is():
             assert d.timeline.strip_html.content in shown  # the markers' strip, the instant on it
     finally:
         d.stop()
+
+
+def test_after_a_drag_the_slider_is_told_the_time_again():
+    """A browser ignores the server's value while its slider is being dragged and then keeps its
+    own: after a drag the server sends the value again, although its own copy already has it."""
+    from ahrs_viz.replay import Player, session_from_data
+    from replay_data import events_data
+
+    player = Player(session_from_data(events_data(), ["default"]), playing=False)
+    d = Dashboard(player, host="127.0.0.1", port=0).start()
+    try:
+        with WireClient(d.url) as browser:
+            slider = d.timeline.slider
+            wait_for(lambda: slider._impl.uuid in browser.gui, what="the slider")
+            for t in (4.0, 6.5, 8.25):  # a drag: a few values in quick succession
+                browser.set_gui(slider, t)
+                time.sleep(0.05)
+            wait_for(lambda: player.position() == pytest.approx(8.25, abs=0.01), what="the seek")
+            sent = time.monotonic()
+            wait_for(lambda: any(ts > sent and u == slider._impl.uuid and u_.get("value") == pytest.approx(8.25)
+                                 for ts, u, u_ in list(browser.gui_updates)), timeout=10,
+                     what="the slider's value sent again after the drag")
+            assert browser.gui[slider._impl.uuid]["props"]["value"] == pytest.approx(8.25)
+    finally:
+        d.stop()

@@ -36,6 +36,7 @@ class WireClient:
         self.theme: dict | None = None  # the last ThemeConfigurationMessage
         self.bytes = 0
         self.gui: dict[str, dict] = {}  # uuid -> {"type": the creating message's type, "props": current props}
+        self.gui_updates: list[tuple[float, str, dict]] = []  # (time, uuid, updates) as received
         self.visible: dict[str, bool] = {}  # scene node -> its last SetSceneNodeVisibilityMessage
         self._stop = threading.Event()
         self._ready = threading.Event()
@@ -106,6 +107,7 @@ class WireClient:
                             self.theme = m
                         elif m["type"] == "GuiUpdateMessage" and m.get("uuid") in self.gui:
                             self.gui[m["uuid"]]["props"].update(m.get("updates") or {})
+                            self.gui_updates.append((now, m["uuid"], dict(m.get("updates") or {})))
                         elif m["type"] == "GuiRemoveMessage":
                             self.gui.pop(m.get("uuid"), None)
                         elif m["type"].startswith("Gui") and "uuid" in m and isinstance(m.get("props"), dict):
