@@ -158,6 +158,9 @@ def add_server_flags(p: argparse.ArgumentParser) -> None:
     g.add_argument("--allow-host", action="append", default=None, metavar="NAME",
                    help="also answer requests for this host name (repeatable; e.g. a classroom's DNS name): "
                         "pages are served only for the bound address, localhost and this machine's names")
+    g.add_argument("--audience", default=None, metavar="HOST:PORT",
+                   help="also serve a watch-only page for a class there (e.g. 0.0.0.0:8081): it mirrors this "
+                        "page and has no control; this page keeps the controls (and may stay on 127.0.0.1)")
     g.add_argument("--compare", action="append", default=None, metavar="NAME",
                    help="also run this filter, shown as a translucent ghost (repeatable; see 'ahrs-viz filters')")
     g.add_argument("--declination", type=float, default=None, metavar="DEG",

@@ -118,8 +118,15 @@ def _side_view(scale: float = 1.0) -> str:
 # --------------------------------------------------------------------------- compass
 
 
+def bearing_text(deg: float, units: str = "deg") -> str:
+    """A bearing (clockwise from north) in the display's unit: ``106.8°`` or ``1.865 rad``."""
+    if units == "rad":
+        return f"{math.radians(deg % 360):.3f} rad"
+    return f"{deg % 360:05.1f}°"
+
+
 def compass_svg(heading_deg: float, *, true_heading_deg: float | None = None, course_deg: float | None = None,
-                declination_deg: float | None = None, title: str = "heading") -> str:
+                declination_deg: float | None = None, title: str = "heading", units: str = "deg") -> str:
     """A north-up compass rose with the aircraft turned to ``heading_deg`` (clockwise from north).
 
     ``true_heading_deg`` adds a bug at the true heading (magnetic + declination) and a second
@@ -145,15 +152,16 @@ def compass_svg(heading_deg: float, *, true_heading_deg: float | None = None, co
                  f'stroke-width="3" stroke-linecap="round"/>'
                  f'<g transform="translate({_f(cx)} {_f(cy)})">{_top_view(0.95)}</g></g>')
     parts.append(f'<polygon points="{_f(cx - 6)},2 {_f(cx + 6)},2 {_f(cx)},12" fill="{MARK}"/>')  # fixed index
-    lines = [(f"MAG {heading_deg % 360:05.1f}°", ACCENT)]
+    lines = [(f"MAG {bearing_text(heading_deg, units)}", ACCENT)]
     if true_heading_deg is not None:
-        d = "" if declination_deg is None else f"  (decl {declination_deg:+.1f}°)"
-        lines.append((f"TRUE {true_heading_deg % 360:05.1f}°{d}", TRUE_BUG))
+        d = "" if declination_deg is None else (
+            f"  (decl {math.radians(declination_deg):+.3f} rad)" if units == "rad" else f"  (decl {declination_deg:+.1f}°)")
+        lines.append((f"TRUE {bearing_text(true_heading_deg, units)}{d}", TRUE_BUG))
     if course_deg is not None:
-        lines.append((f"GPS course {course_deg % 360:05.1f}°", COURSE_BUG))
+        lines.append((f"GPS course {bearing_text(course_deg, units)}", COURSE_BUG))
     y = 208.0
     for s, color in lines:
-        parts.append(_text(cx, y, s, 12, color, "bold"))
+        parts.append(_text(cx, y, s, 13, color, "bold"))
         y += 15
     return _svg("".join(parts), 200, y - 4, f"{title} {heading_deg % 360:.1f} degrees")
 
@@ -181,7 +189,7 @@ def compass_label_positions(cx: float = 100.0, cy: float = 100.0, r: float = 66.
 # --------------------------------------------------------------------------- attitude indicator
 
 
-def attitude_indicator_svg(roll_deg: float, pitch_deg: float, *, warn: bool = False) -> str:
+def attitude_indicator_svg(roll_deg: float, pitch_deg: float, *, warn: bool = False, caption: str | None = None) -> str:
     """Artificial horizon: sky/ground with a pitch ladder (every 5°, labelled every 10°) and a bank
     scale (0, 10, 20, 30, 45, 60°) with a sky pointer; the aircraft symbol is fixed in the middle."""
     cx = cy = 100.0
@@ -193,7 +201,8 @@ def attitude_indicator_svg(roll_deg: float, pitch_deg: float, *, warn: bool = Fa
     body = (
         f'<defs><clipPath id="adi-clip"><circle cx="{_f(cx)}" cy="{_f(cy)}" r="{_f(r)}"/></clipPath></defs>'
         f'<g clip-path="url(#adi-clip)">'
-        f'<g id="adi-horizon" transform="{rot} translate(0 {_f(pitch_deg * k)})">{horizon}</g>'
+        f'<g id="adi-horizon" transform="{rot} translate(0 {_f(pitch_deg * k)})">{horizon}'
+        f'{_ladder_numbers(cx, cy, r, pitch_deg)}</g>'
         f'{bank}'
         f'<g id="adi-bank" transform="{rot}"><polygon points="{_f(px)},{_f(py)} {_f(px - 7)},{_f(py + 11)} '
         f'{_f(px + 7)},{_f(py + 11)}" fill="{ACCENT}" stroke="#000" stroke-width="0.8"/></g>'
@@ -209,8 +218,28 @@ def attitude_indicator_svg(roll_deg: float, pitch_deg: float, *, warn: bool = Fa
     if warn:
         body += (f'<rect x="{_f(cx - 58)}" y="{_f(cy + 50)}" width="116" height="18" rx="4" fill="{WARN}"/>'
                  + _text(cx, cy + 59, "NEAR ±90° PITCH", 11, "#fff", "bold"))
-    body += _text(cx, 209, f"bank {roll_deg:+.1f}°   pitch {pitch_deg:+.1f}°", 12, MARK, "bold")
+    if caption is None:
+        caption = f"bank {roll_deg:+.1f}°   pitch {pitch_deg:+.1f}°"
+    body += _text(cx, 210, caption, 13, MARK, "bold")
     return _svg(body, 200, 218, f"attitude: roll {roll_deg:.1f}, pitch {pitch_deg:.1f} degrees")
+
+
+LADDER_LABEL_DX = 36.0  # px from the centre line to a ladder number
+
+
+def _ladder_numbers(cx: float, cy: float, r: float, pitch_deg: float) -> str:
+    """The ladder's numbers (every 10°) that sit well inside the bank scale now: one near the rim
+    would run into the bank ticks when the horizon is rolled (the roll keeps its distance from the
+    centre; the pitch moves it)."""
+    k = ADI_PX_PER_DEG
+    out = []
+    for p in range(-90, 91, 10):
+        if p == 0 or math.hypot(LADDER_LABEL_DX + 6, (p - pitch_deg) * k) > r - 16:
+            continue
+        y = cy - p * k
+        out.append(_text(cx - LADDER_LABEL_DX, y, str(abs(p)), 11, "#fff", "bold"))
+        out.append(_text(cx + LADDER_LABEL_DX, y, str(abs(p)), 11, "#fff", "bold"))
+    return "".join(out)
 
 
 @functools.lru_cache(maxsize=None)
@@ -225,9 +254,6 @@ def _adi_static(cx: float, cy: float, r: float) -> tuple[str, str]:
         half = 26 if p % 10 == 0 else 12
         ladder.append(f'<line x1="{_f(cx - half)}" y1="{_f(y)}" x2="{_f(cx + half)}" y2="{_f(y)}" stroke="#fff" '
                       f'stroke-width="{1.6 if p % 10 == 0 else 1}"/>')
-        if p % 10 == 0:
-            ladder.append(_text(cx - half - 10, y, str(abs(p)), 9, "#fff"))
-            ladder.append(_text(cx + half + 10, y, str(abs(p)), 9, "#fff"))
     horizon = (f'<rect x="-400" y="-1000" width="1000" height="{_f(1000 + cy)}" fill="{SKY}"/>'
                f'<rect x="-400" y="{_f(cy)}" width="1000" height="1000" fill="{GROUND}"/>'
                f'<line x1="-400" y1="{_f(cy)}" x2="600" y2="{_f(cy)}" stroke="#fff" stroke-width="2"/>'
@@ -299,12 +325,12 @@ def _dial_face(kind: str, frame: str, units: str, cx: float, cy: float, r: float
         x, y = dial_label_position(kind, v, frame, cx, cy)
         if kind == "yaw":  # the compass points; the subtitle says where yaw counts from
             name = names[frame.upper()][v]
-            parts.append(_text(x, y, name, 10, NORTH if name == "N" else DIM, "bold"))
+            parts.append(_text(x, y, name, 12, NORTH if name == "N" else DIM, "bold"))
         else:
             label = RAD_LABELS[v] if units == "rad" else ("180" if v == 180 else (f"{v:+d}" if v else "0"))
-            if v in (0, 180):
-                y -= 7  # above the dashed horizon, not struck through by it
-            parts.append(_text(x, y, label, 8, DIM))
+            if v in (0, 180):  # off the dashed horizon: above it, or below for pitch (the side view's fin is up)
+                y += 10 if kind == "pitch" else -9
+            parts.append(_text(x, y, label, 11, DIM, "bold"))
     return "".join(parts)
 
 
@@ -322,8 +348,8 @@ def dial_svg(kind: str, angle_deg: float, *, frame: str = "NED", value_text: str
     title = kind.upper()
     if kind == "yaw":
         title += " ↺ from E" if frame.upper() == "ENU" else " ↻ from N"
-    parts.append(_text(cx, 124, title, 9 if kind == "yaw" else 10, WARN if warn else DIM, "bold"))
-    parts.append(_text(cx, 139, value_text if value_text is not None else f"{angle_deg:+.1f}°", 14, MARK, "bold"))
+    parts.append(_text(cx, 124, title, 11, WARN if warn else DIM, "bold"))
+    parts.append(_text(cx, 140, value_text if value_text is not None else f"{angle_deg:+.1f}°", 15, MARK, "bold"))
     return _svg("".join(parts), 120, 147, f"{kind} {angle_deg:.1f}")
 
 
@@ -341,8 +367,8 @@ def flags_html(flags: list[tuple[str, str, bool, str]], gimbal: str = "") -> str
         tip = html.escape(detail or label, quote=True)
         lamps.append(f'<span data-flag="{key}" data-active="{int(active)}" title="{tip}" '
                      f'style="display:inline-block;margin:2px 3px 2px 0;padding:1px 7px;border:1px solid;'
-                     f'border-radius:9px;font-size:11px;font-weight:600;{style}">{html.escape(label)}</span>')
-    out = (f'<div style="line-height:1.5;font-family:system-ui,sans-serif"><span style="font-size:11px;'
+                     f'border-radius:9px;font-size:13px;font-weight:600;{style}">{html.escape(label)}</span>')
+    out = (f'<div style="line-height:1.5;font-family:system-ui,sans-serif"><span style="font-size:13px;'
            f'color:#666;margin-right:4px">status</span>{"".join(lamps)}</div>')
     if gimbal:
         out += (f'<div id="gimbal-warning" style="margin-top:5px;padding:5px 8px;border-radius:6px;'

@@ -35,6 +35,7 @@ from ..replay import markers as mk
 from ..replay.folders import Entry, UnsafePath, export_folder, list_recordings, new_file
 from ..replay.player import SPEEDS, Player
 from . import plots
+from .scene import INITIAL_CAMERA
 from .view import md_cell
 
 log = logging.getLogger(__name__)
@@ -313,8 +314,6 @@ def marker_options(markers, limit: int = 500) -> tuple[str, ...]:
 
 def lowered_camera(drop: float = 0.85):
     """The dashboard's first view moved down by ``drop`` (world units): the model shows above the panel."""
-    from .app import INITIAL_CAMERA
-
     (px, py, pz), (lx, ly, lz) = INITIAL_CAMERA
     return (px, py, pz - drop), (lx, ly, lz - drop)
 
@@ -332,6 +331,7 @@ class Timeline:
         self._version = -1
         self._session = None
         self._user_t = 0.0  # when a user last dragged the slider
+        self._resync = 0  # pushes of the slider's value still owed to the browsers after a drag
         self._chart_t = 0.0
         self._strip_t = 0.0
         self._chart_key = None
@@ -379,10 +379,9 @@ class Timeline:
             self.export_bg.on_click(lambda e: self._in_thread(self.export, e.target.value))
             self.files_progress = gui.add_progress_bar(0.0, visible=False, animated=True)
             self.files_msg = gui.add_markdown("")
-        self.panel.float(x=12, y=-12, width=PANEL_WIDTH)
-        # The panel covers the lower half of the 3D view: look at a point below the model, so it
-        # shows in the upper half (the same view as the live dashboard's, moved down).
-        self.dash.server.initial_camera.position, self.dash.server.initial_camera.look_at = lowered_camera()
+        # Docked under the right-hand panel: it covers neither the 3D view nor the instruments (a
+        # floating panel hid the model at 1280×720).
+        self.panel.dock_below(gui.main_panel)
         self.rescan()
 
     def _in_thread(self, fn, *args) -> None:
@@ -454,6 +453,7 @@ class Timeline:
     def scrub(self, t: float) -> None:
         """The slider was dragged to ``t``: every view moves there; playing goes on from there."""
         self._user_t = time.monotonic()
+        self._resync = 2
         self.player.seek(t)
 
     def press(self, button: str) -> None:
@@ -588,10 +588,20 @@ class Timeline:
             opts = tuple(label if o in ("play", "pause") else o for o in TRANSPORT)
             if self.transport.options != opts:
                 self.transport.options = opts
-            if time.monotonic() - self._user_t > USER_HOLD_S:
-                v = round(now, 2)
+            idle = time.monotonic() - self._user_t
+            if idle > USER_HOLD_S:
+                v = min(max(round(now, 2), self.slider.min), self.slider.max)
                 if abs(self.slider.value - v) > self.slider.step / 2:
-                    self.slider.value = min(max(v, self.slider.min), self.slider.max)
+                    self.slider.value = v
+                elif self._resync and idle > USER_HOLD_S * (3 - self._resync):
+                    # A browser ignores the server's value while its slider is being dragged and
+                    # then keeps its own (once 54.2 s shown against 1:14.85 played): after a drag,
+                    # push the value again even though the server's copy already has it (viser
+                    # sends nothing for an unchanged value, hence the step there and back).
+                    self._resync -= 1
+                    other = v - self.slider.step if v - self.slider.step >= self.slider.min else v + self.slider.step
+                    self.slider.value = other
+                    self.slider.value = v
             mono = time.monotonic()
             if not p.playing or mono - self._strip_t >= STRIP_EVERY_S or mono - self._user_t < USER_HOLD_S:
                 strip = strip_svg(s.markers, s.duration, now, self.range)
