@@ -31,7 +31,7 @@ def _attitude(q) -> bool:
 
 def takes_speed(filt) -> bool:
     """Whether ``filt`` uses a forward speed (the centripetal correction: dcm, decoupled)."""
-    return hasattr(filt, "set_speed")
+    return bool(filt.takes_speed)
 
 
 class Estimator:
@@ -43,10 +43,8 @@ class Estimator:
     def update(self, t, gyr, acc, mag=None, device_q=None, speed=None) -> np.ndarray:
         """One sample. ``speed`` (m/s along body x; None: unknown) reaches a filter that takes one:
         a sample without a speed has no centripetal correction (a stale speed is worse than none)."""
-        if takes_speed(self.filter):
-            self.filter.set_speed(0.0 if speed is None else speed)
         if _finite(gyr):
-            q, self.source = self.filter.update(t, gyr, acc, mag), FILTER
+            q, self.source = self.filter.update(t, gyr, acc, mag, 0.0 if speed is None else speed), FILTER
         elif _attitude(device_q):
             q, self.source = rot.quat_normalize(device_q), DEVICE
         elif self.last is not None:
@@ -67,9 +65,7 @@ class Estimator:
         usable = np.all(np.isfinite(data.gyr), axis=1)
         speed = data.speed if takes_speed(self.filter) else None
         if data.device_q is None or usable.all():
-            if speed is not None:
-                return self.filter.run(data.t, data.gyr, data.acc, data.mag, speed=speed), np.zeros(n, dtype=bool)
-            return self.filter.run(data.t, data.gyr, data.acc, data.mag), np.zeros(n, dtype=bool)
+            return self.filter.run(data.t, data.gyr, data.acc, data.mag, speed), np.zeros(n, dtype=bool)
         out = np.empty((n, 4))
         from_device = np.zeros(n, dtype=bool)
         mag = data.mag

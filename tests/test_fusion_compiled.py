@@ -13,7 +13,7 @@ from test_fusion_decoupled import scenario
 
 from ahrs_viz import formats, fusion
 from ahrs_viz import rotation as rot
-from ahrs_viz.fusion import kernels
+from ahrs_viz.fusion import kernels, quat
 from ahrs_viz.fusion.base import Filter
 
 COMPILED = ["quaternion", "tilt_compass", "mahony", "madgwick", "dcm", "ekf"]
@@ -23,6 +23,7 @@ TOL = 1e-9
 def reference(name, t, gyr, acc, mag=None, q0=None, **params):
     """The per-sample loop: Filter.run calls update (the plain Python step) for every sample."""
     f = fusion.create(name, **params)
+    f.plain = True  # a kernel filter's source run as plain Python
     if q0 is not None:
         f.reset(q0)
     return f, Filter.run(f, t, gyr, acc, mag)
@@ -199,12 +200,12 @@ def test_kernel_rotation_helpers_follow_rotation_py():
             q = rot.quat_normalize(np.eye(4)[k % 4] * (1 if k < 4 else -1) + 0.01 * rng.normal(size=4))
         v = rng.normal(size=3)
         R = rot.quat_to_dcm(q)
-        assert np.allclose(kernels.dcm_to_quat(R.reshape(9), 0), rot.dcm_to_quat(R), atol=1e-14)
-        assert np.allclose(kernels.to_earth(*q, *v), rot.q_to_earth(q, v), atol=1e-14)
-        assert np.allclose(kernels.down_in_body(*q), rot.q_down_in_body(q), atol=1e-15)
+        assert np.allclose(quat.dcm_to_quat(R.reshape(9), 0), rot.dcm_to_quat(R), atol=1e-14)
+        assert np.allclose(quat.to_earth(*q, *v), rot.q_to_earth(q, v), atol=1e-14)
+        assert np.allclose(quat.down_in_body(*q), rot.q_down_in_body(q), atol=1e-15)
         r = rng.normal(size=3) * (1e-9 if k % 2 else 1.0)  # both branches of the exponential map
-        assert np.allclose(kernels.qexp(*r), rot.q_exp(*r), atol=1e-15)
+        assert np.allclose(quat.qexp(*r), rot.q_exp(*r), atol=1e-15)
         e = rng.uniform(-3, 3, 3)
-        assert np.allclose(kernels.from_euler(*e), rot.q_from_euler(*e), atol=1e-15)
-        assert kernels.tilt_compensated_heading(*v, e[0], e[1]) == pytest.approx(rot.heading_from_mag(v, e[0], e[1]),
+        assert np.allclose(quat.from_euler(*e), rot.q_from_euler(*e), atol=1e-15)
+        assert quat.tilt_compensated_heading(*v, e[0], e[1]) == pytest.approx(rot.heading_from_mag(v, e[0], e[1]),
                                                                                   abs=1e-12)

@@ -2,8 +2,10 @@
 
 A filter is pure: arrays and timestamps in, orientation out; no I/O, no threads, no globals.
 
-- ``update(t, gyr, acc, mag=None) -> q`` one sample; ``run(t, gyr, acc, mag=None) -> (N, 4)`` over
-  arrays, the same as the per-sample loop; ``reset(q0=None)``.
+- ``update(t, gyr, acc, mag=None, speed=None) -> q`` one sample; ``run(t, gyr, acc, mag=None,
+  speed=None) -> (N, 4)`` over arrays, the same as the per-sample loop; ``reset(q0=None)``. The
+  forward speed (m/s along body x) is an input of every filter; those with ``takes_speed`` use it
+  (the centripetal correction), a given speed is held until the next one (``set_speed``).
 - ``Params``: a frozen dataclass of parameters; each field's metadata holds its unit and meaning.
 - ``flags``: what the filter did with the last sample (initialising, accelerometer or magnetometer
   ignored, sample skipped, gap).
@@ -28,12 +30,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
 
 from .. import rotation as rot
+from . import jit
+
+_RULES = jit.load_plain(f"{__package__}.rules", os.path.join(jit.HERE, "rules.py"))  # numba-free
 
 DEFAULT_MAX_DT = 0.2  # s
 
@@ -67,27 +73,21 @@ class Flags:
 
 
 def _usable(v) -> bool:
-    if v is None:
-        return False
-    x, y, z = float(v[0]), float(v[1]), float(v[2])  # Python floats: overflow is inf, no warning
-    n = x * x + y * y + z * z
-    return math.isfinite(n) and n > 1e-18
+    # Python floats: overflow is inf, no warning
+    return v is not None and _RULES.usable(float(v[0]), float(v[1]), float(v[2]))
 
 
 def _broken(q) -> str:
-    """Why attitude ``q`` is no attitude ("" when it is one): not finite, or far from unit length (a
-    DCM that collapsed to zero gives the zero quaternion; a filter keeps its norm within 1e-6)."""
+    """Why attitude ``q`` is no attitude ("" when it is one: :func:`.rules.broken`)."""
     w, x, y, z = (float(v) for v in q)
+    if not _RULES.broken(w, x, y, z):
+        return ""
     n = w * w + x * x + y * y + z * z
-    if not math.isfinite(n):
-        return "state became non-finite"
-    return "" if abs(n - 1.0) < 0.5 else f"attitude norm {math.sqrt(n):.3g}"
+    return "state became non-finite" if not math.isfinite(n) else f"attitude norm {math.sqrt(n):.3g}"
 
 
 def _finite_rate(gyr) -> bool:
-    """A gyro reading the arithmetic can take: finite, and so is its squared norm."""
-    x, y, z = float(gyr[0]), float(gyr[1]), float(gyr[2])  # Python floats overflow to inf without a warning
-    return math.isfinite(x * x + y * y + z * z)
+    return _RULES.finite_rate(float(gyr[0]), float(gyr[1]), float(gyr[2]))  # Python floats: no overflow warning
 
 
 class Filter:
@@ -98,8 +98,10 @@ class Filter:
     description: ClassVar[str] = ""
     Params: ClassVar[type]
     supports_6axis: ClassVar[bool] = True  # can run without a magnetometer
+    takes_speed: ClassVar[bool] = False  # uses the forward speed (centripetal correction)
 
     def __init__(self, params=None, **overrides) -> None:
+        self.speed = 0.0  # m/s along body x, from outside the filter (a GPS): kept across resets
         if params is None:
             params = self.Params()
         if overrides:
@@ -135,8 +137,16 @@ class Filter:
         """Inspectable state for views and tests (flags plus what the filter estimates)."""
         return {"flags": self.flags.as_dict()}
 
-    def update(self, t: float, gyr, acc, mag=None) -> np.ndarray:
-        """Fuse one sample taken at time ``t`` (s); returns the attitude after it."""
+    def set_speed(self, speed: float) -> None:
+        """Forward speed (m/s along body x), held until changed (0 or NaN: none)."""
+        speed = float(speed)
+        self.speed = speed if math.isfinite(speed) else 0.0
+
+    def update(self, t: float, gyr, acc, mag=None, speed=None) -> np.ndarray:
+        """Fuse one sample taken at time ``t`` (s), with the forward ``speed`` (m/s; None: the held
+        one); returns the attitude after it."""
+        if speed is not None:
+            self.set_speed(speed)
         f = self.flags
         f.skipped = f.gap = f.accel_ignored = f.mag_ignored = False  # flags describe this sample only
         f.reason = ""
@@ -198,19 +208,18 @@ class Filter:
         self.flags.initialising = True
         self.flags.reason = f"{why}: re-initialising"
 
-    def run(self, t, gyr, acc, mag=None) -> np.ndarray:
-        """The attitude after every sample, (N, 4); the same as calling :meth:`update` in a loop."""
+    def run(self, t, gyr, acc, mag=None, speed=None) -> np.ndarray:
+        """The attitude after every sample, (N, 4); the same as calling :meth:`update` in a loop.
+        ``speed`` (N,) m/s, when given, is each sample's (NaN: none)."""
         t = np.asarray(t, dtype=float)
         gyr = np.asarray(gyr, dtype=float)
         acc = np.asarray(acc, dtype=float)
+        mag = None if mag is None else np.asarray(mag, dtype=float)
+        speed = None if speed is None else np.asarray(speed, dtype=float)
         out = np.empty((len(t), 4))
-        if mag is None:
-            for i in range(len(t)):
-                out[i] = self.update(t[i], gyr[i], acc[i])
-        else:
-            mag = np.asarray(mag, dtype=float)
-            for i in range(len(t)):
-                out[i] = self.update(t[i], gyr[i], acc[i], mag[i])
+        for i in range(len(t)):
+            out[i] = self.update(t[i], gyr[i], acc[i], None if mag is None else mag[i],
+                                 None if speed is None else speed[i])
         return out
 
     # -- what a filter implements

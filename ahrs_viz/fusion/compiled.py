@@ -1,24 +1,33 @@
-"""``run`` through a compiled kernel (:mod:`.kernels`), ``update`` through the plain reference.
+"""Filters whose arithmetic is one kernel of :mod:`.kernels`, run compiled or as plain Python.
 
-A filter class that mixes :class:`CompiledRun` in keeps its per-sample Python ``_step`` (numpy and
-:mod:`ahrs_viz.rotation`: the reference, and what the live path calls) and gets a batch ``run``
-that hands its state to the kernel's loop and takes it back afterwards, so ``run`` and ``update``
-can be mixed freely and ``state()`` and the flags after ``run`` are those of the per-sample loop.
-The first usable sample (and a restart when time goes backwards) goes through ``update``: the
-initialisation rules live in one place, :class:`~ahrs_viz.fusion.base.Filter`.
+A kernel filter keeps its state as the kernel's own float64 array ``S`` (no copies between a
+Python form and a compiled one) and runs the same source three ways:
+
+- ``update`` (the live path): :class:`~.base.Filter`'s input rules, then the kernel's one-sample
+  ``<name>_step``, compiled once loaded (till then the plain source: :class:`~.jit.Warmer`);
+- ``run`` (batch): the kernel's ``run_<name>`` loop over the arrays, in compiled code;
+- with ``plain`` set, both through the plain-Python source: the reference the tests hold the
+  compiled paths to.
+
+The first usable sample (and a restart when time goes backwards) goes through ``update`` in
+``run`` too: the initialisation rules live in one place, :class:`~.base.Filter`.
 
 numba is imported, and a kernel compiled or loaded from its on-disk cache, on the first ``run``
-of that filter only: a filter nobody runs in batch costs nothing at start-up.
+(or live ``update``) of that filter only: a filter nobody runs costs nothing at start-up.
+:class:`CompiledRun` is the older form (a Python ``_step`` kept beside the kernel, state copied
+in and out of ``run``) still used by the filters not yet moved over.
 """
 
 from __future__ import annotations
 
 import math
+import os
 from typing import ClassVar
 
 import numpy as np
 
-from .base import ACC_UNUSABLE_REASON, SKIPPED_REASON, _broken, gap_reason
+from . import jit
+from .base import ACC_UNUSABLE_REASON, SKIPPED_REASON, Filter, _broken, gap_reason
 
 
 def kernels():
@@ -27,13 +36,21 @@ def kernels():
     return K
 
 
+def plain_kernels():
+    """:mod:`.kernels` loaded as plain Python (no numba): the reference, and the layout constants."""
+    return jit.load_plain(f"{__package__}.kernels", os.path.join(jit.HERE, "kernels.py"))
+
+
 class CompiledRun:
     """Mixin for :class:`~ahrs_viz.fusion.base.Filter` subclasses with a ``run_<name>`` kernel."""
 
-    # kernel reason code name (kernels.R_*) -> the text the Python step sets for it
+    # kernel reason code name (rules.R_*) -> the text the step sets for it
     kernel_reasons: ClassVar[dict[str, str]] = {}
 
     # -- what a filter provides (defaults: a quaternion-state filter, q then the bias if it has one)
+
+    def _batch_module(self):
+        return kernels()
 
     def _kernel_state(self, K) -> np.ndarray:
         if getattr(self, "has_bias", False):
@@ -48,12 +65,15 @@ class CompiledRun:
     def _kernel_params(self, K) -> np.ndarray:
         return np.zeros(1)
 
+    def _state_flags(self, K) -> None:
+        """Flags the kernel keeps in its state (rest, a disturbed field)."""
+
     # -- the batch loop
 
     def run(self, t, gyr, acc, mag=None, speed=None) -> np.ndarray:
         """The attitude after every sample, (N, 4): the same as :meth:`update` in a loop (to 1e-9),
-        in compiled code. ``speed`` (N,) m/s reaches filters with ``set_speed`` before each sample."""
-        K = kernels()
+        in compiled code. ``speed`` (N,) m/s reaches a filter that takes one, sample by sample."""
+        K = self._batch_module()
         fn = getattr(K, "run_" + self.name)
         t = np.ascontiguousarray(t, dtype=float).reshape(-1)
         n = len(t)
@@ -61,7 +81,7 @@ class CompiledRun:
         acc = np.ascontiguousarray(acc, dtype=float).reshape(n, 3)
         has_mag = mag is not None
         mag = np.ascontiguousarray(mag, dtype=float).reshape(n, 3) if has_mag else np.zeros((1, 3))
-        has_speed = speed is not None and hasattr(self, "set_speed")
+        has_speed = speed is not None and self.takes_speed
         speed = np.ascontiguousarray(speed, dtype=float).reshape(n) if has_speed else np.zeros(1)
         use_mag = bool(getattr(self.params, "use_mag", True))
         max_dt = float(self.params.max_dt)
@@ -94,9 +114,17 @@ class CompiledRun:
         return out
 
     def _update_one(self, i, t, gyr, acc, mag, speed):
-        if speed is not None:
-            self.set_speed(speed[i])
-        return self.update(t[i], gyr[i], acc[i], None if mag is None else mag[i])
+        return self.update(t[i], gyr[i], acc[i], None if mag is None else mag[i],
+                           None if speed is None else speed[i])
+
+    def _reason(self, K, code: int) -> str:
+        if code == K.R_NONE:
+            return ""
+        if code == K.R_SKIPPED:
+            return SKIPPED_REASON
+        if code == K.R_ACC_UNUSABLE:
+            return ACC_UNUSABLE_REASON
+        return next(text for name, text in self.kernel_reasons.items() if getattr(K, name) == code)
 
     def _sync_flags(self, K, info) -> None:
         """The flags Filter.update leaves after the kernel's last sample."""
@@ -106,13 +134,91 @@ class CompiledRun:
         f.accel_ignored = bool(info[K.I_ACC_BAD])
         f.mag_ignored = bool(info[K.I_MAG_BAD])
         code = int(info[K.I_REASON])
-        if code == K.R_NONE:
-            f.reason = ""
-        elif code == K.R_SKIPPED:
-            f.reason = SKIPPED_REASON
-        elif code == K.R_GAP:
-            f.reason = gap_reason(info[K.I_DT])
-        elif code == K.R_ACC_UNUSABLE:
-            f.reason = ACC_UNUSABLE_REASON
-        else:
-            f.reason = next(text for name, text in self.kernel_reasons.items() if getattr(K, name) == code)
+        f.reason = gap_reason(info[K.I_DT]) if code == K.R_GAP else self._reason(K, code)
+        self._state_flags(K)
+
+
+class KernelFilter(CompiledRun, Filter):
+    """A filter that is its kernel: state ``S`` and parameters ``P`` in the kernel's layout, the
+    step and the loop the kernel's. Subclasses say how large the state is, how to start it and
+    how to read the attitude and ``state()`` from it."""
+
+    n_state: ClassVar[str] = ""  # the kernels constant with the state's length
+    n_work: ClassVar[int] = 1  # scratch floats the step needs
+    plain: bool = False  # True: the plain-Python source for update and run (the reference)
+
+    def __init__(self, params=None, **overrides) -> None:
+        self._K = plain_kernels()  # the layout constants, without importing numba
+        self._g, self._a, self._m = np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3))
+        self._W = np.zeros(self.n_work)
+        self._info = np.zeros(self._K.N_INFO)
+        super().__init__(params, **overrides)
+
+    # -- what a subclass provides
+
+    def _kernel_params(self, K) -> np.ndarray:
+        return self._P
+
+    def _params(self) -> np.ndarray:
+        return np.zeros(1)
+
+    def _init_state(self, S) -> None:
+        S[0] = 1.0  # q = identity
+
+    # -- the state is the kernel's
+
+    def _reset_state(self) -> None:
+        self._P = self._params()
+        self.S = np.zeros(getattr(self._K, self.n_state))
+        self._init_state(self.S)
+
+    def _set_attitude(self, q) -> None:
+        self.S[0:4] = q
+
+    def _attitude(self) -> np.ndarray:
+        return self.S[0:4].copy()
+
+    def _kernel_state(self, K) -> np.ndarray:
+        return self.S
+
+    def _set_kernel_state(self, K, S) -> None:
+        pass  # S is self.S, changed in place
+
+    def _batch_module(self):
+        return plain_kernels() if self.plain else kernels()
+
+    def _live(self, start: bool = False):
+        """The module for one-sample calls: compiled once loaded, the plain source till then;
+        ``start`` (the step) begins loading it in the background. A batch-only user never does,
+        so its ``run`` does not compete with that compile."""
+        if self.plain:
+            return self._K
+        w = jit.warmer(kernels(), self._K, self._warm, start=start, key=self.name)
+        return self._K if w is None else w.module()
+
+    def _warm(self, K) -> None:
+        S = np.zeros(getattr(K, self.n_state))
+        self._init_state(S)
+        z = np.zeros((1, 3))
+        getattr(K, self.name + "_step")(S, self._P, np.zeros(self.n_work), 0.01, z, z, z, 0, True, True, 0.0,
+                                        np.zeros(K.N_INFO))
+        K.dcm_to_quat(np.eye(3).reshape(9), 0)
+
+    def _step(self, dt, gyr, acc, mag) -> None:
+        K = self._live(start=True)
+        acc_ok, mag_ok = acc is not None, mag is not None
+        self._g[0] = gyr
+        if acc_ok:
+            self._a[0] = acc
+        if mag_ok:
+            self._m[0] = mag
+        info = self._info
+        info[K.I_ACC_BAD] = info[K.I_MAG_BAD] = info[K.I_REASON] = 0.0
+        getattr(K, self.name + "_step")(self.S, self._P, self._W, float(dt), self._g, self._a, self._m, 0, acc_ok,
+                                        mag_ok, float(self.speed), info)
+        f = self.flags
+        f.accel_ignored = f.accel_ignored or bool(info[K.I_ACC_BAD])
+        f.mag_ignored = f.mag_ignored or bool(info[K.I_MAG_BAD])
+        if info[K.I_REASON] != K.R_NONE:
+            f.reason = self._reason(K, int(info[K.I_REASON]))
+        self._state_flags(K)

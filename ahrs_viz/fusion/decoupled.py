@@ -130,10 +130,7 @@ class DecoupledFilter(Filter):
     description = ("VQF-style filter: inclination from the specific force low-passed in an almost-inertial frame, "
                    "separate heading, gyro bias at rest and in motion, magnetic disturbance rejection")
     Params = DecoupledParams
-
-    def __init__(self, params=None, **overrides) -> None:
-        self.speed = 0.0  # m/s along body x, from outside the filter (a GPS): kept across resets
-        super().__init__(params, **overrides)
+    takes_speed = True
 
     def _kernel(self):
         from . import decoupled_kernel  # numba is imported (and the kernel loaded) on first use only

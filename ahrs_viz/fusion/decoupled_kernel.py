@@ -11,7 +11,7 @@ Without numba installed the normal import falls back to plain Python too (slow, 
 
 The state is one float64 array ``S`` and the parameters one float64 array ``P`` (SI units: rad,
 rad/s, s, m/s², µT), laid out by the index constants below; ``decoupled.py`` builds them from the
-filter's Params. Quaternion helpers here are scalar forms of :mod:`ahrs_viz.rotation`'s conventions
+filter's Params. Quaternion helpers (:mod:`.quat`) are scalar forms of :mod:`ahrs_viz.rotation`'s conventions
 (Hamilton ``[w, x, y, z]``, body -> earth, earth NED, body FRD); the tests check them against it.
 Equations are those of D. Laidig and T. Seel, "VQF: Highly Accurate IMU Orientation Estimation with
 Bias Estimation and Magnetic Disturbance Rejection", Information Fusion 91 (2023) 187-204 (cited as
@@ -27,10 +27,12 @@ import math
 import numpy as np
 
 from .jit import (BACKWARDS, BROKEN, DONE, I_ACC_BAD, I_DT, I_GAP, I_MAG_BAD, I_SKIPPED,  # noqa: F401
-                  I_T_PREV, decorator, load_plain)
+                  I_T_PREV, decorator, kernel_module, load_plain)
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
+Q = kernel_module("quat", _PLAIN)  # the scalar quaternion helpers
+qmul, qrot, rot_matrix, wrap = Q.qmul, Q.qrot, Q.rot_matrix, Q.wrap
 
 # ------------------------------------------------------------------ parameter layout (P)
 P_TAU_ACC = 0  # s, accelerometer low-pass in the almost-inertial frame
@@ -130,27 +132,6 @@ REST_MAX_SPEED = 1.0  # m/s (calwire): above this forward speed the body is movi
 
 
 @_jit
-def qmul(aw, ax, ay, az, bw, bx, by, bz):
-    """Hamilton product a ⊗ b."""
-    return (aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw)
-
-
-@_jit
-def qrot(w, x, y, z, vx, vy, vz):
-    """q ⊗ v ⊗ q* for a unit q (rotation.quat_rotate)."""
-    # v + 2w (u × v) + 2 u × (u × v), u = (x, y, z)
-    cx = y * vz - z * vy
-    cy = z * vx - x * vz
-    cz = x * vy - y * vx
-    return (vx + 2.0 * (w * cx + y * cz - z * cy),
-            vy + 2.0 * (w * cy + z * cx - x * cz),
-            vz + 2.0 * (w * cz + x * cy - y * cx))
-
-
-@_jit
 def qnormalize(S, i):
     n = math.sqrt(S[i] * S[i] + S[i + 1] * S[i + 1] + S[i + 2] * S[i + 2] + S[i + 3] * S[i + 3])
     S[i] /= n
@@ -175,26 +156,6 @@ def attitude(S):
     if w < 0.0:
         n = -n
     return w / n, x / n, y / n, z / n
-
-
-@_jit
-def rot_matrix(w, x, y, z, R):
-    """R(q) into R (9, row-major): v_E = R v_body (rotation.quat_to_dcm)."""
-    R[0] = 1.0 - 2.0 * (y * y + z * z)
-    R[1] = 2.0 * (x * y - w * z)
-    R[2] = 2.0 * (x * z + w * y)
-    R[3] = 2.0 * (x * y + w * z)
-    R[4] = 1.0 - 2.0 * (x * x + z * z)
-    R[5] = 2.0 * (y * z - w * x)
-    R[6] = 2.0 * (x * z - w * y)
-    R[7] = 2.0 * (y * z + w * x)
-    R[8] = 1.0 - 2.0 * (x * x + y * y)
-
-
-@_jit
-def wrap(a):
-    """Wrap radians into [−π, π) (rotation.wrap_angle)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 # ------------------------------------------------------------------ filters

@@ -1,16 +1,30 @@
-"""How the fusion kernels (:mod:`.decoupled_kernel`, :mod:`.kernels`) are compiled, or not.
+"""How the fusion kernels (:mod:`.decoupled_kernel`, :mod:`.kernels`, their helpers :mod:`.quat`
+and :mod:`.rules`) are compiled, or not.
 
 A kernel module is scalar code written once. Imported normally, its functions are compiled by
-``numba.njit(cache=True)`` (machine code, cached on disk next to the source); loaded again by
-:func:`load_plain`, the same source runs as plain Python, sample by sample, for tests and
-debugging; without numba installed it runs as plain Python too (slow, still correct).
+numba (machine code, cached on disk); loaded again by :func:`load_plain`, the same source runs as
+plain Python, sample by sample, for tests and debugging; without numba installed it runs as plain
+Python too (slow, still correct). A kernel module takes its helper modules through
+:func:`kernel_module`, so a plain module calls plain helpers and a compiled one compiled helpers.
+
+The on-disk cache is keyed by the sources of *all* the kernel modules (:data:`KERNEL_SOURCES`), not
+by the one file a function lives in as numba's own key is: a compiled function has its helpers
+from other files built into it, and numba would not notice an edit of a helper's file.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import importlib
 import importlib.util
+import os
 import sys
 import threading
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+# every file whose code ends up inside a compiled kernel
+KERNEL_SOURCES = ("jit.py", "quat.py", "rules.py", "kernels.py", "decoupled_kernel.py")
 
 
 # Shared by the kernel modules (kernels.py, decoupled_kernel.py) and their callers:
@@ -43,8 +57,61 @@ def decorator(plain: bool):
         return (lambda f: f), (lambda f: f), False
     # error_model="numpy": a division by zero gives inf/NaN (caught by the filters' finiteness checks)
     # instead of raising inside the compiled loop.
-    return (numba.njit(cache=True, error_model="numpy"), numba.njit(cache=True, nogil=True, error_model="numpy"),
-            True)
+    return _cached(numba.njit(error_model="numpy")), _cached(numba.njit(nogil=True, error_model="numpy")), True
+
+
+def _cached(jit):
+    """``jit`` with the on-disk cache keyed by :func:`sources_stamp`."""
+    cache_class = _cache_class()
+
+    def deco(f):
+        d = jit(f)
+        d._cache = cache_class(d.py_func)  # what numba's cache=True does, with our locators
+        return d
+    return deco
+
+
+@functools.cache
+def _stamp(stats) -> str:
+    h = hashlib.sha256()
+    for name in KERNEL_SOURCES:
+        with open(os.path.join(HERE, name), "rb") as f:
+            h.update(f.read())
+    return h.hexdigest()
+
+
+def sources_stamp() -> str:
+    """A hash of every kernel source file (re-read when one changes on disk)."""
+    stats = []
+    for name in KERNEL_SOURCES:
+        st = os.stat(os.path.join(HERE, name))
+        stats.append((st.st_mtime_ns, st.st_size))
+    return _stamp(tuple(stats))
+
+
+@functools.cache
+def _cache_class():
+    from numba.core import caching
+
+    class SourcesStamp:
+        def get_source_stamp(self):
+            return ("ahrs-viz kernel sources", sources_stamp())
+
+    # numba's own places (NUMBA_CACHE_DIR, the source's __pycache__, the user's cache), our stamp
+    locators = [type(cls.__name__, (SourcesStamp, cls), {})
+                for cls in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator,
+                            caching.UserWideCacheLocator)]
+    impl = type("KernelCacheImpl", (caching.CompileResultCacheImpl,), {"_locator_classes": locators})
+    return type("KernelCache", (caching.FunctionCache,), {"_impl_class": impl})
+
+
+def kernel_module(name: str, plain: bool):
+    """The helper module ``name`` of this package (``"quat"``, ``"rules"``), compiled or plain as the
+    kernel module asking for it is."""
+    full = f"{__package__}.{name}"
+    if not plain:
+        return importlib.import_module(full)
+    return load_plain(full, os.path.join(HERE, name + ".py"))
 
 
 def load_plain(name: str, path: str):
@@ -98,11 +165,13 @@ _warmers: dict[str, Warmer] = {}
 _warmers_lock = threading.Lock()
 
 
-def warmer(compiled, plain, warm, start: bool = True) -> Warmer | None:
-    """The process's one :class:`Warmer` of a kernel module, started on the first request with
-    ``start`` (None before that when ``start`` is False)."""
+def warmer(compiled, plain, warm, start: bool = True, key: str = "") -> Warmer | None:
+    """The process's one :class:`Warmer` of a kernel module (of its functions for ``key``, where a
+    module holds several filters' kernels), started on the first request with ``start`` (None
+    before that when ``start`` is False)."""
+    name = compiled.__name__ + (":" + key if key else "")
     with _warmers_lock:
-        w = _warmers.get(compiled.__name__)
+        w = _warmers.get(name)
         if w is None and start:
-            w = _warmers[compiled.__name__] = Warmer(compiled, plain, warm)
+            w = _warmers[name] = Warmer(compiled, plain, warm)
         return w

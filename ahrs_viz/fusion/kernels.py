@@ -1,24 +1,17 @@
-"""Compiled batch loops of the per-sample filters: quaternion, tilt_compass, mahony, madgwick, dcm, ekf.
+"""The arithmetic of the filters quaternion, tilt_compass, madgwick and dcm (and the batch loops of
+mahony and ekf), as scalar code that numba compiles; the same source loads as plain Python too
+(:func:`reference_module`; and as the fallback without numba).
 
-Each filter's module keeps its plain per-sample implementation (``update`` -> ``_step``, numpy and
-:mod:`ahrs_viz.rotation`): that is the reference, and what the live path runs. This file is the
-same arithmetic written as scalar code that numba compiles, so ``run`` over a whole file executes in
-machine code; the tests hold the two to 1e-9 (``tests/test_fusion_compiled.py``). Like
-:mod:`.decoupled_kernel`, this source also loads as plain Python (:func:`reference_module`; and
-as the fallback without numba).
+Each filter is one ``<name>_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info)`` over
+sample ``i`` (made of named routines where the method has them: the dcm's Matrix_update, Normalize,
+Drift_correction), and one ``run_<name>`` loop that applies the shared input rules
+(:mod:`.rules`) around it. :class:`~.compiled.KernelFilter` calls the step for ``update`` and the
+loop for ``run``. A filter's state is one float64 array ``S`` and its parameters one float64 array
+``P`` (layouts below), the scratch space ``W``; ``v`` is the forward speed (m/s).
 
-One file on purpose: numba's cache notices a change of the file a compiled function lives in, not
-of another file it calls into, so helpers shared across files could silently stay stale.
-
-Layout: a filter's state is one float64 array ``S`` and its parameters one float64 array ``P``
-(indices below; built by :mod:`.compiled` from the filter's attributes and Params). Every
-``run_<name>`` applies the base Filter's input rules (:func:`rules`: non-finite gyro or time
-skips, a gap of 0 or over ``max_dt`` is not integrated, time going backwards stops the loop so
-Python re-initialises, NaN or zero-norm accelerometer and magnetometer samples are ignored) around
-the filter's ``<name>_step``, writes the attitude after each sample into ``out`` and the last
-sample's flags into ``info`` (:func:`after`). The loops differ only in the step they call: numba
-caches neither closures nor functions passed as arguments, so each is written out. Functions are compiled on first call only (lazily, per filter), and
-cached on disk (``cache=True``), so a filter nobody runs costs nothing.
+The loops differ only in the step they call: numba caches neither closures nor functions passed
+as arguments, so each is written out. Functions compile on first call only (per filter) and are
+cached on disk, keyed by every kernel source (:mod:`.jit`), so a filter nobody runs costs nothing.
 """
 
 from __future__ import annotations
@@ -27,32 +20,22 @@ import math
 
 import numpy as np
 
-from .jit import (BACKWARDS, BROKEN, DONE, I_ACC_BAD, I_DT, I_GAP, I_MAG_BAD, I_SKIPPED,  # noqa: F401
-                  I_T_PREV, decorator, load_plain)
+from .jit import (BACKWARDS, BROKEN, DONE, I_ACC_BAD, I_DT, I_GAP, I_MAG_BAD, I_SKIPPED, I_T_PREV,  # noqa: F401
+                  decorator, kernel_module, load_plain)
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
+Q = kernel_module("quat", _PLAIN)
+qmul, qnorm, qexp, qintegrate = Q.qmul, Q.qnorm, Q.qexp, Q.qintegrate
+to_earth, down_in_body, from_euler, tilt_compensated_heading, dcm_to_quat = (
+    Q.to_earth, Q.down_in_body, Q.from_euler, Q.tilt_compensated_heading, Q.dcm_to_quat)
+RULES = kernel_module("rules", _PLAIN)
+rules, after = RULES.rules, RULES.after
+SKIP, STEP, BACK, I_REASON, N_INFO = RULES.SKIP, RULES.STEP, RULES.BACK, RULES.I_REASON, RULES.N_INFO
+(R_NONE, R_SKIPPED, R_GAP, R_ACC_UNUSABLE, R_DCM_WEIGHT0, R_EKF_ACC_AGAIN, R_EKF_ACC_GATE, R_EKF_MAG_RESET,
+ R_EKF_MAG_GATE) = (RULES.R_NONE, RULES.R_SKIPPED, RULES.R_GAP, RULES.R_ACC_UNUSABLE, RULES.R_DCM_WEIGHT0,
+                    RULES.R_EKF_ACC_AGAIN, RULES.R_EKF_ACC_GATE, RULES.R_EKF_MAG_RESET, RULES.R_EKF_MAG_GATE)
 
-
-# what rules() says about one sample
-SKIP = 0
-STEP = 1
-BACK = 2
-
-# info array: the last sample's flags (jit.I_SKIPPED ... I_T_PREV), then the reason code
-I_REASON = 6
-N_INFO = 7
-
-# reason codes (the strings are in .compiled, next to the filters' own)
-R_NONE = 0
-R_SKIPPED = 1
-R_GAP = 2
-R_ACC_UNUSABLE = 3
-R_DCM_WEIGHT0 = 4
-R_EKF_ACC_AGAIN = 5
-R_EKF_ACC_GATE = 6
-R_EKF_MAG_RESET = 7
-R_EKF_MAG_GATE = 8
 
 # -- state layouts. Quaternion-state filters: q at 0..3, then their own.
 S_Q = 0
@@ -107,110 +90,6 @@ STILL_G_TOLERANCE = 0.1
 
 
 @_jit
-def qmul(aw, ax, ay, az, bw, bx, by, bz):
-    """Hamilton product a ⊗ b (rotation.q_mul)."""
-    return (aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw)
-
-
-@_jit
-def qnorm(w, x, y, z):
-    """q / |q| (rotation.q_normalized)."""
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    return w / n, x / n, y / n, z / n
-
-
-@_jit
-def qexp(rx, ry, rz):
-    """exp of a rotation vector (rotation.q_exp)."""
-    angle = math.sqrt(rx * rx + ry * ry + rz * rz)
-    if angle < 1e-8:
-        k = 0.5 - angle * angle / 48.0
-        w = 1.0 - angle * angle / 8.0
-    else:
-        k = math.sin(0.5 * angle) / angle
-        w = math.cos(0.5 * angle)
-    return w, k * rx, k * ry, k * rz
-
-
-@_jit
-def qintegrate(w, x, y, z, wx, wy, wz, dt):
-    """q ⊗ exp(ω dt / 2), normalised (rotation.q_integrate)."""
-    ew, ex, ey, ez = qexp(wx * dt, wy * dt, wz * dt)
-    a, b, c, d = qmul(w, x, y, z, ew, ex, ey, ez)
-    return qnorm(a, b, c, d)
-
-
-@_jit
-def to_earth(w, x, y, z, vx, vy, vz):
-    """R v (rotation.q_to_earth)."""
-    return ((1 - 2 * (y * y + z * z)) * vx + 2 * (x * y - w * z) * vy + 2 * (x * z + w * y) * vz,
-            2 * (x * y + w * z) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z - w * x) * vz,
-            2 * (x * z - w * y) * vx + 2 * (y * z + w * x) * vy + (1 - 2 * (x * x + y * y)) * vz)
-
-
-@_jit
-def down_in_body(w, x, y, z):
-    """Rᵀ (0, 0, 1): the DCM's third row (rotation.q_down_in_body)."""
-    return 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
-
-
-@_jit
-def from_euler(roll, pitch, yaw):
-    """rotation.q_from_euler."""
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
-
-
-@_jit
-def tilt_compensated_heading(mx, my, mz, roll, pitch):
-    """rotation.heading_from_mag (seed 6.3, the sketch's Compass_Heading)."""
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    xh = mx * cp + my * sr * sp + mz * cr * sp
-    yh = my * cr - mz * sr
-    return math.atan2(-yh, xh)
-
-
-@_jit
-def dcm_to_quat(S, i):
-    """Shepperd's method on the row-major DCM at S[i:i+9], w ≥ 0 (rotation.dcm_to_quat)."""
-    r00, r01, r02 = S[i], S[i + 1], S[i + 2]
-    r10, r11, r12 = S[i + 3], S[i + 4], S[i + 5]
-    r20, r21, r22 = S[i + 6], S[i + 7], S[i + 8]
-    tr = r00 + r11 + r22
-    k = 0  # argmax of (tr, r00, r11, r22), the first on ties
-    best = tr
-    if r00 > best:
-        k, best = 1, r00
-    if r11 > best:
-        k, best = 2, r11
-    if r22 > best:
-        k = 3
-    if k == 0:
-        s = 2.0 * math.sqrt(1.0 + tr)
-        w, x, y, z = 0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s
-    elif k == 1:
-        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
-        w, x, y, z = (r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s
-    elif k == 2:
-        s = 2.0 * math.sqrt(1.0 - r00 + r11 - r22)
-        w, x, y, z = (r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s
-    else:
-        s = 2.0 * math.sqrt(1.0 - r00 - r11 + r22)
-        w, x, y, z = (r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    if w < 0.0:
-        n = -n
-    return w / n, x / n, y / n, z / n
-
-
-@_jit
 def get_q(S):
     return S[S_Q], S[S_Q + 1], S[S_Q + 2], S[S_Q + 3]
 
@@ -221,79 +100,6 @@ def set_q(S, w, x, y, z):
     S[S_Q + 1] = x
     S[S_Q + 2] = y
     S[S_Q + 3] = z
-
-
-# ------------------------------------------------------------------ the shared input rules
-
-
-@_jit
-def usable(x, y, z):
-    """base._usable: finite and not zero."""
-    n = x * x + y * y + z * z
-    return math.isfinite(n) and n > 1e-18
-
-
-@_jit
-def rules(t, gyr, acc, mag, i, has_mag, use_mag, max_dt, info):
-    """Filter.update's input rules for sample i: (code, dt, acc_ok, mag_ok), code SKIP (gyro or time
-    not finite), BACK (time went backwards: not consumed) or STEP; the sample's flags and the
-    previous time (NaN: none yet) are kept in info."""
-    ti = t[i]
-    t_prev = info[I_T_PREV]
-    g0, g1, g2 = gyr[i, 0], gyr[i, 1], gyr[i, 2]
-    if not (math.isfinite(g0 * g0 + g1 * g1 + g2 * g2) and math.isfinite(ti)):  # as base._finite_rate
-        info[I_SKIPPED] = 1.0
-        info[I_GAP] = 0.0
-        info[I_ACC_BAD] = 0.0
-        info[I_MAG_BAD] = 0.0
-        info[I_REASON] = R_SKIPPED
-        return SKIP, 0.0, False, False
-    if not math.isnan(t_prev) and ti < t_prev:
-        return BACK, 0.0, False, False
-    info[I_SKIPPED] = 0.0
-    info[I_GAP] = 0.0
-    info[I_ACC_BAD] = 0.0
-    info[I_MAG_BAD] = 0.0
-    info[I_REASON] = R_NONE
-    info[I_T_PREV] = ti
-    acc_ok = usable(acc[i, 0], acc[i, 1], acc[i, 2])
-    mag_ok = has_mag and use_mag and usable(mag[i, 0], mag[i, 1], mag[i, 2])
-    dt = 0.0  # started from reset(q0): nothing to integrate yet
-    if not math.isnan(t_prev):
-        dt = ti - t_prev
-        if dt <= 0.0 or dt > max_dt:
-            info[I_GAP] = 1.0
-            info[I_DT] = dt
-            info[I_REASON] = R_GAP
-            dt = 0.0
-    return STEP, dt, acc_ok, mag_ok
-
-
-@_jit
-def after(out, i, code, q, acc_ok, mag_ok, info):
-    """After the step: the flags Filter.update adds, the attitude q as row i of out; returns the
-    loop's stop code (DONE: go on)."""
-    if code == BACK:
-        return BACKWARDS
-    if code == STEP:
-        if not acc_ok:
-            info[I_ACC_BAD] = 1.0
-            if info[I_REASON] == R_NONE:
-                info[I_REASON] = R_ACC_UNUSABLE
-        if not mag_ok:
-            info[I_MAG_BAD] = 1.0
-    out[i, 0] = q[0]
-    out[i, 1] = q[1]
-    out[i, 2] = q[2]
-    out[i, 3] = q[3]
-    return BROKEN if code == STEP and broken(q[0], q[1], q[2], q[3]) else DONE
-
-
-@_jit
-def broken(w, x, y, z):
-    """base._broken: not finite, or far from unit length (a collapsed DCM gives the zero quaternion)."""
-    n = w * w + x * x + y * y + z * z
-    return not math.isfinite(n) or abs(n - 1.0) >= 0.5
 
 
 # ------------------------------------------------------------------ quaternion (quaternion.py)
@@ -327,7 +133,7 @@ def run_quaternion(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, m
 
 
 @_jit
-def tilt_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
+def tilt_compass_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     """Roll and pitch from gravity, heading from the tilt-compensated field (seed 6.3)."""
     if not acc_ok:
         return
@@ -350,7 +156,7 @@ def run_tilt_compass(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed,
     for i in range(start, t.shape[0]):
         code, dt, acc_ok, mag_ok = rules(t, gyr, acc, mag, i, has_mag, use_mag, max_dt, info)
         if code == STEP:
-            tilt_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, 0.0, info)
+            tilt_compass_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, 0.0, info)
         stop = after(out, i, code, get_q(S), acc_ok, mag_ok, info)
         if stop != DONE:
             return (i if stop == BACKWARDS else i + 1), stop
@@ -549,8 +355,7 @@ def dcm_detect_still(S, P, dt, g0, g1, g2, acc_ok, a0, a1, a2):
 
 @_jit
 def dcm_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
-    """The sketch's loop (DcmFilter._step): still offset, Accel_adjust, Matrix_update, Normalize,
-    Drift_correction."""
+    """The sketch's loop: still offset, Accel_adjust, Matrix_update, Normalize, Drift_correction."""
     a0 = a1 = a2 = 0.0
     if acc_ok:
         a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
@@ -563,7 +368,14 @@ def dcm_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
         # Accel_adjust in specific force: f_y −= V Ω_z, f_z += V Ω_y, Ω = ω + Ω_I
         a1 = a1 - v * (g2 + S[D_OMEGA_I + 2])
         a2 = a2 + v * (g1 + S[D_OMEGA_I + 1])
-    # Matrix_update: R ← R + R [Ω dt]×, Ω = ω + Ω_I + Ω_P
+    dcm_matrix_update(S, g0, g1, g2, dt)
+    dcm_normalize(S)
+    dcm_drift_correction(S, P, dt, acc_ok, a0, a1, a2, mag_ok, mag, i, info)
+
+
+@_jit
+def dcm_matrix_update(S, g0, g1, g2, dt):
+    """Matrix_update: R ← R + R [Ω dt]×, Ω = ω + Ω_I + Ω_P (the sketch's OUTPUTMODE 1)."""
     w0 = (g0 + S[D_OMEGA_I] + S[D_OMEGA_P]) * dt
     w1 = (g1 + S[D_OMEGA_I + 1] + S[D_OMEGA_P + 1]) * dt
     w2 = (g2 + S[D_OMEGA_I + 2] + S[D_OMEGA_P + 2]) * dt
@@ -573,7 +385,12 @@ def dcm_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
         S[j] = x + (y * w2 - z * w1)
         S[j + 1] = y + (-x * w2 + z * w0)
         S[j + 2] = z + (x * w1 - y * w0)
-    # Normalize: split the orthogonality error of rows 1 and 2, rebuild row 3, renormalise
+
+
+@_jit
+def dcm_normalize(S):
+    """Normalize: split the orthogonality error of rows 1 and 2, rebuild row 3 as their cross
+    product, rescale each row by the Taylor step ½ (3 − r·r)."""
     R = D_R
     error = -0.5 * (S[R] * S[R + 3] + S[R + 1] * S[R + 4] + S[R + 2] * S[R + 5])
     t00 = S[R] + error * S[R + 3]
@@ -591,7 +408,13 @@ def dcm_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     S[R], S[R + 1], S[R + 2] = k0 * t00, k0 * t01, k0 * t02
     S[R + 3], S[R + 4], S[R + 5] = k1 * t10, k1 * t11, k1 * t12
     S[R + 6], S[R + 7], S[R + 8] = k2 * t20, k2 * t21, k2 * t22
-    # Drift_correction
+
+
+@_jit
+def dcm_drift_correction(S, P, dt, acc_ok, a0, a1, a2, mag_ok, mag, i, info):
+    """Drift_correction: the roll/pitch error a × R₃ weighted by |a|'s distance from 1 g, the yaw
+    error from the tilt-compensated compass heading; Ω_P = Kp e, Ω_I += Ki e dt / 20 ms."""
+    R = D_R
     ki_scale = dt / SKETCH_DT
     for k in range(3):
         S[D_OMEGA_P + k] = 0.0

@@ -14,7 +14,8 @@ filter. It is exact at rest and wrong by the ratio of linear to gravitational ac
 motion; it is what the other filters' corrections pull towards. In 6-axis mode the heading is 0;
 a sample without a usable field keeps the last heading.
 
-``run`` is compiled (:func:`ahrs_viz.fusion.kernels.tilt_step`); ``update`` is this module's code.
+The arithmetic is :func:`ahrs_viz.fusion.kernels.tilt_compass_step` (``update``, ``run`` and the plain
+reference all run it: :class:`~.compiled.KernelFilter`).
 """
 
 from __future__ import annotations
@@ -24,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import rotation as rot
-from .base import DEFAULT_MAX_DT, QuaternionStateFilter, param
-from .compiled import CompiledRun
+from .base import DEFAULT_MAX_DT, param
+from .compiled import KernelFilter
 
 
 @dataclass(frozen=True)
@@ -35,40 +36,20 @@ class TiltCompassParams:
                           0.01, 2.0)
 
 
-class TiltCompassFilter(CompiledRun, QuaternionStateFilter):
+class TiltCompassFilter(KernelFilter):
     name = "tilt_compass"
     description = "tilt-compensated compass (seed 6.3): accelerometer and magnetometer only, no gyroscope"
     Params = TiltCompassParams
+    n_state = "N_STATE_TILT"
 
-    def _reset_state(self) -> None:
-        super()._reset_state()
-        self.heading = 0.0
+    def _params(self):
+        return np.array([1.0 if self.params.use_mag else 0.0])
 
     def _set_attitude(self, q) -> None:
         super()._set_attitude(q)
-        self.heading = float(rot.quat_to_euler(self.q)[2]) if self.params.use_mag else 0.0
+        self.S[self._K.S_HEADING] = float(rot.quat_to_euler(q)[2]) if self.params.use_mag else 0.0
 
     def state(self) -> dict:
         s = super().state()
-        s["mag_heading"] = self.heading
+        s["mag_heading"] = float(self.S[self._K.S_HEADING])
         return s
-
-    def _kernel_state(self, K):
-        return np.concatenate([self.q, [self.heading]])
-
-    def _set_kernel_state(self, K, S) -> None:
-        self.q = S[0:4].copy()
-        self.heading = float(S[K.S_HEADING])
-
-    def _kernel_params(self, K):
-        return np.array([1.0 if self.params.use_mag else 0.0])
-
-    def _step(self, dt, gyr, acc, mag) -> None:
-        if acc is None:
-            return  # the last attitude stands; the base class flags the accelerometer
-        roll, pitch = rot.tilt_from_acc(acc)
-        if mag is not None:
-            self.heading = rot.heading_from_mag(mag, roll, pitch)
-        elif not self.params.use_mag:
-            self.heading = 0.0
-        self.q = rot.q_from_euler(roll, pitch, self.heading)
