@@ -13,7 +13,7 @@ from test_fusion_decoupled import scenario
 
 from ahrs_viz import formats, fusion
 from ahrs_viz import rotation as rot
-from ahrs_viz.fusion import kernels, quat
+from ahrs_viz.fusion import jit, kernels
 from ahrs_viz.fusion.base import Filter
 
 COMPILED = ["quaternion", "tilt_compass", "mahony", "madgwick", "dcm", "ekf"]
@@ -193,6 +193,9 @@ def test_the_kernel_source_runs_as_plain_python_too():
 
 
 def test_kernel_rotation_helpers_follow_rotation_py():
+    # the helpers' source (compiled, they are called from kernels only; the filters' tests hold the
+    # compiled kernels to this same source)
+    quat = jit.kernel_module("quat", plain=True)
     rng = np.random.default_rng(11)
     for k in range(200):
         q = rot.quat_normalize(rng.normal(size=4))
@@ -207,5 +210,13 @@ def test_kernel_rotation_helpers_follow_rotation_py():
         assert np.allclose(quat.qexp(*r), rot.q_exp(*r), atol=1e-15)
         e = rng.uniform(-3, 3, 3)
         assert np.allclose(quat.from_euler(*e), rot.q_from_euler(*e), atol=1e-15)
+        p = rot.quat_normalize(rng.normal(size=4))
+        assert np.allclose(quat.qmul(*p, *q), rot.quat_multiply(p, q), atol=1e-14)
+        assert np.allclose(quat.qrot(*q, *v), rot.quat_rotate(q, v), atol=1e-12)
+        M = np.empty(9)
+        quat.rot_matrix(*q, M)
+        assert np.allclose(M.reshape(3, 3), rot.quat_to_dcm(q), atol=1e-14)
+        a = rng.uniform(-20, 20)
+        assert quat.wrap(a) == pytest.approx(float(rot.wrap_angle(a)), abs=1e-12)
         assert quat.tilt_compensated_heading(*v, e[0], e[1]) == pytest.approx(rot.heading_from_mag(v, e[0], e[1]),
                                                                                   abs=1e-12)

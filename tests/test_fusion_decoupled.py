@@ -298,21 +298,6 @@ def test_compiled_six_axis_equals_the_reference():
     assert np.abs(got - expected).max() < 1e-9
 
 
-def test_kernel_quaternion_helpers_follow_rotation_py():
-    rng = np.random.default_rng(7)
-    for _ in range(20):
-        p = rot.quat_normalize(rng.normal(size=4))
-        q = rot.quat_normalize(rng.normal(size=4))
-        v = rng.normal(size=3)
-        assert np.allclose(kernel.qmul(*p, *q), rot.quat_multiply(p, q), atol=1e-14)
-        assert np.allclose(kernel.qrot(*q, *v), rot.quat_rotate(q, v), atol=1e-12)
-        R = np.empty(9)
-        kernel.rot_matrix(*q, R)
-        assert np.allclose(R.reshape(3, 3), rot.quat_to_dcm(q), atol=1e-14)
-        a = rng.uniform(-20, 20)
-        assert kernel.wrap(a) == pytest.approx(float(rot.wrap_angle(a)), abs=1e-12)
-
-
 def test_state_reports_what_the_dashboard_shows():
     t, gyr, acc, mag = scenario()
     f = fusion.create("default")

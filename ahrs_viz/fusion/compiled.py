@@ -152,6 +152,8 @@ class KernelFilter(CompiledRun, Filter):
         self._g, self._a, self._m = np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3))
         self._W = np.zeros(self.n_work)
         self._info = np.zeros(self._K.N_INFO)
+        assert (self._K.I_ACC_BAD, self._K.I_MAG_BAD, self._K.I_REASON) == (2, 3, 6)  # _step's slots
+        self._compiled_step = None, None
         super().__init__(params, **overrides)
 
     # -- what a subclass provides
@@ -205,7 +207,12 @@ class KernelFilter(CompiledRun, Filter):
         K.dcm_to_quat(np.eye(3).reshape(9), 0)
 
     def _step(self, dt, gyr, acc, mag) -> None:
-        K = self._live(start=True)
+        K, step = self._compiled_step
+        if K is None:  # not loaded yet: ask again each sample (the plain source meanwhile)
+            K = self._live(start=True)
+            step = getattr(K, self.name + "_step")
+            if K is not self._K or self.plain:
+                self._compiled_step = K, step
         acc_ok, mag_ok = acc is not None, mag is not None
         self._g[0] = gyr
         if acc_ok:
@@ -213,12 +220,13 @@ class KernelFilter(CompiledRun, Filter):
         if mag_ok:
             self._m[0] = mag
         info = self._info
-        info[K.I_ACC_BAD] = info[K.I_MAG_BAD] = info[K.I_REASON] = 0.0
-        getattr(K, self.name + "_step")(self.S, self._P, self._W, float(dt), self._g, self._a, self._m, 0, acc_ok,
-                                        mag_ok, float(self.speed), info)
+        info[2] = info[3] = info[6] = 0.0  # I_ACC_BAD, I_MAG_BAD, I_REASON
+        step(self.S, self._P, self._W, dt, self._g, self._a, self._m, 0, acc_ok, mag_ok, self.speed, info)
         f = self.flags
-        f.accel_ignored = f.accel_ignored or bool(info[K.I_ACC_BAD])
-        f.mag_ignored = f.mag_ignored or bool(info[K.I_MAG_BAD])
-        if info[K.I_REASON] != K.R_NONE:
-            f.reason = self._reason(K, int(info[K.I_REASON]))
+        if info[2]:
+            f.accel_ignored = True
+        if info[3]:
+            f.mag_ignored = True
+        if info[6]:
+            f.reason = self._reason(K, int(info[6]))
         self._state_flags(K)

@@ -27,10 +27,11 @@ import math
 import numpy as np
 
 from .jit import (BACKWARDS, BROKEN, DONE, I_ACC_BAD, I_DT, I_GAP, I_MAG_BAD, I_SKIPPED,  # noqa: F401
-                  I_T_PREV, decorator, kernel_module, load_plain)
+                  I_T_PREV, decorator, entry, kernel_module, load_plain)
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
+_jit_entry = entry(_PLAIN)  # called from Python too
 Q = kernel_module("quat", _PLAIN)  # the scalar quaternion helpers
 qmul, qrot, rot_matrix, wrap = Q.qmul, Q.qrot, Q.rot_matrix, Q.wrap
 
@@ -146,7 +147,7 @@ def q6(S):
     return qmul(S[S_QA], S[S_QA + 1], S[S_QA + 2], S[S_QA + 3], S[S_QG], S[S_QG + 1], S[S_QG + 2], S[S_QG + 3])
 
 
-@_jit
+@_jit_entry
 def attitude(S):
     """9D attitude (δ about down) ⊗ q6, with w ≥ 0 [VQF Alg. 1 step 21]."""
     w, x, y, z = q6(S)
@@ -246,7 +247,7 @@ def coefficients(S, P, dt):
 # ------------------------------------------------------------------ state set-up
 
 
-@_jit
+@_jit_entry
 def reset_state(S, P):
     for i in range(N_STATE):
         S[i] = 0.0
@@ -266,7 +267,7 @@ def reset_state(S, P):
     S[S_LAST_DT] = -1.0
 
 
-@_jit
+@_jit_entry
 def set_attitude(S, w, x, y, z):
     """Start from attitude q: I = E = NED at this instant, so q_gyr = q, q_acc = 1, δ = 0."""
     S[S_QG] = w
@@ -572,7 +573,7 @@ def mag_update(S, P, W, dt, gyr_norm, m0, m1, m2):
     S[S_DELTA] = wrap(S[S_DELTA] + k * e)
 
 
-@_jit
+@_jit_entry
 def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
     """Advance by dt (s) with one sample; acc_ok / mag_ok say which inputs are usable; v is the
     forward speed (m/s along body x, 0: unknown) for the centripetal correction."""

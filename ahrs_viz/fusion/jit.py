@@ -43,32 +43,64 @@ I_T_PREV = 5
 
 def decorator(plain: bool):
     """``(jit, jit_loop, compiled)``: the decorators a kernel module applies to its functions, and
-    whether they compile. ``jit_loop`` is for the batch loops: they release the GIL while they run
-    (``nogil``), so the dashboard and the readers go on meanwhile. The per-sample functions keep it:
-    a call that releases the GIL must take it back afterwards and waits, on a busy process, for
-    whichever thread got it (up to the 5 ms switch interval: measured as the live path's p99)."""
-    numba = None
-    if not plain:
-        try:
-            import numba
-        except ImportError:  # pragma: no cover - numba is a dependency; plain Python still works
-            numba = None
+    whether they compile. ``jit`` is for the functions called from compiled code only: they get no
+    wrapper for calls from Python (a quarter of the compile time saved); a function Python calls
+    (the one-sample step, the state set-up) takes :func:`entry`'s decorator. ``jit_loop`` is for
+    the batch loops: they release the GIL while they run (``nogil``), so the dashboard and the
+    readers go on meanwhile. The per-sample functions keep it: a call that releases the GIL must
+    take it back afterwards and waits, on a busy process, for whichever thread got it (up to the
+    5 ms switch interval: measured as the live path's p99)."""
+    numba = _numba(plain)
     if numba is None:
         return (lambda f: f), (lambda f: f), False
     # error_model="numpy": a division by zero gives inf/NaN (caught by the filters' finiteness checks)
     # instead of raising inside the compiled loop.
-    return _cached(numba.njit(error_model="numpy")), _cached(numba.njit(nogil=True, error_model="numpy")), True
+    inner = numba.njit(error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True)
+    return _cached(inner, python_callable=False), _cached(numba.njit(nogil=True, error_model="numpy")), True
 
 
-def _cached(jit):
-    """``jit`` with the on-disk cache keyed by :func:`sources_stamp`."""
+def entry(plain: bool):
+    """The decorator of a kernel function Python calls (compiled, with its Python wrapper)."""
+    numba = _numba(plain)
+    return (lambda f: f) if numba is None else _cached(numba.njit(error_model="numpy"))
+
+
+def _numba(plain: bool):
+    if plain:
+        return None
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a dependency; plain Python still works
+        return None
+    return numba
+
+
+def _cached(jit, python_callable: bool = True):
+    """``jit`` with the on-disk cache keyed by :func:`sources_stamp`, compiling one version of a
+    function whatever constants it is called with."""
+    from numba.core import types
+
     cache_class = _cache_class()
 
     def deco(f):
         d = jit(f)
+        if not python_callable:
+            d.__class__ = _inner_dispatcher(type(d))  # a call from Python: a clear error, not a crash
         d._cache = cache_class(d.py_func)  # what numba's cache=True does, with our locators
+        # numba types a constant argument (an index into the state) as a literal and compiles one
+        # version per value (15 of one low-pass helper); plain types give one version.
+        template = d.get_call_template
+        d.get_call_template = lambda args, kws: template(tuple(types.unliteral(a) for a in args), kws)
         return d
     return deco
+
+
+@functools.cache
+def _inner_dispatcher(base):
+    def __call__(self, *args, **kwargs):
+        raise TypeError(f"{self.py_func.__qualname__} is compiled for calls from kernels only (jit.entry: "
+                        "for Python too)")
+    return type("KernelOnlyDispatcher", (base,), {"__call__": __call__})
 
 
 @functools.cache

@@ -21,10 +21,11 @@ import math
 import numpy as np
 
 from .jit import (BACKWARDS, BROKEN, DONE, I_ACC_BAD, I_DT, I_GAP, I_MAG_BAD, I_SKIPPED, I_T_PREV,  # noqa: F401
-                  decorator, kernel_module, load_plain)
+                  decorator, entry, kernel_module, load_plain)
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
+_jit_entry = entry(_PLAIN)  # the one-sample steps: called from Python too
 Q = kernel_module("quat", _PLAIN)
 qmul, qnorm, qexp, qintegrate = Q.qmul, Q.qnorm, Q.qexp, Q.qintegrate
 to_earth, down_in_body, from_euler, tilt_compensated_heading, dcm_to_quat = (
@@ -105,7 +106,7 @@ def set_q(S, w, x, y, z):
 # ------------------------------------------------------------------ quaternion (quaternion.py)
 
 
-@_jit
+@_jit_entry
 def quaternion_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     """Seed eq. 3.26 solved over the step, eq. 3.27's normalisation."""
     if dt > 0.0:
@@ -132,7 +133,7 @@ def run_quaternion(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, m
 # ------------------------------------------------------------------ tilt_compass (tilt_compass.py)
 
 
-@_jit
+@_jit_entry
 def tilt_compass_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     """Roll and pitch from gravity, heading from the tilt-compensated field (seed 6.3)."""
     if not acc_ok:
@@ -166,7 +167,7 @@ def run_tilt_compass(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed,
 # ------------------------------------------------------------------ mahony (mahony.py)
 
 
-@_jit
+@_jit_entry
 def mahony_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     """Mahony et al. 2008, explicit complementary filter (mahony.mahony_step)."""
     qw, qx, qy, qz = get_q(S)
@@ -249,7 +250,7 @@ def madgwick_gradient(qw, qx, qy, qz, a0, a1, a2, mag_ok, m0, m1, m2):
     return gw / norm, gx / norm, gy / norm, gz / norm
 
 
-@_jit
+@_jit_entry
 def madgwick_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     """Madgwick 2010 eq. 42-44, and 47-49 when ζ > 0 (madgwick.madgwick_step)."""
     if dt <= 0.0:
@@ -353,7 +354,7 @@ def dcm_detect_still(S, P, dt, g0, g1, g2, acc_ok, a0, a1, a2):
     S[D_STILL_T] = 0.0
 
 
-@_jit
+@_jit_entry
 def dcm_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     """The sketch's loop: still offset, Accel_adjust, Matrix_update, Normalize, Drift_correction."""
     a0 = a1 = a2 = 0.0
@@ -736,7 +737,7 @@ def ekf_gate_clock(rejected_s, d, gate, dt):
     return rejected_s + dt if math.isfinite(d) else rejected_s
 
 
-@_jit
+@_jit_entry
 def ekf_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     """EkfFilter._step: predict, gated accelerometer and heading updates, timeouts."""
     if dt > 0.0:

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import math
 
-from .jit import decorator
+from .jit import decorator, entry
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _, COMPILED = decorator(_PLAIN)
+_jit_entry = entry(_PLAIN)  # called from Python too
 
 
 @_jit
@@ -87,7 +88,7 @@ def tilt_compensated_heading(mx, my, mz, roll, pitch):
     return math.atan2(-yh, xh)
 
 
-@_jit
+@_jit_entry
 def dcm_to_quat(S, i):
     """Shepperd's method on the row-major DCM at S[i:i+9], w ≥ 0 (rotation.dcm_to_quat)."""
     r00, r01, r02 = S[i], S[i + 1], S[i + 2]
