@@ -47,11 +47,11 @@ def test_ekf_bias_is_not_learned_from_a_fast_tumble(fast):
     truth = fast.meta["sensor_errors"]["gyroscope"]["bias"] + fast.meta["sensor_errors"]["gyroscope"]["bias_walk"]
     f = fusion.create("ekf")
     f.run(fast.t, fast.gyr, fast.acc, fast.mag)
-    assert np.max(np.abs(f.bias - truth)) < 0.002, (f.bias, truth)
+    assert np.max(np.abs(f.state()["gyro_bias"] - truth)) < 0.002, (f.state()["gyro_bias"], truth)
     # the same filter learning from every sample is fooled by the tumble: the gate is what holds it
     g = fusion.create("ekf", bias_learn_rate=0.0)
     g.run(fast.t, fast.gyr, fast.acc, fast.mag)
-    assert np.max(np.abs(g.bias - truth)) > 0.002
+    assert np.max(np.abs(g.state()["gyro_bias"] - truth)) > 0.002
 
 
 CLIPPED = """description: a board tumbled faster than its gyro's range

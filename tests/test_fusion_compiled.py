@@ -181,11 +181,11 @@ def test_the_kernel_source_runs_as_plain_python_too():
         g.update(t[0], gyr[0], acc[0], mag[0])
         outs = []
         for K, filt in ((kernels, f), (plain, g)):
-            S = filt._kernel_state(K)
+            S = filt.S
             out = np.empty((len(t), 4))
             info = np.zeros(K.N_INFO)
             info[K.I_T_PREV] = filt.t_prev
-            j, code = getattr(K, "run_" + name)(S, filt._kernel_params(K), t, gyr, acc, mag, np.zeros(1), True, True,
+            j, code = getattr(K, "run_" + name)(S, filt._P, t, gyr, acc, mag, np.zeros(1), True, True,
                                                 False, 0.2, 1, out, info)
             assert (j, code) == (len(t), K.DONE)
             outs.append(out[1:])

@@ -250,26 +250,3 @@ def describe_params(params_cls) -> list[dict]:
         out.append({"name": f.name, "default": f.default, "unit": md.get("unit", ""), "doc": md.get("doc", ""),
                     "range": md.get("range", (None, None))})
     return out
-
-
-class QuaternionStateFilter(Filter):
-    """A filter whose state is a quaternion ``q`` and, where ``has_bias``, a gyro-bias estimate
-    ``bias`` (rad/s) that :meth:`state` reports as ``gyro_bias``."""
-
-    has_bias: ClassVar[bool] = False
-
-    def _reset_state(self) -> None:
-        self.q = rot.IDENTITY.copy()
-        self.bias = np.zeros(3)
-
-    def _set_attitude(self, q) -> None:
-        self.q = np.array(q, dtype=float)
-
-    def _attitude(self) -> np.ndarray:
-        return self.q.copy()
-
-    def state(self) -> dict:
-        s = super().state()
-        if self.has_bias:
-            s["gyro_bias"] = self.bias.copy()
-        return s

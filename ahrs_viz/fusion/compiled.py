@@ -14,8 +14,6 @@ The first usable sample (and a restart when time goes backwards) goes through ``
 
 numba is imported, and a kernel compiled or loaded from its on-disk cache, on the first ``run``
 (or live ``update``) of that filter only: a filter nobody runs costs nothing at start-up.
-:class:`CompiledRun` is the older form (a Python ``_step`` kept beside the kernel, state copied
-in and out of ``run``) still used by the filters not yet moved over.
 """
 
 from __future__ import annotations
@@ -41,32 +39,16 @@ def plain_kernels():
     return jit.load_plain(f"{__package__}.kernels", os.path.join(jit.HERE, "kernels.py"))
 
 
-class CompiledRun:
-    """Mixin for :class:`~ahrs_viz.fusion.base.Filter` subclasses with a ``run_<name>`` kernel."""
+class KernelFilter(Filter):
+    """A filter that is its kernel: state ``S`` and parameters ``P`` in the kernel's layout, the
+    step and the loop the kernel's. Subclasses say how large the state is, how to start it and
+    how to read the attitude and ``state()`` from it."""
 
-    # kernel reason code name (rules.R_*) -> the text the step sets for it
-    kernel_reasons: ClassVar[dict[str, str]] = {}
-
-    # -- what a filter provides (defaults: a quaternion-state filter, q then the bias if it has one)
-
-    def _batch_module(self):
-        return kernels()
-
-    def _kernel_state(self, K) -> np.ndarray:
-        if getattr(self, "has_bias", False):
-            return np.concatenate([self.q, self.bias])
-        return np.array(self.q, dtype=float)
-
-    def _set_kernel_state(self, K, S) -> None:
-        self.q = S[0:4].copy()
-        if getattr(self, "has_bias", False):
-            self.bias = S[4:7].copy()
-
-    def _kernel_params(self, K) -> np.ndarray:
-        return np.zeros(1)
-
-    def _state_flags(self, K) -> None:
-        """Flags the kernel keeps in its state (rest, a disturbed field)."""
+    n_state: ClassVar[str] = ""  # the kernels constant with the state's length
+    n_work: ClassVar[str] = ""  # the kernels constant with the scratch floats the step needs ("": 1)
+    has_bias: ClassVar[bool] = False  # a gyro-bias estimate at kernels.S_BIAS, reported as gyro_bias
+    kernel_reasons: ClassVar[dict[str, str]] = {}  # kernel reason code name (rules.R_*) -> its text
+    plain: bool = False  # True: the plain-Python source for update and run (the reference)
 
     # -- the batch loop
 
@@ -93,11 +75,8 @@ class CompiledRun:
                 out[i] = self._update_one(i, t, gyr, acc, mag if has_mag else None, speed if has_speed else None)
                 i += 1
                 continue
-            S = self._kernel_state(K)
             info[K.I_T_PREV] = math.nan if self.t_prev is None else self.t_prev
-            j, code = fn(S, self._kernel_params(K), t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, max_dt,
-                         i, out, info)
-            self._set_kernel_state(K, S)
+            j, code = fn(self.S, self._P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, max_dt, i, out, info)
             if j > i:
                 self._sync_flags(K, info)
             self.t_prev = None if math.isnan(info[K.I_T_PREV]) else float(info[K.I_T_PREV])
@@ -138,19 +117,10 @@ class CompiledRun:
         self._state_flags(K)
 
 
-class KernelFilter(CompiledRun, Filter):
-    """A filter that is its kernel: state ``S`` and parameters ``P`` in the kernel's layout, the
-    step and the loop the kernel's. Subclasses say how large the state is, how to start it and
-    how to read the attitude and ``state()`` from it."""
-
-    n_state: ClassVar[str] = ""  # the kernels constant with the state's length
-    n_work: ClassVar[int] = 1  # scratch floats the step needs
-    plain: bool = False  # True: the plain-Python source for update and run (the reference)
-
     def __init__(self, params=None, **overrides) -> None:
         self._K = plain_kernels()  # the layout constants, without importing numba
         self._g, self._a, self._m = np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3))
-        self._W = np.zeros(self.n_work)
+        self._W = np.zeros(getattr(self._K, self.n_work) if self.n_work else 1)
         self._info = np.zeros(self._K.N_INFO)
         assert (self._K.I_ACC_BAD, self._K.I_MAG_BAD, self._K.I_REASON) == (2, 3, 6)  # _step's slots
         self._compiled_step = None, None
@@ -158,8 +128,8 @@ class KernelFilter(CompiledRun, Filter):
 
     # -- what a subclass provides
 
-    def _kernel_params(self, K) -> np.ndarray:
-        return self._P
+    def _state_flags(self, K) -> None:
+        """Flags the kernel keeps in its state (rest, a disturbed field)."""
 
     def _params(self) -> np.ndarray:
         return np.zeros(1)
@@ -168,6 +138,12 @@ class KernelFilter(CompiledRun, Filter):
         S[0] = 1.0  # q = identity
 
     # -- the state is the kernel's
+
+    def state(self) -> dict:
+        s = super().state()
+        if self.has_bias:
+            s["gyro_bias"] = self.S[self._K.S_BIAS:self._K.S_BIAS + 3].copy()
+        return s
 
     def _reset_state(self) -> None:
         self._P = self._params()
@@ -179,12 +155,6 @@ class KernelFilter(CompiledRun, Filter):
 
     def _attitude(self) -> np.ndarray:
         return self.S[0:4].copy()
-
-    def _kernel_state(self, K) -> np.ndarray:
-        return self.S
-
-    def _set_kernel_state(self, K, S) -> None:
-        pass  # S is self.S, changed in place
 
     def _batch_module(self):
         return plain_kernels() if self.plain else kernels()
@@ -202,7 +172,7 @@ class KernelFilter(CompiledRun, Filter):
         S = np.zeros(getattr(K, self.n_state))
         self._init_state(S)
         z = np.zeros((1, 3))
-        getattr(K, self.name + "_step")(S, self._P, np.zeros(self.n_work), 0.01, z, z, z, 0, True, True, 0.0,
+        getattr(K, self.name + "_step")(S, self._P, np.zeros(len(self._W)), 0.01, z, z, z, 0, True, True, 0.0,
                                         np.zeros(K.N_INFO))
         K.dcm_to_quat(np.eye(3).reshape(9), 0)
 
@@ -219,14 +189,14 @@ class KernelFilter(CompiledRun, Filter):
             self._a[0] = acc
         if mag_ok:
             self._m[0] = mag
-        info = self._info
-        info[2] = info[3] = info[6] = 0.0  # I_ACC_BAD, I_MAG_BAD, I_REASON
+        info, f = self._info, self.flags
+        info[2] = info[3] = 0.0  # I_ACC_BAD, I_MAG_BAD
+        info[6] = K.R_GAP if f.reason else K.R_NONE  # I_REASON: the only reason set before a step is a gap's
         step(self.S, self._P, self._W, dt, self._g, self._a, self._m, 0, acc_ok, mag_ok, self.speed, info)
-        f = self.flags
         if info[2]:
             f.accel_ignored = True
         if info[3]:
             f.mag_ignored = True
-        if info[6]:
+        if info[6] != K.R_NONE and info[6] != K.R_GAP:
             f.reason = self._reason(K, int(info[6]))
         self._state_flags(K)

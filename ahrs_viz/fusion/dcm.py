@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -49,6 +50,7 @@ from .. import rotation as rot
 from ..samples import GRAVITY
 from .base import DEFAULT_MAX_DT, param
 from .compiled import KernelFilter
+
 
 @dataclass(frozen=True)
 class DcmParams:
@@ -81,7 +83,7 @@ class DcmFilter(KernelFilter):
     name = "dcm"
     description = "the seed's DCM filter with PI drift correction (Pololu MinIMU-9 AHRS sketch)"
     Params = DcmParams
-    kernel_reasons = {"R_DCM_WEIGHT0": WEIGHT0_REASON}
+    kernel_reasons: ClassVar[dict[str, str]] = {"R_DCM_WEIGHT0": WEIGHT0_REASON}
     takes_speed = True
     n_state = "N_STATE_DCM"
 

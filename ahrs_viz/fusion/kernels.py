@@ -20,8 +20,21 @@ import math
 
 import numpy as np
 
-from .jit import (BACKWARDS, BROKEN, DONE, I_ACC_BAD, I_DT, I_GAP, I_MAG_BAD, I_SKIPPED, I_T_PREV,  # noqa: F401
-                  decorator, entry, kernel_module, load_plain)
+from .jit import (  # noqa: F401
+    BACKWARDS,
+    BROKEN,
+    DONE,
+    I_ACC_BAD,
+    I_DT,
+    I_GAP,
+    I_MAG_BAD,
+    I_SKIPPED,
+    I_T_PREV,
+    decorator,
+    entry,
+    kernel_module,
+    load_plain,
+)
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
@@ -46,7 +59,7 @@ N_STATE_QUATERNION = 4
 S_HEADING = 4  # tilt_compass: the last magnetic heading
 N_STATE_TILT = 5
 N_STATE_BIAS = 7  # madgwick
-S_MAHONY_MAG = 7  # 5: magcheck state (mahony)
+S_MAHONY_MAG = 7  # 5: the field check's state (mag_check)
 S_MAHONY_DIST = 12  # flags.mag_disturbed
 N_STATE_MAHONY = 13
 # ekf
@@ -56,7 +69,7 @@ S_ACC_REJ = 44  # s outside the accelerometer gate
 S_MAG_REJ = 45
 S_MAG_DIST = 46  # flags.mag_disturbed (kept across skipped samples)
 S_MAG_NORM = 47  # learned field strength (the magnetometer's units; 0: none yet)
-S_EKF_MAG = 48  # 5: magcheck state
+S_EKF_MAG = 48  # 5: the field check's state (mag_check)
 N_STATE_EKF = 53
 # dcm
 D_R = 0  # 9: the DCM, row-major
@@ -84,7 +97,7 @@ N_PARAMS_MADGWICK = 2
  EP_ACC_TIMEOUT, EP_MAG_TIMEOUT, EP_LEARN_G, EP_GRAVITY, EP_LEARN_RATE,
  EP_MAG_FIELD, EP_MAG_REJ) = range(15)  # ekf
 N_PARAMS_EKF = 15
-EKF_MAG_NORM_TAU = 10.0  # ekf.MAG_NORM_TAU
+EKF_MAG_NORM_TAU = 10.0  # s, time constant of the learned field strength
 (DP_KP_RP, DP_KI_RP, DP_KP_YAW, DP_KI_YAW, DP_GRAVITY, DP_CENTRIPETAL, DP_STILL_WINDOW, DP_STILL_GYRO_STD,
  DP_STILL_ACC_STD, DP_STILL_MAX_OFFSET, DP_SPEED) = range(11)  # dcm; DP_SPEED: the held speed
 N_PARAMS_DCM = 11
@@ -172,8 +185,27 @@ def run_tilt_compass(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed,
     return t.shape[0], DONE
 
 
-# ------------------------------------------------------------------ magcheck.py
-MC_NORM_TH = 0.1  # magcheck.NORM_TH ...
+# ------------------------------------------------------------------ the field check (mahony, ekf)
+# The magnetic-disturbance check the default filter makes, for mahony and ekf (issue 20).
+#
+# As in the default filter ([VQF] magnetic disturbance rejection, ``decoupled_kernel.mag_update``): the
+# field's norm and dip in the earth frame are compared with a learned reference; outside
+# ``MC_NORM_TH`` (share of the norm) or ``MC_DIP_TH`` the field is disturbed and the heading is not
+# corrected from it; it is trusted again after ``MC_MIN_UNDIST`` within the thresholds, when the
+# reference follows it with ``MC_REF_TAU``; after ``MC_MAX_REJECT`` of rejection in a row the field is
+# taken as the new reference (the heading is never frozen for ever). The first field is the first
+# reference. The thresholds are the default filter's defaults.
+#
+# Two departures, both because these filters carry the attitude the dip is measured with: the first
+# reference follows the field fully for ``MC_FIRST_T`` (a filter started from a wrong attitude
+# converges meanwhile, and a reference taken at the wrong attitude would reject the right one
+# afterwards); and after ``MC_MAX_REJECT`` of rejection in a row the field is trusted again with the
+# reference left as it was (VQF resumes slowed corrections then; the default filter also adopts a
+# homogeneous new field as the reference, which these filters do not).
+#
+# ``mag_check`` keeps five floats in the filter's state: norm, dip, rejected s, undisturbed s, s
+# since the first field (norm 0: none yet).
+MC_NORM_TH = 0.1  # decoupled: mag_norm_th
 MC_DIP_TH = math.radians(10.0)
 MC_MIN_UNDIST = 0.5
 MC_MAX_REJECT = 60.0
@@ -183,7 +215,7 @@ MC_FIRST_T = 5.0
 
 @_jit
 def mag_check(S, b, h0, h1, h2, dt):
-    """magcheck.check on the state at S[b:b+5]: is the earth-frame field h trusted?"""
+    """Is the earth-frame field h trusted? (the check above, on its state at S[b:b+5])"""
     n = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
     if not n > 0.0:
         return False
@@ -211,7 +243,8 @@ def mag_check(S, b, h0, h1, h2, dt):
 
 @_jit_entry
 def mahony_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
-    """Mahony et al. 2008, explicit complementary filter (mahony.mahony_step)."""
+    """Mahony et al. 2008, explicit complementary filter: the correction a × v (+ k_mag δψ v for the
+    field's heading), PI on it, the gyro bias clamped."""
     qw, qx, qy, qz = get_q(S)
     ki = P[MP_KI]
     vx, vy, vz = down_in_body(qw, qx, qy, qz)
@@ -835,7 +868,7 @@ def ekf_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
             h0, h1, h2 = to_earth(w, x, y, z, m0, m1, m2)
             trusted = mag_check(S, S_EKF_MAG, h0, h1, h2, dt)
         if not trusted:
-            d = math.nan  # magcheck.py: the field is disturbed, no heading update
+            d = math.nan  # the field is disturbed (mag_check): no heading update
             info[I_MAG_BAD] = 1.0
             S[S_MAG_DIST] = 1.0
             if info[I_REASON] == R_NONE:

@@ -45,12 +45,8 @@ class MadgwickFilter(KernelFilter):
     name = "madgwick"
     description = "Madgwick's gradient-descent filter (2010/2011), MARG or IMU variant, step size beta"
     Params = MadgwickParams
+    has_bias = True
     n_state = "N_STATE_BIAS"
 
     def _params(self):
         return np.array([self.params.beta, self.params.zeta], dtype=float)
-
-    def state(self) -> dict:
-        s = super().state()
-        s["gyro_bias"] = self.S[self._K.S_BIAS:self._K.S_BIAS + 3].copy()
-        return s

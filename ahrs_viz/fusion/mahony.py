@@ -18,27 +18,25 @@ predictions from the current attitude (both in body axes):
 - ``q ← q ⊗ exp(½ (ω + k_P e − b̂) dt)``, normalised.
 
 With ``mag_rejection`` (on by default) the field first passes the default filter's disturbance
-check (:mod:`.magcheck`: norm and dip against a learned reference); a disturbed one gives no
+check (``kernels.mag_check``: norm and dip against a learned reference); a disturbed one gives no
 heading term (``flags.mag_disturbed``).
 
 It is the quaternion cousin of the seed's DCM filter (same PI structure), with gains in plain
 rad/s instead of accelerometer counts. The gyro-bias estimate is ``b̂``.
 
-``run`` is compiled (:func:`ahrs_viz.fusion.kernels.mahony_step`); ``update`` is this module's code.
+The arithmetic is :func:`ahrs_viz.fusion.kernels.mahony_step` (``update``, ``run`` and the plain
+reference all run it: :class:`~.compiled.KernelFilter`).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .. import rotation as rot
 from ..samples import GRAVITY
-from .base import DEFAULT_MAX_DT, QuaternionStateFilter, param
-from . import magcheck
-from .compiled import CompiledRun
+from .base import DEFAULT_MAX_DT, param
+from .compiled import KernelFilter
 
 
 @dataclass(frozen=True)
@@ -59,77 +57,16 @@ class MahonyParams:
     max_dt: float = param(DEFAULT_MAX_DT, "s", "steps longer than this are not integrated", 0.01, 2.0)
 
 
-def mahony_error(q, acc, mag, k_mag):
-    """The correction direction for one sample: ``a × v (+ k_mag · δψ · v)``; acc/mag may be None."""
-    ex = ey = ez = 0.0
-    v = rot.q_down_in_body(q)
-    if acc is not None:
-        n = math.sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2])
-        ax, ay, az = -acc[0] / n, -acc[1] / n, -acc[2] / n
-        ex += ay * v[2] - az * v[1]
-        ey += az * v[0] - ax * v[2]
-        ez += ax * v[1] - ay * v[0]
-    if mag is not None:
-        h = rot.q_to_earth(q, mag)
-        if h[0] * h[0] + h[1] * h[1] > 0.0:
-            # heading error: the field's horizontal part should point north; turn about the vertical
-            dpsi = k_mag * math.atan2(-h[1], h[0])
-            ex += dpsi * v[0]
-            ey += dpsi * v[1]
-            ez += dpsi * v[2]
-    return ex, ey, ez
-
-
-def mahony_step(q, bias, gyr, acc, mag, dt, kp, ki, k_mag, bias_max):
-    """One step of the explicit complementary filter; returns the new (q, bias)."""
-    ex, ey, ez = mahony_error(q, acc, mag, k_mag)
-    if ki > 0.0 and dt > 0.0:
-        lim = bias_max
-        bias = np.array([min(lim, max(-lim, bias[0] - ki * ex * dt)),
-                         min(lim, max(-lim, bias[1] - ki * ey * dt)),
-                         min(lim, max(-lim, bias[2] - ki * ez * dt))])
-    if dt > 0.0:
-        q = rot.q_integrate(q, gyr[0] - bias[0] + kp * ex, gyr[1] - bias[1] + kp * ey,
-                            gyr[2] - bias[2] + kp * ez, dt)
-    return q, bias
-
-
-class MahonyFilter(CompiledRun, QuaternionStateFilter):
+class MahonyFilter(KernelFilter):
     name = "mahony"
     description = "Mahony's explicit complementary filter (2008): PI correction with a gyro-bias estimate"
-    has_bias = True
     Params = MahonyParams
+    has_bias = True
+    n_state = "N_STATE_MAHONY"
 
-    def _kernel_params(self, K):
+    def _params(self):
         p = self.params
-        return np.array([p.kp, p.ki, p.k_mag, p.bias_learn_g, p.gravity, p.bias_max, float(p.mag_rejection)], dtype=float)
+        return np.array([p.kp, p.ki, p.k_mag, p.bias_learn_g, p.gravity, p.bias_max, float(p.mag_rejection)])
 
-    def _kernel_state(self, K):
-        S = np.zeros(K.N_STATE_MAHONY)
-        S[0:4] = self.q
-        S[K.S_BIAS:K.S_BIAS + 3] = self.bias
-        S[K.S_MAHONY_MAG:K.S_MAHONY_MAG + magcheck.N_STATE] = self.mag_ref
-        S[K.S_MAHONY_DIST] = float(self.flags.mag_disturbed)
-        return S
-
-    def _set_kernel_state(self, K, S) -> None:
-        super()._set_kernel_state(K, S)
-        self.mag_ref = S[K.S_MAHONY_MAG:K.S_MAHONY_MAG + magcheck.N_STATE].copy()
-        self.flags.mag_disturbed = bool(S[K.S_MAHONY_DIST])
-
-    def _reset_state(self) -> None:
-        super()._reset_state()
-        self.mag_ref = np.zeros(magcheck.N_STATE)  # the disturbance check's reference (mag_rejection)
-
-    def _step(self, dt, gyr, acc, mag) -> None:
-        p = self.params
-        ki = p.ki
-        if acc is not None:
-            n = math.sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2])
-            if abs(n - p.gravity) > p.bias_learn_g * p.gravity:
-                ki = 0.0  # a sustained acceleration is not gyro bias
-        self.flags.mag_disturbed = False
-        if mag is not None and p.mag_rejection and not magcheck.check(self.mag_ref, rot.q_to_earth(self.q, mag), dt):
-            mag = None  # disturbed: the heading follows the gyro
-            self.flags.mag_ignored = self.flags.mag_disturbed = True
-        self.q, self.bias = mahony_step(self.q, self.bias, gyr, acc, mag, dt, p.kp, ki, p.k_mag, p.bias_max)
+    def _state_flags(self, K) -> None:
+        self.flags.mag_disturbed = bool(self.S[K.S_MAHONY_DIST])
