@@ -33,6 +33,8 @@ _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this sourc
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
 _jit_entry = entry(_PLAIN)  # called from Python too
 Q = kernel_module("quat", _PLAIN)  # the scalar quaternion helpers
+RULES = kernel_module("rules", _PLAIN)  # the input rules every filter shares
+rules, after, STEP, N_INFO = RULES.rules, RULES.after, RULES.STEP, RULES.N_INFO
 qmul, qrot, rot_matrix, wrap = Q.qmul, Q.qrot, Q.rot_matrix, Q.wrap
 
 # ------------------------------------------------------------------ parameter layout (P)
@@ -135,9 +137,6 @@ W_K = 15  # 9: Kalman gain
 W_PN = 24  # 9: updated covariance
 W_PHT = 33  # 6: P Hᵀ
 N_WORK = 39
-
-# run()'s stop codes and info slots: jit.DONE ... jit.I_T_PREV
-N_INFO = 6
 
 SQRT2 = math.sqrt(2.0)
 REST_MAX_SPEED = 1.0  # m/s (calwire): above this forward speed the body is moving, not at rest
@@ -742,7 +741,7 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
 
 @_jit_loop
 def run(S, P, t, gyr, acc, mag, has_mag, use_mag, max_dt, start, out, info, speed, has_speed):
-    """The base Filter's input rules and :func:`step` over samples ``start:``; writes the attitude
+    """The shared input rules (:mod:`.rules`) and :func:`step` over samples ``start:``; writes the attitude
     after each into ``out`` and the last sample's flags into ``info``. With ``has_speed``,
     ``speed[i]`` (m/s, NaN: unknown) is the forward speed of sample i (the centripetal correction).
 
@@ -750,73 +749,22 @@ def run(S, P, t, gyr, acc, mag, has_mag, use_mag, max_dt, start, out, info, spee
     before the previous one (not consumed: the caller re-initialises with it); BROKEN after a step
     that made the state non-finite (index = the next sample).
     """
-    n = t.shape[0]
     W = np.empty(N_WORK)
-    t_prev = info[I_T_PREV]
-    for i in range(start, n):
-        ti = t[i]
-        g0 = gyr[i, 0]
-        g1 = gyr[i, 1]
-        g2 = gyr[i, 2]
-        info[I_SKIPPED] = 0.0
-        info[I_GAP] = 0.0
-        info[I_DT] = 0.0
-        if not (math.isfinite(g0 * g0 + g1 * g1 + g2 * g2) and math.isfinite(ti)):  # as base._finite_rate
-            info[I_SKIPPED] = 1.0
-            info[I_ACC_BAD] = 0.0
-            info[I_MAG_BAD] = 0.0
-            w, x, y, z = attitude(S)
-            out[i, 0] = w
-            out[i, 1] = x
-            out[i, 2] = y
-            out[i, 3] = z
-            continue
-        if not math.isnan(t_prev) and ti < t_prev:
-            info[I_T_PREV] = t_prev
-            return i, BACKWARDS
-        a0 = acc[i, 0]
-        a1 = acc[i, 1]
-        a2 = acc[i, 2]
-        an = a0 * a0 + a1 * a1 + a2 * a2
-        acc_ok = math.isfinite(an) and an > 1e-18
-        mag_ok = False
-        m0 = 0.0
-        m1 = 0.0
-        m2 = 0.0
-        if has_mag and use_mag:
-            m0 = mag[i, 0]
-            m1 = mag[i, 1]
-            m2 = mag[i, 2]
-            mn = m0 * m0 + m1 * m1 + m2 * m2
-            mag_ok = math.isfinite(mn) and mn > 1e-18
-        if math.isnan(t_prev):
-            dt = 0.0  # started from reset(q0): nothing to integrate yet
-        else:
-            dt = ti - t_prev
-            if dt <= 0.0 or dt > max_dt:
-                info[I_GAP] = 1.0
-                info[I_DT] = dt
-                dt = 0.0
-        t_prev = ti
-        v = 0.0
-        if has_speed:
-            v = speed[i]
-            if not math.isfinite(v):
-                v = 0.0
-        step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v)
-        info[I_ACC_BAD] = 0.0 if acc_ok else 1.0
-        info[I_MAG_BAD] = 0.0 if mag_ok else 1.0
-        w, x, y, z = attitude(S)
-        out[i, 0] = w
-        out[i, 1] = x
-        out[i, 2] = y
-        out[i, 3] = z
-        qn = w * w + x * x + y * y + z * z
-        if not math.isfinite(qn) or abs(qn - 1.0) >= 0.5:  # as base._broken
-            info[I_T_PREV] = t_prev
-            return i + 1, BROKEN
-    info[I_T_PREV] = t_prev
-    return n, DONE
+    for i in range(start, t.shape[0]):
+        code, dt, acc_ok, mag_ok = rules(t, gyr, acc, mag, i, has_mag, use_mag, max_dt, info)
+        if code == STEP:
+            m0 = m1 = m2 = 0.0
+            if has_mag and use_mag:
+                m0, m1, m2 = mag[i, 0], mag[i, 1], mag[i, 2]
+            v = 0.0
+            if has_speed and math.isfinite(speed[i]):
+                v = speed[i]
+            step(S, P, W, dt, gyr[i, 0], gyr[i, 1], gyr[i, 2], acc_ok, acc[i, 0], acc[i, 1], acc[i, 2], mag_ok,
+                 m0, m1, m2, v)
+        stop = after(out, i, code, attitude(S), acc_ok, mag_ok, info)
+        if stop != DONE:
+            return (i if stop == BACKWARDS else i + 1), stop
+    return t.shape[0], DONE
 
 
 def warm(K) -> None:
