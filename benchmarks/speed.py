@@ -23,7 +23,9 @@ load has settled; every attempt is printed):
 - pose updates reaching each browser per second, from those same runs;
 - start-up: ``ahrs-viz demo`` until it prints its address and until a client sees the model move,
   on a warm numba cache, and the first run after install (an empty NUMBA_CACHE_DIR; pip has
-  compiled the bytecode): the demo and ``process`` with the default and the ekf filter;
+  compiled the bytecode): the demo, ``process`` of a BROAD trial with the default filter (its own
+  empty cache: what one filter's first use costs), and ``process`` of the hour CSV with the default
+  and the ekf filter;
 - a 24-hour session at 100 Hz, accelerated (benchmarks/soak.py): RSS, threads and open files
   after the warm-up.
 
@@ -56,7 +58,7 @@ import broad  # noqa: E402  (the peers' wrappers and the machine line)
 import soak  # noqa: E402
 
 TARGETS = {"default": 2_000_000, "other": 1_000_000, "process": 5.0, "replay": 3.0, "latency_p99": 2.0,
-           "updates": 50.0, "demo": 5.0}
+           "updates": 50.0, "demo": 5.0, "first": 4.0}
 PEER_LABELS = {"vqf": "VQF C++ batch", "imufusion": "imufusion", "madgwick": "ahrs.Madgwick"}
 LOAD_SETTLED = 1.5  # retry a missed timing once the 1-minute load average is below this (or after a wait)
 
@@ -487,6 +489,14 @@ def startup_figures(table: Table, csv: Path, retries: int) -> None:
     served, load, pose = min(attempts, key=lambda a: a[2])
     table.add("demo serves, warm cache (address printed / model moving at a client)", f"<= {TARGETS['demo']:g} s",
               f"{served:.2f} s / {pose:.2f} s", pose <= TARGETS["demo"], "", load)
+    broad = sorted((Path(os.environ.get("AHRS_VIZ_SHARED", ROOT.parent / "shared")) / "data" / "broad").glob("*.hdf5"))
+    if broad:
+        with tempfile.TemporaryDirectory() as cache:
+            cold = dict(os.environ, NUMBA_CACHE_DIR=cache)
+            out = csv.with_name("cold_broad.csv")
+            first = timed([sys.executable, "-m", "ahrs_viz", "process", str(broad[0]), "-o", str(out)], cold)
+        table.add(f"first process of a BROAD trial ({broad[0].stem}), empty numba cache", f"< {TARGETS['first']:g} s",
+                  f"{first:.1f} s", first < TARGETS["first"], "the default filter's kernel compiles once", load1())
     with tempfile.TemporaryDirectory() as cache:
         cold = dict(os.environ, NUMBA_CACHE_DIR=cache)  # pip compiles the bytecode at install; numba's is empty
         served, pose = demo_start(cold)
