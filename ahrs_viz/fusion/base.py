@@ -123,6 +123,18 @@ class Filter:
             self.initialised = True
             self.flags.initialising = False
 
+    def reacquire(self) -> None:
+        """After a gap in the data (unplug, reset): take the attitude again from the next usable
+        sample, as at start-up (inclination from the accelerometer, heading from the magnetometer),
+        keeping the rest of the state (the gyro bias). The default suits every filter here; one
+        with an attitude covariance may override it to widen that too."""
+        if not self.initialised:
+            return
+        self.initialised = False
+        self.t_prev = None
+        self.flags.initialising = True
+        self.flags.reason = "gap in the data: re-acquiring the attitude"
+
     @property
     def quaternion(self) -> np.ndarray:
         """Current attitude (body -> NED), unit ``[w, x, y, z]``."""
