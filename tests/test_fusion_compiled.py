@@ -1,9 +1,10 @@
-"""The compiled batch loops (fusion/kernels.py) against the per-sample reference implementations.
+"""Every filter's compiled paths against the plain-Python run of the same kernel source.
 
-Each filter's ``run`` executes its numba kernel; ``update`` is the plain Python ``_step`` of the
-filter's module. They must agree to 1e-9 on real data (BROAD slices, 9- and 6-axis), on synthetic
-data that visits every input rule (NaN, inf, zero vectors, gaps, time going back, a start from
-reset(q0)), and leave the same state and flags behind.
+``run`` executes the compiled batch loop, ``update`` the compiled one-sample step; with
+``plain = True`` the filter runs its kernel's source as plain Python, sample by sample: the
+reference. They must agree to 1e-9 on real data (BROAD slices, 9- and 6-axis), on synthetic data
+that visits every input rule (NaN, inf, zero vectors, gaps, time going back, a start from
+reset(q0)), in chunks and sample by sample, and leave the same state and flags behind.
 """
 
 import numpy as np
@@ -13,11 +14,17 @@ from test_fusion_decoupled import scenario
 
 from ahrs_viz import formats, fusion
 from ahrs_viz import rotation as rot
-from ahrs_viz.fusion import jit, kernels
+from ahrs_viz.fusion import jit
 from ahrs_viz.fusion.base import Filter
+from ahrs_viz.fusion.compiled import kernels as compiled_kernels
+from ahrs_viz.fusion.compiled import plain_kernels
 
-COMPILED = ["quaternion", "tilt_compass", "mahony", "madgwick", "dcm", "ekf"]
+COMPILED = ["quaternion", "tilt_compass", "mahony", "madgwick", "dcm", "ekf", "decoupled"]
 TOL = 1e-9
+
+
+def kernel_modules(name):
+    return compiled_kernels(name), plain_kernels(name)
 
 
 def reference(name, t, gyr, acc, mag=None, q0=None, **params):
@@ -170,17 +177,17 @@ def test_a_filter_without_a_usable_sample_waits_in_batch_too(name):
 
 
 def test_the_kernel_source_runs_as_plain_python_too():
-    plain = kernels.reference_module()
-    assert plain is not kernels and not plain.COMPILED
     t, gyr, acc, mag = hard()
     t, gyr, acc, mag = t[:400], gyr[:400], acc[:400], mag[:400]
     for name in COMPILED:
         f = fusion.create(name)
+        compiled_module, plain = kernel_modules(f.kernel_module)
+        assert plain is not compiled_module and not plain.COMPILED
         f.update(t[0], gyr[0], acc[0], mag[0])
         g = fusion.create(name)
         g.update(t[0], gyr[0], acc[0], mag[0])
         outs = []
-        for K, filt in ((kernels, f), (plain, g)):
+        for K, filt in ((compiled_module, f), (plain, g)):
             S = filt.S
             out = np.empty((len(t), 4))
             info = np.zeros(K.N_INFO)

@@ -266,7 +266,7 @@ def test_compiled_batch_equals_the_plain_python_reference():
     # one sample at a time through the compiled step, and in uneven chunks, give the same
     from ahrs_viz.fusion import jit
 
-    assert jit.warmer(kernel, kernel.reference_module(), kernel.warm).wait(120)  # the step is compiled
+    assert jit.warmer(kernel, kernel.reference_module(), kernel.warm, key="decoupled").wait(120)  # compiled step
     one = DecoupledFilter()
     per_sample = np.array([one.update(t[i], gyr[i], acc[i], mag[i]) for i in range(len(t))])
     assert np.abs(per_sample - expected).max() < 1e-9

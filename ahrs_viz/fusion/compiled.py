@@ -18,6 +18,7 @@ numba is imported, and a kernel compiled or loaded from its on-disk cache, on th
 
 from __future__ import annotations
 
+import importlib
 import math
 import os
 from typing import ClassVar
@@ -28,15 +29,14 @@ from . import jit
 from .base import ACC_UNUSABLE_REASON, SKIPPED_REASON, Filter, _broken, gap_reason
 
 
-def kernels():
-    from . import kernels as K  # numba is imported here, on first use
+def kernels(module: str = "kernels"):
+    """The kernel module, compiled (numba is imported here, on first use)."""
+    return importlib.import_module(f"{__package__}.{module}")
 
-    return K
 
-
-def plain_kernels():
-    """:mod:`.kernels` loaded as plain Python (no numba): the reference, and the layout constants."""
-    return jit.load_plain(f"{__package__}.kernels", os.path.join(jit.HERE, "kernels.py"))
+def plain_kernels(module: str = "kernels"):
+    """The kernel module loaded as plain Python (no numba): the reference, and the layout constants."""
+    return jit.load_plain(f"{__package__}.{module}", os.path.join(jit.HERE, module + ".py"))
 
 
 class KernelFilter(Filter):
@@ -44,6 +44,7 @@ class KernelFilter(Filter):
     step and the loop the kernel's. Subclasses say how large the state is, how to start it and
     how to read the attitude and ``state()`` from it."""
 
+    kernel_module: ClassVar[str] = "kernels"  # the module of this filter's kernel
     n_state: ClassVar[str] = ""  # the kernels constant with the state's length
     n_work: ClassVar[str] = ""  # the kernels constant with the scratch floats the step needs ("": 1)
     has_bias: ClassVar[bool] = False  # a gyro-bias estimate at kernels.S_BIAS, reported as gyro_bias
@@ -59,6 +60,8 @@ class KernelFilter(Filter):
         fn = getattr(K, "run_" + self.name)
         t = np.ascontiguousarray(t, dtype=float).reshape(-1)
         n = len(t)
+        if speed is None and self.takes_speed and self.speed != 0.0:
+            speed = np.full(n, self.speed)  # the held speed, as update() uses it
         gyr = np.ascontiguousarray(gyr, dtype=float).reshape(n, 3)
         acc = np.ascontiguousarray(acc, dtype=float).reshape(n, 3)
         has_mag = mag is not None
@@ -118,7 +121,7 @@ class KernelFilter(Filter):
 
 
     def __init__(self, params=None, **overrides) -> None:
-        self._K = plain_kernels()  # the layout constants, without importing numba
+        self._K = plain_kernels(self.kernel_module)  # the layout constants, without importing numba
         self._g, self._a, self._m = np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3))
         self._W = np.zeros(getattr(self._K, self.n_work) if self.n_work else 1)
         self._info = np.zeros(self._K.N_INFO)
@@ -157,7 +160,7 @@ class KernelFilter(Filter):
         return self.S[0:4].copy()
 
     def _batch_module(self):
-        return plain_kernels() if self.plain else kernels()
+        return self._K if self.plain else kernels(self.kernel_module)
 
     def _live(self, start: bool = False):
         """The module for one-sample calls: compiled once loaded, the plain source till then;
@@ -165,7 +168,7 @@ class KernelFilter(Filter):
         so its ``run`` does not compete with that compile."""
         if self.plain:
             return self._K
-        w = jit.warmer(kernels(), self._K, self._warm, start=start, key=self.name)
+        w = jit.warmer(kernels(self.kernel_module), self._K, self._warm, start=start, key=self.name)
         return self._K if w is None else w.module()
 
     def _warm(self, K) -> None:

@@ -31,7 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import DEFAULT_MAX_DT, Filter, Flags, _broken, param
+from .base import DEFAULT_MAX_DT, Filter, Flags, param
+from .compiled import KernelFilter
 
 DEG = math.pi / 180.0
 
@@ -136,33 +137,24 @@ def kernel_params(p: DecoupledParams, K) -> np.ndarray:
     return P
 
 
-class DecoupledFilter(Filter):
+class DecoupledFilter(KernelFilter):
     name = "decoupled"
     description = ("VQF-style filter: inclination from the specific force low-passed in an almost-inertial frame, "
                    "separate heading, gyro bias at rest and in motion, magnetic disturbance rejection")
     Params = DecoupledParams
     takes_speed = True
+    kernel_module = "decoupled_kernel"
+    n_state = "N_STATE"
+    n_work = "N_WORK"
 
-    def _kernel(self):
-        from . import decoupled_kernel  # numba is imported (and the kernel loaded) on first use only
+    def _params(self):
+        return kernel_params(self.params, self._K)
 
-        return decoupled_kernel
+    def _init_state(self, S) -> None:
+        self._K.reset_state(S, self._P)
 
-    def _live(self, start: bool = False):
-        """The module for per-sample calls: the compiled kernel once it is loaded, the plain one till
-        then. ``start`` (the per-sample step) begins loading it in the background; a batch-only
-        user never does, so its ``run`` does not compete with that compile."""
-        from . import decoupled_kernel, jit
-
-        w = jit.warmer(decoupled_kernel, decoupled_kernel.reference_module(), decoupled_kernel.warm, start=start)
-        return decoupled_kernel.reference_module() if w is None else w.module()
-
-    def set_speed(self, speed: float) -> None:
-        """Forward speed (m/s along body x) for the centripetal correction, held until changed (0 or
-        NaN: none). The same mechanism as the dcm's Accel_adjust: ω × (v, 0, 0) is removed from the
-        specific force before it corrects the inclination."""
-        speed = float(speed)
-        self.speed = speed if math.isfinite(speed) else 0.0
+    def _warm(self, K) -> None:
+        K.warm(K)
 
     def _gravity_for_init(self, gyr, acc):
         if self.speed != 0.0:  # a known speed corrects the very first attitude too (gyro bias unknown yet)
@@ -174,20 +166,14 @@ class DecoupledFilter(Filter):
         super().reset(q0)
         self.flags = DecoupledFlags(**self.flags.as_dict())
 
-    def _reset_state(self) -> None:
-        K = self._K = self._kernel()
-        self._P = kernel_params(self.params, K)
-        self.S = np.zeros(K.N_STATE)
-        self._W = np.zeros(K.N_WORK)
-        self._live().reset_state(self.S, self._P)
-
     def _set_attitude(self, q: np.ndarray) -> None:
-        self._live().set_attitude(self.S, float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+        self._K.set_attitude(self.S, float(q[0]), float(q[1]), float(q[2]), float(q[3]))
 
     def _attitude(self) -> np.ndarray:
         return np.array(self._live().attitude(self.S))
 
     def _step(self, dt, gyr, acc, mag) -> None:
+        # the kernel's step takes scalars (the one-sample path of the live dashboard)
         acc_ok = acc is not None
         mag_ok = mag is not None
         a = acc if acc_ok else (0.0, 0.0, 0.0)
@@ -196,74 +182,13 @@ class DecoupledFilter(Filter):
         K.step(self.S, self._P, self._W, float(dt), float(gyr[0]), float(gyr[1]), float(gyr[2]),
                acc_ok, float(a[0]), float(a[1]), float(a[2]), mag_ok, float(m[0]), float(m[1]), float(m[2]),
                self.speed)
-        self._state_flags()
+        self._state_flags(K)
 
-    def _state_flags(self) -> None:
-        K, S = self._K, self.S
+    def _state_flags(self, K) -> None:
+        S = self.S
         self.flags.rest = bool(S[K.S_REST] > 0.0)
         self.flags.mag_disturbed = bool(S[K.S_MAG_DIST] > 0.0) and bool(self.params.use_mag)
         self.flags.gyro_saturated = bool(S[K.S_SAT] > 0.0)
-
-    def run(self, t, gyr, acc, mag=None, speed=None) -> np.ndarray:
-        """The attitude after every sample, (N, 4): the compiled loop, with the base class's
-        per-sample path only where it (re-)initialises. ``speed`` (N,) m/s, when given, is each
-        sample's forward speed (NaN: unknown) and the held :meth:`set_speed` is then the last one;
-        without it the held speed applies throughout."""
-        K = self._K
-        if speed is None and self.speed != 0.0:
-            speed = np.full(len(t), self.speed)  # the held speed, as update() uses it
-        has_speed = speed is not None
-        speed = np.ascontiguousarray(speed, dtype=float).reshape(-1) if has_speed else np.zeros(1)
-        t = np.ascontiguousarray(t, dtype=float)
-        gyr = np.ascontiguousarray(gyr, dtype=float).reshape(-1, 3)
-        acc = np.ascontiguousarray(acc, dtype=float).reshape(-1, 3)
-        has_mag = mag is not None
-        mag = np.ascontiguousarray(mag, dtype=float).reshape(-1, 3) if has_mag else np.zeros((1, 3))
-        n = len(t)
-        out = np.empty((n, 4))
-        info = np.zeros(K.N_INFO)
-        i = 0
-        while i < n:
-            if not self.initialised:
-                if has_speed:
-                    self.set_speed(speed[i])
-                out[i] = self.update(t[i], gyr[i], acc[i], mag[i] if has_mag else None)
-                i += 1
-                continue
-            info[K.I_T_PREV] = math.nan if self.t_prev is None else self.t_prev
-            j, code = K.run(self.S, self._P, t, gyr, acc, mag, has_mag, bool(self.params.use_mag),
-                            float(self.params.max_dt), i, out, info, speed, has_speed)
-            if has_speed and j > 0:
-                self.set_speed(speed[j - 1])
-            if j > i or code == K.DONE:
-                self._sync_flags(info)
-            self.t_prev = None if math.isnan(info[K.I_T_PREV]) else float(info[K.I_T_PREV])
-            if code == K.BACKWARDS:
-                if has_speed:
-                    self.set_speed(speed[j])
-                out[j] = self.update(t[j], gyr[j], acc[j], mag[j] if has_mag else None)  # re-initialises
-                j += 1
-            elif code == K.BROKEN:
-                self._restart(_broken(out[j - 1]) or "state became non-finite")
-                out[j - 1] = self.quaternion
-            i = j
-        return out
-
-    def _sync_flags(self, info) -> None:
-        """The base class's flags after the kernel's last sample (same rules as Filter.update)."""
-        K, f = self._K, self.flags
-        f.skipped = bool(info[K.I_SKIPPED])
-        f.gap = bool(info[K.I_GAP])
-        f.accel_ignored = bool(info[K.I_ACC_BAD])
-        f.mag_ignored = bool(info[K.I_MAG_BAD])
-        f.reason = ""
-        if f.skipped:
-            f.reason = "gyroscope or time not finite: sample skipped"
-        elif f.gap:
-            f.reason = f"dt of {info[K.I_DT]:.3g} s not integrated"
-        elif f.accel_ignored:
-            f.reason = "accelerometer not usable"
-        self._state_flags()
 
     def state(self) -> dict:
         K, S = self._K, self.S
@@ -289,19 +214,7 @@ class DecoupledFilter(Filter):
 class DecoupledReference(DecoupledFilter):
     """The same filter executed as plain Python, sample by sample (the reference; not registered)."""
 
-    def _kernel(self):
-        from . import decoupled_kernel
-
-        return decoupled_kernel.reference_module()
-
-    def _live(self, start: bool = False):
-        return self._kernel()
+    plain = True
 
     def run(self, t, gyr, acc, mag=None, speed=None) -> np.ndarray:
-        if speed is None:
-            return Filter.run(self, t, gyr, acc, mag)
-        out = np.empty((len(t), 4))
-        for i in range(len(t)):
-            self.set_speed(speed[i])
-            out[i] = self.update(t[i], gyr[i], acc[i], None if mag is None else mag[i])
-        return out
+        return Filter.run(self, t, gyr, acc, mag, speed)

@@ -34,7 +34,8 @@ _jit, _jit_loop, COMPILED = decorator(_PLAIN)
 _jit_entry = entry(_PLAIN)  # called from Python too
 Q = kernel_module("quat", _PLAIN)  # the scalar quaternion helpers
 RULES = kernel_module("rules", _PLAIN)  # the input rules every filter shares
-rules, after, STEP, N_INFO = RULES.rules, RULES.after, RULES.STEP, RULES.N_INFO
+rules, after, STEP, N_INFO, I_REASON = RULES.rules, RULES.after, RULES.STEP, RULES.N_INFO, RULES.I_REASON
+R_NONE, R_SKIPPED, R_GAP, R_ACC_UNUSABLE = RULES.R_NONE, RULES.R_SKIPPED, RULES.R_GAP, RULES.R_ACC_UNUSABLE
 qmul, qrot, rot_matrix, wrap = Q.qmul, Q.qrot, Q.rot_matrix, Q.wrap
 
 # ------------------------------------------------------------------ parameter layout (P)
@@ -742,7 +743,7 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
 
 
 @_jit_loop
-def run(S, P, t, gyr, acc, mag, has_mag, use_mag, max_dt, start, out, info, speed, has_speed):
+def run_decoupled(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, max_dt, start, out, info):
     """The shared input rules (:mod:`.rules`) and :func:`step` over samples ``start:``; writes the attitude
     after each into ``out`` and the last sample's flags into ``info``. With ``has_speed``,
     ``speed[i]`` (m/s, NaN: unknown) is the forward speed of sample i (the centripetal correction).
