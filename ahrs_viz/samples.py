@@ -34,6 +34,8 @@ class ImuSample(NamedTuple):
     device_q: np.ndarray | None = None  # (4,) attitude computed on the device, body -> NED
     ref_q: np.ndarray | None = None  # (4,) reference (truth) attitude, body -> NED
     speed: float | None = None  # m/s along body x (GPS ground speed, airspeed): the centripetal correction
+    gap: bool = False  # the device was gone before this sample (unplug, reset): attitude re-acquired
+    speed_dot: float | None = None  # m/s²: its rate of change (a GPS track's v̇), off the accelerometer's x
 
 
 @dataclass
@@ -43,8 +45,10 @@ class ImuData:
     ``device_q`` and ``ref_q`` may hold NaN rows where the attitude is unknown (BROAD's optical
     reference is NaN where markers were occluded). ``movement`` is BROAD's mask of the samples over
     which errors are computed. ``speed`` is the forward speed (m/s along body x: a GPS ground speed
-    or an airspeed) for the centripetal correction, NaN where unknown. ``meta`` carries what the
-    reader knows of the source (format, path, sample rate, warnings, bad-line counts).
+    or an airspeed) for the centripetal correction, NaN where unknown; ``speed_dot`` its rate of change
+    (the along-track acceleration a GPS track gives), taken off the accelerometer's x. ``ref_name``
+    names the reference where it is not the truth (a flight controller's own estimate: "PX4 EKF2").
+    ``meta`` carries what the reader knows of the source (format, path, sample rate, warnings, bad-line counts).
     """
 
     t: np.ndarray
@@ -56,6 +60,9 @@ class ImuData:
     ref_q: np.ndarray | None = None
     movement: np.ndarray | None = None
     speed: np.ndarray | None = None  # (N,) m/s along body x; NaN where unknown
+    gap: np.ndarray | None = None  # (N,) bool: a gap in the device's data before the sample
+    speed_dot: np.ndarray | None = None  # (N,) m/s²: its rate of change (a GPS track's v̇), NaN where unknown
+    ref_name: str | None = None  # what the reference is, as the dashboard names its ghost (None: "truth")
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -66,12 +73,14 @@ class ImuData:
             if value is not None:
                 value = np.asarray(value, dtype=float).reshape(n, width)
                 setattr(self, name, value)
-        for name in ("temp", "speed"):
+        for name in ("temp", "speed", "speed_dot"):
             value = getattr(self, name)
             if value is not None:
                 setattr(self, name, np.asarray(value, dtype=float).reshape(n))
         if self.movement is not None:
             self.movement = np.asarray(self.movement, dtype=bool).reshape(n)
+        if self.gap is not None:
+            self.gap = np.asarray(self.gap, dtype=bool).reshape(n)
 
     def __len__(self) -> int:
         return len(self.t)
@@ -104,6 +113,8 @@ class ImuData:
             row(self.device_q),
             row(self.ref_q),
             None if self.speed is None or not np.isfinite(self.speed[i]) else float(self.speed[i]),
+            self.gap is not None and bool(self.gap[i]),
+            None if self.speed_dot is None or not np.isfinite(self.speed_dot[i]) else float(self.speed_dot[i]),
         )
 
     def slice(self, start: int, stop: int) -> "ImuData":
@@ -111,7 +122,7 @@ class ImuData:
         kw = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            kw[f.name] = v if f.name == "meta" or v is None else v[start:stop]
+            kw[f.name] = v if f.name in ("meta", "ref_name") or v is None else v[start:stop]
         return ImuData(**kw)
 
     @classmethod
@@ -134,6 +145,8 @@ class ImuData:
 
         temps = [s.temp for s in samples]
         speeds = [s.speed for s in samples]
+        gaps = [getattr(s, "gap", False) for s in samples]
+        speed_dots = [getattr(s, "speed_dot", None) for s in samples]
         return cls(
             t=np.array([s.t for s in samples], dtype=float),
             gyr=stack("gyr", 3, always=True),
@@ -143,6 +156,9 @@ class ImuData:
             device_q=stack("device_q", 4),
             ref_q=stack("ref_q", 4),
             speed=None if all(v is None for v in speeds) else np.array([np.nan if v is None else v for v in speeds]),
+            gap=np.array(gaps, dtype=bool) if any(gaps) else None,
+            speed_dot=None if all(v is None for v in speed_dots)
+            else np.array([np.nan if v is None else v for v in speed_dots]),
             meta=dict(meta or {}),
         )
 

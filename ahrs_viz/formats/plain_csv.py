@@ -7,10 +7,13 @@ Columns (by name, in any order; others are ignored):
 - ``qw,qx,qy,qz``: reference attitude (body -> NED); ``temp_c``: temperature (°C);
 - ``movement``: 1 where errors are to be computed (BROAD's mask), 0 elsewhere;
 - ``speed_mps``: forward speed along body x (m/s; GPS ground speed, airspeed) for the centripetal
-  correction; ``nan`` where unknown.
+  correction; ``nan`` where unknown;
+- ``north_m,east_m``: the true position (the simulator's), metres north and east, in ``meta["true_ne"]``.
 
-Lines starting with ``#`` are comments. A row that does not parse is counted, skipped and named
-in a warning; a gzip-compressed file (``.csv.gz``) is read the same way.
+Lines starting with ``#`` are comments. A row that does not parse, or has more or fewer fields than
+the header, is counted, skipped and named in a warning; a gzip-compressed file (``.csv.gz``) is read
+the same way. A UTF-8 byte-order mark (as spreadsheets save CSV) is ignored. A file is refused, in
+one line, beyond the bounds of :mod:`ahrs_viz.limits` (text size, line length, rows, time span).
 """
 
 from __future__ import annotations
@@ -24,12 +27,14 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FormatError
+from ..limits import MAX_CSV_ROWS, MAX_LINE_BYTES, MAX_TEXT_BYTES, check_rows, check_times
 from ..samples import ImuData
 
 REQUIRED = ("t", "gx", "gy", "gz", "ax", "ay", "az")
 MAG = ("mx", "my", "mz")
 REF = ("qw", "qx", "qy", "qz")
 SPEED = "speed_mps"
+TRUE_NE = ("north_m", "east_m")  # the simulator's true position (m from true north's origin), meta["true_ne"]
 MAX_WARNINGS = 20
 ROWS_PER_BLOCK = 16384  # rows formatted by one % operation in write_rows
 
@@ -38,14 +43,19 @@ def _open_text(path: Path) -> io.TextIOBase:
     with open(path, "rb") as f:
         magic = f.read(2)
     if magic == b"\x1f\x8b":
-        return io.TextIOWrapper(gzip.open(path, "rb"), encoding="utf-8", errors="replace", newline="")
-    return open(path, "r", encoding="utf-8", errors="replace", newline="")
+        return io.TextIOWrapper(gzip.open(path, "rb"), encoding="utf-8-sig", errors="replace", newline="")
+    return open(path, "r", encoding="utf-8-sig", errors="replace", newline="")
 
 
 def read_header(path: Path) -> tuple[list[str], int]:
     """Column names and the 1-based line number of the header row."""
     with _open_text(path) as f:
-        for lineno, line in enumerate(f, start=1):
+        for lineno in range(1, 1001):  # (a header after 1000 comment lines is no CSV of ours)
+            line = f.readline(MAX_LINE_BYTES)  # bounded: a gzip bomb may be one endless line
+            if not line:
+                break
+            if len(line) >= MAX_LINE_BYTES:
+                raise FormatError(f"{path}:{lineno}: line longer than {MAX_LINE_BYTES} bytes")
             s = line.strip()
             if not s or s.startswith("#"):
                 continue
@@ -74,12 +84,13 @@ def read_csv(path: str | Path) -> ImuData:
     if len(set(cols)) != len(cols):
         dup = sorted({c for c in cols if cols.count(c) > 1})
         raise FormatError(f"{path}: column(s) {','.join(dup)} appear more than once in the header")
-    wanted = [c for c in REQUIRED + MAG + REF + ("temp_c", "movement", SPEED) if c in cols]
+    wanted = [c for c in REQUIRED + MAG + REF + ("temp_c", "movement", SPEED) + TRUE_NE if c in cols]
     idx = [cols.index(c) for c in wanted]
     bad_at: list[tuple[int, str]] = []
     table, warnings, bad = _parse_rows(path, header_line, len(cols), idx, bad_at)
     if len(table) == 0:
         raise FormatError(f"{path}: no data rows after the header")
+    check_times(path, table[:, wanted.index("t")], 1, "data row")
     col = {name: table[:, k] for k, name in enumerate(wanted)}
 
     def group(names):
@@ -103,25 +114,44 @@ def read_csv(path: str | Path) -> ImuData:
         movement=None if "movement" not in col else np.nan_to_num(col["movement"]) > 0.5,
         speed=col.get(SPEED),
         # bad_at: (index of the next good row, "line N: why") of each row skipped (a replay marks them)
-        meta={"format": "csv", "path": str(path), "warnings": warnings, "bad_lines": bad, "bad_at": bad_at},
+        meta={"format": "csv", "path": str(path), "warnings": warnings, "bad_lines": bad, "bad_at": bad_at,
+              **({"true_ne": group(TRUE_NE)} if group(TRUE_NE) is not None else {})},
     )
 
 
 def _read_text(path: Path) -> tuple[str, str | None]:
     """The whole text, and what went wrong where a compressed file is damaged or cut off: then the
-    text is what decompressed before the damage (the rows up to it still count)."""
+    text is what decompressed before the damage (the rows up to it still count). Refused beyond
+    :data:`MAX_TEXT_BYTES` of text or a line of :data:`MAX_LINE_BYTES` (a gzip bomb: 1 MB that
+    inflates to a 1 GiB line), checked as it inflates, so memory stays bounded."""
+    size = path.stat().st_size
+    lines = _LineCheck(path)
+    if size > MAX_TEXT_BYTES:
+        raise FormatError(f"{path}: {size} bytes, more than the {MAX_TEXT_BYTES} ahrs-viz reads as text")
     raw = path.read_bytes()
     if raw[:2] != b"\x1f\x8b":
-        return raw.decode("utf-8", "replace"), None
+        lines.feed(raw)
+        return raw.decode("utf-8-sig", "replace"), None
     out: list[bytes] = []
+    total = 0
     problem = None
     while raw:
         d = zlib.decompressobj(16 + zlib.MAX_WBITS)  # one gzip member
         i, step = 0, 1 << 16
         try:
             while i < len(raw) and not d.eof:  # in pieces: damage loses at most the piece it is in
-                out.append(d.decompress(raw[i:i + step]))
+                piece = d.decompress(raw[i:i + step], 1 << 20)
                 i += step
+                while True:
+                    total += len(piece)
+                    if total > MAX_TEXT_BYTES:
+                        raise FormatError(f"{path}: inflates to more than {MAX_TEXT_BYTES} bytes of text "
+                                          "(a compression bomb?)")
+                    lines.feed(piece)
+                    out.append(piece)
+                    if not d.unconsumed_tail:
+                        break
+                    piece = d.decompress(d.unconsumed_tail, 1 << 20)
         except zlib.error as e:
             problem = f"damaged compressed data ({e})"
             break
@@ -129,7 +159,34 @@ def _read_text(path: Path) -> tuple[str, str | None]:
             problem = "the compressed file ends early (cut off)"
             break
         raw = (d.unused_data + raw[i:]).lstrip(b"\x00")  # the next member, if any
-    return b"".join(out).decode("utf-8", "replace"), problem
+    raw = b"".join(out)
+    del out  # (at most two copies of the text at once: the bytes and the string)
+    return raw.decode("utf-8-sig", "replace"), problem
+
+
+class _LineCheck:
+    """Refuses a line longer than MAX_LINE_BYTES, or more lines than a CSV may have (the header
+    among the first 1000), fed the text piece by piece: a bomb stops as soon as it is one."""
+
+    def __init__(self, path) -> None:
+        self.path, self.run, self.lineno = path, 0, 1
+
+    def feed(self, piece: bytes) -> None:
+        nl = np.flatnonzero(np.frombuffer(piece, dtype=np.uint8) == 10)
+        if len(nl) == 0:
+            longest, at = self.run + len(piece), 0
+            self.run += len(piece)
+        else:
+            lens = np.diff(nl, prepend=-1) - 1
+            lens[0] += self.run
+            at = int(np.argmax(lens))
+            longest = int(lens[at])
+            self.run = len(piece) - 1 - int(nl[-1])
+        if max(longest, self.run) > MAX_LINE_BYTES:
+            raise FormatError(f"{self.path}:{self.lineno + at}: line longer than {MAX_LINE_BYTES} bytes")
+        self.lineno += len(nl)
+        if self.lineno > MAX_CSV_ROWS + 1000:
+            raise FormatError(f"{self.path}: more than {MAX_CSV_ROWS} lines, more than ahrs-viz reads from one file")
 
 
 def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at: list | None = None):
@@ -142,7 +199,9 @@ def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at
     text, problem = _read_text(path)
     warnings: list[str] = []
     bad = 0
+    check_rows(path, text.count("\n") - header_line, "lines", MAX_CSV_ROWS)  # before a string is made of each
     lines = text.splitlines(keepends=True)
+    del text
     if lines and not lines[-1].endswith(("\n", "\r")) and len(lines) > header_line:
         bad += 1
         warnings.append(f"{path}:{len(lines)}: " + (f"{problem}: read up to line {len(lines) - 1}" if problem else
@@ -157,7 +216,13 @@ def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at
     try:
         with _warnings.catch_warnings():
             _warnings.simplefilter("ignore", UserWarning)  # "input contained no data": said below, in one line
-            table = np.loadtxt(body, delimiter=",", comments="#", usecols=idx, ndmin=2).reshape(-1, len(idx))
+            table = np.loadtxt(body, delimiter=",", comments="#", ndmin=2)
+        if len(table) == 0:
+            table = np.zeros((0, len(idx)))
+        elif table.shape[1] != ncols:  # (loadtxt wants every row as wide as the first only)
+            raise ValueError
+        else:
+            table = table[:, idx].reshape(-1, len(idx))
         if cut is not None and bad_at is not None:
             bad_at.append((len(table), f"line {cut}: cut off"))
         return table, warnings, bad
@@ -190,8 +255,9 @@ def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at
     return np.array(rows, dtype=float).reshape(-1, len(idx)), warnings, bad
 
 
-def write_csv(path: str | Path, data: ImuData, comments: list[str] | None = None) -> None:
-    """Write ``data`` as plain CSV (with reference, temperature, mask and speed columns when present)."""
+def write_csv(path: str | Path, data: ImuData, comments: list[str] | None = None, extra: dict | None = None) -> None:
+    """Write ``data`` as plain CSV (with reference, temperature, mask and speed columns when present,
+    then the ``extra`` columns: name -> (N,) array)."""
     names = list(REQUIRED)
     blocks = [data.t[:, None], data.gyr, data.acc]
     fmts = ["%.6f"] + ["%.7g"] * 6
@@ -214,6 +280,10 @@ def write_csv(path: str | Path, data: ImuData, comments: list[str] | None = None
     if data.speed is not None:
         names.append(SPEED)
         blocks.append(data.speed[:, None])
+        fmts.append("%.3f")
+    for name, values in (extra or {}).items():
+        names.append(name)
+        blocks.append(np.asarray(values, dtype=float).reshape(-1, 1))
         fmts.append("%.3f")
     table = np.hstack(blocks)
     header = "".join(f"# {c}\n" for c in (comments or [])) + ",".join(names)
