@@ -1,9 +1,10 @@
-"""The compiled batch loops (fusion/kernels.py) against the per-sample reference implementations.
+"""Every filter's compiled paths against the plain-Python run of the same kernel source.
 
-Each filter's ``run`` executes its numba kernel; ``update`` is the plain Python ``_step`` of the
-filter's module. They must agree to 1e-9 on real data (BROAD slices, 9- and 6-axis), on synthetic
-data that visits every input rule (NaN, inf, zero vectors, gaps, time going back, a start from
-reset(q0)), and leave the same state and flags behind.
+``run`` executes the compiled batch loop, ``update`` the compiled one-sample step; with
+``plain = True`` the filter runs its kernel's source as plain Python, sample by sample: the
+reference. They must agree to 1e-9 on real data (BROAD slices, 9- and 6-axis), on synthetic data
+that visits every input rule (NaN, inf, zero vectors, gaps, time going back, a start from
+reset(q0)), in chunks and sample by sample, and leave the same state and flags behind.
 """
 
 import numpy as np
@@ -13,16 +14,23 @@ from test_fusion_decoupled import scenario
 
 from ahrs_viz import formats, fusion
 from ahrs_viz import rotation as rot
-from ahrs_viz.fusion import kernels
+from ahrs_viz.fusion import jit
 from ahrs_viz.fusion.base import Filter
+from ahrs_viz.fusion.compiled import kernels as compiled_kernels
+from ahrs_viz.fusion.compiled import plain_kernels
 
-COMPILED = ["quaternion", "tilt_compass", "mahony", "madgwick", "dcm", "ekf"]
+COMPILED = ["quaternion", "tilt_compass", "mahony", "madgwick", "dcm", "ekf", "decoupled"]
 TOL = 1e-9
+
+
+def kernel_modules(name):
+    return compiled_kernels(name), plain_kernels(name)
 
 
 def reference(name, t, gyr, acc, mag=None, q0=None, **params):
     """The per-sample loop: Filter.run calls update (the plain Python step) for every sample."""
     f = fusion.create(name, **params)
+    f.plain = True  # a kernel filter's source run as plain Python
     if q0 is not None:
         f.reset(q0)
     return f, Filter.run(f, t, gyr, acc, mag)
@@ -174,22 +182,22 @@ def test_a_filter_without_a_usable_sample_waits_in_batch_too(name):
 
 
 def test_the_kernel_source_runs_as_plain_python_too():
-    plain = kernels.reference_module()
-    assert plain is not kernels and not plain.COMPILED
     t, gyr, acc, mag = hard()
     t, gyr, acc, mag = t[:400], gyr[:400], acc[:400], mag[:400]
     for name in COMPILED:
         f = fusion.create(name)
+        compiled_module, plain = kernel_modules(f.kernel_module)
+        assert plain is not compiled_module and not plain.COMPILED
         f.update(t[0], gyr[0], acc[0], mag[0])
         g = fusion.create(name)
         g.update(t[0], gyr[0], acc[0], mag[0])
         outs = []
-        for K, filt in ((kernels, f), (plain, g)):
-            S = filt._kernel_state(K)
+        for K, filt in ((compiled_module, f), (plain, g)):
+            S = filt.S
             out = np.empty((len(t), 4))
             info = np.zeros(K.N_INFO)
             info[K.I_T_PREV] = filt.t_prev
-            j, code = getattr(K, "run_" + name)(S, filt._kernel_params(K), t, gyr, acc, mag, np.zeros(1), True, True,
+            j, code = getattr(K, "run_" + name)(S, filt._P, t, gyr, acc, mag, np.zeros(1), True, True,
                                                 False, 0.2, 1, out, info)
             assert (j, code) == (len(t), K.DONE)
             outs.append(out[1:])
@@ -197,6 +205,9 @@ def test_the_kernel_source_runs_as_plain_python_too():
 
 
 def test_kernel_rotation_helpers_follow_rotation_py():
+    # the helpers' source (compiled, they are called from kernels only; the filters' tests hold the
+    # compiled kernels to this same source)
+    quat = jit.kernel_module("quat", plain=True)
     rng = np.random.default_rng(11)
     for k in range(200):
         q = rot.quat_normalize(rng.normal(size=4))
@@ -204,12 +215,20 @@ def test_kernel_rotation_helpers_follow_rotation_py():
             q = rot.quat_normalize(np.eye(4)[k % 4] * (1 if k < 4 else -1) + 0.01 * rng.normal(size=4))
         v = rng.normal(size=3)
         R = rot.quat_to_dcm(q)
-        assert np.allclose(kernels.dcm_to_quat(R.reshape(9), 0), rot.dcm_to_quat(R), atol=1e-14)
-        assert np.allclose(kernels.to_earth(*q, *v), rot.q_to_earth(q, v), atol=1e-14)
-        assert np.allclose(kernels.down_in_body(*q), rot.q_down_in_body(q), atol=1e-15)
+        assert np.allclose(quat.dcm_to_quat(R.reshape(9), 0), rot.dcm_to_quat(R), atol=1e-14)
+        assert np.allclose(quat.to_earth(*q, *v), rot.q_to_earth(q, v), atol=1e-14)
+        assert np.allclose(quat.down_in_body(*q), rot.q_down_in_body(q), atol=1e-15)
         r = rng.normal(size=3) * (1e-9 if k % 2 else 1.0)  # both branches of the exponential map
-        assert np.allclose(kernels.qexp(*r), rot.q_exp(*r), atol=1e-15)
+        assert np.allclose(quat.qexp(*r), rot.q_exp(*r), atol=1e-15)
         e = rng.uniform(-3, 3, 3)
-        assert np.allclose(kernels.from_euler(*e), rot.q_from_euler(*e), atol=1e-15)
-        assert kernels.tilt_compensated_heading(*v, e[0], e[1]) == pytest.approx(rot.heading_from_mag(v, e[0], e[1]),
+        assert np.allclose(quat.from_euler(*e), rot.q_from_euler(*e), atol=1e-15)
+        p = rot.quat_normalize(rng.normal(size=4))
+        assert np.allclose(quat.qmul(*p, *q), rot.quat_multiply(p, q), atol=1e-14)
+        assert np.allclose(quat.qrot(*q, *v), rot.quat_rotate(q, v), atol=1e-12)
+        M = np.empty(9)
+        quat.rot_matrix(*q, M)
+        assert np.allclose(M.reshape(3, 3), rot.quat_to_dcm(q), atol=1e-14)
+        a = rng.uniform(-20, 20)
+        assert quat.wrap(a) == pytest.approx(float(rot.wrap_angle(a)), abs=1e-12)
+        assert quat.tilt_compensated_heading(*v, e[0], e[1]) == pytest.approx(rot.heading_from_mag(v, e[0], e[1]),
                                                                                   abs=1e-12)

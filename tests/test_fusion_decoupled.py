@@ -266,7 +266,7 @@ def test_compiled_batch_equals_the_plain_python_reference():
     # one sample at a time through the compiled step, and in uneven chunks, give the same
     from ahrs_viz.fusion import jit
 
-    assert jit.warmer(kernel, kernel.reference_module(), kernel.warm).wait(120)  # the step is compiled
+    assert jit.warmer(kernel, kernel.reference_module(), kernel.warm, key="decoupled").wait(120)  # compiled step
     one = DecoupledFilter()
     per_sample = np.array([one.update(t[i], gyr[i], acc[i], mag[i]) for i in range(len(t))])
     assert np.abs(per_sample - expected).max() < 1e-9
@@ -296,21 +296,6 @@ def test_compiled_six_axis_equals_the_reference():
     expected = DecoupledReference(use_mag=False).run(t, gyr, acc)
     got = DecoupledFilter(use_mag=False).run(t, gyr, acc)
     assert np.abs(got - expected).max() < 1e-9
-
-
-def test_kernel_quaternion_helpers_follow_rotation_py():
-    rng = np.random.default_rng(7)
-    for _ in range(20):
-        p = rot.quat_normalize(rng.normal(size=4))
-        q = rot.quat_normalize(rng.normal(size=4))
-        v = rng.normal(size=3)
-        assert np.allclose(kernel.qmul(*p, *q), rot.quat_multiply(p, q), atol=1e-14)
-        assert np.allclose(kernel.qrot(*q, *v), rot.quat_rotate(q, v), atol=1e-12)
-        R = np.empty(9)
-        kernel.rot_matrix(*q, R)
-        assert np.allclose(R.reshape(3, 3), rot.quat_to_dcm(q), atol=1e-14)
-        a = rng.uniform(-20, 20)
-        assert kernel.wrap(a) == pytest.approx(float(rot.wrap_angle(a)), abs=1e-12)
 
 
 def test_state_reports_what_the_dashboard_shows():

@@ -11,7 +11,7 @@ Without numba installed the normal import falls back to plain Python too (slow, 
 
 The state is one float64 array ``S`` and the parameters one float64 array ``P`` (SI units: rad,
 rad/s, s, m/s², µT), laid out by the index constants below; ``decoupled.py`` builds them from the
-filter's Params. Quaternion helpers here are scalar forms of :mod:`ahrs_viz.rotation`'s conventions
+filter's Params. Quaternion helpers (:mod:`.quat`) are scalar forms of :mod:`ahrs_viz.rotation`'s conventions
 (Hamilton ``[w, x, y, z]``, body -> earth, earth NED, body FRD); the tests check them against it.
 Equations are those of D. Laidig and T. Seel, "VQF: Highly Accurate IMU Orientation Estimation with
 Bias Estimation and Magnetic Disturbance Rejection", Information Fusion 91 (2023) 187-204 (cited as
@@ -27,10 +27,16 @@ import math
 import numpy as np
 
 from .jit import (BACKWARDS, BROKEN, DONE, I_ACC_BAD, I_DT, I_GAP, I_MAG_BAD, I_SKIPPED,  # noqa: F401
-                  I_T_PREV, decorator, load_plain)
+                  I_T_PREV, decorator, entry, kernel_module, load_plain)
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
+_jit_entry = entry(_PLAIN)  # called from Python too
+Q = kernel_module("quat", _PLAIN)  # the scalar quaternion helpers
+RULES = kernel_module("rules", _PLAIN)  # the input rules every filter shares
+rules, after, STEP, N_INFO, I_REASON = RULES.rules, RULES.after, RULES.STEP, RULES.N_INFO, RULES.I_REASON
+R_NONE, R_SKIPPED, R_GAP, R_ACC_UNUSABLE = RULES.R_NONE, RULES.R_SKIPPED, RULES.R_GAP, RULES.R_ACC_UNUSABLE
+qmul, qrot, rot_matrix, wrap = Q.qmul, Q.qrot, Q.rot_matrix, Q.wrap
 
 # ------------------------------------------------------------------ parameter layout (P)
 P_TAU_ACC = 0  # s, accelerometer low-pass in the almost-inertial frame
@@ -133,9 +139,6 @@ W_PN = 24  # 9: updated covariance
 W_PHT = 33  # 6: P Hᵀ
 N_WORK = 39
 
-# run()'s stop codes and info slots: jit.DONE ... jit.I_T_PREV
-N_INFO = 6
-
 SQRT2 = math.sqrt(2.0)
 REST_MAX_SPEED = 1.0  # m/s (calwire): above this forward speed the body is moving, not at rest
 SAT_MIN_RATE = 1.0  # rad/s: a flat run below this is a slow turn, not a clipped gyro
@@ -147,27 +150,6 @@ SAT_EXCESS = 1.0  # rad/s: how much faster than the full scale the body may turn
 
 
 # ------------------------------------------------------------------ quaternion helpers
-
-
-@_jit
-def qmul(aw, ax, ay, az, bw, bx, by, bz):
-    """Hamilton product a ⊗ b."""
-    return (aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw)
-
-
-@_jit
-def qrot(w, x, y, z, vx, vy, vz):
-    """q ⊗ v ⊗ q* for a unit q (rotation.quat_rotate)."""
-    # v + 2w (u × v) + 2 u × (u × v), u = (x, y, z)
-    cx = y * vz - z * vy
-    cy = z * vx - x * vz
-    cz = x * vy - y * vx
-    return (vx + 2.0 * (w * cx + y * cz - z * cy),
-            vy + 2.0 * (w * cy + z * cx - x * cz),
-            vz + 2.0 * (w * cz + x * cy - y * cx))
 
 
 @_jit
@@ -185,7 +167,7 @@ def q6(S):
     return qmul(S[S_QA], S[S_QA + 1], S[S_QA + 2], S[S_QA + 3], S[S_QG], S[S_QG + 1], S[S_QG + 2], S[S_QG + 3])
 
 
-@_jit
+@_jit_entry
 def attitude(S):
     """9D attitude (δ about down) ⊗ q6, with w ≥ 0 [VQF Alg. 1 step 21]."""
     w, x, y, z = q6(S)
@@ -195,26 +177,6 @@ def attitude(S):
     if w < 0.0:
         n = -n
     return w / n, x / n, y / n, z / n
-
-
-@_jit
-def rot_matrix(w, x, y, z, R):
-    """R(q) into R (9, row-major): v_E = R v_body (rotation.quat_to_dcm)."""
-    R[0] = 1.0 - 2.0 * (y * y + z * z)
-    R[1] = 2.0 * (x * y - w * z)
-    R[2] = 2.0 * (x * z + w * y)
-    R[3] = 2.0 * (x * y + w * z)
-    R[4] = 1.0 - 2.0 * (x * x + z * z)
-    R[5] = 2.0 * (y * z - w * x)
-    R[6] = 2.0 * (x * z - w * y)
-    R[7] = 2.0 * (y * z + w * x)
-    R[8] = 1.0 - 2.0 * (x * x + y * y)
-
-
-@_jit
-def wrap(a):
-    """Wrap radians into [−π, π) (rotation.wrap_angle)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 # ------------------------------------------------------------------ filters
@@ -306,7 +268,7 @@ def coefficients(S, P, dt):
 # ------------------------------------------------------------------ state set-up
 
 
-@_jit
+@_jit_entry
 def reset_state(S, P):
     for i in range(N_STATE):
         S[i] = 0.0
@@ -327,7 +289,7 @@ def reset_state(S, P):
     S[S_SAT_T] = 1e300  # never clipped
 
 
-@_jit
+@_jit_entry
 def set_attitude(S, w, x, y, z):
     """Start from attitude q: I = E = NED at this instant, so q_gyr = q, q_acc = 1, δ = 0."""
     S[S_QG] = w
@@ -703,7 +665,7 @@ def saturated(S, P, g0, g1, g2, dt):
     return c0 or c1 or c2, h0, h1, h2
 
 
-@_jit
+@_jit_entry
 def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
     """Advance by dt (s) with one sample; acc_ok / mag_ok say which inputs are usable; v is the
     forward speed (m/s along body x, 0: unknown) for the centripetal correction."""
@@ -781,8 +743,8 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
 
 
 @_jit_loop
-def run(S, P, t, gyr, acc, mag, has_mag, use_mag, max_dt, start, out, info, speed, has_speed):
-    """The base Filter's input rules and :func:`step` over samples ``start:``; writes the attitude
+def run_decoupled(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, max_dt, start, out, info):
+    """The shared input rules (:mod:`.rules`) and :func:`step` over samples ``start:``; writes the attitude
     after each into ``out`` and the last sample's flags into ``info``. With ``has_speed``,
     ``speed[i]`` (m/s, NaN: unknown) is the forward speed of sample i (the centripetal correction).
 
@@ -790,73 +752,22 @@ def run(S, P, t, gyr, acc, mag, has_mag, use_mag, max_dt, start, out, info, spee
     before the previous one (not consumed: the caller re-initialises with it); BROKEN after a step
     that made the state non-finite (index = the next sample).
     """
-    n = t.shape[0]
     W = np.empty(N_WORK)
-    t_prev = info[I_T_PREV]
-    for i in range(start, n):
-        ti = t[i]
-        g0 = gyr[i, 0]
-        g1 = gyr[i, 1]
-        g2 = gyr[i, 2]
-        info[I_SKIPPED] = 0.0
-        info[I_GAP] = 0.0
-        info[I_DT] = 0.0
-        if not (math.isfinite(g0 * g0 + g1 * g1 + g2 * g2) and math.isfinite(ti)):  # as base._finite_rate
-            info[I_SKIPPED] = 1.0
-            info[I_ACC_BAD] = 0.0
-            info[I_MAG_BAD] = 0.0
-            w, x, y, z = attitude(S)
-            out[i, 0] = w
-            out[i, 1] = x
-            out[i, 2] = y
-            out[i, 3] = z
-            continue
-        if not math.isnan(t_prev) and ti < t_prev:
-            info[I_T_PREV] = t_prev
-            return i, BACKWARDS
-        a0 = acc[i, 0]
-        a1 = acc[i, 1]
-        a2 = acc[i, 2]
-        an = a0 * a0 + a1 * a1 + a2 * a2
-        acc_ok = math.isfinite(an) and an > 1e-18
-        mag_ok = False
-        m0 = 0.0
-        m1 = 0.0
-        m2 = 0.0
-        if has_mag and use_mag:
-            m0 = mag[i, 0]
-            m1 = mag[i, 1]
-            m2 = mag[i, 2]
-            mn = m0 * m0 + m1 * m1 + m2 * m2
-            mag_ok = math.isfinite(mn) and mn > 1e-18
-        if math.isnan(t_prev):
-            dt = 0.0  # started from reset(q0): nothing to integrate yet
-        else:
-            dt = ti - t_prev
-            if dt <= 0.0 or dt > max_dt:
-                info[I_GAP] = 1.0
-                info[I_DT] = dt
-                dt = 0.0
-        t_prev = ti
-        v = 0.0
-        if has_speed:
-            v = speed[i]
-            if not math.isfinite(v):
-                v = 0.0
-        step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v)
-        info[I_ACC_BAD] = 0.0 if acc_ok else 1.0
-        info[I_MAG_BAD] = 0.0 if mag_ok else 1.0
-        w, x, y, z = attitude(S)
-        out[i, 0] = w
-        out[i, 1] = x
-        out[i, 2] = y
-        out[i, 3] = z
-        qn = w * w + x * x + y * y + z * z
-        if not math.isfinite(qn) or abs(qn - 1.0) >= 0.5:  # as base._broken
-            info[I_T_PREV] = t_prev
-            return i + 1, BROKEN
-    info[I_T_PREV] = t_prev
-    return n, DONE
+    for i in range(start, t.shape[0]):
+        code, dt, acc_ok, mag_ok = rules(t, gyr, acc, mag, i, has_mag, use_mag, max_dt, info)
+        if code == STEP:
+            m0 = m1 = m2 = 0.0
+            if has_mag and use_mag:
+                m0, m1, m2 = mag[i, 0], mag[i, 1], mag[i, 2]
+            v = 0.0
+            if has_speed and math.isfinite(speed[i]):
+                v = speed[i]
+            step(S, P, W, dt, gyr[i, 0], gyr[i, 1], gyr[i, 2], acc_ok, acc[i, 0], acc[i, 1], acc[i, 2], mag_ok,
+                 m0, m1, m2, v)
+        stop = after(out, i, code, attitude(S), acc_ok, mag_ok, info)
+        if stop != DONE:
+            return (i if stop == BACKWARDS else i + 1), stop
+    return t.shape[0], DONE
 
 
 def warm(K) -> None:

@@ -1,24 +1,17 @@
-"""Compiled batch loops of the per-sample filters: quaternion, tilt_compass, mahony, madgwick, dcm, ekf.
+"""The arithmetic of the filters quaternion, tilt_compass, madgwick and dcm (and the batch loops of
+mahony and ekf), as scalar code that numba compiles; the same source loads as plain Python too
+(:func:`reference_module`; and as the fallback without numba).
 
-Each filter's module keeps its plain per-sample implementation (``update`` -> ``_step``, numpy and
-:mod:`ahrs_viz.rotation`): that is the reference, and what the live path runs. This file is the
-same arithmetic written as scalar code that numba compiles, so ``run`` over a whole file executes in
-machine code; the tests hold the two to 1e-9 (``tests/test_fusion_compiled.py``). Like
-:mod:`.decoupled_kernel`, this source also loads as plain Python (:func:`reference_module`; and
-as the fallback without numba).
+Each filter is one ``<name>_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info)`` over
+sample ``i`` (made of named routines where the method has them: the dcm's Matrix_update, Normalize,
+Drift_correction), and one ``run_<name>`` loop that applies the shared input rules
+(:mod:`.rules`) around it. :class:`~.compiled.KernelFilter` calls the step for ``update`` and the
+loop for ``run``. A filter's state is one float64 array ``S`` and its parameters one float64 array
+``P`` (layouts below), the scratch space ``W``; ``v`` is the forward speed (m/s).
 
-One file on purpose: numba's cache notices a change of the file a compiled function lives in, not
-of another file it calls into, so helpers shared across files could silently stay stale.
-
-Layout: a filter's state is one float64 array ``S`` and its parameters one float64 array ``P``
-(indices below; built by :mod:`.compiled` from the filter's attributes and Params). Every
-``run_<name>`` applies the base Filter's input rules (:func:`rules`: non-finite gyro or time
-skips, a gap of 0 or over ``max_dt`` is not integrated, time going backwards stops the loop so
-Python re-initialises, NaN or zero-norm accelerometer and magnetometer samples are ignored) around
-the filter's ``<name>_step``, writes the attitude after each sample into ``out`` and the last
-sample's flags into ``info`` (:func:`after`). The loops differ only in the step they call: numba
-caches neither closures nor functions passed as arguments, so each is written out. Functions are compiled on first call only (lazily, per filter), and
-cached on disk (``cache=True``), so a filter nobody runs costs nothing.
+The loops differ only in the step they call: numba caches neither closures nor functions passed
+as arguments, so each is written out. Functions compile on first call only (per filter) and are
+cached on disk, keyed by every kernel source (:mod:`.jit`), so a filter nobody runs costs nothing.
 """
 
 from __future__ import annotations
@@ -27,33 +20,37 @@ import math
 
 import numpy as np
 
-from .jit import (BACKWARDS, BROKEN, DONE, I_ACC_BAD, I_DT, I_GAP, I_MAG_BAD, I_SKIPPED,  # noqa: F401
-                  I_T_PREV, decorator, load_plain)
+from .jit import (  # noqa: F401
+    BACKWARDS,
+    BROKEN,
+    DONE,
+    I_ACC_BAD,
+    I_DT,
+    I_GAP,
+    I_MAG_BAD,
+    I_SKIPPED,
+    I_T_PREV,
+    decorator,
+    entry,
+    kernel_module,
+    load_plain,
+)
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
+_jit_entry = entry(_PLAIN)  # the one-sample steps: called from Python too
+Q = kernel_module("quat", _PLAIN)
+qmul, qnorm, qexp, qintegrate = Q.qmul, Q.qnorm, Q.qexp, Q.qintegrate
+to_earth, down_in_body, from_euler, tilt_compensated_heading, dcm_to_quat = (
+    Q.to_earth, Q.down_in_body, Q.from_euler, Q.tilt_compensated_heading, Q.dcm_to_quat)
+RULES = kernel_module("rules", _PLAIN)
+rules, after = RULES.rules, RULES.after
+SKIP, STEP, BACK, I_REASON, N_INFO = RULES.SKIP, RULES.STEP, RULES.BACK, RULES.I_REASON, RULES.N_INFO
+(R_NONE, R_SKIPPED, R_GAP, R_ACC_UNUSABLE, R_DCM_WEIGHT0, R_EKF_ACC_AGAIN, R_EKF_ACC_GATE, R_EKF_MAG_RESET,
+ R_EKF_MAG_GATE, R_EKF_MAG_DIST) = (
+    RULES.R_NONE, RULES.R_SKIPPED, RULES.R_GAP, RULES.R_ACC_UNUSABLE, RULES.R_DCM_WEIGHT0, RULES.R_EKF_ACC_AGAIN,
+    RULES.R_EKF_ACC_GATE, RULES.R_EKF_MAG_RESET, RULES.R_EKF_MAG_GATE, RULES.R_EKF_MAG_DIST)
 
-
-# what rules() says about one sample
-SKIP = 0
-STEP = 1
-BACK = 2
-
-# info array: the last sample's flags (jit.I_SKIPPED ... I_T_PREV), then the reason code
-I_REASON = 6
-N_INFO = 7
-
-# reason codes (the strings are in .compiled, next to the filters' own)
-R_NONE = 0
-R_SKIPPED = 1
-R_GAP = 2
-R_ACC_UNUSABLE = 3
-R_DCM_WEIGHT0 = 4
-R_EKF_ACC_AGAIN = 5
-R_EKF_ACC_GATE = 6
-R_EKF_MAG_RESET = 7
-R_EKF_MAG_GATE = 8
-R_EKF_MAG_DIST = 9
 
 # -- state layouts. Quaternion-state filters: q at 0..3, then their own.
 S_Q = 0
@@ -62,7 +59,7 @@ N_STATE_QUATERNION = 4
 S_HEADING = 4  # tilt_compass: the last magnetic heading
 N_STATE_TILT = 5
 N_STATE_BIAS = 7  # madgwick
-S_MAHONY_MAG = 7  # 5: magcheck state (mahony)
+S_MAHONY_MAG = 7  # 5: the field check's state (mag_check)
 S_MAHONY_DIST = 12  # flags.mag_disturbed
 N_STATE_MAHONY = 13
 # ekf
@@ -72,7 +69,7 @@ S_ACC_REJ = 44  # s outside the accelerometer gate
 S_MAG_REJ = 45
 S_MAG_DIST = 46  # flags.mag_disturbed (kept across skipped samples)
 S_MAG_NORM = 47  # learned field strength (the magnetometer's units; 0: none yet)
-S_EKF_MAG = 48  # 5: magcheck state
+S_EKF_MAG = 48  # 5: the field check's state (mag_check)
 N_STATE_EKF = 53
 # dcm
 D_R = 0  # 9: the DCM, row-major
@@ -100,7 +97,7 @@ N_PARAMS_MADGWICK = 2
  EP_ACC_TIMEOUT, EP_MAG_TIMEOUT, EP_LEARN_G, EP_GRAVITY, EP_LEARN_RATE,
  EP_MAG_FIELD, EP_MAG_REJ) = range(15)  # ekf
 N_PARAMS_EKF = 15
-EKF_MAG_NORM_TAU = 10.0  # ekf.MAG_NORM_TAU
+EKF_MAG_NORM_TAU = 10.0  # s, time constant of the learned field strength
 (DP_KP_RP, DP_KI_RP, DP_KP_YAW, DP_KI_YAW, DP_GRAVITY, DP_CENTRIPETAL, DP_STILL_WINDOW, DP_STILL_GYRO_STD,
  DP_STILL_ACC_STD, DP_STILL_MAX_OFFSET, DP_SPEED) = range(11)  # dcm; DP_SPEED: the held speed
 N_PARAMS_DCM = 11
@@ -112,110 +109,6 @@ STILL_G_TOLERANCE = 0.1
 
 # ------------------------------------------------------------------ scalar rotation helpers
 # Scalar forms of rotation.py's per-sample kernels (the tests check them against it).
-
-
-@_jit
-def qmul(aw, ax, ay, az, bw, bx, by, bz):
-    """Hamilton product a ⊗ b (rotation.q_mul)."""
-    return (aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw)
-
-
-@_jit
-def qnorm(w, x, y, z):
-    """q / |q| (rotation.q_normalized)."""
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    return w / n, x / n, y / n, z / n
-
-
-@_jit
-def qexp(rx, ry, rz):
-    """exp of a rotation vector (rotation.q_exp)."""
-    angle = math.sqrt(rx * rx + ry * ry + rz * rz)
-    if angle < 1e-8:
-        k = 0.5 - angle * angle / 48.0
-        w = 1.0 - angle * angle / 8.0
-    else:
-        k = math.sin(0.5 * angle) / angle
-        w = math.cos(0.5 * angle)
-    return w, k * rx, k * ry, k * rz
-
-
-@_jit
-def qintegrate(w, x, y, z, wx, wy, wz, dt):
-    """q ⊗ exp(ω dt / 2), normalised (rotation.q_integrate)."""
-    ew, ex, ey, ez = qexp(wx * dt, wy * dt, wz * dt)
-    a, b, c, d = qmul(w, x, y, z, ew, ex, ey, ez)
-    return qnorm(a, b, c, d)
-
-
-@_jit
-def to_earth(w, x, y, z, vx, vy, vz):
-    """R v (rotation.q_to_earth)."""
-    return ((1 - 2 * (y * y + z * z)) * vx + 2 * (x * y - w * z) * vy + 2 * (x * z + w * y) * vz,
-            2 * (x * y + w * z) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z - w * x) * vz,
-            2 * (x * z - w * y) * vx + 2 * (y * z + w * x) * vy + (1 - 2 * (x * x + y * y)) * vz)
-
-
-@_jit
-def down_in_body(w, x, y, z):
-    """Rᵀ (0, 0, 1): the DCM's third row (rotation.q_down_in_body)."""
-    return 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
-
-
-@_jit
-def from_euler(roll, pitch, yaw):
-    """rotation.q_from_euler."""
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
-
-
-@_jit
-def tilt_compensated_heading(mx, my, mz, roll, pitch):
-    """rotation.heading_from_mag (seed 6.3, the sketch's Compass_Heading)."""
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    xh = mx * cp + my * sr * sp + mz * cr * sp
-    yh = my * cr - mz * sr
-    return math.atan2(-yh, xh)
-
-
-@_jit
-def dcm_to_quat(S, i):
-    """Shepperd's method on the row-major DCM at S[i:i+9], w ≥ 0 (rotation.dcm_to_quat)."""
-    r00, r01, r02 = S[i], S[i + 1], S[i + 2]
-    r10, r11, r12 = S[i + 3], S[i + 4], S[i + 5]
-    r20, r21, r22 = S[i + 6], S[i + 7], S[i + 8]
-    tr = r00 + r11 + r22
-    k = 0  # argmax of (tr, r00, r11, r22), the first on ties
-    best = tr
-    if r00 > best:
-        k, best = 1, r00
-    if r11 > best:
-        k, best = 2, r11
-    if r22 > best:
-        k = 3
-    if k == 0:
-        s = 2.0 * math.sqrt(1.0 + tr)
-        w, x, y, z = 0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s
-    elif k == 1:
-        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
-        w, x, y, z = (r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s
-    elif k == 2:
-        s = 2.0 * math.sqrt(1.0 - r00 + r11 - r22)
-        w, x, y, z = (r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s
-    else:
-        s = 2.0 * math.sqrt(1.0 - r00 - r11 + r22)
-        w, x, y, z = (r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    if w < 0.0:
-        n = -n
-    return w / n, x / n, y / n, z / n
 
 
 @_jit
@@ -231,83 +124,10 @@ def set_q(S, w, x, y, z):
     S[S_Q + 3] = z
 
 
-# ------------------------------------------------------------------ the shared input rules
-
-
-@_jit
-def usable(x, y, z):
-    """base._usable: finite and not zero."""
-    n = x * x + y * y + z * z
-    return math.isfinite(n) and n > 1e-18
-
-
-@_jit
-def rules(t, gyr, acc, mag, i, has_mag, use_mag, max_dt, info):
-    """Filter.update's input rules for sample i: (code, dt, acc_ok, mag_ok), code SKIP (gyro or time
-    not finite), BACK (time went backwards: not consumed) or STEP; the sample's flags and the
-    previous time (NaN: none yet) are kept in info."""
-    ti = t[i]
-    t_prev = info[I_T_PREV]
-    g0, g1, g2 = gyr[i, 0], gyr[i, 1], gyr[i, 2]
-    if not (math.isfinite(g0 * g0 + g1 * g1 + g2 * g2) and math.isfinite(ti)):  # as base._finite_rate
-        info[I_SKIPPED] = 1.0
-        info[I_GAP] = 0.0
-        info[I_ACC_BAD] = 0.0
-        info[I_MAG_BAD] = 0.0
-        info[I_REASON] = R_SKIPPED
-        return SKIP, 0.0, False, False
-    if not math.isnan(t_prev) and ti < t_prev:
-        return BACK, 0.0, False, False
-    info[I_SKIPPED] = 0.0
-    info[I_GAP] = 0.0
-    info[I_ACC_BAD] = 0.0
-    info[I_MAG_BAD] = 0.0
-    info[I_REASON] = R_NONE
-    info[I_T_PREV] = ti
-    acc_ok = usable(acc[i, 0], acc[i, 1], acc[i, 2])
-    mag_ok = has_mag and use_mag and usable(mag[i, 0], mag[i, 1], mag[i, 2])
-    dt = 0.0  # started from reset(q0): nothing to integrate yet
-    if not math.isnan(t_prev):
-        dt = ti - t_prev
-        if dt <= 0.0 or dt > max_dt:
-            info[I_GAP] = 1.0
-            info[I_DT] = dt
-            info[I_REASON] = R_GAP
-            dt = 0.0
-    return STEP, dt, acc_ok, mag_ok
-
-
-@_jit
-def after(out, i, code, q, acc_ok, mag_ok, info):
-    """After the step: the flags Filter.update adds, the attitude q as row i of out; returns the
-    loop's stop code (DONE: go on)."""
-    if code == BACK:
-        return BACKWARDS
-    if code == STEP:
-        if not acc_ok:
-            info[I_ACC_BAD] = 1.0
-            if info[I_REASON] == R_NONE:
-                info[I_REASON] = R_ACC_UNUSABLE
-        if not mag_ok:
-            info[I_MAG_BAD] = 1.0
-    out[i, 0] = q[0]
-    out[i, 1] = q[1]
-    out[i, 2] = q[2]
-    out[i, 3] = q[3]
-    return BROKEN if code == STEP and broken(q[0], q[1], q[2], q[3]) else DONE
-
-
-@_jit
-def broken(w, x, y, z):
-    """base._broken: not finite, or far from unit length (a collapsed DCM gives the zero quaternion)."""
-    n = w * w + x * x + y * y + z * z
-    return not math.isfinite(n) or abs(n - 1.0) >= 0.5
-
-
 # ------------------------------------------------------------------ quaternion (quaternion.py)
 
 
-@_jit
+@_jit_entry
 def quaternion_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     """Seed eq. 3.26 solved over the step, eq. 3.27's normalisation."""
     if dt > 0.0:
@@ -334,8 +154,8 @@ def run_quaternion(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, m
 # ------------------------------------------------------------------ tilt_compass (tilt_compass.py)
 
 
-@_jit
-def tilt_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
+@_jit_entry
+def tilt_compass_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     """Roll and pitch from gravity, heading from the tilt-compensated field (seed 6.3)."""
     if not acc_ok:
         return
@@ -358,15 +178,34 @@ def run_tilt_compass(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed,
     for i in range(start, t.shape[0]):
         code, dt, acc_ok, mag_ok = rules(t, gyr, acc, mag, i, has_mag, use_mag, max_dt, info)
         if code == STEP:
-            tilt_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, 0.0, info)
+            tilt_compass_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, 0.0, info)
         stop = after(out, i, code, get_q(S), acc_ok, mag_ok, info)
         if stop != DONE:
             return (i if stop == BACKWARDS else i + 1), stop
     return t.shape[0], DONE
 
 
-# ------------------------------------------------------------------ magcheck.py
-MC_NORM_TH = 0.1  # magcheck.NORM_TH ...
+# ------------------------------------------------------------------ the field check (mahony, ekf)
+# The magnetic-disturbance check the default filter makes, for mahony and ekf (issue 20).
+#
+# As in the default filter ([VQF] magnetic disturbance rejection, ``decoupled_kernel.mag_update``): the
+# field's norm and dip in the earth frame are compared with a learned reference; outside
+# ``MC_NORM_TH`` (share of the norm) or ``MC_DIP_TH`` the field is disturbed and the heading is not
+# corrected from it; it is trusted again after ``MC_MIN_UNDIST`` within the thresholds, when the
+# reference follows it with ``MC_REF_TAU``; after ``MC_MAX_REJECT`` of rejection in a row the field is
+# taken as the new reference (the heading is never frozen for ever). The first field is the first
+# reference. The thresholds are the default filter's defaults.
+#
+# Two departures, both because these filters carry the attitude the dip is measured with: the first
+# reference follows the field fully for ``MC_FIRST_T`` (a filter started from a wrong attitude
+# converges meanwhile, and a reference taken at the wrong attitude would reject the right one
+# afterwards); and after ``MC_MAX_REJECT`` of rejection in a row the field is trusted again with the
+# reference left as it was (VQF resumes slowed corrections then; the default filter also adopts a
+# homogeneous new field as the reference, which these filters do not).
+#
+# ``mag_check`` keeps five floats in the filter's state: norm, dip, rejected s, undisturbed s, s
+# since the first field (norm 0: none yet).
+MC_NORM_TH = 0.1  # decoupled: mag_norm_th
 MC_DIP_TH = math.radians(10.0)
 MC_MIN_UNDIST = 0.5
 MC_MAX_REJECT = 60.0
@@ -376,7 +215,7 @@ MC_FIRST_T = 5.0
 
 @_jit
 def mag_check(S, b, h0, h1, h2, dt):
-    """magcheck.check on the state at S[b:b+5]: is the earth-frame field h trusted?"""
+    """Is the earth-frame field h trusted? (the check above, on its state at S[b:b+5])"""
     n = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
     if not n > 0.0:
         return False
@@ -402,9 +241,10 @@ def mag_check(S, b, h0, h1, h2, dt):
 # ------------------------------------------------------------------ mahony (mahony.py)
 
 
-@_jit
+@_jit_entry
 def mahony_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
-    """Mahony et al. 2008, explicit complementary filter (mahony.mahony_step)."""
+    """Mahony et al. 2008, explicit complementary filter: the correction a × v (+ k_mag δψ v for the
+    field's heading), PI on it, the gyro bias clamped."""
     qw, qx, qy, qz = get_q(S)
     ki = P[MP_KI]
     vx, vy, vz = down_in_body(qw, qx, qy, qz)
@@ -489,7 +329,7 @@ def madgwick_gradient(qw, qx, qy, qz, a0, a1, a2, mag_ok, m0, m1, m2):
     return gw / norm, gx / norm, gy / norm, gz / norm
 
 
-@_jit
+@_jit_entry
 def madgwick_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     """Madgwick 2010 eq. 42-44, and 47-49 when ζ > 0 (madgwick.madgwick_step)."""
     if dt <= 0.0:
@@ -593,10 +433,9 @@ def dcm_detect_still(S, P, dt, g0, g1, g2, acc_ok, a0, a1, a2):
     S[D_STILL_T] = 0.0
 
 
-@_jit
+@_jit_entry
 def dcm_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
-    """The sketch's loop (DcmFilter._step): still offset, Accel_adjust, Matrix_update, Normalize,
-    Drift_correction."""
+    """The sketch's loop: still offset, Accel_adjust, Matrix_update, Normalize, Drift_correction."""
     a0 = a1 = a2 = 0.0
     if acc_ok:
         a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
@@ -609,7 +448,14 @@ def dcm_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
         # Accel_adjust in specific force: f_y −= V Ω_z, f_z += V Ω_y, Ω = ω + Ω_I
         a1 = a1 - v * (g2 + S[D_OMEGA_I + 2])
         a2 = a2 + v * (g1 + S[D_OMEGA_I + 1])
-    # Matrix_update: R ← R + R [Ω dt]×, Ω = ω + Ω_I + Ω_P
+    dcm_matrix_update(S, g0, g1, g2, dt)
+    dcm_normalize(S)
+    dcm_drift_correction(S, P, dt, acc_ok, a0, a1, a2, mag_ok, mag, i, info)
+
+
+@_jit
+def dcm_matrix_update(S, g0, g1, g2, dt):
+    """Matrix_update: R ← R + R [Ω dt]×, Ω = ω + Ω_I + Ω_P (the sketch's OUTPUTMODE 1)."""
     w0 = (g0 + S[D_OMEGA_I] + S[D_OMEGA_P]) * dt
     w1 = (g1 + S[D_OMEGA_I + 1] + S[D_OMEGA_P + 1]) * dt
     w2 = (g2 + S[D_OMEGA_I + 2] + S[D_OMEGA_P + 2]) * dt
@@ -619,7 +465,12 @@ def dcm_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
         S[j] = x + (y * w2 - z * w1)
         S[j + 1] = y + (-x * w2 + z * w0)
         S[j + 2] = z + (x * w1 - y * w0)
-    # Normalize: split the orthogonality error of rows 1 and 2, rebuild row 3, renormalise
+
+
+@_jit
+def dcm_normalize(S):
+    """Normalize: split the orthogonality error of rows 1 and 2, rebuild row 3 as their cross
+    product, rescale each row by the Taylor step ½ (3 − r·r)."""
     R = D_R
     error = -0.5 * (S[R] * S[R + 3] + S[R + 1] * S[R + 4] + S[R + 2] * S[R + 5])
     t00 = S[R] + error * S[R + 3]
@@ -637,7 +488,13 @@ def dcm_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     S[R], S[R + 1], S[R + 2] = k0 * t00, k0 * t01, k0 * t02
     S[R + 3], S[R + 4], S[R + 5] = k1 * t10, k1 * t11, k1 * t12
     S[R + 6], S[R + 7], S[R + 8] = k2 * t20, k2 * t21, k2 * t22
-    # Drift_correction
+
+
+@_jit
+def dcm_drift_correction(S, P, dt, acc_ok, a0, a1, a2, mag_ok, mag, i, info):
+    """Drift_correction: the roll/pitch error a × R₃ weighted by |a|'s distance from 1 g, the yaw
+    error from the tilt-compensated compass heading; Ω_P = Kp e, Ω_I += Ki e dt / 20 ms."""
+    R = D_R
     ki_scale = dt / SKETCH_DT
     for k in range(3):
         S[D_OMEGA_P + k] = 0.0
@@ -959,7 +816,7 @@ def ekf_gate_clock(rejected_s, d, gate, dt):
     return rejected_s + dt if math.isfinite(d) else rejected_s
 
 
-@_jit
+@_jit_entry
 def ekf_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     """EkfFilter._step: predict, gated accelerometer and heading updates, timeouts."""
     if dt > 0.0:
@@ -1011,7 +868,7 @@ def ekf_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
             h0, h1, h2 = to_earth(w, x, y, z, m0, m1, m2)
             trusted = mag_check(S, S_EKF_MAG, h0, h1, h2, dt)
         if not trusted:
-            d = math.nan  # magcheck.py: the field is disturbed, no heading update
+            d = math.nan  # the field is disturbed (mag_check): no heading update
             info[I_MAG_BAD] = 1.0
             S[S_MAG_DIST] = 1.0
             if info[I_REASON] == R_NONE:
