@@ -46,8 +46,9 @@ class ImuData:
     reference is NaN where markers were occluded). ``movement`` is BROAD's mask of the samples over
     which errors are computed. ``speed`` is the forward speed (m/s along body x: a GPS ground speed
     or an airspeed) for the centripetal correction, NaN where unknown; ``speed_dot`` its rate of change
-    (the along-track acceleration a GPS track gives), taken off the accelerometer's x. ``meta`` carries what the
-    reader knows of the source (format, path, sample rate, warnings, bad-line counts).
+    (the along-track acceleration a GPS track gives), taken off the accelerometer's x. ``ref_name``
+    names the reference where it is not the truth (a flight controller's own estimate: "PX4 EKF2").
+    ``meta`` carries what the reader knows of the source (format, path, sample rate, warnings, bad-line counts).
     """
 
     t: np.ndarray
@@ -61,6 +62,7 @@ class ImuData:
     speed: np.ndarray | None = None  # (N,) m/s along body x; NaN where unknown
     gap: np.ndarray | None = None  # (N,) bool: a gap in the device's data before the sample
     speed_dot: np.ndarray | None = None  # (N,) m/s²: its rate of change (a GPS track's v̇), NaN where unknown
+    ref_name: str | None = None  # what the reference is, as the dashboard names its ghost (None: "truth")
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -120,7 +122,7 @@ class ImuData:
         kw = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            kw[f.name] = v if f.name == "meta" or v is None else v[start:stop]
+            kw[f.name] = v if f.name in ("meta", "ref_name") or v is None else v[start:stop]
         return ImuData(**kw)
 
     @classmethod
@@ -159,3 +161,29 @@ class ImuData:
             else np.array([np.nan if v is None else v for v in speed_dots]),
             meta=dict(meta or {}),
         )
+
+
+SAT_MIN_RATE = 1.0  # rad/s: a flat run below this is a slow turn, not a clipped gyro
+SAT_PEAK_SHARE = 0.999  # a reading this close to the full scale (or to the peak seen) is at the limit
+
+
+def gyro_saturated(gyr, full_scale: float | None = None) -> np.ndarray:
+    """(N,) bool: the gyro samples that read clipped, by the default filter's rule
+    (``fusion/decoupled_kernel.py``, ``clip_axis``): an axis at ``full_scale`` (rad/s, when known),
+    or three equal readings in a row at the largest rate seen so far (at least SAT_MIN_RATE) — a
+    clipped axis reads flat at its limit, while a quantised gyro at the smooth peak of a turn repeats
+    a value twice now and then. The first two readings of a flat run are not yet known to be flat.
+    NaN rows are not clipped."""
+    g = np.asarray(gyr, dtype=float).reshape(-1, 3)
+    a = np.abs(g)
+    with np.errstate(invalid="ignore"):
+        peak = np.fmax.accumulate(np.nan_to_num(a.max(axis=1), nan=0.0)) if len(g) else np.zeros(0)
+        top = np.maximum(SAT_MIN_RATE, SAT_PEAK_SHARE * peak)[:, None]
+        flat = np.zeros_like(a, dtype=bool)
+        flat[1:] = (g[1:] == g[:-1]) & (a[1:] >= top[1:])
+        run = np.zeros_like(flat)
+        run[1:] = flat[1:] & flat[:-1]  # the second flat reading in a row: three equal ones
+        out = run.any(axis=1)
+        if full_scale:
+            out |= (a >= SAT_PEAK_SHARE * full_scale).any(axis=1)
+    return out

@@ -216,11 +216,16 @@ def test_track_command_on_the_simulated_airshow_meets_the_issue(tmp_path):
     # A broken GPS file is one line, not a traceback.
     bad = tmp_path / "bad.nmea"
     bad.write_text("$GPRMC,garbage*00\nnot nmea\n")
-    r = run_cli("track", csv, "--gps", bad, "-o", out)
+    r = run_cli("track", csv, "--gps", bad, "-o", tmp_path / "bad-track.csv")
     assert r.returncode == 1 and "Traceback" not in r.stderr and "bad.nmea: no GPS fix" in r.stderr
+    # The track is never written over an existing file, nor over its input, without --force.
+    r = run_cli("track", csv, "--gps", nmea, "-o", out)
+    assert r.returncode == 1 and "exists already (--force replaces it)" in r.stderr
+    r = run_cli("track", csv, "--gps", nmea, "-o", nmea, "--force")
+    assert r.returncode == 1 and "is the input file" in r.stderr and nmea.stat().st_size > 0
     one = tmp_path / "one.nmea"
     one.write_text(nmea.read_text().splitlines()[0] + "\n")
-    r = run_cli("track", csv, "--gps", one, "-o", out)
+    r = run_cli("track", csv, "--gps", one, "-o", tmp_path / "one-track.csv")
     assert r.returncode == 1 and "fewer than two position fixes" in r.stderr
 
 

@@ -3,17 +3,21 @@
 from __future__ import annotations
 
 from ..errors import UserError
-from . import (add_config_flag, add_filter_flag, add_gps_flags, add_location_flags, check_filter,
-               filter_params, gps_arg, info, load, location_arg, profile_arg)
+from . import (add_config_flag, add_filter_flag, add_force_flag, add_gps_flags, add_imu_flag, add_location_flags,
+               check_filter, check_output, filter_params, gps_arg, info, load, location_arg, profile_arg)
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("process", help="batch estimates of a file to CSV")
     p.add_argument("file", metavar="FILE")
     add_filter_flag(p)
+    p.add_argument("--offline", action="store_true",
+                   help="forward-backward (acausal) estimate of the recording, more accurate than the live one")
     p.add_argument("--output", "-o", required=True, metavar="OUT.csv",
                    help="where to write t,qw,qx,qy,qz,roll_deg,pitch_deg,yaw_deg")
+    add_force_flag(p)
     add_config_flag(p)
+    add_imu_flag(p)
     add_gps_flags(p)
     add_location_flags(p)
     p.set_defaults(func=run)
@@ -24,13 +28,15 @@ def run(args) -> int:
 
     from ..config import load_settings
 
+    check_output(args.output, [args.file, args.gps, args.config], args.force)
     name = check_filter(args.filter or "default")
     params = filter_params(args, name, location_arg(args, load_settings())[1])
-    data = load(args.file, config=profile_arg(args), gps=gps_arg(args), gps_offset=args.gps_offset)
-    q, _ = run_filter(name, data, params)
+    data = load(args.file, config=profile_arg(args), gps=gps_arg(args), gps_offset=args.gps_offset,
+                imu=args.imu)
+    q, _ = run_filter(name, data, params, offline=args.offline)
     try:
         write_estimates(args.output, data.t, q)
     except OSError as e:
         raise UserError(f"{args.output}: cannot write ({e.strerror or e})") from None
-    info(f"{len(q)} estimates from {name} written to {args.output}")
+    info(f"{len(q)} {'offline ' if args.offline else ''}estimates from {name} written to {args.output}")
     return 0

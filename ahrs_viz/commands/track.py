@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from ..errors import UserError
-from . import add_config_flag, info, profile_arg
+from . import add_config_flag, add_force_flag, check_output, info, profile_arg
 
 HEADER = "t,north_m,east_m,vn_mps,ve_mps,an_mps2,ae_mps2,speed_mps,course_deg"
 
@@ -19,6 +19,7 @@ def add_parser(sub) -> None:
     p.add_argument("--gps-offset", type=float, default=None, metavar="S",
                    help="an NMEA log's first fix is S seconds after the file's first sample (default 0)")
     p.add_argument("--output", "-o", required=True, metavar="TRACK.csv", help="where to write the track")
+    add_force_flag(p)
     p.add_argument("--model", choices=("ca", "seed"), default="ca",
                    help="ca: constant acceleration (default); seed: the thesis' MATLAB matrices as printed")
     p.add_argument("--accuracy", type=float, default=10.0, metavar="M",
@@ -72,6 +73,7 @@ def run(args) -> int:
     from ..sensors.gps import track_times
     from . import load
 
+    check_output(args.output, [args.file, args.gps, getattr(args, "config", None)], args.force)
     try:
         model = trk.TrackModel(args.model, args.accuracy, None, trk.DEFAULT_JERK if args.jerk is None else args.jerk,
                                None if args.positions_only else args.velocity_accuracy)

@@ -35,6 +35,7 @@ from ..replay import markers as mk
 from ..replay.folders import Entry, UnsafePath, export_folder, list_recordings, new_file
 from ..replay.player import SPEEDS, Player
 from . import plots
+from .scene import INITIAL_CAMERA
 from .view import md_cell
 
 log = logging.getLogger(__name__)
@@ -80,13 +81,17 @@ def fmt_time(s: float, digits: int = 2) -> str:
 def nice_ticks(t0: float, t1: float, n: int = 7) -> list[float]:
     """About ``n`` round times (1, 2, 5 × 10^k s, or minutes) between t0 and t1."""
     span = t1 - t0
-    if not span > 0:
+    if not (span > 0 and math.isfinite(span)):
         return [t0]
     raw = span / max(1, n)
     steps = (0.1, 0.2, 0.5, 1, 2, 5, 10, 15, 30, 60, 120, 300, 600, 900, 1800, 3600, 7200)
-    step = next((s for s in steps if s >= raw), steps[-1])
+    step = next((s for s in steps if s >= raw), None)
+    if step is None:  # beyond two hours a tick: 1, 2 or 5 x 10^k s, so the count stays about n
+        k = 10.0 ** math.floor(math.log10(raw))
+        step = next(m * k for m in (1, 2, 5, 10) if m * k >= raw)
     first = math.ceil(t0 / step - 1e-9) * step
-    return [round(first + k * step, 6) for k in range(int((t1 - first) / step + 1e-9) + 1)]
+    count = min(int((t1 - first) / step + 1e-9) + 1, 4 * max(1, n) + 2)  # (bounded whatever the span)
+    return [round(first + k * step, 6) for k in range(count)]
 
 
 def _x(t: float, t0: float, t1: float) -> float:
@@ -229,8 +234,9 @@ def error_charts_svg(session, t0: float, t1: float, now: float | None = None) ->
         f'<span style="white-space:nowrap;margin-right:8px"><span style="display:inline-block;width:14px;height:2px;'
         f'vertical-align:3px;background:{plots.MAIN if n == names[0] else plots.hex_color(plots.ghost_color(n, compare))}">'
         f'</span> {html.escape(n)}</span>' for n in names)
+    ref = html.escape(session.data.ref_name or "the reference")  # a flight log's: the FC's own estimate
     return (f'<div style="font-size:11px;font-family:system-ui,sans-serif;color:#333;margin:2px 0">error against '
-            f'the reference, {fmt_time(t0, 1)} to {fmt_time(t1, 1)} (largest in each pixel): {legend}</div>'
+            f'{ref}, {fmt_time(t0, 1)} to {fmt_time(t1, 1)} (largest in each pixel): {legend}</div>'
             f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {_n(W)} {_n(h_total)}" width="100%" '
             f'style="display:block" {FONT} id="timeline-errors">{"".join(parts)}</svg>')
 
@@ -240,7 +246,8 @@ def metrics_html(session, t0: float, t1: float) -> str:
     rows = session.metrics_table(t0, t1)
     if not rows:
         return ('<div style="font-size:12px;color:#666;font-family:system-ui,sans-serif">No reference in this '
-                'file: no errors or metrics (plain CSV needs qw,qx,qy,qz; BROAD has opt_quat).</div>')
+                'file: no errors or metrics (plain CSV needs qw,qx,qy,qz; BROAD has opt_quat; a flight log '
+                'its attitude estimate).</div>')
     compare = session.filters[1:]
     th = 'style="padding:1px 6px;text-align:right;font-weight:600;color:#555"'
     head = (f'<tr><th></th><th colspan="3" {th}>whole file (RMSE °)</th><th colspan="3" {th}>range '
@@ -307,8 +314,6 @@ def marker_options(markers, limit: int = 500) -> tuple[str, ...]:
 
 def lowered_camera(drop: float = 0.85):
     """The dashboard's first view moved down by ``drop`` (world units): the model shows above the panel."""
-    from .app import INITIAL_CAMERA
-
     (px, py, pz), (lx, ly, lz) = INITIAL_CAMERA
     return (px, py, pz - drop), (lx, ly, lz - drop)
 
@@ -326,6 +331,7 @@ class Timeline:
         self._version = -1
         self._session = None
         self._user_t = 0.0  # when a user last dragged the slider
+        self._resync = 0  # pushes of the slider's value still owed to the browsers after a drag
         self._chart_t = 0.0
         self._strip_t = 0.0
         self._chart_key = None
@@ -373,10 +379,9 @@ class Timeline:
             self.export_bg.on_click(lambda e: self._in_thread(self.export, e.target.value))
             self.files_progress = gui.add_progress_bar(0.0, visible=False, animated=True)
             self.files_msg = gui.add_markdown("")
-        self.panel.float(x=12, y=-12, width=PANEL_WIDTH)
-        # The panel covers the lower half of the 3D view: look at a point below the model, so it
-        # shows in the upper half (the same view as the live dashboard's, moved down).
-        self.dash.server.initial_camera.position, self.dash.server.initial_camera.look_at = lowered_camera()
+        # Docked under the right-hand panel: it covers neither the 3D view nor the instruments (a
+        # floating panel hid the model at 1280×720).
+        self.panel.dock_below(gui.main_panel)
         self.rescan()
 
     def _in_thread(self, fn, *args) -> None:
@@ -448,6 +453,7 @@ class Timeline:
     def scrub(self, t: float) -> None:
         """The slider was dragged to ``t``: every view moves there; playing goes on from there."""
         self._user_t = time.monotonic()
+        self._resync = 2
         self.player.seek(t)
 
     def press(self, button: str) -> None:
@@ -582,10 +588,20 @@ class Timeline:
             opts = tuple(label if o in ("play", "pause") else o for o in TRANSPORT)
             if self.transport.options != opts:
                 self.transport.options = opts
-            if time.monotonic() - self._user_t > USER_HOLD_S:
-                v = round(now, 2)
+            idle = time.monotonic() - self._user_t
+            if idle > USER_HOLD_S:
+                v = min(max(round(now, 2), self.slider.min), self.slider.max)
                 if abs(self.slider.value - v) > self.slider.step / 2:
-                    self.slider.value = min(max(v, self.slider.min), self.slider.max)
+                    self.slider.value = v
+                elif self._resync and idle > USER_HOLD_S * (3 - self._resync):
+                    # A browser ignores the server's value while its slider is being dragged and
+                    # then keeps its own (once 54.2 s shown against 1:14.85 played): after a drag,
+                    # push the value again even though the server's copy already has it (viser
+                    # sends nothing for an unchanged value, hence the step there and back).
+                    self._resync -= 1
+                    other = v - self.slider.step if v - self.slider.step >= self.slider.min else v + self.slider.step
+                    self.slider.value = other
+                    self.slider.value = v
             mono = time.monotonic()
             if not p.playing or mono - self._strip_t >= STRIP_EVERY_S or mono - self._user_t < USER_HOLD_S:
                 strip = strip_svg(s.markers, s.duration, now, self.range)

@@ -11,7 +11,7 @@ Without numba installed the normal import falls back to plain Python too (slow, 
 
 The state is one float64 array ``S`` and the parameters one float64 array ``P`` (SI units: rad,
 rad/s, s, m/s², µT), laid out by the index constants below; ``decoupled.py`` builds them from the
-filter's Params. Quaternion helpers here are scalar forms of :mod:`ahrs_viz.rotation`'s conventions
+filter's Params. Quaternion helpers (:mod:`.quat`) are scalar forms of :mod:`ahrs_viz.rotation`'s conventions
 (Hamilton ``[w, x, y, z]``, body -> earth, earth NED, body FRD); the tests check them against it.
 Equations are those of D. Laidig and T. Seel, "VQF: Highly Accurate IMU Orientation Estimation with
 Bias Estimation and Magnetic Disturbance Rejection", Information Fusion 91 (2023) 187-204 (cited as
@@ -27,10 +27,16 @@ import math
 import numpy as np
 
 from .jit import (BACKWARDS, BROKEN, DONE, I_ACC_BAD, I_DT, I_GAP, I_MAG_BAD, I_SKIPPED,  # noqa: F401
-                  I_T_PREV, decorator, load_plain)
+                  I_T_PREV, decorator, entry, kernel_module, load_plain)
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
+_jit_entry = entry(_PLAIN)  # called from Python too
+Q = kernel_module("quat", _PLAIN)  # the scalar quaternion helpers
+RULES = kernel_module("rules", _PLAIN)  # the input rules every filter shares
+rules, after, STEP, N_INFO, I_REASON = RULES.rules, RULES.after, RULES.STEP, RULES.N_INFO, RULES.I_REASON
+R_NONE, R_SKIPPED, R_GAP, R_ACC_UNUSABLE = RULES.R_NONE, RULES.R_SKIPPED, RULES.R_GAP, RULES.R_ACC_UNUSABLE
+qmul, qrot, rot_matrix, wrap = Q.qmul, Q.qrot, Q.rot_matrix, Q.wrap
 
 # ------------------------------------------------------------------ parameter layout (P)
 P_TAU_ACC = 0  # s, accelerometer low-pass in the almost-inertial frame
@@ -60,7 +66,10 @@ P_MAG_GATE = 23  # rad; heading innovation beyond this counts as disturbed; 0 di
 P_MAG_SOFT = 24  # 1: the heading gain falls continuously to 0 as deviations near the thresholds (ours)
 P_MAG_PRIOR_NORM = 25  # µT; > 0: the first reference is this expected field (WMM), not learnt (calwire)
 P_MAG_PRIOR_DIP = 26  # rad, its dip
-N_PARAMS = 27
+P_GYRO_RANGE = 27  # rad/s, the gyro's full scale (0: unknown, clipping found as a flat run at the peak) (ours)
+P_SAT_TAU = 28  # s, the specific-force low-pass while re-acquiring the inclination after a clip (ours)
+P_SAT_RECOVERY = 29  # s after the last clipped sample the gyro stays distrusted; 0: no clip handling (ours)
+N_PARAMS = 30
 
 # ------------------------------------------------------------------ state layout (S)
 S_QG = 0  # 4: q_gyr, body -> almost-inertial frame I (strapdown only)
@@ -109,7 +118,18 @@ S_K_REF = 115
 S_Q_BIAS = 116  # bias process noise per step (rad²/s²)
 S_R_REST = 117  # rest measurement variance per step
 S_R_MOTION = 118  # motion measurement variance per step
-N_STATE = 119
+S_G_PREV = 119  # 3: the previous gyro sample (saturation: a flat run, the slopes into and out of it)
+S_G_PEAK = 122  # rad/s, largest gyro component seen
+S_SAT = 123  # 1 while the gyro clips
+S_SAT_T = 124  # s since the last clipped sample
+S_SAT_SAMPLES = 125  # number of clipped samples
+S_C_ACC_FAST = 126  # 5: Butterworth coefficients for sat_tau
+S_ACC_FAST = 131  # 1 while the specific-force low-pass runs on them
+S_G_PREV2 = 133  # 3: the gyro sample before the previous one
+S_RUN = 136  # 3: per axis, readings in the current run at the limit
+S_RUN_A = 139  # 3: the slope (rad/s²) with which the axis entered it
+S_RUN_CLIP = 142  # 3: 1 once the run counts as clipped
+N_STATE = 145
 
 # scratch space (W), so the per-sample code allocates nothing
 W_R = 0  # 9: a rotation matrix
@@ -119,35 +139,17 @@ W_PN = 24  # 9: updated covariance
 W_PHT = 33  # 6: P Hᵀ
 N_WORK = 39
 
-# run()'s stop codes and info slots: jit.DONE ... jit.I_T_PREV
-N_INFO = 6
-
 SQRT2 = math.sqrt(2.0)
 REST_MAX_SPEED = 1.0  # m/s (calwire): above this forward speed the body is moving, not at rest
+SAT_MIN_RATE = 1.0  # rad/s: a flat run below this is a slow turn, not a clipped gyro
+SAT_PEAK_SHARE = 0.999  # a component this close to the full scale (or to the peak seen) is at the limit
+SAT_FLAT_RUN = 3  # equal readings in a row at the top that mean clipped
+SAT_MIN_HIDDEN = 0.01  # rad: a hidden turn below this (0.6°) needs no recovery
+SAT_MAX_HIDDEN = 0.5  # rad: the most one clipped run is taken to have hidden (slopes are noisy)
+SAT_EXCESS = 1.0  # rad/s: how much faster than the full scale the body may turn while clipped (heading allowance)
 
 
 # ------------------------------------------------------------------ quaternion helpers
-
-
-@_jit
-def qmul(aw, ax, ay, az, bw, bx, by, bz):
-    """Hamilton product a ⊗ b."""
-    return (aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw)
-
-
-@_jit
-def qrot(w, x, y, z, vx, vy, vz):
-    """q ⊗ v ⊗ q* for a unit q (rotation.quat_rotate)."""
-    # v + 2w (u × v) + 2 u × (u × v), u = (x, y, z)
-    cx = y * vz - z * vy
-    cy = z * vx - x * vz
-    cz = x * vy - y * vx
-    return (vx + 2.0 * (w * cx + y * cz - z * cy),
-            vy + 2.0 * (w * cy + z * cx - x * cz),
-            vz + 2.0 * (w * cz + x * cy - y * cx))
 
 
 @_jit
@@ -165,7 +167,7 @@ def q6(S):
     return qmul(S[S_QA], S[S_QA + 1], S[S_QA + 2], S[S_QA + 3], S[S_QG], S[S_QG + 1], S[S_QG + 2], S[S_QG + 3])
 
 
-@_jit
+@_jit_entry
 def attitude(S):
     """9D attitude (δ about down) ⊗ q6, with w ≥ 0 [VQF Alg. 1 step 21]."""
     w, x, y, z = q6(S)
@@ -175,26 +177,6 @@ def attitude(S):
     if w < 0.0:
         n = -n
     return w / n, x / n, y / n, z / n
-
-
-@_jit
-def rot_matrix(w, x, y, z, R):
-    """R(q) into R (9, row-major): v_E = R v_body (rotation.quat_to_dcm)."""
-    R[0] = 1.0 - 2.0 * (y * y + z * z)
-    R[1] = 2.0 * (x * y - w * z)
-    R[2] = 2.0 * (x * z + w * y)
-    R[3] = 2.0 * (x * y + w * z)
-    R[4] = 1.0 - 2.0 * (x * x + z * z)
-    R[5] = 2.0 * (y * z - w * x)
-    R[6] = 2.0 * (x * z - w * y)
-    R[7] = 2.0 * (y * z + w * x)
-    R[8] = 1.0 - 2.0 * (x * x + y * y)
-
-
-@_jit
-def wrap(a):
-    """Wrap radians into [−π, π) (rotation.wrap_angle)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 # ------------------------------------------------------------------ filters
@@ -271,6 +253,7 @@ def coefficients(S, P, dt):
     butter2(S, S_C_ACC, P[P_TAU_ACC], dt)
     butter2(S, S_C_REST, P[P_REST_TAU], dt)
     butter2(S, S_C_CUR, P[P_MAG_CUR_TAU], dt)
+    butter2(S, S_C_ACC_FAST, P[P_SAT_TAU], dt)
     S[S_K_MAG] = gain(P[P_TAU_MAG], dt)
     S[S_K_REF] = gain(P[P_MAG_REF_TAU], dt)
     # Bias random walk: σ grows from 0 to 0.1 °/s in bias_forgetting_time [VQF, biasForgettingTime].
@@ -285,7 +268,7 @@ def coefficients(S, P, dt):
 # ------------------------------------------------------------------ state set-up
 
 
-@_jit
+@_jit_entry
 def reset_state(S, P):
     for i in range(N_STATE):
         S[i] = 0.0
@@ -303,9 +286,10 @@ def reset_state(S, P):
         S[S_REF_NORM] = P[P_MAG_PRIOR_NORM]
         S[S_REF_DIP] = P[P_MAG_PRIOR_DIP]
     S[S_LAST_DT] = -1.0
+    S[S_SAT_T] = 1e300  # never clipped
 
 
-@_jit
+@_jit_entry
 def set_attitude(S, w, x, y, z):
     """Start from attitude q: I = E = NED at this instant, so q_gyr = q, q_acc = 1, δ = 0."""
     S[S_QG] = w
@@ -428,10 +412,19 @@ def rest_detect(S, P, dt, g0, g1, g2, a0, a1, a2):
 
 
 @_jit
-def accel_update(S, P, W, dt, a0, a1, a2):
+def accel_update(S, P, W, dt, a0, a1, a2, recovering):
     """Inclination correction from the specific force low-passed in the almost-inertial frame I
-    [VQF Alg. 1 steps 9-14], and the motion bias estimate from that correction."""
-    c = S_C_ACC
+    [VQF Alg. 1 steps 9-14], and the motion bias estimate from that correction. While
+    ``recovering`` from a clipped gyro (*ours*) the low-pass is the faster one of sat_tau and the
+    bias is not estimated (the large corrections then are the clip's, not the bias's)."""
+    fast = recovering
+    c = S_C_ACC_FAST if fast else S_C_ACC
+    if S[S_SEEDED] != 0.0 and S[S_ACC_FAST] != (1.0 if fast else 0.0):
+        # switching coefficients: restart the low-pass at its last output, so the output is continuous
+        lp_seed(S, c, S_ACC_Z, 0, S[S_ACC_LP])
+        lp_seed(S, c, S_ACC_Z, 1, S[S_ACC_LP + 1])
+        lp_seed(S, c, S_ACC_Z, 2, S[S_ACC_LP + 2])
+    S[S_ACC_FAST] = 1.0 if fast else 0.0
     # [a]_I = q_gyr ⊗ a ⊗ q_gyr*  (step 9)
     ix, iy, iz = qrot(S[S_QG], S[S_QG + 1], S[S_QG + 2], S[S_QG + 3], a0, a1, a2)
     seed = S[S_SEEDED] == 0.0
@@ -465,7 +458,9 @@ def accel_update(S, P, W, dt, a0, a1, a2):
     # seen through the low-pass: −2 c/dt ≈ LP(R) (b − b̂) (horizontal rows of R = R(q6)). With
     # LP(R b̂) added, y = LP(R b̂) − 2 c/dt measures LP(R) b: a Kalman update with H = LP(R) [VQF
     # motion bias estimation].
-    if P[P_BIAS_SIGMA_MOTION] > 0.0:
+    if recovering:
+        S[S_MB_SEEDED] = 0.0  # its low-passes start again from the state after the recovery
+    elif P[P_BIAS_SIGMA_MOTION] > 0.0:
         R = W[W_R:W_R + 9]
         w, x, y, z = q6(S)
         rot_matrix(w, x, y, z, R)
@@ -586,6 +581,8 @@ def mag_update(S, P, W, dt, gyr_norm, m0, m1, m2):
             var = (ux * (S[p] * ux + S[p + 1] * uy + S[p + 2] * uz) + uy * (S[p + 3] * ux + S[p + 4] * uy + S[p + 5] * uz)
                    + uz * (S[p + 6] * ux + S[p + 7] * uy + S[p + 8] * uz))
             S[S_PSI_SIG] += math.sqrt(max(var, 0.0)) * dt
+        if S[S_SAT] > 0.0:
+            S[S_PSI_SIG] += SAT_EXCESS * dt  # the turn the clipped gyro did not see
         else:
             S[S_PSI_SIG] *= 1.0 - S[S_K_MAG]
         # rejection: none for up to mag_max_rejection_time, then slower corrections; time spent
@@ -612,6 +609,63 @@ def mag_update(S, P, W, dt, gyr_norm, m0, m1, m2):
 
 
 @_jit
+def clip_axis(S, P, k, g, top, dt):
+    """*ours*: one gyro axis's clipping. A clipped axis reads its limit: at the full scale (when
+    known) or flat (SAT_FLAT_RUN equal readings at the largest rate seen). Returns (clipped now,
+    the turn the limit hid, in rad, once the run ends: 0 otherwise). The hidden turn is the area
+    above the limit of a parabola through the run with the slopes the axis entered and left it with:
+    ω = lim + c t (T − t), c = (a + b) / 2T, area (a + b) T² / 12."""
+    a = abs(g)
+    lim = P[P_GYRO_RANGE] * SAT_PEAK_SHARE
+    prev = S[S_G_PREV + k]
+    prev2 = S[S_G_PREV2 + k]
+    at = lim > 0.0 and a >= lim
+    flat = g == prev and a >= top
+    sign = 1.0 if g >= 0.0 else -1.0
+    hidden = 0.0
+    run = S[S_RUN + k]
+    if at or flat:
+        if run == 0.0:
+            if flat:  # the previous reading was at the limit too: the slope into it is prev − prev2
+                run = 2.0
+                S[S_RUN_A + k] = max(sign * (prev - prev2) / dt, 0.0)
+            else:
+                run = 1.0
+                S[S_RUN_A + k] = max(sign * (g - prev) / dt, 0.0)
+        else:
+            run += 1.0
+    elif run > 0.0:
+        if S[S_RUN_CLIP + k] > 0.0:
+            sign = 1.0 if prev >= 0.0 else -1.0
+            out = max(sign * (prev - g) / dt, 0.0)
+            T = run * dt
+            hidden = sign * min((S[S_RUN_A + k] + out) * T * T / 12.0, SAT_MAX_HIDDEN)
+        run = 0.0
+    clipped = at or (flat and run >= SAT_FLAT_RUN)
+    if run == 0.0:
+        S[S_RUN_CLIP + k] = 0.0
+    elif clipped:
+        S[S_RUN_CLIP + k] = 1.0
+    S[S_RUN + k] = run
+    S[S_G_PREV2 + k] = prev
+    S[S_G_PREV + k] = g
+    return clipped, hidden
+
+
+@_jit
+def saturated(S, P, g0, g1, g2, dt):
+    """*ours*: is this gyro sample clipped (any axis), and the turn (rotation vector, body, rad) the
+    limit hid on the axes whose clipping just ended."""
+    peak = max(S[S_G_PEAK], abs(g0), abs(g1), abs(g2))
+    S[S_G_PEAK] = peak
+    top = max(SAT_MIN_RATE, SAT_PEAK_SHARE * peak)
+    c0, h0 = clip_axis(S, P, 0, g0, top, dt)
+    c1, h1 = clip_axis(S, P, 1, g1, top, dt)
+    c2, h2 = clip_axis(S, P, 2, g2, top, dt)
+    return c0 or c1 or c2, h0, h1, h2
+
+
+@_jit_entry
 def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
     """Advance by dt (s) with one sample; acc_ok / mag_ok say which inputs are usable; v is the
     forward speed (m/s along body x, 0: unknown) for the centripetal correction."""
@@ -619,6 +673,29 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
         return
     if abs(dt - S[S_LAST_DT]) > 1e-6 * dt:  # timestamps jitter in the last digits: keep the coefficients
         coefficients(S, P, dt)
+    recovering = False
+    if P[P_SAT_RECOVERY] > 0.0:
+        clipped, h0, h1, h2 = saturated(S, P, g0, g1, g2, dt)
+        if h0 != 0.0 or h1 != 0.0 or h2 != 0.0:
+            # the turn the limit hid, put back once the run is over (q_gyr ⊗ exp(h / 2))
+            hn = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+            sh = math.sin(0.5 * hn) / hn
+            w, x, y, z = qmul(S[S_QG], S[S_QG + 1], S[S_QG + 2], S[S_QG + 3], math.cos(0.5 * hn), sh * h0, sh * h1,
+                              sh * h2)
+            S[S_QG] = w
+            S[S_QG + 1] = x
+            S[S_QG + 2] = y
+            S[S_QG + 3] = z
+            qnormalize(S, S_QG)
+        if clipped:
+            S[S_SAT] = 1.0
+            S[S_SAT_SAMPLES] += 1.0
+        else:
+            S[S_SAT] = 0.0
+        S[S_SAT_T] += dt
+        if abs(h0) + abs(h1) + abs(h2) >= SAT_MIN_HIDDEN:
+            S[S_SAT_T] = 0.0  # the clip hid a turn worth re-acquiring the inclination for
+        recovering = clipped or S[S_SAT_T] < P[P_SAT_RECOVERY]
     # bias-corrected strapdown integration q_gyr ← q_gyr ⊗ exp(ω dt / 2) [VQF Alg. 1 step 8]
     w0 = g0 - S[S_BIAS]
     w1 = g1 - S[S_BIAS + 1]
@@ -653,10 +730,10 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
             S[S_REST] = 0.0
         elif P[P_BIAS_SIGMA_REST] > 0.0:
             rest_detect(S, P, dt, g0, g1, g2, a0, a1, a2)
-            if S[S_REST] > 0.0:
+            if S[S_REST] > 0.0 and not recovering:
                 bias_rest_update(S, W, S[S_REST_GYR], S[S_REST_GYR + 1], S[S_REST_GYR + 2], S[S_R_REST])
                 bias_clip(S, P)
-        accel_update(S, P, W, dt, a0, a1, a2)
+        accel_update(S, P, W, dt, a0, a1, a2, recovering)
         S[S_SEEDED] = 1.0
     if mag_ok:
         mag_update(S, P, W, dt, wn, m0, m1, m2)
@@ -666,8 +743,8 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
 
 
 @_jit_loop
-def run(S, P, t, gyr, acc, mag, has_mag, use_mag, max_dt, start, out, info, speed, has_speed):
-    """The base Filter's input rules and :func:`step` over samples ``start:``; writes the attitude
+def run_decoupled(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, max_dt, start, out, info):
+    """The shared input rules (:mod:`.rules`) and :func:`step` over samples ``start:``; writes the attitude
     after each into ``out`` and the last sample's flags into ``info``. With ``has_speed``,
     ``speed[i]`` (m/s, NaN: unknown) is the forward speed of sample i (the centripetal correction).
 
@@ -675,73 +752,22 @@ def run(S, P, t, gyr, acc, mag, has_mag, use_mag, max_dt, start, out, info, spee
     before the previous one (not consumed: the caller re-initialises with it); BROKEN after a step
     that made the state non-finite (index = the next sample).
     """
-    n = t.shape[0]
     W = np.empty(N_WORK)
-    t_prev = info[I_T_PREV]
-    for i in range(start, n):
-        ti = t[i]
-        g0 = gyr[i, 0]
-        g1 = gyr[i, 1]
-        g2 = gyr[i, 2]
-        info[I_SKIPPED] = 0.0
-        info[I_GAP] = 0.0
-        info[I_DT] = 0.0
-        if not (math.isfinite(g0 * g0 + g1 * g1 + g2 * g2) and math.isfinite(ti)):  # as base._finite_rate
-            info[I_SKIPPED] = 1.0
-            info[I_ACC_BAD] = 0.0
-            info[I_MAG_BAD] = 0.0
-            w, x, y, z = attitude(S)
-            out[i, 0] = w
-            out[i, 1] = x
-            out[i, 2] = y
-            out[i, 3] = z
-            continue
-        if not math.isnan(t_prev) and ti < t_prev:
-            info[I_T_PREV] = t_prev
-            return i, BACKWARDS
-        a0 = acc[i, 0]
-        a1 = acc[i, 1]
-        a2 = acc[i, 2]
-        an = a0 * a0 + a1 * a1 + a2 * a2
-        acc_ok = math.isfinite(an) and an > 1e-18
-        mag_ok = False
-        m0 = 0.0
-        m1 = 0.0
-        m2 = 0.0
-        if has_mag and use_mag:
-            m0 = mag[i, 0]
-            m1 = mag[i, 1]
-            m2 = mag[i, 2]
-            mn = m0 * m0 + m1 * m1 + m2 * m2
-            mag_ok = math.isfinite(mn) and mn > 1e-18
-        if math.isnan(t_prev):
-            dt = 0.0  # started from reset(q0): nothing to integrate yet
-        else:
-            dt = ti - t_prev
-            if dt <= 0.0 or dt > max_dt:
-                info[I_GAP] = 1.0
-                info[I_DT] = dt
-                dt = 0.0
-        t_prev = ti
-        v = 0.0
-        if has_speed:
-            v = speed[i]
-            if not math.isfinite(v):
-                v = 0.0
-        step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v)
-        info[I_ACC_BAD] = 0.0 if acc_ok else 1.0
-        info[I_MAG_BAD] = 0.0 if mag_ok else 1.0
-        w, x, y, z = attitude(S)
-        out[i, 0] = w
-        out[i, 1] = x
-        out[i, 2] = y
-        out[i, 3] = z
-        qn = w * w + x * x + y * y + z * z
-        if not math.isfinite(qn) or abs(qn - 1.0) >= 0.5:  # as base._broken
-            info[I_T_PREV] = t_prev
-            return i + 1, BROKEN
-    info[I_T_PREV] = t_prev
-    return n, DONE
+    for i in range(start, t.shape[0]):
+        code, dt, acc_ok, mag_ok = rules(t, gyr, acc, mag, i, has_mag, use_mag, max_dt, info)
+        if code == STEP:
+            m0 = m1 = m2 = 0.0
+            if has_mag and use_mag:
+                m0, m1, m2 = mag[i, 0], mag[i, 1], mag[i, 2]
+            v = 0.0
+            if has_speed and math.isfinite(speed[i]):
+                v = speed[i]
+            step(S, P, W, dt, gyr[i, 0], gyr[i, 1], gyr[i, 2], acc_ok, acc[i, 0], acc[i, 1], acc[i, 2], mag_ok,
+                 m0, m1, m2, v)
+        stop = after(out, i, code, attitude(S), acc_ok, mag_ok, info)
+        if stop != DONE:
+            return (i if stop == BACKWARDS else i + 1), stop
+    return t.shape[0], DONE
 
 
 def warm(K) -> None:

@@ -20,10 +20,11 @@ import math
 
 import numpy as np
 
-from ...fusion.jit import decorator, load_plain
+from ...fusion.jit import decorator, entry, load_plain
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
+_jit_entry = entry(_PLAIN)  # also called from Python (the tests' check against sum())
 
 # st[]: the learner's scalar state
 T0 = 0  # the still period's start (NaN: none)
@@ -38,7 +39,7 @@ BIAS = 6  # 6..8
 WINDOW_S, VG, VA, MIN_REST_S, MAX_BIAS, G_TOLERANCE, G, TWO = range(8)
 
 
-@_jit
+@_jit_entry
 def _py_sum(win_x, head, tail, k, neumaier):
     """Python's ``sum(w[1][k] for w in win)`` (int 0 first, then floats)."""
     f = 0.0 + win_x[head, k]
