@@ -4,6 +4,10 @@
 signature), PX4 ULog (its magic bytes), ArduPilot DataFlash (a binary log's first FMT message
 header, a text log's ``FMT,`` line), a ROS 2 bag (a folder with ``metadata.yaml``, an MCAP file's
 magic, an SQLite ``.db3``), an ahrs-viz recording (by its first line) or plain CSV (by its header row).
+
+Beside the readers: the writers of the formats ahrs-viz writes (:mod:`.plain_csv`, :mod:`.recording`,
+which a live source records through) and the GPS files (:mod:`.gps`). A format may decode through
+:mod:`ahrs_viz.sensors` (a recording through its device); it never imports a source.
 """
 
 from __future__ import annotations
