@@ -31,7 +31,7 @@ def _attitude(q) -> bool:
 
 def takes_speed(filt) -> bool:
     """Whether ``filt`` uses a forward speed (the centripetal correction: dcm, decoupled)."""
-    return hasattr(filt, "set_speed")
+    return bool(filt.takes_speed)
 
 
 # After a gap, samples without a magnetometer (a board that reads it every few loops) are passed
@@ -86,7 +86,7 @@ class Estimator:
             if speed_dot is not None and acc is not None and math.isfinite(speed_dot):
                 acc = np.asarray(acc, dtype=float) - (speed_dot, 0.0, 0.0)
         if _finite(gyr):
-            q, self.source = self.filter.update(t, gyr, acc, mag), FILTER
+            q, self.source = self.filter.update(t, gyr, acc, mag, 0.0 if speed is None else speed), FILTER
         elif _attitude(device_q):
             q, self.source = rot.quat_normalize(device_q), DEVICE
         elif self.last is not None:
@@ -134,10 +134,7 @@ class Estimator:
         speed = data.speed if takes_speed(self.filter) else None
         acc = without_speed_dot(data.acc, data.speed_dot) if speed is not None else data.acc
         if data.device_q is None or usable.all():
-            if speed is not None:
-                q = self.filter.run(data.t, data.gyr, acc, data.mag, speed=speed)
-            else:
-                q = self.filter.run(data.t, data.gyr, data.acc, data.mag)
+            q = self.filter.run(data.t, data.gyr, acc, data.mag, speed)
             self.has_mag |= data.mag is not None and bool(np.all(np.isfinite(data.mag), axis=1).any())
             if n:
                 self.last = q[-1]

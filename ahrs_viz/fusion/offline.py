@@ -160,9 +160,7 @@ def combine(qf, qb, w):
 
 
 def _run(f, t, gyr, acc, mag, speed):
-    if speed is not None and hasattr(f, "set_speed"):
-        return f.run(t, gyr, acc, mag, speed=speed)
-    return f.run(t, gyr, acc, mag)
+    return f.run(t, gyr, acc, mag, speed)  # a filter that takes no speed ignores it
 
 
 def smooth(name, t, gyr, acc, mag=None, params=None, speed=None, **overrides):
