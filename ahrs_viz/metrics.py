@@ -10,11 +10,12 @@ where the reference is NaN (occluded markers).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import rotation as rot
 
 
-def error_angles(q_est, q_ref) -> dict[str, np.ndarray]:
+def error_angles(q_est: ArrayLike, q_ref: ArrayLike) -> dict[str, np.ndarray]:
     """Per-sample total, heading and inclination errors in radians (NaN where the reference is)."""
     q_est = np.asarray(q_est, dtype=float)
     q_ref = np.asarray(q_ref, dtype=float)
@@ -32,7 +33,7 @@ def error_angles(q_est, q_ref) -> dict[str, np.ndarray]:
     }
 
 
-def rmse_deg(q_est, q_ref, mask=None) -> dict[str, float]:
+def rmse_deg(q_est: ArrayLike, q_ref: ArrayLike, mask: ArrayLike | None = None) -> dict[str, float]:
     """BROAD's three RMSE figures in degrees, and how many samples they cover."""
     valid = np.all(np.isfinite(q_ref), axis=-1)
     if mask is not None:
@@ -40,7 +41,7 @@ def rmse_deg(q_est, q_ref, mask=None) -> dict[str, float]:
     return rmse_from_errors(error_angles(q_est, q_ref), valid)
 
 
-def rmse_from_errors(err: dict[str, np.ndarray], valid) -> dict[str, float]:
+def rmse_from_errors(err: dict[str, np.ndarray], valid: ArrayLike) -> dict[str, float]:
     """:func:`rmse_deg` from per-sample errors already computed (:func:`error_angles`) and the mask
     of the samples to count (a replay keeps the errors and asks for many ranges)."""
     valid = np.asarray(valid, dtype=bool)

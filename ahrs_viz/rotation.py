@@ -17,8 +17,14 @@ the leading ones.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+# Results are float64 arrays; the per-sample kernels take one (3,)/(4,) array or a short sequence.
+FloatArray = NDArray[np.float64]
+Vec = NDArray[np.float64] | Sequence[float]
 
 # Below this cos θ the roll and yaw of ZYX Euler angles can no longer be told apart (gimbal lock).
 GIMBAL_LOCK_COS = 1e-10
@@ -31,7 +37,7 @@ IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 # --------------------------------------------------------------------------- quaternions
 
 
-def quat_multiply(p, q):
+def quat_multiply(p: ArrayLike, q: ArrayLike) -> FloatArray:
     """Hamilton product ``p ⊗ q`` (apply q first, then p)."""
     p = np.asarray(p, dtype=float)
     q = np.asarray(q, dtype=float)
@@ -48,14 +54,14 @@ def quat_multiply(p, q):
     )
 
 
-def quat_conjugate(q):
+def quat_conjugate(q: ArrayLike) -> FloatArray:
     """Conjugate ``q*``: the inverse rotation of a unit quaternion."""
     q = np.array(q, dtype=float)
     q[..., 1:] *= -1.0
     return q
 
 
-def quat_normalize(q):
+def quat_normalize(q: ArrayLike) -> FloatArray:
     """Unit quaternion with a non-negative scalar part (q and -q are the same rotation)."""
     q = np.asarray(q, dtype=float)
     n = np.linalg.norm(q, axis=-1, keepdims=True)
@@ -63,12 +69,12 @@ def quat_normalize(q):
     return np.where(q[..., :1] < 0.0, -q, q)
 
 
-def quat_rotate(q, v):
+def quat_rotate(q: ArrayLike, v: ArrayLike) -> FloatArray:
     """Rotate vector(s) ``v`` by ``q``: body -> earth for our attitude quaternions."""
     return np.einsum("...ij,...j->...i", quat_to_dcm(q), np.asarray(v, dtype=float))
 
 
-def quat_from_axis_angle(axis, angle):
+def quat_from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> FloatArray:
     """Rotation of ``angle`` radians about ``axis`` (need not be unit length)."""
     axis = np.asarray(axis, dtype=float)
     angle = np.asarray(angle, dtype=float)
@@ -77,7 +83,7 @@ def quat_from_axis_angle(axis, angle):
     return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
 
 
-def quat_from_rotation_vector(rv):
+def quat_from_rotation_vector(rv: ArrayLike) -> FloatArray:
     """Exponential map: the rotation by |rv| radians about rv (safe at zero)."""
     rv = np.asarray(rv, dtype=float)
     angle = np.linalg.norm(rv, axis=-1, keepdims=True)
@@ -89,7 +95,7 @@ def quat_from_rotation_vector(rv):
     return np.concatenate([np.cos(half), k * rv], axis=-1)
 
 
-def quat_to_rotation_vector(q):
+def quat_to_rotation_vector(q: ArrayLike) -> FloatArray:
     """Logarithm map: rotation vector (axis · angle, angle in [0, π]) of ``q``."""
     q = quat_normalize(q)
     w = np.clip(q[..., :1], -1.0, 1.0)
@@ -100,7 +106,7 @@ def quat_to_rotation_vector(q):
     return k * q[..., 1:]
 
 
-def quat_integrate(q, omega, dt):
+def quat_integrate(q: ArrayLike, omega: ArrayLike, dt: ArrayLike) -> FloatArray:
     """One strapdown step: ``q ⊗ exp(ω dt / 2)`` for body rate ω (rad/s), exact for constant ω.
 
     This is the closed-form solution of the quaternion kinematics ``q̇ = ½ q ⊗ [0, ω]`` (seed eq. 3.26)
@@ -112,14 +118,14 @@ def quat_integrate(q, omega, dt):
     return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
 
-def quat_angle(q):
+def quat_angle(q: ArrayLike) -> FloatArray:
     """Rotation angle of ``q`` in radians, in [0, π]."""
     q = np.asarray(q, dtype=float)
     w = np.abs(q[..., 0]) / np.linalg.norm(q, axis=-1)
     return 2.0 * np.arccos(np.clip(w, 0.0, 1.0))
 
 
-def quat_slerp(q0, q1, t):
+def quat_slerp(q0: ArrayLike, q1: ArrayLike, t: ArrayLike) -> FloatArray:
     """Spherical linear interpolation from q0 (t=0) to q1 (t=1) along the shorter arc."""
     q0 = quat_normalize(q0)
     q1 = quat_normalize(q1)
@@ -140,7 +146,7 @@ def quat_slerp(q0, q1, t):
 # --------------------------------------------------------------------------- DCM
 
 
-def quat_to_dcm(q):
+def quat_to_dcm(q: ArrayLike) -> FloatArray:
     """Direction cosine matrix (body -> earth) of unit quaternion(s)."""
     q = np.asarray(q, dtype=float)
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
@@ -155,7 +161,7 @@ def quat_to_dcm(q):
     )
 
 
-def dcm_to_quat(R):
+def dcm_to_quat(R: ArrayLike) -> FloatArray:
     """Unit quaternion (w ≥ 0) of rotation matrix/matrices R.
 
     Shepperd's method: of the four candidate formulas, use the one whose divisor (4·w, 4·x, 4·y or
@@ -192,7 +198,7 @@ def dcm_to_quat(R):
     return quat_normalize(q).reshape(shape + (4,))
 
 
-def dcm_orthonormalize(R):
+def dcm_orthonormalize(R: ArrayLike) -> FloatArray:
     """Nearest rotation matrix to R (polar decomposition via SVD)."""
     u, _, vt = np.linalg.svd(np.asarray(R, dtype=float))
     d = np.sign(np.linalg.det(u @ vt))
@@ -204,7 +210,7 @@ def dcm_orthonormalize(R):
 # --------------------------------------------------------------------------- Euler angles
 
 
-def euler_to_dcm(roll, pitch, yaw):
+def euler_to_dcm(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> FloatArray:
     """DCM ``Rz(ψ) Ry(θ) Rx(φ)`` of ZYX Euler angles in radians (seed eq. 2.4)."""
     roll, pitch, yaw = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (roll, pitch, yaw)))
     cr, sr = np.cos(roll), np.sin(roll)
@@ -220,7 +226,7 @@ def euler_to_dcm(roll, pitch, yaw):
     )
 
 
-def euler_to_quat(roll, pitch, yaw):
+def euler_to_quat(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> FloatArray:
     """Quaternion of ZYX Euler angles in radians."""
     roll, pitch, yaw = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (roll, pitch, yaw)))
     cr, sr = np.cos(roll / 2), np.sin(roll / 2)
@@ -238,7 +244,7 @@ def euler_to_quat(roll, pitch, yaw):
     return quat_normalize(q)
 
 
-def dcm_to_euler(R):
+def dcm_to_euler(R: ArrayLike) -> FloatArray:
     """ZYX Euler angles (roll, pitch, yaw) in radians of DCM(s); returns an (..., 3) array.
 
     roll = atan2(R32, R33), pitch = −asin(R31), yaw = atan2(R21, R11), as the MinIMU-9 sketch's
@@ -257,17 +263,17 @@ def dcm_to_euler(R):
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
-def quat_to_euler(q):
+def quat_to_euler(q: ArrayLike) -> FloatArray:
     """ZYX Euler angles (roll, pitch, yaw) in radians of quaternion(s) (seed eq. 3.28)."""
     return dcm_to_euler(quat_to_dcm(q))
 
 
-def gimbal_lock_near(pitch, limit_deg: float = GIMBAL_WARNING_DEG):
+def gimbal_lock_near(pitch: ArrayLike, limit_deg: float = GIMBAL_WARNING_DEG) -> NDArray[np.bool_]:
     """True where |pitch| (radians) is within ``90° − limit`` of the singularity."""
     return np.abs(np.asarray(pitch)) > np.deg2rad(limit_deg)
 
 
-def body_rates_to_euler_rates(euler, omega):
+def body_rates_to_euler_rates(euler: ArrayLike, omega: ArrayLike) -> FloatArray:
     """Euler angle rates (φ̇, θ̇, ψ̇) from body rates (p, q, r) (seed eq. 2.22).
 
     Singular at θ = ±90°: there the result is inf/NaN, which is the point of the gimbal-lock demo.
@@ -280,7 +286,7 @@ def body_rates_to_euler_rates(euler, omega):
         return np.stack([p + (q * sr + r * cr) * tp, q * cr - r * sr, (q * sr + r * cr) / cp], axis=-1)
 
 
-def euler_rates_to_body_rates(euler, euler_rates):
+def euler_rates_to_body_rates(euler: ArrayLike, euler_rates: ArrayLike) -> FloatArray:
     """Body rates (p, q, r) from Euler angle rates (seed eq. 2.19-2.21)."""
     roll, pitch = np.asarray(euler, dtype=float)[..., 0], np.asarray(euler, dtype=float)[..., 1]
     droll, dpitch, dyaw = np.moveaxis(np.asarray(euler_rates, dtype=float), -1, 0)
@@ -302,12 +308,12 @@ NWU_TO_NED = np.array([0.0, 1.0, 0.0, 0.0])
 EARTH_FRAMES = {"NED": IDENTITY, "ENU": ENU_TO_NED, "NWU": NWU_TO_NED}
 
 
-def earth_frame_to_ned(q, frame: str):
+def earth_frame_to_ned(q: ArrayLike, frame: str) -> FloatArray:
     """Re-express an attitude whose earth frame is ``frame`` (NED, ENU or NWU) in NED."""
     return quat_multiply(EARTH_FRAMES[frame.upper()], q)
 
 
-def ned_to_earth_frame(q, frame: str):
+def ned_to_earth_frame(q: ArrayLike, frame: str) -> FloatArray:
     """Re-express an NED attitude in the earth frame ``frame`` (NED, ENU or NWU)."""
     return quat_multiply(quat_conjugate(EARTH_FRAMES[frame.upper()]), q)
 
@@ -315,7 +321,7 @@ def ned_to_earth_frame(q, frame: str):
 _AXES = {"x": 0, "y": 1, "z": 2}
 
 
-def axis_remap_matrix(spec: str):
+def axis_remap_matrix(spec: str) -> FloatArray:
     """Matrix ``M`` with ``v_FRD = M @ v_sensor`` for a board mounted in another orientation.
 
     ``spec`` names, for the body's forward, right and down axes in turn, the sensor axis that points
@@ -338,7 +344,7 @@ def axis_remap_matrix(spec: str):
     return M
 
 
-def remap_attitude(q, M):
+def remap_attitude(q: ArrayLike, M: ArrayLike) -> FloatArray:
     """Attitude of the FRD body given the attitude ``q`` of a sensor with ``v_FRD = M @ v_sensor``."""
     return quat_multiply(q, quat_conjugate(dcm_to_quat(M)))
 
@@ -346,7 +352,7 @@ def remap_attitude(q, M):
 # --------------------------------------------------------------------------- tilt and heading
 
 
-def roll_pitch_from_specific_force(f):
+def roll_pitch_from_specific_force(f: ArrayLike) -> tuple[FloatArray, FloatArray]:
     """Roll and pitch (radians) of a body at rest from its specific force (m/s², any scale).
 
     At rest the specific force is minus gravity, so the body's down axis is ``d = −f/|f|``, the third
@@ -359,7 +365,7 @@ def roll_pitch_from_specific_force(f):
     return roll, pitch
 
 
-def tilt_compensated_heading(mag, roll, pitch):
+def tilt_compensated_heading(mag: ArrayLike, roll: ArrayLike, pitch: ArrayLike) -> FloatArray:
     """Magnetic heading (radians, 0 = north, positive towards east) of the body.
 
     The MinIMU-9 sketch's Compass_Heading() (seed section 6.3): the field is rotated back into the
@@ -375,7 +381,7 @@ def tilt_compensated_heading(mag, roll, pitch):
     return np.arctan2(-yh, xh)
 
 
-def attitude_from_acc_mag(acc, mag=None):
+def attitude_from_acc_mag(acc: ArrayLike, mag: ArrayLike | None = None) -> FloatArray | None:
     """Attitude (body -> NED) from one specific-force sample and, optionally, one magnetic sample.
 
     With a magnetometer, the earth axes are built in body coordinates: down ``d = −f/|f|``, east
@@ -392,7 +398,7 @@ def attitude_from_acc_mag(acc, mag=None):
         mag = np.asarray(mag, dtype=float)
         e = np.cross(d, mag)
         en = np.linalg.norm(e)
-        if np.isfinite(en) and en > 1e-9 * max(np.linalg.norm(mag), 1e-300):
+        if np.isfinite(en) and en > 1e-9 * max(float(np.linalg.norm(mag)), 1e-300):
             e = e / en
             n = np.cross(e, d)
             return dcm_to_quat(np.stack([n, e, d]))
@@ -400,7 +406,7 @@ def attitude_from_acc_mag(acc, mag=None):
     return euler_to_quat(roll, pitch, 0.0)
 
 
-def wrap_angle(a):
+def wrap_angle(a: ArrayLike) -> FloatArray:
     """Wrap radians into [−π, π)."""
     return (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
 
@@ -412,7 +418,7 @@ def wrap_angle(a):
 # are. Same conventions as above; tests check they agree with the vectorised functions.
 
 
-def q_mul(p, q):
+def q_mul(p: Vec, q: Vec) -> FloatArray:
     """Hamilton product ``p ⊗ q`` of two (4,) quaternions."""
     pw, px, py, pz = p[0], p[1], p[2], p[3]
     qw, qx, qy, qz = q[0], q[1], q[2], q[3]
@@ -422,13 +428,13 @@ def q_mul(p, q):
                      pw * qz + px * qy - py * qx + pz * qw])
 
 
-def q_normalized(q):
+def q_normalized(q: Vec) -> FloatArray:
     """``q / |q|`` (no sign change: the filters' states stay continuous)."""
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     return np.array([q[0] / n, q[1] / n, q[2] / n, q[3] / n])
 
 
-def q_exp(rx, ry, rz):
+def q_exp(rx: float, ry: float, rz: float) -> FloatArray:
     """Unit quaternion of the rotation vector (rx, ry, rz) (exponential map, safe at zero)."""
     angle = math.sqrt(rx * rx + ry * ry + rz * rz)
     if angle < 1e-8:
@@ -440,13 +446,13 @@ def q_exp(rx, ry, rz):
     return np.array([w, k * rx, k * ry, k * rz])
 
 
-def q_integrate(q, wx, wy, wz, dt):
+def q_integrate(q: Vec, wx: float, wy: float, wz: float, dt: float) -> FloatArray:
     """One strapdown step ``q ⊗ exp(ω dt / 2)``, normalised: exact for a constant body rate (seed
     eq. 3.26 solved over the step; the normalisation keeps eq. 3.27's ε at zero)."""
     return q_normalized(q_mul(q, q_exp(wx * dt, wy * dt, wz * dt)))
 
 
-def q_to_earth(q, v):
+def q_to_earth(q: Vec, v: Vec) -> FloatArray:
     """``R v``: a body vector in the earth frame (R the DCM of q)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
     vx, vy, vz = v[0], v[1], v[2]
@@ -455,7 +461,7 @@ def q_to_earth(q, v):
                      2 * (x * z - w * y) * vx + 2 * (y * z + w * x) * vy + (1 - 2 * (x * x + y * y)) * vz])
 
 
-def q_to_body(q, v):
+def q_to_body(q: Vec, v: Vec) -> FloatArray:
     """``Rᵀ v``: an earth vector in body coordinates."""
     w, x, y, z = q[0], q[1], q[2], q[3]
     vx, vy, vz = v[0], v[1], v[2]
@@ -464,7 +470,7 @@ def q_to_body(q, v):
                      2 * (x * z + w * y) * vx + 2 * (y * z - w * x) * vy + (1 - 2 * (x * x + y * y)) * vz])
 
 
-def q_dcm(q):
+def q_dcm(q: Vec) -> FloatArray:
     """The DCM (3 × 3, body -> earth) of one unit quaternion, as :func:`quat_to_dcm`."""
     w, x, y, z = q[0], q[1], q[2], q[3]
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
@@ -472,13 +478,13 @@ def q_dcm(q):
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
-def q_down_in_body(q):
+def q_down_in_body(q: Vec) -> FloatArray:
     """The earth's down axis in body coordinates: the DCM's third row ``Rᵀ (0, 0, 1)``."""
     w, x, y, z = q[0], q[1], q[2], q[3]
     return np.array([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
 
 
-def q_from_euler(roll, pitch, yaw):
+def q_from_euler(roll: float, pitch: float, yaw: float) -> FloatArray:
     """Quaternion of ZYX Euler angles (radians), as :func:`euler_to_quat` for one sample."""
     cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
     cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
@@ -487,7 +493,7 @@ def q_from_euler(roll, pitch, yaw):
                      cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
 
 
-def q_to_euler(q) -> tuple[float, float, float]:
+def q_to_euler(q: Vec) -> tuple[float, float, float]:
     """(roll, pitch, yaw) in radians of one quaternion, as :func:`quat_to_euler` (gimbal lock too)."""
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     w, x, y, z = q[0] / n, q[1] / n, q[2] / n, q[3] / n
@@ -504,14 +510,14 @@ def wrap1(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def tilt_from_acc(acc):
+def tilt_from_acc(acc: Vec) -> tuple[float, float]:
     """Roll and pitch (radians) of one specific-force sample, as :func:`roll_pitch_from_specific_force`."""
     n = math.sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2])
     dx, dy, dz = -acc[0] / n, -acc[1] / n, -acc[2] / n
     return math.atan2(dy, dz), math.asin(min(1.0, max(-1.0, -dx)))
 
 
-def heading_from_mag(mag, roll, pitch):
+def heading_from_mag(mag: Vec, roll: float, pitch: float) -> float:
     """Magnetic heading of one sample, as :func:`tilt_compensated_heading` (seed 6.3)."""
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
