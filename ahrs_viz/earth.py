@@ -81,7 +81,7 @@ def decimal_year(date) -> float:
     raise EarthFieldError(f"date {date!r}: expected a date such as 2025-06-30 or a decimal year")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _model(year_start: int):
     from pygeomag import GeoMag
 

@@ -101,7 +101,7 @@ def broad(folder: Path) -> None:
         lo, hi = d.mag.min(axis=0), d.mag.max(axis=0)
         mm = (d.mag - (hi + lo) / 2) / ((hi - lo) / 2)
 
-        def rms(m):
+        def rms(m, ok=ok, d=d):  # this file's mask and reference
             return math.degrees(float(np.sqrt(np.mean(cal.heading_errors(m[ok], d.ref_q[ok], True) ** 2))))
 
         try:

@@ -83,7 +83,7 @@ def clients_process(url: str, n: int, seconds: float, out) -> None:
     time.sleep(1.0)  # connected and past the initial scene
     start = [c.updates for c in clients]
     time.sleep(seconds)
-    rates = [(c.updates - s) / seconds for c, s in zip(clients, start)]
+    rates = [(c.updates - s) / seconds for c, s in zip(clients, start, strict=True)]
     for c in clients:
         c.__exit__(None, None, None)
     out.put(rates)
@@ -143,7 +143,7 @@ def machine() -> str:
         pass
     import viser
 
-    load = "load average %.1f %.1f %.1f" % os.getloadavg() if hasattr(os, "getloadavg") else ""
+    load = "load average {:.1f} {:.1f} {:.1f}".format(*os.getloadavg()) if hasattr(os, "getloadavg") else ""
     return (f"{platform.node()}: {cpu}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}, "
             f"Python {platform.python_version()}, viser {viser.__version__}; {load}")
 
@@ -157,7 +157,6 @@ def main() -> None:
     logging.getLogger("viser").setLevel(logging.WARNING)
     print(f"machine: {machine()}")
     from ahrs_viz import fusion
-
     from ahrs_viz.dashboard.app import REFRESH_HZ
     from ahrs_viz.dashboard.pose import POSE_HZ
 

@@ -166,7 +166,7 @@ def main(argv=None) -> int:
                   f"{m['inclination_rmse_deg']:>7.2f} {m['rate']:>11,.0f}", flush=True)
 
     print(f"\nmeans over {len(files)} trials (throughput: all samples / all time inside the filter)\n")
-    print(f"| filter | total RMSE ° | heading RMSE ° | inclination RMSE ° | worst trial total ° | samples/s |")
+    print("| filter | total RMSE ° | heading RMSE ° | inclination RMSE ° | worst trial total ° | samples/s |")
     print("| --- | ---: | ---: | ---: | ---: | ---: |")
     for n, ms in rows.items():
         mean = {k: np.mean([m[k] for m in ms]) for k in ("total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg")}

@@ -48,7 +48,7 @@ def clients_process(url: str, n: int, seconds: float, out, go, drop_rounds: int)
     time.sleep(1.0)  # past the initial scene
     start = [c.updates for c in clients]
     time.sleep(seconds)
-    out.put([(c.updates - s) / seconds for c, s in zip(clients, start)])
+    out.put([(c.updates - s) / seconds for c, s in zip(clients, start, strict=True)])
     vanish(clients)
     for _ in range(drop_rounds - 1):  # classes come and go: connect, vanish
         clients = [WireClient(url).__enter__() for _ in range(n)]

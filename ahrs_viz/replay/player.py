@@ -21,8 +21,9 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
+from typing import Any, cast
 
 from .. import fusion
 from ..errors import UserError
@@ -49,7 +50,7 @@ class PlayerHistory:
     """The pipeline history's interface (``len``, ``snapshot``, ``capacity``) over the session, ending
     at the instant shown: the plots' window is the seconds before it."""
 
-    def __init__(self, player: "Player") -> None:
+    def __init__(self, player: Player) -> None:
         self._player = player
 
     @property
@@ -298,7 +299,8 @@ class Player:
 
     def set_params(self, **changes) -> None:
         main = self.session.tracks[self.session.main]
-        self.set_filter(main.name, dataclasses.replace(main.params, **changes))
+        # a filter's params are a frozen dataclass (Track.params is typed object)
+        self.set_filter(main.name, dataclasses.replace(cast(Any, main.params), **changes))
 
     def set_compare(self, names, progress: Callable | None = None) -> list[str]:
         """Compare these filters with the main one (each computed over the whole file once)."""
@@ -311,7 +313,7 @@ class Player:
             tracks = {}
             for k in keys:
                 tracks[k] = s.tracks[k] if k in s.tracks else self._track(k, None, progress)
-            for k, t in tracks.items():
+            for t in tracks.values():
                 s.set_track(t)
             s.order([s.main] + keys)
             self._changed()

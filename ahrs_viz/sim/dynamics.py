@@ -128,10 +128,10 @@ def rk4_step(t: float, x: list[float], h: float, rhs, k1=None) -> list[float]:
     quaternion is renormalised after it."""
     if k1 is None:
         k1 = rhs(t, x)
-    k2 = rhs(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k1)])
-    k3 = rhs(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k2)])
-    k4 = rhs(t + h, [a + h * b for a, b in zip(x, k3)])
-    out = [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
+    k2 = rhs(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k1, strict=True)])
+    k3 = rhs(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k2, strict=True)])
+    k4 = rhs(t + h, [a + h * b for a, b in zip(x, k3, strict=True)])
+    out = [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]
     n = math.sqrt(out[6] ** 2 + out[7] ** 2 + out[8] ** 2 + out[9] ** 2)
     out[6:10] = [c / n for c in out[6:10]]
     return out

@@ -25,7 +25,7 @@ import datetime
 import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import ClassVar
+from typing import ClassVar, cast
 
 from ..config import ConfigError, from_dict, read_yaml
 from ..earth import Location
@@ -76,7 +76,7 @@ class Vehicle:
         d = AIRCRAFT if self.kind == "aircraft" else BOARD
         v = {k: d[k] if getattr(self, k) is None else getattr(self, k) for k in d}
         return RigidBody(v["mass_kg"], v["ix_kgm2"], v["iy_kgm2"], v["iz_kgm2"], v["ixz_kgm2"],
-                         imu_position=tuple(float(c) for c in self.imu_position_m))
+                         imu_position=cast(Vec, tuple(float(c) for c in self.imu_position_m)))
 
 
 @dataclass(frozen=True)
@@ -370,7 +370,7 @@ def _load(path: Path, stack: tuple) -> Maneuver:
     if not isinstance(items, list) or not items:
         raise ConfigError(f"{src}: segments: expected a list of segments such as '- level: {{duration_s: 5}}', "
                           f"found {items!r}")
-    segments = []
+    segments: list = []
     for i, item in enumerate(items):
         where = f"segments[{i}]"
         if isinstance(item, str):
@@ -542,9 +542,11 @@ class _Attitude(_Leg):
 
     def rates(self, t, x) -> Vec:
         e = rotation_vector_to(x, self.target(t))
-        w = tuple(K_ATTITUDE * c for c in e)
+        w = (K_ATTITUDE * e[0], K_ATTITUDE * e[1], K_ATTITUDE * e[2])
         n = math.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2)
-        return w if n <= MAX_ATTITUDE_RATE else tuple(c * MAX_ATTITUDE_RATE / n for c in w)
+        if n <= MAX_ATTITUDE_RATE:
+            return w
+        return (w[0] * MAX_ATTITUDE_RATE / n, w[1] * MAX_ATTITUDE_RATE / n, w[2] * MAX_ATTITUDE_RATE / n)
 
 
 class _Desk(_Attitude):
@@ -560,7 +562,7 @@ class _Desk(_Attitude):
         phase = rng.uniform(0.0, 2.0 * math.pi, shape)
         amp = rng.uniform(0.5, 1.0, shape)
         amp = amp / amp.sum(axis=1, keepdims=True)
-        self.terms = [list(zip((2 * math.pi * freq[k]).tolist(), phase[k].tolist(), amp[k].tolist()))
+        self.terms = [list(zip((2 * math.pi * freq[k]).tolist(), phase[k].tolist(), amp[k].tolist(), strict=True))
                       for k in range(self.CHANNELS)]
         self.base = euler(x)
         self.tilt = math.radians(seg.tilt_deg)
@@ -632,6 +634,7 @@ class Pilot:
     def advance(self, t: float, x) -> bool:
         """After a sample at ``t``: move to the next segment when this one is done. True when a
         pass through the whole list has just ended."""
+        assert self.leg is not None, "begin() first"
         self.leg.update(t, x)
         if not self.leg.done(t):
             return False
@@ -649,6 +652,7 @@ class Pilot:
 
     def command(self, t: float, x):
         """Total force (N, body, gravity included), moment (N·m) and the angular acceleration."""
+        assert self.leg is not None, "begin() first"
         wc = self.leg.rates(t, x)
         p, q, r = x[10], x[11], x[12]
         wdot = ((wc[0] - p) / TAU_RATE, (wc[1] - q) / TAU_RATE, (wc[2] - r) / TAU_RATE)

@@ -66,7 +66,7 @@ class Gyroscope:
     noise_density_dps_rthz: float = _f()  # √PSD; also the angle random walk in °/√s
     misalignment_urad: float = _f()  # 1σ of each off-diagonal element
 
-    def spec(self) -> "_Spec":
+    def spec(self) -> _Spec:
         d = math.radians
         return _Spec(None if self.range_dps is None else d(self.range_dps), d(self.resolution_dps),
                      self.bias_dph * DPH, self.bias_instability_dph * DPH, self.bias_instability_time_s,
@@ -88,7 +88,7 @@ class Accelerometer:
     noise_density_mps2_rthz: float = _f()  # √PSD; also the velocity random walk in m/s/√s
     misalignment_urad: float = _f()
 
-    def spec(self) -> "_Spec":
+    def spec(self) -> _Spec:
         return _Spec(None if self.range_g is None else self.range_g * GRAVITY, self.resolution_mps2, self.bias_mps2,
                      self.bias_instability_mps2, self.bias_instability_time_s, self.temperature_shift_mps2_per_c,
                      self.temperature_reference_c, self.scale_factor_ppm * 1e-6, self.noise_density_mps2_rthz,
@@ -113,7 +113,7 @@ class Magnetometer:
     hard_iron_ut: tuple[float, float, float] = (0.0, 0.0, 0.0)  # platform offset, µT, body
     soft_iron: tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]] = IDENTITY3
 
-    def spec(self) -> "_Spec":
+    def spec(self) -> _Spec:
         u = 1e-3  # µT per nT
         return _Spec(None if self.range_nt is None else self.range_nt * u, self.resolution_nt * u, self.bias_nt * u,
                      self.bias_instability_nt * u, self.bias_instability_time_s, self.temperature_shift_nt_per_c * u,
@@ -181,7 +181,7 @@ class SensorProfile:
     disturbances: Disturbances = field(default_factory=Disturbances)
     name: str = "custom"
 
-    def ideal(self) -> "SensorProfile":
+    def ideal(self) -> SensorProfile:
         """Every error off (no noise, bias, scale, misalignment, iron, saturation, quantisation or
         disturbance); the board's true temperature (its warm-up) is kept."""
         t = self.thermometer
@@ -376,7 +376,7 @@ class SensorModel:
         if not taps:
             return None
         t0 = t - 1.0 / self.rate
-        return sum(tap_average(tp, t0, t)[:, None] * u for tp, u in zip(taps, self.tap_directions))
+        return sum(tap_average(tp, t0, t)[:, None] * u for tp, u in zip(taps, self.tap_directions, strict=True))
 
     def measure(self, t, gyro_true, f_true, mag_true, temp_true, R):
         """Readings (gyr, acc, mag, temp) for truth arrays over samples at times ``t``."""

@@ -57,7 +57,9 @@ def check_seconds(seconds, name: str = "seconds") -> float:
 
 def new_seed() -> int:
     """A fresh seed, reported so the run can be repeated."""
-    return int(np.random.SeedSequence().entropy % (2**31))
+    entropy = np.random.SeedSequence().entropy  # an int when drawn fresh (no entropy given)
+    assert isinstance(entropy, int)
+    return int(entropy % (2**31))
 
 
 class Simulator:
@@ -125,7 +127,7 @@ class Simulator:
             tk = t + k * h
             force, moment = first if (k == 0 and first is not None) else pilot.command(tk, x)[:2]
             k1 = dynamics.derivative(x, force, moment, body, j_inv)
-            if pilot.leg.time_invariant and not any(k1):
+            if pilot.leg is not None and pilot.leg.time_invariant and not any(k1):
                 # At rest and told to stay: nothing changes until the segment does.
                 self.resting = k == 0
                 break
