@@ -568,7 +568,7 @@ class _Desk(_Attitude):
         self.tilt = math.radians(seg.tilt_deg)
         self.yaw = math.radians(seg.yaw_deg)
         self.move = seg.move_m
-        self._memo = (None, None)
+        self._memo: tuple[float | None, list[float] | None] = (None, None)
 
     def _signals(self, t):
         if t == self._memo[0]:
