@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import rotation as rot
 from .errors import UserError
@@ -60,7 +61,7 @@ class MagneticField(NamedTuple):
         return self.horizontal_uT >= BLACKOUT_H_UT
 
 
-def decimal_year(date) -> float:
+def decimal_year(date: _dt.date | str | float) -> float:
     """A decimal year from a ``datetime.date``/``datetime``, an ISO date text or a number (e.g. 2025.5)."""
     if isinstance(date, bool):
         raise EarthFieldError(f"date {date!r}: expected a date such as 2025-06-30 or a decimal year")
@@ -88,7 +89,9 @@ def _model(year_start: int):
     return GeoMag(base_year=year_start)
 
 
-def magnetic_field(lat_deg: float, lon_deg: float, alt_m: float = 0.0, date=None) -> MagneticField:
+def magnetic_field(
+    lat_deg: float, lon_deg: float, alt_m: float = 0.0, date: _dt.date | str | float | None = None
+) -> MagneticField:
     """The World Magnetic Model's field at geodetic latitude/longitude (degrees, east positive),
     ``alt_m`` above the WGS-84 ellipsoid, on ``date`` (a date, ISO text or decimal year; None: today).
 
@@ -118,7 +121,7 @@ def magnetic_field(lat_deg: float, lon_deg: float, alt_m: float = 0.0, date=None
                          float(r.z) * nT, geo.model)
 
 
-def true_heading(magnetic_heading, declination_deg: float):
+def true_heading(magnetic_heading: ArrayLike, declination_deg: float) -> np.ndarray:
     """True heading (radians, wrapped to [−π, π)) from a magnetic heading and the declination."""
     return rot.wrap_angle(np.asarray(magnetic_heading, dtype=float) + math.radians(declination_deg))
 
@@ -145,7 +148,7 @@ class Location:
         return out + (f", {self.date}" if self.date else "")
 
 
-def parse_location(text: str, name: str = "--location", date=None) -> Location:
+def parse_location(text: str, name: str = "--location", date: str | None = None) -> Location:
     """``LAT,LON[,ALT_M[,DATE]]`` (degrees, east positive; metres; ISO date) into a checked
     :class:`Location`; errors name ``name`` and the value. ``date`` (ISO text) is used when the text has none."""
     parts = [p.strip() for p in str(text).split(",")]

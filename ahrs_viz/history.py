@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import threading
+from collections.abc import Iterable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 class RingBuffer:
@@ -16,7 +18,7 @@ class RingBuffer:
         self._next = 0  # total rows ever appended
         self._lock = threading.Lock()
 
-    def append(self, **row) -> None:
+    def append(self, **row: ArrayLike | None) -> None:
         with self._lock:
             i = self._next % self.capacity
             for k, buf in self._data.items():
@@ -31,7 +33,9 @@ class RingBuffer:
     def total(self) -> int:
         return self._next
 
-    def snapshot(self, last: int | None = None, step: int = 1, columns=None) -> dict[str, np.ndarray]:
+    def snapshot(
+        self, last: int | None = None, step: int = 1, columns: Iterable[str] | None = None
+    ) -> dict[str, np.ndarray]:
         """Copies of the newest ``last`` rows (all kept rows by default), oldest first.
 
         ``step`` keeps every step-th row counted back from the newest (plots thin long windows);

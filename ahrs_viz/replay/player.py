@@ -21,7 +21,7 @@ import logging
 import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any, cast
 
@@ -64,7 +64,7 @@ class PlayerHistory:
     def total(self) -> int:
         return len(self)
 
-    def snapshot(self, last: int | None = None, step: int = 1, columns=None) -> dict:
+    def snapshot(self, last: int | None = None, step: int = 1, columns: Iterable[str] | None = None) -> dict:
         p = self._player
         return p.session.history_rows(p.index(), last, step, columns)
 
@@ -283,7 +283,7 @@ class Player:
         with self._lock:
             self.version += 1
 
-    def set_filter(self, name: str, params=None, progress: Callable | None = None) -> None:
+    def set_filter(self, name: str, params: object = None, progress: Callable | None = None) -> None:
         """Make ``name`` (with ``params``) the main filter, computed over the whole file."""
         key = fusion.resolve(name)
 
@@ -297,12 +297,12 @@ class Player:
 
         self._exclusive(work, f"running {key}", progress)
 
-    def set_params(self, **changes) -> None:
+    def set_params(self, **changes: object) -> None:
         main = self.session.tracks[self.session.main]
         # a filter's params are a frozen dataclass (Track.params is typed object)
         self.set_filter(main.name, dataclasses.replace(cast(Any, main.params), **changes))
 
-    def set_compare(self, names, progress: Callable | None = None) -> list[str]:
+    def set_compare(self, names: Iterable[str], progress: Callable | None = None) -> list[str]:
         """Compare these filters with the main one (each computed over the whole file once)."""
         keys = [k for k in dict.fromkeys(fusion.resolve(n) for n in names) if k != self.session.main]
         if len(keys) > MAX_COMPARE:
@@ -346,7 +346,7 @@ class Player:
             self._rebase(0.0)
         self._changed()
 
-    def open(self, path, progress: Callable | None = None) -> ReplaySession | None:
+    def open(self, path: str | Path, progress: Callable | None = None) -> ReplaySession | None:
         """Open another file with the filters shown now; None if a newer request superseded it."""
         filters = self.session.filters
 

@@ -8,9 +8,12 @@ random walk of coefficient ``K`` (unit/√s) it rises as ``K √(τ/3)``. :func:
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
-def allan_deviation(x, rate: float, taus=None, per_decade: int = 10):
+def allan_deviation(
+    x: ArrayLike, rate: float, taus: ArrayLike | None = None, per_decade: int = 10
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Overlapping Allan deviation of samples ``x`` ((n,) or (n, k), one column per axis) taken at
     ``rate`` Hz. Returns ``(taus, adev, clusters)``: the averaging times (s), the deviation at each
     ((m,) or (m, k)) and how many clusters each rests on."""
@@ -37,7 +40,7 @@ def allan_deviation(x, rate: float, taus=None, per_decade: int = 10):
     return taus_out, (adev[:, 0] if one else adev), clusters
 
 
-def noise_terms(taus, adev, clusters=None) -> tuple[float, float]:
+def noise_terms(taus: ArrayLike, adev: ArrayLike, clusters: ArrayLike | None = None) -> tuple[float, float]:
     """White-noise density ``N`` and bias random walk ``K`` from an Allan deviation curve.
 
     A least-squares fit of ``σ² = N²/τ + K² τ/3`` in relative terms, each point weighted by the

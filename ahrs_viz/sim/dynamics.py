@@ -19,6 +19,7 @@ would dominate.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -57,31 +58,31 @@ class RigidBody:
                 ((d * h - e * g) / det, (b * g - a * h) / det, (a * e - b * d) / det))
 
 
-def mat_vec(m, v) -> Vec:
+def mat_vec(m: Sequence[Sequence[float]], v: Sequence[float]) -> Vec:
     return (m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
             m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
             m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2])
 
 
-def cross(a, b) -> Vec:
+def cross(a: Sequence[float], b: Sequence[float]) -> Vec:
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-def dcm(qw, qx, qy, qz):
+def dcm(qw: float, qx: float, qy: float, qz: float) -> tuple[Vec, Vec, Vec]:
     """Rows of the body -> NED rotation matrix of a unit quaternion (as rotation.quat_to_dcm)."""
     return ((1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)),
             (2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)),
             (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)))
 
 
-def gravity_body(x) -> Vec:
+def gravity_body(x: Sequence[float]) -> Vec:
     """Gravity (m/s²) in body axes: g times the DCM's third row."""
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     return (GRAVITY * 2 * (qx * qz - qw * qy), GRAVITY * 2 * (qy * qz + qw * qx),
             GRAVITY * (1 - 2 * (qx * qx + qy * qy)))
 
 
-def euler(x) -> Vec:
+def euler(x: Sequence[float]) -> Vec:
     """ZYX (roll, pitch, yaw) of the state's attitude, radians (as rotation.quat_to_euler)."""
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     s = max(-1.0, min(1.0, 2 * (qw * qy - qx * qz)))
@@ -89,7 +90,9 @@ def euler(x) -> Vec:
             math.atan2(2 * (qx * qy + qw * qz), 1 - 2 * (qy * qy + qz * qz)))
 
 
-def derivative(x, force: Vec, moment: Vec, body: RigidBody, j_inv) -> list[float]:
+def derivative(
+    x: Sequence[float], force: Vec, moment: Vec, body: RigidBody, j_inv: Sequence[Sequence[float]]
+) -> list[float]:
     """``ẋ`` for total force ``force`` (N, body, gravity included) and moment ``moment`` (N·m, body)."""
     u, v, w = x[3], x[4], x[5]
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
@@ -123,7 +126,9 @@ def moments_for(body: RigidBody, omega: Vec, omega_dot: Vec) -> Vec:
     return (jd[0] + g[0], jd[1] + g[1], jd[2] + g[2])
 
 
-def rk4_step(t: float, x: list[float], h: float, rhs, k1=None) -> list[float]:
+def rk4_step(
+    t: float, x: list[float], h: float, rhs: Callable[[float, list[float]], list[float]], k1: list[float] | None = None
+) -> list[float]:
     """One classical Runge-Kutta step of ``ẋ = rhs(t, x)`` (``k1``: ``rhs(t, x)`` if known); the
     quaternion is renormalised after it."""
     if k1 is None:
@@ -137,7 +142,7 @@ def rk4_step(t: float, x: list[float], h: float, rhs, k1=None) -> list[float]:
     return out
 
 
-def specific_force(x, force: Vec, omega_dot: Vec, body: RigidBody) -> Vec:
+def specific_force(x: Sequence[float], force: Vec, omega_dot: Vec, body: RigidBody) -> Vec:
     """Specific force (m/s², body) at the IMU: ``F/m − g_b + ω̇ × r + ω × (ω × r)`` (seed eq. 2.9)."""
     g = gravity_body(x)
     m = body.mass

@@ -193,7 +193,7 @@ def profile_names() -> list[str]:
     return sorted(p.stem for p in (data_dir("configs") / PROFILE_DIR).glob("*.yaml"))
 
 
-def load_profile(profile=None) -> SensorProfile:
+def load_profile(profile: SensorProfile | str | Path | None = None) -> SensorProfile:
     """A profile from a SensorProfile, a shipped name, a YAML path or None (the seed's Table 1)."""
     if isinstance(profile, SensorProfile):
         return profile
@@ -378,7 +378,15 @@ class SensorModel:
         t0 = t - 1.0 / self.rate
         return sum(tap_average(tp, t0, t)[:, None] * u for tp, u in zip(taps, self.tap_directions, strict=True))
 
-    def measure(self, t, gyro_true, f_true, mag_true, temp_true, R):
+    def measure(
+        self,
+        t: np.ndarray,
+        gyro_true: np.ndarray,
+        f_true: np.ndarray,
+        mag_true: np.ndarray,
+        temp_true: np.ndarray,
+        R: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Readings (gyr, acc, mag, temp) for truth arrays over samples at times ``t``."""
         shock = self.shocks(t)
         f = f_true if shock is None else f_true + shock

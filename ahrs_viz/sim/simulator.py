@@ -21,6 +21,7 @@ The truth behind them (position, velocity, rates, specific force, forces and mom
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -35,7 +36,7 @@ MIN_RATE, MAX_RATE = 1.0, 10000.0  # Hz
 MAX_SECONDS = 86400.0
 
 
-def check_rate(rate, name: str = "rate") -> float:
+def check_rate(rate: float | str, name: str = "rate") -> float:
     try:
         rate = float(rate)
     except (TypeError, ValueError):
@@ -45,7 +46,7 @@ def check_rate(rate, name: str = "rate") -> float:
     return rate
 
 
-def check_seconds(seconds, name: str = "seconds") -> float:
+def check_seconds(seconds: float | str, name: str = "seconds") -> float:
     try:
         seconds = float(seconds)
     except (TypeError, ValueError):
@@ -65,8 +66,8 @@ def new_seed() -> int:
 class Simulator:
     """A running simulation: ``run(n)`` returns the next ``n`` samples as :class:`ImuData`."""
 
-    def __init__(self, maneuver="loop", rate: float = 100.0, *, ideal: bool = False, seed: int | None = None,
-                 profile=None) -> None:
+    def __init__(self, maneuver: Maneuver | str | Path = "loop", rate: float = 100.0, *, ideal: bool = False,
+                 seed: int | None = None, profile: sensors.SensorProfile | str | Path | None = None) -> None:
         self.maneuver: Maneuver = load_maneuver(maneuver)
         self.rate = check_rate(rate)
         self.dt = 1.0 / self.rate
@@ -233,8 +234,9 @@ class Simulator:
         )
 
 
-def simulate(maneuver: str = "loop", seconds: float = 60.0, rate: float = 100.0, *, ideal: bool = False,
-             seed: int | None = None, profile=None) -> ImuData:
+def simulate(maneuver: Maneuver | str | Path = "loop", seconds: float = 60.0, rate: float = 100.0, *,
+             ideal: bool = False, seed: int | None = None,
+             profile: sensors.SensorProfile | str | Path | None = None) -> ImuData:
     """``seconds`` of ``maneuver`` sampled at ``rate`` Hz, with the true attitude as ``ref_q``.
 
     ``maneuver``: a name from :func:`maneuver_names` or a YAML file; ``profile``: a sensor profile
