@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import datetime
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import ClassVar, cast
@@ -48,6 +49,7 @@ K_ATTITUDE, MAX_ATTITUDE_RATE = 3.0, 2.0  # 1/s on the attitude error (rotation 
 K_POSITION, K_VELOCITY = 16.0, 8.0  # the hand holding a board: 1/s², 1/s (critically damped, 4 rad/s)
 
 Vec = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
 
 
 # --------------------------------------------------------------------------- the file's records
@@ -152,7 +154,7 @@ class Level:
     speed_mps: float | None = field(default=None, metadata={"range": (1.0, 400.0)})
     altitude_m: float | None = None
 
-    def leg(self, pilot, t, x):
+    def leg(self, pilot: Pilot, t: float, x: Sequence[float]) -> _Leg:
         return _Flight(pilot, t, x, self.duration_s, bank=0.0, altitude=self.altitude_m)
 
 
@@ -168,7 +170,7 @@ class Turn:
     duration_s: float | None = field(default=None, metadata={"range": (0.01, 1e6)})
     speed_mps: float | None = field(default=None, metadata={"range": (1.0, 400.0)})
 
-    def leg(self, pilot, t, x):
+    def leg(self, pilot: Pilot, t: float, x: Sequence[float]) -> _Leg:
         heading = None if self.duration_s is not None else math.radians(self.heading_change_deg)
         return _Flight(pilot, t, x, self.duration_s, bank=math.radians(self.bank_deg), heading_change=heading)
 
@@ -185,7 +187,7 @@ class Climb:
 
     sign: ClassVar[float] = 1.0
 
-    def leg(self, pilot, t, x):
+    def leg(self, pilot: Pilot, t: float, x: Sequence[float]) -> _Leg:
         return _Flight(pilot, t, x, self.duration_s, bank=0.0, pitch=self.sign * math.radians(self.angle_deg))
 
 
@@ -208,7 +210,7 @@ class Loop:
     radius_m: float = field(default=120.0, metadata={"range": (1.0, 1e5)})
     turns: float = field(default=1.0, metadata={"range": (0.01, 100.0)})
 
-    def leg(self, pilot, t, x):
+    def leg(self, pilot: Pilot, t: float, x: Sequence[float]) -> _Leg:
         rate = max(pilot.speed_target, 1.0) / self.radius_m
         return _Rates(pilot, t, x, self.turns * 2.0 * math.pi / rate, (0.0, rate, 0.0))
 
@@ -226,7 +228,7 @@ class Roll:
         if abs(self.rate_dps) < 1.0:
             raise ValueError(f"rate_dps {self.rate_dps!r}: at least 1 °/s either way")
 
-    def leg(self, pilot, t, x):
+    def leg(self, pilot: Pilot, t: float, x: Sequence[float]) -> _Leg:
         return _Rates(pilot, t, x, self.turns * 360.0 / abs(self.rate_dps), (math.radians(self.rate_dps), 0.0, 0.0))
 
 
@@ -241,7 +243,7 @@ class Rates:
     r_dps: float = 0.0
     duration_s: float = _dur(5.0)
 
-    def leg(self, pilot, t, x):
+    def leg(self, pilot: Pilot, t: float, x: Sequence[float]) -> _Leg:
         w = (math.radians(self.p_dps), math.radians(self.q_dps), math.radians(self.r_dps))
         return _Rates(pilot, t, x, self.duration_s, w)
 
@@ -257,7 +259,7 @@ class Attitude:
     yaw_deg: float = 0.0
     duration_s: float = _dur(5.0)
 
-    def leg(self, pilot, t, x):
+    def leg(self, pilot: Pilot, t: float, x: Sequence[float]) -> _Leg:
         q = euler_to_quat(math.radians(self.roll_deg), math.radians(self.pitch_deg), math.radians(self.yaw_deg))
         return _Attitude(pilot, t, x, self.duration_s, q)
 
@@ -270,7 +272,7 @@ class Still:
     vehicles: ClassVar[tuple] = ("board",)
     duration_s: float = _dur(10.0)
 
-    def leg(self, pilot, t, x):
+    def leg(self, pilot: Pilot, t: float, x: Sequence[float]) -> _Leg:
         leg = _Attitude(pilot, t, x, self.duration_s, (x[6], x[7], x[8], x[9]))
         leg.time_invariant = True
         return leg
@@ -294,11 +296,14 @@ class Desk:
         if self.fastest_hz < self.slowest_hz:
             raise ValueError(f"fastest_hz {self.fastest_hz} is below slowest_hz {self.slowest_hz}")
 
-    def leg(self, pilot, t, x):
+    def leg(self, pilot: Pilot, t: float, x: Sequence[float]) -> _Leg:
         return _Desk(pilot, t, x, self)
 
 
-SEGMENTS = {c.kind: c for c in (Level, Turn, Climb, Descend, Loop, Roll, Rates, Attitude, Still, Desk)}
+Segment = Level | Turn | Climb | Descend | Loop | Roll | Rates | Attitude | Still | Desk
+SEGMENTS: dict[str, type[Segment]] = {
+    c.kind: c for c in (Level, Turn, Climb, Descend, Loop, Roll, Rates, Attitude, Still, Desk)
+}
 
 
 @dataclass(frozen=True)
@@ -335,7 +340,7 @@ def maneuver_path(name: str, base: Path | None = None) -> Path:
     return shipped
 
 
-def load_maneuver(name) -> Maneuver:
+def load_maneuver(name: Maneuver | str | Path) -> Maneuver:
     """A maneuver by name or path, its includes resolved (a Maneuver passes through)."""
     if isinstance(name, Maneuver):
         return name
@@ -370,7 +375,7 @@ def _load(path: Path, stack: tuple) -> Maneuver:
     if not isinstance(items, list) or not items:
         raise ConfigError(f"{src}: segments: expected a list of segments such as '- level: {{duration_s: 5}}', "
                           f"found {items!r}")
-    segments: list = []
+    segments: list[Segment] = []
     for i, item in enumerate(items):
         where = f"segments[{i}]"
         if isinstance(item, str):
@@ -406,7 +411,7 @@ def _load(path: Path, stack: tuple) -> Maneuver:
     return Maneuver(path.stem, desc, vehicle, start, env, tuple(segments), src)
 
 
-def describe_segment(seg) -> str:
+def describe_segment(seg: Segment) -> str:
     vals = ", ".join(f"{f.name}={getattr(seg, f.name)}" for f in fields(seg) if getattr(seg, f.name) is not None)
     return f"{seg.kind}({vals})"
 
@@ -414,14 +419,14 @@ def describe_segment(seg) -> str:
 # --------------------------------------------------------------------------- small quaternion helpers
 
 
-def quat_mul(a, b):
+def quat_mul(a: Sequence[float], b: Sequence[float]) -> Quat:
     aw, ax, ay, az = a
     bw, bx, by, bz = b
     return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
             aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
 
 
-def euler_to_quat(roll, pitch, yaw):
+def euler_to_quat(roll: float, pitch: float, yaw: float) -> Quat:
     """As rotation.euler_to_quat, for one attitude in plain floats."""
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
     cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
@@ -430,7 +435,7 @@ def euler_to_quat(roll, pitch, yaw):
             cr * cp * sy - sr * sp * cy)
 
 
-def rotation_vector_to(x, target) -> Vec:
+def rotation_vector_to(x: Sequence[float], target: Sequence[float]) -> Vec:
     """Rotation vector (body axes) that takes the state's attitude onto ``target``."""
     w, a, b, c = quat_mul((x[6], -x[7], -x[8], -x[9]), target)
     if w < 0:
@@ -462,17 +467,17 @@ class _Leg:
         self.duration = duration
         self.p0 = (x[0], x[1], x[2])
 
-    def rates(self, t, x) -> Vec:
+    def rates(self, t: float, x: Sequence[float]) -> Vec:
         raise NotImplementedError
 
-    def position(self, t) -> Vec:
+    def position(self, t: float) -> Vec:
         """Where the hand holds a board (NED)."""
         return self.p0
 
-    def update(self, t, x) -> None:
+    def update(self, t: float, x: Sequence[float]) -> None:
         """Bookkeeping after each sample."""
 
-    def done(self, t) -> bool:
+    def done(self, t: float) -> bool:
         return self.duration is not None and t - self.t0 >= self.duration - 1e-9
 
 
@@ -490,7 +495,7 @@ class _Flight(_Leg):
         self.heading = euler(x)[2]
         self.heading_rate = 0.0
 
-    def rates(self, t, x) -> Vec:
+    def rates(self, t: float, x: Sequence[float]) -> Vec:
         phi, theta, _ = euler(x)
         u = max(x[3], 1.0)
         if self.pitch is None:
@@ -507,7 +512,7 @@ class _Flight(_Leg):
         p = dphi - (q * sphi + r * cphi) * math.tan(theta)  # φ̇ = p + (q sin φ + r cos φ) tan θ
         return (p, q, r)
 
-    def update(self, t, x) -> None:
+    def update(self, t: float, x: Sequence[float]) -> None:
         if self.heading_change is None:
             return
         psi = euler(x)[2]
@@ -516,7 +521,7 @@ class _Flight(_Leg):
         phi, theta, _ = euler(x)
         self.heading_rate = (x[11] * math.sin(phi) + x[12] * math.cos(phi)) / max(math.cos(theta), 0.1)
 
-    def done(self, t) -> bool:
+    def done(self, t: float) -> bool:
         if self.heading_change is None:
             return super().done(t)
         # Roll out early by the heading the roll-out itself still turns (about ψ̇ / K_ROLL).
@@ -528,7 +533,7 @@ class _Rates(_Leg):
         super().__init__(pilot, t0, x, duration)
         self.omega = tuple(omega)
 
-    def rates(self, t, x) -> Vec:
+    def rates(self, t: float, x: Sequence[float]) -> Vec:
         return self.omega
 
 
@@ -537,10 +542,10 @@ class _Attitude(_Leg):
         super().__init__(pilot, t0, x, duration)
         self.q_target = target
 
-    def target(self, t):
+    def target(self, t: float) -> Quat:
         return self.q_target
 
-    def rates(self, t, x) -> Vec:
+    def rates(self, t: float, x: Sequence[float]) -> Vec:
         e = rotation_vector_to(x, self.target(t))
         w = (K_ATTITUDE * e[0], K_ATTITUDE * e[1], K_ATTITUDE * e[2])
         n = math.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2)
@@ -580,12 +585,12 @@ class _Desk(_Attitude):
         self._memo = (t, out)
         return out
 
-    def target(self, t):
+    def target(self, t: float) -> Quat:
         s = self._signals(t)
         r0, p0, y0 = self.base
         return euler_to_quat(r0 + self.tilt * s[0], p0 + self.tilt * s[1], y0 + self.yaw * s[2])
 
-    def position(self, t) -> Vec:
+    def position(self, t: float) -> Vec:
         s = self._signals(t)
         lift = 0.5 * (abs(s[5]) + s[5])  # only up from the desk
         return (self.p0[0] + self.move * s[3], self.p0[1] + self.move * s[4], self.p0[2] - self.move * lift)
@@ -620,7 +625,7 @@ class Pilot:
         u = self.speed_target if self.aircraft else 0.0
         return [st.north_m, st.east_m, -alt, u, 0.0, 0.0, *q, 0.0, 0.0, 0.0]
 
-    def begin(self, t: float, x) -> None:
+    def begin(self, t: float, x: Sequence[float]) -> None:
         self._enter(0, t, x)
 
     def _enter(self, index: int, t: float, x) -> None:
@@ -631,7 +636,7 @@ class Pilot:
             self.speed_target = speed
         self.leg = seg.leg(self, t, x)
 
-    def advance(self, t: float, x) -> bool:
+    def advance(self, t: float, x: Sequence[float]) -> bool:
         """After a sample at ``t``: move to the next segment when this one is done. True when a
         pass through the whole list has just ended."""
         assert self.leg is not None, "begin() first"
@@ -647,10 +652,10 @@ class Pilot:
         return ended
 
     @property
-    def segment(self):
+    def segment(self) -> Segment:
         return self.maneuver.segments[self.index]
 
-    def command(self, t: float, x):
+    def command(self, t: float, x: Sequence[float]) -> tuple[Vec, Vec, Vec]:
         """Total force (N, body, gravity included), moment (N·m) and the angular acceleration."""
         assert self.leg is not None, "begin() first"
         wc = self.leg.rates(t, x)
@@ -668,5 +673,6 @@ class Pilot:
             vn = [R[i][0] * u + R[i][1] * v + R[i][2] * w for i in range(3)]
             tgt = self.leg.position(t)
             a = [K_POSITION * (tgt[i] - x[i]) - K_VELOCITY * vn[i] for i in range(3)]
-            force = tuple(m * (R[0][i] * a[0] + R[1][i] * a[1] + R[2][i] * a[2]) for i in range(3))
+            fx, fy, fz = (m * (R[0][i] * a[0] + R[1][i] * a[1] + R[2][i] * a[2]) for i in range(3))
+            force = (fx, fy, fz)
         return force, moment, wdot
