@@ -32,12 +32,16 @@ import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator, NamedTuple
+from typing import TYPE_CHECKING, Callable, Iterator, NamedTuple
 
 import numpy as np
 
 from ..errors import FormatError, UserError
-from ..samples import ImuData
+from ..samples import ImuData, ImuSample
+
+if TYPE_CHECKING:  # (the decoding imports them when it runs)
+    from ..sensors.device import Device
+    from ..sensors.profiles import DeviceProfile
 
 MAGIC = "# ahrs-viz recording"
 VERSION = 1
@@ -119,7 +123,7 @@ class RecordingWriter:
         baud: int | None = None,
         extra: dict | None = None,
         flush_interval: float = FLUSH_INTERVAL,
-        clock=time.monotonic,
+        clock: Callable[[], float] = time.monotonic,
         t0: float | None = None,
     ) -> None:
         self.path = Path(path)
@@ -192,7 +196,7 @@ class RecordingWriter:
     def __enter__(self) -> "RecordingWriter":
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
@@ -201,10 +205,10 @@ def _why(e: OSError) -> str:
 
     return {errno.ENOSPC: "the disk is full", errno.EROFS: "the file system is read-only",
             errno.EDQUOT: "the disk quota is used up", errno.EACCES: "permission denied",
-            errno.EIO: "an I/O error (the disk or stick went away?)"}.get(e.errno, e.strerror or str(e))
+            errno.EIO: "an I/O error (the disk or stick went away?)"}.get(e.errno or 0, e.strerror or str(e))
 
 
-def recording_stopped(path, e: OSError) -> str:
+def recording_stopped(path: str | Path, e: OSError) -> str:
     """The message for a recording that a write error ended (disk full, read-only, gone)."""
     return f"recording stopped: {path}: {_why(e)}; what was written before is kept"
 
@@ -274,7 +278,7 @@ def read_recording(path: str | Path) -> Recording:
     return Recording(path, header, entries, warnings)
 
 
-def recording_device(rec: Recording, config=None, calibrated: bool = True):
+def recording_device(rec: Recording, config: DeviceProfile | None = None, calibrated: bool = True) -> Device:
     """The :class:`~ahrs_viz.sensors.device.Device` that decodes ``rec``: its header's protocol, with
     ``config`` (a device profile) or else the profile stored in the header."""
     from ..sensors.device import Device
@@ -318,7 +322,8 @@ def _reconnections(rec: Recording) -> set[int]:
     return out
 
 
-def load_recording(path: str | Path, config=None, calibrated: bool = True, bulk: bool = True) -> ImuData:
+def load_recording(path: str | Path, config: DeviceProfile | None = None, calibrated: bool = True,
+                   bulk: bool = True) -> ImuData:
     """Decode a recording into :class:`ImuData` with the decoder its header names.
 
     ``config`` is a device profile that overrides the one stored in the recording. The lines go
@@ -340,12 +345,12 @@ def load_recording(path: str | Path, config=None, calibrated: bool = True, bulk:
     if bulk and hasattr(decoder, "bulk_values"):
         ok, values = decoder.bulk_values([e.payload for e in lines])
     parts = []  # (t, gyr, acc, mag, temp) arrays in the file's order
-    samples = []  # the per-line samples not stacked into parts yet
+    samples: list[ImuSample] = []  # the per-line samples not stacked into parts yet
     t_host = []  # each sample's host receive time: what a GPS recording beside it is timed by
     bad_at = []  # (index of the next sample, why) of each line the decoder rejected (a replay marks them)
     n = 0
 
-    def stack():
+    def stack() -> None:
         if samples:
             d = ImuData.from_samples(samples)
             nan3 = np.full((len(d), 3), np.nan)
@@ -370,6 +375,7 @@ def load_recording(path: str | Path, config=None, calibrated: bool = True, bulk:
         for i, e in enumerate(lines):
             feed(i, e)
     else:
+        assert values is not None  # bulk_values gives both or neither
         edges = np.flatnonzero(np.diff(np.concatenate(([0], ok.view(np.int8), [0]))))
         i = row = 0
         for start, end in zip(edges[0::2].tolist(), edges[1::2].tolist()):

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 
 from ...fusion.jit import decorator, entry, load_plain
 
