@@ -104,21 +104,26 @@ def _inner_dispatcher(base):
 
 
 @functools.cache
-def _stamp(stats) -> str:
+def _stamp(paths, stats) -> str:
     h = hashlib.sha256()
-    for name in KERNEL_SOURCES:
-        with open(os.path.join(HERE, name), "rb") as f:
+    for path in paths:
+        with open(path, "rb") as f:
             h.update(f.read())
     return h.hexdigest()
 
 
-def sources_stamp() -> str:
-    """A hash of every kernel source file (re-read when one changes on disk)."""
+def sources_stamp(own: str | None = None) -> str:
+    """A hash of every kernel source file and of ``own``, the file of the function cached (a kernel
+    module outside fusion/, such as the bias learner's, is keyed by its own source too), re-read
+    when one changes on disk."""
+    paths = tuple(os.path.join(HERE, name) for name in KERNEL_SOURCES)
+    if own is not None and os.path.abspath(own) not in paths:
+        paths += (os.path.abspath(own),)
     stats = []
-    for name in KERNEL_SOURCES:
-        st = os.stat(os.path.join(HERE, name))
+    for path in paths:
+        st = os.stat(path)
         stats.append((st.st_mtime_ns, st.st_size))
-    return _stamp(tuple(stats))
+    return _stamp(paths, tuple(stats))
 
 
 @functools.cache
@@ -127,7 +132,7 @@ def _cache_class():
 
     class SourcesStamp:
         def get_source_stamp(self):
-            return ("ahrs-viz kernel sources", sources_stamp())
+            return ("ahrs-viz kernel sources", sources_stamp(self._py_file))
 
     # numba's own places (NUMBA_CACHE_DIR, the source's __pycache__, the user's cache), our stamp
     locators = [type(cls.__name__, (SourcesStamp, cls), {})

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ..fusion.jit import decorator, load_plain
+from ..fusion.jit import decorator, entry, load_plain
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
@@ -38,7 +38,7 @@ BIAS = 6  # 6..8
 WINDOW_S, VG, VA, MIN_REST_S, MAX_BIAS, G_TOLERANCE, G, TWO = range(8)
 
 
-@_jit
+@entry(_PLAIN)  # Python calls it too: tests hold it to the built-in sum() to the bit
 def _py_sum(win_x, head, tail, k, neumaier):
     """Python's ``sum(w[1][k] for w in win)`` (int 0 first, then floats)."""
     f = 0.0 + win_x[head, k]

@@ -1,0 +1,17 @@
+"""The compiled kernels' on-disk cache is keyed by their sources: an edit of any file whose code ends
+up in a kernel makes a new key, so a stale compiled function is never loaded (a stale one crashed
+the interpreter once: a function recompiled with a Python wrapper was loaded without it)."""
+
+from ahrs_viz.fusion import jit
+
+
+def test_the_cache_key_follows_the_kernel_sources_and_the_functions_own_file(tmp_path):
+    own = tmp_path / "some_kernel.py"
+    own.write_text("x = 1\n")
+    before = jit.sources_stamp(str(own))
+    assert jit.sources_stamp(str(own)) == before  # the same files: the same key
+    own.write_text("x = 2  # an edit of the module outside fusion/\n")
+    assert jit.sources_stamp(str(own)) != before
+    # every fusion kernel source is in the key, whichever module the function lives in
+    assert jit.sources_stamp(None) != jit.sources_stamp(str(own))
+    assert set(jit.KERNEL_SOURCES) >= {"jit.py", "quat.py", "rules.py", "kernels.py", "decoupled_kernel.py"}
