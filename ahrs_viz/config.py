@@ -43,11 +43,11 @@ MAX_INT_DIGITS = 30
 class _BoundedLoader(yaml.SafeLoader):
     """``yaml.SafeLoader`` with bounds on depth, alias expansion and integer size."""
 
-    def __init__(self, stream) -> None:
+    def __init__(self, stream: str) -> None:
         super().__init__(stream)
         self._depth = 0
 
-    def compose_node(self, parent, index):
+    def compose_node(self, parent: yaml.Node | None, index: int) -> yaml.Node | None:
         self._depth += 1
         try:
             if self._depth > MAX_DEPTH:
@@ -56,13 +56,13 @@ class _BoundedLoader(yaml.SafeLoader):
         finally:
             self._depth -= 1
 
-    def get_single_node(self):
+    def get_single_node(self) -> yaml.Node | None:
         node = super().get_single_node()
         if node is not None:
             _count_nodes(node)
         return node
 
-    def construct_yaml_int(self, node):
+    def construct_yaml_int(self, node: yaml.ScalarNode) -> int:
         digits = sum(c.isalnum() for c in str(node.value))
         if digits > MAX_INT_DIGITS:
             raise yaml.YAMLError(f"line {node.start_mark.line + 1}: an integer of {digits} digits "
@@ -73,11 +73,12 @@ class _BoundedLoader(yaml.SafeLoader):
 _BoundedLoader.add_constructor("tag:yaml.org,2002:int", _BoundedLoader.construct_yaml_int)
 
 
-def _count_nodes(root) -> None:
+def _count_nodes(root: yaml.Node) -> None:
     """Refuse a document that expands (aliases followed) to more than MAX_NODES nodes; each distinct
     node is sized once, so this costs the document's size, not its expansion."""
     size: dict[int, int] = {}
-    order, stack = [], [root]
+    order: list[yaml.Node] = []
+    stack = [root]
     while stack:  # (no recursion: the depth is bounded, but plainly so)
         node = stack.pop()
         if id(node) in size:
@@ -100,7 +101,7 @@ def _count_nodes(root) -> None:
             raise yaml.YAMLError(f"aliases expand it to more than {MAX_NODES} values (a 'billion laughs' file?)")
 
 
-def nesting(value) -> int:
+def nesting(value: object) -> int:
     """How deep lists and mappings nest in ``value`` (without recursion)."""
     deepest, stack = 0, [(value, 1)]
     while stack:
@@ -113,7 +114,7 @@ def nesting(value) -> int:
     return deepest
 
 
-def load_yaml_text(text: str, source: str = "<yaml>"):
+def load_yaml_text(text: str, source: str = "<yaml>") -> Any:
     """``text`` as YAML with the bounds above; any problem is one :class:`ConfigError` line."""
     if len(text) > MAX_YAML_BYTES:
         raise ConfigError(f"{source}: {len(text)} characters, more than the {MAX_YAML_BYTES} a configuration may have")
@@ -132,7 +133,7 @@ def load_yaml_text(text: str, source: str = "<yaml>"):
         raise ConfigError(f"{source}: not valid YAML ({type(e).__name__}: {str(e)[:200]})") from None
 
 
-def _show(value) -> str:
+def _show(value: object) -> str:
     """A value in an error message: its repr, cut (a hostile value may be huge)."""
     r = reprlib.repr(value)
     return r if len(r) <= 120 else r[:117] + "..."
@@ -158,11 +159,11 @@ def read_yaml(path: str | Path) -> dict:
     return data
 
 
-def _type_name(tp) -> str:
+def _type_name(tp: object) -> str:
     return getattr(tp, "__name__", str(tp))
 
 
-def _convert(value: Any, tp, where: str, source: str, meta: dict):
+def _convert(value: Any, tp: Any, where: str, source: str, meta: dict) -> Any:
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
     if origin in (typing.Union, types.UnionType):
@@ -177,7 +178,7 @@ def _convert(value: Any, tp, where: str, source: str, meta: dict):
             except ConfigError:
                 continue
         raise ConfigError(f"{source}: {where}: {_show(value)} is not one of {', '.join(_type_name(a) for a in inner)}")
-    if dataclasses.is_dataclass(tp):
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise ConfigError(f"{source}: {where}: expected a mapping, found {_show(value)}")
         return from_dict(tp, value, source, prefix=f"{where}.")
@@ -225,7 +226,8 @@ def from_dict(cls: type[T], data: dict, source: str = "<config>", prefix: str = 
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: {prefix.rstrip('.') or 'top level'}: expected a mapping, found {_show(data)}")
     hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}
+    # (cast: T stands for any dataclass, and a TypeVar cannot be bound to "a dataclass type")
+    fields = {f.name: f for f in dataclasses.fields(typing.cast(Any, cls))}
     unknown = [k for k in data if k not in fields]
     if unknown:
         k = unknown[0]

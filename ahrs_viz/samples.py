@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 GRAVITY = 9.80665  # m/s², standard gravity
 
@@ -101,7 +102,7 @@ class ImuData:
     def sample(self, i: int) -> ImuSample:
         """Row ``i`` as an :class:`ImuSample`."""
 
-        def row(a):
+        def row(a: np.ndarray | None) -> np.ndarray | None:
             return None if a is None else a[i]
 
         return ImuSample(
@@ -133,15 +134,16 @@ class ImuData:
         """
         n = len(samples)
 
-        def stack(name, width, always=False):
-            values = [getattr(s, name) for s in samples]
-            if not always and all(v is None for v in values):
-                return None
+        def stack(name: str, width: int) -> np.ndarray:
             out = np.full((n, width), np.nan)
-            for i, v in enumerate(values):
+            for i, s in enumerate(samples):
+                v = getattr(s, name)
                 if v is not None:
                     out[i] = v
             return out
+
+        def stack_optional(name: str, width: int) -> np.ndarray | None:
+            return None if all(getattr(s, name) is None for s in samples) else stack(name, width)
 
         temps = [s.temp for s in samples]
         speeds = [s.speed for s in samples]
@@ -149,12 +151,12 @@ class ImuData:
         speed_dots = [getattr(s, "speed_dot", None) for s in samples]
         return cls(
             t=np.array([s.t for s in samples], dtype=float),
-            gyr=stack("gyr", 3, always=True),
-            acc=stack("acc", 3, always=True),
-            mag=stack("mag", 3),
+            gyr=stack("gyr", 3),
+            acc=stack("acc", 3),
+            mag=stack_optional("mag", 3),
             temp=None if all(v is None for v in temps) else np.array([np.nan if v is None else v for v in temps]),
-            device_q=stack("device_q", 4),
-            ref_q=stack("ref_q", 4),
+            device_q=stack_optional("device_q", 4),
+            ref_q=stack_optional("ref_q", 4),
             speed=None if all(v is None for v in speeds) else np.array([np.nan if v is None else v for v in speeds]),
             gap=np.array(gaps, dtype=bool) if any(gaps) else None,
             speed_dot=None if all(v is None for v in speed_dots)
@@ -167,7 +169,7 @@ SAT_MIN_RATE = 1.0  # rad/s: a flat run below this is a slow turn, not a clipped
 SAT_PEAK_SHARE = 0.999  # a reading this close to the full scale (or to the peak seen) is at the limit
 
 
-def gyro_saturated(gyr, full_scale: float | None = None) -> np.ndarray:
+def gyro_saturated(gyr: ArrayLike, full_scale: float | None = None) -> np.ndarray:
     """(N,) bool: the gyro samples that read clipped, by the default filter's rule
     (``fusion/decoupled_kernel.py``, ``clip_axis``): an axis at ``full_scale`` (rad/s, when known),
     or three equal readings in a row at the largest rate seen so far (at least SAT_MIN_RATE) — a
@@ -183,7 +185,7 @@ def gyro_saturated(gyr, full_scale: float | None = None) -> np.ndarray:
         flat[1:] = (g[1:] == g[:-1]) & (a[1:] >= top[1:])
         run = np.zeros_like(flat)
         run[1:] = flat[1:] & flat[:-1]  # the second flat reading in a row: three equal ones
-        out = run.any(axis=1)
+        out = np.asarray(run.any(axis=1))  # (asarray: numpy's stubs type .any() as maybe a scalar)
         if full_scale:
             out |= (a >= SAT_PEAK_SHARE * full_scale).any(axis=1)
     return out

@@ -13,9 +13,13 @@ take the IMU's samples as the rows and bring every other stream to those times h
 
 from __future__ import annotations
 
+import datetime as _dt
 import math
+import os
+from collections.abc import Iterable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .. import rotation as rot
 from ..errors import FormatError
@@ -25,7 +29,7 @@ MIN_RATE_HZ = 20.0  # below it the log's IMU cannot follow an attitude: said
 MAX_ROWS = 20_000_000  # IMU rows kept from one log (about a day at 250 Hz): bounds memory whatever it declares
 
 
-def ordered(t, *arrays, path="", what="stream"):
+def ordered(t: ArrayLike, *arrays: ArrayLike, path: str = "", what: str = "stream") -> tuple:
     """``t`` and ``arrays`` sorted by time (the FC's clock, not the log's row order), non-finite times
     and exact duplicates dropped. Returns (t, arrays..., dropped count)."""
     t = np.asarray(t, dtype=float)
@@ -39,7 +43,7 @@ def ordered(t, *arrays, path="", what="stream"):
     return (t[order], *[np.asarray(a)[order] for a in arrays], dropped)
 
 
-def hold(t_src, values, t, max_age: float = 1.0):
+def hold(t_src: np.ndarray, values: ArrayLike, t: np.ndarray, max_age: float = 1.0) -> np.ndarray:
     """``values`` (M, k) sampled at ``t_src`` (sorted) as seen at times ``t``: the last one at or
     before each, NaN before the first and where the last is older than ``max_age`` seconds."""
     values = np.asarray(values, dtype=float)
@@ -53,7 +57,7 @@ def hold(t_src, values, t, max_age: float = 1.0):
     return out
 
 
-def interpolate_quat(t_src, q_src, t, max_gap: float = 0.5):
+def interpolate_quat(t_src: np.ndarray, q_src: ArrayLike, t: np.ndarray, max_gap: float = 0.5) -> np.ndarray:
     """Attitudes ``q_src`` (M, 4) at ``t_src`` (sorted) interpolated at ``t``: normalised linear
     between the neighbours (the shorter way round), NaN outside [t_src[0], t_src[-1]] and between
     neighbours more than ``max_gap`` seconds apart."""
@@ -78,14 +82,14 @@ def interpolate_quat(t_src, q_src, t, max_gap: float = 0.5):
     return out
 
 
-def true_to_magnetic(q, declination_deg: float):
+def true_to_magnetic(q: ArrayLike, declination_deg: float) -> np.ndarray:
     """Attitudes in a true-north NED frame re-expressed in the magnetic-north frame (x towards
     magnetic north, ``declination_deg`` east of true north): a turn of −declination about down."""
     half = -math.radians(declination_deg) / 2.0
     return rot.quat_multiply(np.array([math.cos(half), 0.0, 0.0, math.sin(half)]), q)
 
 
-def wmm_declination(lat, lon, alt, when=None):
+def wmm_declination(lat: Iterable[float], lon: Iterable[float], alt: Iterable[float], when: _dt.date | str | float | None = None) -> float | None:
     """The World Magnetic Model's declination (degrees east) at the first good fix, or None."""
     from ..earth import EarthFieldError, magnetic_field
 
@@ -98,8 +102,9 @@ def wmm_declination(lat, lon, alt, when=None):
     return None
 
 
-def assemble(path, kind: str, t, gyr, acc, *, mag=None, ref=None, speed=None, ref_name=None,
-             warnings=None, meta=None) -> ImuData:
+def assemble(path: str | os.PathLike, kind: str, t: np.ndarray, gyr: np.ndarray, acc: np.ndarray, *,
+             mag: np.ndarray | None = None, ref: np.ndarray | None = None, speed: np.ndarray | None = None,
+             ref_name: str | None = None, warnings: list[str] | None = None, meta: dict | None = None) -> ImuData:
     """The ImuData of a log whose streams are already on the IMU's rows, with the 6-axis and
     no-reference cases said in a warning (the user should know why there is no heading or error)."""
     warnings = list(warnings or [])
@@ -124,7 +129,7 @@ def assemble(path, kind: str, t, gyr, acc, *, mag=None, ref=None, speed=None, re
     return ImuData(t=t, gyr=gyr, acc=acc, mag=mag, ref_q=ref, speed=speed, ref_name=ref_name, meta=m)
 
 
-def capped(n: int, path, warnings: list) -> int:
+def capped(n: int, path: str | os.PathLike, warnings: list[str]) -> int:
     """Rows kept of ``n`` (at most :data:`MAX_ROWS`), with a warning when some are left out."""
     if n > MAX_ROWS:
         warnings.append(f"{path}: {n} IMU samples; the first {MAX_ROWS} are read")
