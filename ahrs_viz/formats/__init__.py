@@ -10,11 +10,15 @@ from __future__ import annotations
 
 import zlib
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import FormatError, UserError
 from ..samples import ImuData
 from . import broad, plain_csv
 from ..limits import check_rows, check_times
+
+if TYPE_CHECKING:
+    from ..sensors.profiles import DeviceProfile
 
 FORMATS = ("csv", "broad", "recording", "ulog", "dataflash", "rosbag")
 FLIGHT_LOGS = ("ulog", "dataflash", "rosbag")  # the formats ``imu=`` picks a sensor of
@@ -54,7 +58,7 @@ def detect_format(path: str | Path) -> str:
     )
 
 
-def load(path: str | Path, config=None, calibrated: bool = True, imu: int | None = None) -> ImuData:
+def load(path: str | Path, config: DeviceProfile | None = None, calibrated: bool = True, imu: int | None = None) -> ImuData:
     """Read any supported file. ``config`` (a device profile) decodes a recording through its
     calibration stage (as live), and calibrates any other file with the profile's calibration keys;
     ``calibrated=False`` reads a recording without its calibration stage. ``imu``: which IMU of a
@@ -91,7 +95,7 @@ def load(path: str | Path, config=None, calibrated: bool = True, imu: int | None
     return data
 
 
-def apply_profile(data: ImuData, profile) -> ImuData:
+def apply_profile(data: ImuData, profile: DeviceProfile) -> ImuData:
     """``data`` (body axes already) with ``profile``'s calibrations applied (``meta["calibration"]``
     lists them). The profile's mounting is not: such files are in the vehicle's body axes."""
     import numpy as np

@@ -16,6 +16,7 @@ Conversions made here, at the edge, so the rest of ahrs-viz sees its own convent
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,6 +24,9 @@ from .. import rotation as rot
 from ..errors import FormatError, UserError
 from ..samples import ImuData
 from ..limits import check_rows
+
+if TYPE_CHECKING:
+    import h5py  # (imported where a file is read: the HDF5 library loads only for BROAD files)
 
 HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 BROAD_TO_FRD = rot.axis_remap_matrix("+x-y-z")
@@ -88,11 +92,11 @@ def read_broad(path: str | Path) -> ImuData:
     )
 
 
-def _names(f) -> list[str]:
+def _names(f: h5py.File) -> list[str]:
     return list(f.keys())
 
 
-def _dataset(f, path: Path, name: str, width: int | None) -> np.ndarray:
+def _dataset(f: h5py.File, path: Path, name: str, width: int | None) -> np.ndarray:
     """Dataset ``name`` as floats, (N, width) or (N,) when ``width`` is None; refused in one line
     when it is not a plain dataset of this file or not of that shape."""
     import h5py
@@ -121,7 +125,7 @@ def _dataset(f, path: Path, name: str, width: int | None) -> np.ndarray:
     return np.asarray(d[()], dtype=float)
 
 
-def _rate(f, path: Path) -> float:
+def _rate(f: h5py.File, path: Path) -> float:
     value = f.attrs.get("sampling_rate", None)
     a = np.asarray(value) if value is not None else None
     if a is None or a.size != 1 or a.dtype.kind not in "fiu":

@@ -26,7 +26,9 @@ import io
 import math
 import os
 import re
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -34,6 +36,9 @@ from .. import rotation as rot
 from ..errors import FormatError, UserError
 from ..samples import ImuData
 from . import streams
+
+if TYPE_CHECKING:
+    from pymavlink.DFReader import DFReader_binary, DFReader_text  # (imported where a log is read)
 
 HEAD = b"\xa3\x95\x80"  # a binary log starts with its first FMT message
 MILLIGAUSS_TO_UT = 0.1
@@ -57,7 +62,7 @@ NUMPY = {"b": "i1", "B": "u1", "h": "<i2", "H": "<u2", "i": "<i4", "I": "<u4", "
          "q": "<i8", "Q": "<u8", "e": "<f2"}
 
 
-def _columns_bin(reader, name: str) -> dict | None:
+def _columns_bin(reader: DFReader_binary, name: str) -> dict | None:
     """All ``name`` messages of a binary log as arrays per column (scaled as the format says), in
     bulk from DFReader's index of message offsets (a Python object per message is 30× slower)."""
     tid = reader.name_to_id.get(name)
@@ -82,7 +87,7 @@ def _columns_bin(reader, name: str) -> dict | None:
     return out
 
 
-def _columns_text(reader, warnings, path) -> dict:
+def _columns_text(reader: DFReader_text, warnings: list[str], path: Path) -> dict:
     """The text log's messages of :data:`TYPES`, per name, as arrays per column (one object a line)."""
     got: dict[str, dict[str, list]] = {}
     n_imu = 0
@@ -126,7 +131,7 @@ def read_dataflash(path: str | Path, imu: int | None = None) -> ImuData:
     if any(w in chatter.getvalue() for w in ("bad header", "Skipped", "Failed", "unknown msg", "Invalid")):
         warnings.append(f"{path}: the log has damaged bytes: DFReader skipped them to the next message")
 
-    def stream(base: str, instance: int):
+    def stream(base: str, instance: int) -> tuple[np.ndarray, np.ndarray] | None:
         """(t, columns) of ``base``'s messages of one sensor instance: field ``I``, else IMU2/IMU3."""
         for name in (base, f"{base}{instance + 1}"):
             c = msgs.get(name)
@@ -187,7 +192,7 @@ def read_dataflash(path: str | Path, imu: int | None = None) -> ImuData:
 
 
 @contextlib.contextmanager
-def _python_indexer():
+def _python_indexer() -> Iterator[None]:
     """DFReader's pure-Python index: its compiled one prints to the C stderr, past any redirection."""
     old = os.environ.get("PYMAVLINK_FAST_INDEX")
     os.environ["PYMAVLINK_FAST_INDEX"] = "0"
@@ -200,7 +205,7 @@ def _python_indexer():
             os.environ["PYMAVLINK_FAST_INDEX"] = old
 
 
-def _declination(params: dict, fix) -> tuple[float, str]:
+def _declination(params: dict, fix: tuple[float, ...] | None) -> tuple[float, str]:
     """The declination (degrees east) ArduPilot's estimate used, and where that figure comes from."""
     if params.get("COMPASS_AUTODEC", 1) and fix is not None:
         d = streams.wmm_declination([fix[0]], [fix[1]], [fix[2]])

@@ -43,7 +43,7 @@ def looks_like_bag(path: Path) -> bool:
     return head.startswith(MCAP_MAGIC) or (head == SQLITE_MAGIC and path.suffix.lower() == ".db3")
 
 
-def _cdr(raw, count: int):
+def _cdr(raw: bytes | memoryview, count: int) -> tuple[float, str, tuple[float, ...]] | None:
     """(stamp s, frame_id, values) of a ROS 2 CDR message laid out as a ``std_msgs/Header`` then
     ``count`` float64 (Imu: 37, MagneticField: 12), or None when ``raw`` is not that. Read in place:
     30 times faster than building the message objects, the same numbers (the tests hold both)."""
@@ -59,7 +59,7 @@ def _cdr(raw, count: int):
     return sec + nsec * 1e-9, frame, struct.unpack_from(f"{e}{count}d", raw, 4 + off)
 
 
-def _fields(msg: Any, is_imu: bool):
+def _fields(msg: Any, is_imu: bool) -> tuple[float, str, tuple[float, ...]]:
     """What :func:`_cdr` gives, from a deserialised message."""
     s = msg.header.stamp
     t = float(s.sec) + float(s.nanosec) * 1e-9

@@ -43,6 +43,7 @@ MAGIC = b"ULog\x01\x12\x35"
 GAUSS_TO_UT = 100.0
 TOPICS = ("sensor_combined", "sensor_gyro", "sensor_accel", "sensor_selection", "vehicle_magnetometer",
           "sensor_mag", "vehicle_gps_position", "sensor_gps", "vehicle_attitude")
+_Fix = tuple[float, float, float, "_dt.date | None"]  # latitude, longitude (degrees), altitude (m), UTC date
 RELATIVE_INVALID = 0x7FFFFFFF  # sensor_combined's "no accelerometer sample" relative timestamp
 
 
@@ -51,7 +52,7 @@ def looks_like_ulog(path: Path) -> bool:
         return f.read(7) == MAGIC
 
 
-def _vec(d: dict, base: str):
+def _vec(d: dict, base: str) -> np.ndarray | None:
     """Columns ``base[0..2]`` (arrays) or ``base.x..z`` style ``x, y, z`` as an (M, 3) array, or None."""
     for names in ([f"{base}[{k}]" for k in range(3)], ["x", "y", "z"] if base == "xyz" else []):
         if names and all(n in d for n in names):
@@ -59,7 +60,7 @@ def _vec(d: dict, base: str):
     return None
 
 
-def _time_s(d: dict):
+def _time_s(d: dict) -> np.ndarray:
     """Seconds: ``timestamp_sample`` (when the sensor sampled) where the topic fills it, else ``timestamp``."""
     ts = np.asarray(d.get("timestamp_sample", ()), dtype=float)
     if len(ts) and np.all(ts > 0):
@@ -90,7 +91,7 @@ def read_ulog(path: str | Path, imu: int | None = None) -> ImuData:
             topics[(d.name, d.multi_id)] = d.data
     params = dict(log.initial_parameters)
 
-    def instances(name):
+    def instances(name: str) -> list[int]:
         return sorted(k for (n, k) in topics if n == name)
 
     # ---- the IMU: the rows
@@ -210,7 +211,7 @@ class BoundedReader:
     def __enter__(self) -> "BoundedReader":
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self._f.close()
 
 
@@ -222,7 +223,7 @@ def _int_param(params: dict, name: str, default: int) -> int:
         return default
 
 
-def _selected(topics, gyros) -> int:
+def _selected(topics: dict[tuple[str, int], dict], gyros: list[int]) -> int:
     """The gyro instance the FC selected (``sensor_selection.gyro_device_id``), else the first."""
     sel = topics.get(("sensor_selection", 0))
     if sel is not None and "gyro_device_id" in sel:
@@ -234,7 +235,7 @@ def _selected(topics, gyros) -> int:
     return gyros[0] if gyros else 0
 
 
-def _gps(d: dict, t):
+def _gps(d: dict, t: np.ndarray) -> tuple[np.ndarray | None, _Fix | None]:
     """(forward speed at the IMU's times, the first 3D fix (lat, lon, alt, date) or None)."""
     tg = _time_s(d)
     fix_ok = np.asarray(d.get("fix_type", np.full(len(tg), 3)), dtype=float) >= 3
@@ -263,7 +264,7 @@ def _gps(d: dict, t):
     return speed, (float(lat[i]), float(lon[i]), float(alt[i]), date)
 
 
-def _declination(params: dict, fix) -> tuple[float, str]:
+def _declination(params: dict, fix: _Fix | None) -> tuple[float, str]:
     """The declination (degrees east) PX4's estimate used, and where that figure comes from."""
     kind = _int_param(params, "EKF2_DECL_TYPE", 1)  # (PX4's default, 7, has bit 0 set)
     if kind & 1 and fix is not None:
