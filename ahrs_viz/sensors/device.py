@@ -16,6 +16,7 @@ from . import profiles
 from .calibration import Calibration, MagCalibration, RestBiasLearner
 from .clock import clock_for
 from .protocols import LineResult, decoder_for
+from .protocols.raw import RawDecoder
 
 
 class CalibrationStage:
@@ -175,7 +176,10 @@ class Device:
         """:meth:`feed` for a run of lines its decoder's ``bulk_values`` read (raw: no identification
         line among them, so the profile stays): ``(t, gyr, acc, mag, temp, gap)`` arrays of the
         calibrated samples, temp NaN where none, gap True where a gap comes before the sample."""
-        t, gyr, acc, mag, temp = self.decoder.decode_rows(values)
+        decoder = self.decoder
+        if not isinstance(decoder, RawDecoder):  # (the one decoder whose lines are read in bulk)
+            raise TypeError(f"the {decoder.name} decoder reads line by line, not in bulk rows")
+        t, gyr, acc, mag, temp = decoder.decode_rows(values)
         gyr, acc, mag = self.calibration.apply_run(t, gyr, acc, mag, temp)
         return t, gyr, acc, mag, temp, self.clock.stamp_rows(t)
 
@@ -192,7 +196,8 @@ class Device:
             self.note = f"the device says board={board}, which is not a shipped profile: give --config"
             return
         self.profile = None if board is None else profiles.shipped_profile(board)
-        self.decoder.set_profile(self.profile)
+        if isinstance(self.decoder, RawDecoder):  # (the one decoder that announces its board)
+            self.decoder.set_profile(self.profile)
         self.calibration = self._stage()
         self.note = f"profile {board} (from the device)" if board else "SI values (from the device)"
 

@@ -45,7 +45,7 @@ def parse_id(line: bytes) -> dict[str, str]:
     """``#ahrs-viz-raw v1 board=minimu9-v5`` -> {"version": "v1", "board": "minimu9-v5"}."""
     words = line[len(ID_PREFIX):].decode("ascii", "replace").split()
     out = {"version": words[0]} if words and "=" not in words[0] else {}
-    out.update(w.split("=", 1) for w in words if "=" in w)
+    out.update((k, v) for k, _, v in (w.partition("=") for w in words if "=" in w))
     return out
 
 
@@ -94,8 +94,8 @@ class RawDecoder(Decoder):
         if not np.all(np.isfinite(v)):
             self.nan_lines += 1
         temp = values[10] if len(values) == 11 and math.isfinite(values[10]) else None
-        if self.counts:
-            u = self.units
+        u = self.units  # (set exactly when the profile's units are counts)
+        if u is not None:
             gyr, acc, mag = u.gyro(v[0:3], u.offsets[0:3]), u.accel(v[3:6], u.offsets[3:6]), u.mag(v[6:9])
         else:
             gyr, acc, mag = v[0:3], v[3:6], v[6:9]
@@ -148,8 +148,8 @@ class RawDecoder(Decoder):
         self.samples += n
         t = values[:, 0] / 1000.0
         v = values[:, 1:10]
-        if self.counts:
-            u = self.units
+        u = self.units
+        if u is not None:
             gyr, acc, mag = u.gyro(v[:, 0:3], u.offsets[0:3]), u.accel(v[:, 3:6], u.offsets[3:6]), u.mag(v[:, 6:9])
         else:
             gyr, acc, mag = v[:, 0:3].copy(), v[:, 3:6].copy(), v[:, 6:9].copy()
@@ -192,10 +192,10 @@ class RawEncoder:
             self._last_id = t_device
             out.append(self.id_line())
         mag = sample.mag if sample.mag is not None else np.full(3, np.nan)
-        if not self.counts:
+        u = self.units  # (set exactly when the profile's units are counts)
+        if u is None:
             out.append(encode(t_device, sample.gyr, sample.acc, mag, sample.temp))
             return out
-        u = self.units
         m = self.profile.magnetometer
         if m.min is not None:
             center = (np.asarray(m.max) + np.asarray(m.min)) / 2.0

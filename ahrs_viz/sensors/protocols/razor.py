@@ -146,6 +146,7 @@ class RazorEncoder:
         q = sample.device_q if sample.device_q is not None else rot.IDENTITY
         roll, pitch, yaw = np.rad2deg(rot.quat_to_euler(q))
         av = -np.asarray(sample.acc) * (self.counts_per_g / GRAVITY)
+        gyr = sample.gyr if sample.gyr is not None else np.full(3, np.nan)  # (an attitude-only sample has none)
 
         def nums(values) -> bytes:
             return b",".join(b"%.2f" % v for v in values)
@@ -153,10 +154,10 @@ class RazorEncoder:
         if self.mode == "ypr":
             return [YPR + nums([yaw, pitch, roll])]
         if self.mode == "yprag":
-            return [YPRAG + nums([yaw, pitch, roll, *av, *sample.gyr])]
+            return [YPRAG + nums([yaw, pitch, roll, *av, *gyr])]
         mag = sample.mag if sample.mag is not None else np.full(3, np.nan)
         return [b"#A-C=" + nums(av), b"#M-C=" + nums(np.asarray(mag) / self.field_ut * MAG_CALIBRATED_FIELD),
-                b"#G-C=" + nums(np.asarray(sample.gyr) / self.gyro_gain)]
+                b"#G-C=" + nums(np.asarray(gyr) / self.gyro_gain)]
 
     def command(self, data: bytes) -> list[bytes]:
         """Act on bytes the host sent (the firmware's command interface); returns the replies."""
