@@ -188,8 +188,9 @@ class Filter:
             if not self.initialised:
                 f.reason = "waiting for a usable accelerometer sample"
             return self.quaternion
-        first = self.t_prev is None  # started from reset(q0): nothing to integrate yet
-        dt = 0.0 if first else t - self.t_prev
+        t_prev = self.t_prev
+        first = t_prev is None  # started from reset(q0): nothing to integrate yet
+        dt = 0.0 if t_prev is None else t - t_prev
         self.t_prev = t
         if not first and (dt <= 0.0 or dt > self.params.max_dt):
             f.gap = True

@@ -146,6 +146,7 @@ class DecoupledFilter(KernelFilter):
     kernel_module = "decoupled_kernel"
     n_state = "N_STATE"
     n_work = "N_WORK"
+    flags: DecoupledFlags  # (reset() makes them: the base flags and the clipped gyro)
 
     def _params(self):
         return kernel_params(self.params, self._K)

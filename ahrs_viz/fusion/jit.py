@@ -85,7 +85,8 @@ def _cached(jit, python_callable: bool = True):
     def deco(f):
         d = jit(f)
         if not python_callable:
-            d.__class__ = _inner_dispatcher(type(d))  # a call from Python: a clear error, not a crash
+            base: type = type(d)  # (a numba Dispatcher class; mypy's type[Any] is not Hashable to functools.cache)
+            d.__class__ = _inner_dispatcher(base)  # a call from Python: a clear error, not a crash
         d._cache = cache_class(d.py_func)  # what numba's cache=True does, with our locators
         # numba types a constant argument (an index into the state) as a literal and compiles one
         # version per value (15 of one low-pass helper); plain types give one version.
@@ -96,7 +97,7 @@ def _cached(jit, python_callable: bool = True):
 
 
 @functools.cache
-def _inner_dispatcher(base):
+def _inner_dispatcher(base: type) -> type:
     def __call__(self, *args, **kwargs):
         raise TypeError(f"{self.py_func.__qualname__} is compiled for calls from kernels only (jit.entry: "
                         "for Python too)")
@@ -152,8 +153,10 @@ def load_plain(name: str, path: str):
     if plain in sys.modules:
         return sys.modules[plain]
     spec = importlib.util.spec_from_file_location(plain, path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"cannot load {path} as a Python module")
     mod = importlib.util.module_from_spec(spec)
-    mod._PLAIN = True
+    mod.__dict__["_PLAIN"] = True  # (read by the module's own code: a run as plain Python)
     sys.modules[plain] = mod
     spec.loader.exec_module(mod)
     return mod

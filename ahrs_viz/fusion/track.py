@@ -43,6 +43,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 SEED, CA = "seed", "ca"
 MODELS = (CA, SEED)
@@ -121,7 +122,7 @@ class TrackModel:
             if not (isinstance(v, (int, float)) and 0 < v <= 1e4):  # also refuses NaN
                 raise ValueError(f"track {name} {v!r}: must be a number above 0 and at most 10000")
 
-    def transition(self, dt: np.ndarray) -> np.ndarray:
+    def transition(self, dt: ArrayLike) -> np.ndarray:
         """(..., 3, 3) ``A`` over ``dt``."""
         dt = np.asarray(dt, dtype=float)
         A = np.zeros(dt.shape + (3, 3))
@@ -131,7 +132,7 @@ class TrackModel:
             A[..., 0, 2] = 0.5 * dt * dt
         return A
 
-    def noise(self, dt: np.ndarray) -> np.ndarray:
+    def noise(self, dt: ArrayLike) -> np.ndarray:
         """(..., 3, 3) ``Q`` over ``dt``."""
         dt = np.asarray(dt, dtype=float)
         if self.model == SEED:
@@ -390,7 +391,8 @@ def track(t_fix, pos, times=None, model: TrackModel | None = None, *, smoothed: 
     # in chunks: a long file's per-time covariances (27 numbers a time) stay bounded in memory
     parts = [_track_at(run, times[i:i + CHUNK], xs, max_age_s) for i in range(0, len(times), CHUNK)]
     cov = None if parts[0].cov is None else np.concatenate([p.cov for p in parts])
-    return Track(times, *(np.concatenate([getattr(p, k) for p in parts]) for k in ("pos", "vel", "acc")), cov)
+    pos, vel, acc = (np.concatenate([getattr(p, k) for p in parts]) for k in ("pos", "vel", "acc"))
+    return Track(times, pos, vel, acc, cov)
 
 
 def _track_at(run: FilterRun, times: np.ndarray, xs, max_age_s: float) -> Track:
@@ -453,7 +455,7 @@ class LiveTrack:
                  refresh_s: float = 0.05, history: int = 600) -> None:
         self.model = model or TrackModel()
         self.max_age_s, self.refresh_s = max_age_s, refresh_s
-        self.origin = None
+        self.origin: tuple[float, float, float] | None = None
         self.x = np.zeros((3, 3))
         self.P = np.zeros((3, 3, 3))
         self.started = np.zeros(3, dtype=bool)
@@ -518,7 +520,9 @@ class LiveTrack:
             return FilterRun(np.zeros(0), np.zeros((0, 3)), e, np.zeros((0, 3, 3, 3)), e, np.zeros((0, 3, 3, 3)),
                              e, np.zeros(0, dtype=bool), self.model)
         cols = [np.array([r[k] for r in h]) for k in range(8)]
-        return FilterRun(cols[0].astype(float), *cols[1:7], cols[7].astype(bool), self.model)
+        z, x_prior, P_prior, x_post, P_post, gain = cols[1:7]
+        return FilterRun(cols[0].astype(float), z, x_prior, P_prior, x_post, P_post, gain, cols[7].astype(bool),
+                         self.model)
 
     def at(self, t: float) -> tuple[float | None, float | None]:
         if self._cache is None:
