@@ -119,9 +119,10 @@ class LoopClock:
         ``gap``: the caller knows of one (the board printed its reset banner)."""
         if self.offset is None or gap or not math.isfinite(t_host):
             first = self.offset is None
-            self._anchor(t_host if math.isfinite(t_host) else (self.last or 0.0))
+            t0 = t_host if math.isfinite(t_host) else (self.last or 0.0)
+            self._anchor(t0)
             self.status.gaps += not first
-            return self.offset, not first
+            return t0, not first
         n = self.n + 1
         late = t_host - (self.offset + n * self.period)
         if late > self.bridge:  # the count cannot explain it: a real gap, timed by the host
@@ -142,7 +143,9 @@ class LoopClock:
         t = self.offset + n * self.period
         # never backwards, never a step of ~0; a refit that moves the line is caught up over a few
         # samples (half a period each at most), not in one long step
-        t = min(max(t, self.last + 0.5 * self.period), self.last + 1.5 * self.period)
+        last = self.last
+        assert last is not None  # (_anchor sets it with the offset)
+        t = min(max(t, last + 0.5 * self.period), last + 1.5 * self.period)
         self.last = t
         self.status.late.append(t_host - t)
         return t, False

@@ -140,8 +140,8 @@ def _check(p: DeviceProfile, source: str) -> DeviceProfile:
     if (m.min is None) != (m.max is None):
         raise ConfigError(f"{source}: magnetometer: give both min and max, or neither "
                           f"(min {m.min!r}, max {m.max!r})")
-    if m.min is not None:
-        for i, (lo, hi) in enumerate(zip(m.min, m.max)):
+    if m.min is not None and m.max is not None:  # (both or neither, checked above)
+        for i, (lo, hi) in enumerate(zip(m.min, m.max, strict=True)):
             if not lo < hi:
                 raise ConfigError(f"{source}: magnetometer.max[{i}]: {hi!r} is not above min[{i}] {lo!r}")
     for cmd in p.razor.commands:
