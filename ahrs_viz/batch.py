@@ -119,10 +119,11 @@ def has_reference(data: ImuData) -> bool:
 def evaluate(data: ImuData, name: str, params=None, offline: bool = False) -> dict:
     """BROAD's metrics of filter ``name`` over ``data`` and its throughput inside the filter
     (``offline``: of its forward-backward estimate)."""
-    if not has_reference(data):
+    ref = data.ref_q
+    if ref is None or not has_reference(data):
         raise UserError(f"{data.meta.get('path', 'input')}: has no reference orientation to evaluate against "
                         "(plain CSV: columns qw,qx,qy,qz; BROAD: opt_quat)")
     q, seconds = run_filter(name, data, params, offline)
-    m = metrics.rmse_deg(q, data.ref_q, data.movement)
+    m = metrics.rmse_deg(q, ref, data.movement)
     m["filter_samples_per_s"] = float(len(q) / seconds) if seconds > 0 else float("inf")
     return m

@@ -43,7 +43,7 @@ class Snapshot:
     samples: int = 0  # samples fused since start
     t: float = float("nan")  # sample time (s)
     q: np.ndarray = field(default_factory=lambda: rot.IDENTITY.copy())  # body -> NED
-    euler: np.ndarray = field(default_factory=lambda: np.zeros(3))  # roll, pitch, yaw (rad)
+    euler: np.ndarray | tuple[float, float, float] = field(default_factory=lambda: np.zeros(3))  # roll, pitch, yaw (rad)
     gyr: np.ndarray | None = None
     acc: np.ndarray | None = None
     mag: np.ndarray | None = None

@@ -83,6 +83,7 @@ def run(args) -> int:
     for flag, v in (("--unplug-every", args.unplug_every), ("--unplug-for", args.unplug_for)):
         if v is not None and not v > 0:
             raise UserError(f"{flag} {v}: must be greater than 0")
+    profile: profiles.DeviceProfile | None
     if args.config:
         profile = profiles.load_profile(args.config)
     elif args.protocol == "raw":

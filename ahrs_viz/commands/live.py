@@ -76,6 +76,7 @@ def check_recording(path: Path, force: bool = False) -> tuple[Path | None, str]:
 
 def run(args) -> int:
     from ..sensors.profiles import load_profile
+    from ..sources import Source
     from ..sources.serial import SerialSource
 
     if args.filter:
@@ -92,12 +93,13 @@ def run(args) -> int:
         from ..sensors.gps import companion_path
 
         gps_record, _ = check_recording(companion_path(record), args.force)  # (its folder is the recording's)
-    source = SerialSource(args.serial, args.protocol, baud=args.baud, profile=profile, record=record)
+    serial = SerialSource(args.serial, args.protocol, baud=args.baud, profile=profile, record=record)
     if record is not None:
         info(f"recording to {record}")
     elif not_recording:
         warn(f"{not_recording}; the live view goes on without recording")
-        source.recording_error = f"not recording: {not_recording}"
+        serial.recording_error = f"not recording: {not_recording}"
+    source: Source = serial
     if args.gps:
         from ..sources.gps import GpsSpeedSource
 

@@ -108,8 +108,8 @@ def run(args) -> int:
     if truth is not None:
         ok = np.isfinite(tr.pos[:, 0]) & np.all(np.isfinite(truth), axis=1)
         if ok.any():
-            e = truth_errors(data.t, truth, tr)
-            info(f"against the file's true north_m,east_m: position error {e['position_rms_m']:.2f} m RMS, "
-                 f"ground speed error {e['speed_rms_mps']:.3f} m/s RMS"
+            err = truth_errors(data.t, truth, tr)
+            info(f"against the file's true north_m,east_m: position error {err['position_rms_m']:.2f} m RMS, "
+                 f"ground speed error {err['speed_rms_mps']:.3f} m/s RMS"
                  + ("" if origin is not None else " (origin the first fix: give --origin for the file's own)"))
     return 0

@@ -117,7 +117,7 @@ def list_recordings(folders) -> list[Entry]:
     for folder in folders:
         if not folder.exists:
             continue
-        found = []
+        found: list[str] = []
         stack = [(folder.path, "", 0)]
         while stack and len(found) < MAX_LISTED:
             path, prefix, depth = stack.pop()

@@ -200,10 +200,11 @@ class ReplaySession:
         return track
 
     def _add_errors(self, track: Track) -> None:
-        if self.has_reference:
+        ref = self.data.ref_q
+        if self.has_reference and ref is not None:  # (has_reference: there is one, with finite rows)
             t0 = time.perf_counter()
             with np.errstate(invalid="ignore"):  # NaN where the reference is (occluded markers)
-                track.errors = metrics.error_angles(track.q, self.data.ref_q)
+                track.errors = metrics.error_angles(track.q, ref)
             track.error_seconds = time.perf_counter() - t0
 
     def restart(self, name: str, i: int, progress: Progress | None = None) -> Track:
@@ -233,7 +234,7 @@ class ReplaySession:
         acc_ok = bool(np.all(np.isfinite(d.acc[i])) and np.any(d.acc[i] != 0))
         mag_ok = d.mag is not None and bool(np.all(np.isfinite(d.mag[i])) and np.any(d.mag[i] != 0))
         use_mag = bool(getattr(main.params, "use_mag", True))
-        f = {
+        f: dict[str, bool | str] = {
             "initialising": not bool(main.valid[i]),
             "accel_ignored": not acc_ok,
             "mag_ignored": not (mag_ok and use_mag),

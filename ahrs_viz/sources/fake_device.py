@@ -267,9 +267,9 @@ class FakeDevice:
         self.lines_sent += 1
 
     def _drain(self) -> None:
-        while self._out and self.plugged:
+        while self._out and (master := self.master) is not None:  # (plugged)
             try:
-                k = os.write(self.master, self._out)
+                k = os.write(master, self._out)
             except BlockingIOError:
                 return
             except OSError:
@@ -280,9 +280,9 @@ class FakeDevice:
 
     def _read_host(self) -> None:
         """What the host sent: commands for the encoder, and the flush that opening a port does."""
-        while self.plugged:
+        while (master := self.master) is not None:  # (plugged)
             try:
-                packet = os.read(self.master, 4096)
+                packet = os.read(master, 4096)
             except (BlockingIOError, OSError):
                 return
             if not packet:

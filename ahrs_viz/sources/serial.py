@@ -32,7 +32,7 @@ import re
 import threading
 import time
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
 
 import numpy as np
 
@@ -249,7 +249,7 @@ class SerialSource(Source):
     def status(self) -> dict:
         with self._lock:
             arrivals = np.array(self._arrivals)
-            s = {"kind": self.kind, "name": self.path or self.port_spec, "port": self.path or self.port_spec,
+            s: dict[str, Any] = {"kind": self.kind, "name": self.path or self.port_spec, "port": self.path or self.port_spec,
                  "protocol": self.protocol or "detecting", "baud": self.baud or self.user_baud or "",
                  "state": self.state, "reconnects": max(self.connects - 1, 0), "dropped": self.dropped,
                  "samples": 0, "bad_lines": 0, "last_bad_reason": ""}
@@ -494,7 +494,9 @@ class SerialSource(Source):
         self._reconnected = False
         self._last_line_t = t
         with self._lock:
-            r = self.device.feed(line, t)
+            device = self.device
+            assert device is not None  # (lines are decoded once the protocol, so the device, is known)
+            r = device.feed(line, t)
             if r.sample is not None:
                 self._arrivals.append(t)
         return r
