@@ -24,6 +24,8 @@ import html
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -34,6 +36,9 @@ from ..sensors import calibration as cal
 from ..sensors.calibration_store import safe_profile_path, update_profile
 from .scene import model_mesh
 from .view import md_cell
+
+if TYPE_CHECKING:
+    import viser  # (the handles' types; the module itself is imported by the server)
 
 MODES = ("off", "magnetometer", "accelerometer")
 MAX_POINTS = 4000  # samples kept for the fit and the cloud
@@ -219,6 +224,8 @@ def mag_status_html(c: MagCollector) -> str:
 def pose_attitude(pose: cal.Pose, yaw: float = 0.0) -> np.ndarray:
     """An attitude (body -> NED) in which the body is in ``pose``, turned to heading ``yaw`` (rad)."""
     q0 = rot.attitude_from_acc_mag(np.array(pose.direction) * GRAVITY, None)
+    if q0 is None:  # (a pose's direction is a unit vector: never)
+        raise ValueError(f"pose {pose.name}: no attitude for direction {pose.direction}")
     return rot.quat_normalize(rot.quat_multiply(rot.euler_to_quat(0.0, 0.0, yaw), q0))
 
 
@@ -240,7 +247,9 @@ class AccelWalkthrough:
         self.session.auto = bool(on)
 
     def reset(self) -> None:
-        self.__init__(auto=self.auto)
+        self.session = cal.SixPositionSession(auto=self.auto)
+        self.result = None
+        self.error = ""
 
     def feed(self, t, gyr, acc) -> cal.SessionStatus:
         st = self.session.status
@@ -392,8 +401,10 @@ class CalibrationModel:
         stage. Returns what to tell the user; UserError says why not."""
         path = safe_profile_path(path_text, self.folders)
         part = self.composed(kind)
-        section, values = {"mag": ("magnetometer", cal.mag_to_profile), "accel": ("accelerometer", cal.accel_to_profile),
-                           "gyro": ("gyroscope", cal.gyro_to_profile)}[kind]
+        to_profile: dict[str, tuple[str, Callable[[Any], dict]]]
+        to_profile = {"mag": ("magnetometer", cal.mag_to_profile), "accel": ("accelerometer", cal.accel_to_profile),
+                      "gyro": ("gyroscope", cal.gyro_to_profile)}
+        section, values = to_profile[kind]
         backup = update_profile(path, {section: values(part)})
         st = self.stage()
         msg = f"{section} written to {path}"
@@ -460,9 +471,9 @@ class CalibrationPanel:
                                          position=CORRECTED_ANCHOR, wxyz=tuple(rot.ENU_TO_NED))
         scene.add_label("/calib/raw/label", "raw samples", position=(0, 0, -1.5), anchor="center-center")
         scene.add_label("/calib/corrected/label", "corrected", position=(0, 0, -1.5), anchor="center-center")
-        self._nodes: dict[str, object] = {}
+        self._nodes: dict[str, viser.SceneNodeHandle] = {}
         self._keys: dict[str, tuple] = {}
-        self.pose_ghost = None
+        self.pose_ghost: viser.MeshHandle | None = None
 
     # -- events
 

@@ -5,9 +5,14 @@ hold no control; what they show is computed by :mod:`.view` and :mod:`.plots`.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from . import plots
 from .scene import PHONE_WIDTH
 from .view import Display
+
+if TYPE_CHECKING:
+    import viser  # (the handles' types; the module itself is imported by the server)
 
 INSTRUMENTS_WIDTH = 400  # px, the left panel
 # viser's phone layout: one bottom sheet holding the main panel's content first and the other panels
@@ -76,7 +81,7 @@ class PlotPanel:
     def __init__(self, gui, container) -> None:
         self.gui = gui
         self.container = container
-        self.handles: dict[str, object] = {}
+        self.handles: dict[str, viser.GuiUplotHandle] = {}
         self.keys: dict[str, tuple] = {}
         with container:
             gui.add_html(PLOT_CSS)

@@ -10,6 +10,7 @@ feed or a control.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -17,6 +18,9 @@ from .. import rotation as rot
 from ..resources import data_file
 from . import plots
 from .view import FRD_TO_FLU, ViewModel
+
+if TYPE_CHECKING:
+    import viser  # (the handles' types; the module itself is imported by the server)
 
 MODELS = ("aircraft", "board")
 CAMERA_PRESETS = ("chase", "top", "side", "free")
@@ -70,7 +74,8 @@ def model_mesh(name: str):
     if name not in _MESHES:
         import trimesh
 
-        m = trimesh.load(data_file("static", "models", f"{name}.glb"), force="mesh")
+        # (cast: force="mesh" makes the file one Trimesh; the stubs give the general Geometry)
+        m = cast("trimesh.Trimesh", trimesh.load(data_file("static", "models", f"{name}.glb"), force="mesh"))
         _MESHES[name] = (np.asarray(m.vertices, dtype=np.float32), np.asarray(m.faces, dtype=np.uint32))
     return _MESHES[name]
 
@@ -97,7 +102,7 @@ class Scene:
         self.server = server
         self.model = model if model in MODELS else MODELS[0]
         self.frame = "NED"
-        self.ghosts: dict[str, object] = {}
+        self.ghosts: dict[str, viser.MeshHandle] = {}
         self.rig_shown = False
         self._build()
 

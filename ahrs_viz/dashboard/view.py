@@ -21,6 +21,7 @@ import html
 import math
 import re
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,6 +29,9 @@ from .. import metrics
 from .. import rotation as rot
 from ..pipeline import Snapshot
 from . import instruments
+
+if TYPE_CHECKING:
+    from ..earth import MagneticField
 
 # FLU body axes seen from FRD: a half turn about x (y and z flip).
 FRD_TO_FLU = np.array([0.0, 1.0, 0.0, 0.0])
@@ -53,7 +57,7 @@ class Display:
     units: str = "deg"  # "deg" or "rad"
     frame: str = "NED"  # "NED" (body FRD) or "ENU" (body FLU)
     declination_deg: float | None = None  # magnetic declination (east positive), when known
-    expected_field: object = None  # ahrs_viz.earth.MagneticField at the configured location, when known
+    expected_field: MagneticField | None = None  # the field at the configured location, when known
     tare_body: np.ndarray = field(default_factory=lambda: rot.IDENTITY.copy())
     tare_earth: np.ndarray = field(default_factory=lambda: rot.IDENTITY.copy())
 
@@ -233,7 +237,8 @@ def view_model(s: Snapshot, display: Display | None = None) -> ViewModel:
     q = d.apply(s.q)
     roll, pitch, yaw = (float(x) for x in rot.quat_to_euler(q))
     heading = _wrap360(math.degrees(yaw))
-    disp = tuple(float(x) for x in rot.quat_to_euler(d.in_frame(q)))
+    dr, dp, dy = (float(x) for x in rot.quat_to_euler(d.in_frame(q)))
+    disp = (dr, dp, dy)
     gimbal = bool(rot.gimbal_lock_near(pitch))
     gimbal_text = (f"Pitch {math.degrees(pitch):+.0f}°: near ±90° the Euler angles lose a degree of freedom "
                    "(gimbal lock): roll and yaw turn about the same axis and cannot be told apart. "
@@ -267,7 +272,7 @@ def view_model(s: Snapshot, display: Display | None = None) -> ViewModel:
     flags = _flags(s)
     md = "\n".join(["| | |", "|---|---|"] + [f"| {md_cell(k)} | {md_cell(v)} |" for k, v in rows])  # flags: lamps
     return ViewModel(
-        wxyz=tuple(float(x) for x in q),
+        wxyz=(float(q[0]), float(q[1]), float(q[2]), float(q[3])),
         roll_deg=math.degrees(roll),
         pitch_deg=math.degrees(pitch),
         yaw_deg=math.degrees(yaw),
@@ -275,7 +280,7 @@ def view_model(s: Snapshot, display: Display | None = None) -> ViewModel:
         true_heading_deg=true_heading,
         course_deg=course,
         display_euler=disp,
-        display_text=tuple(d.angle(a) for a in disp),
+        display_text=(d.angle(dr), d.angle(dp), d.angle(dy)),
         ghosts=ghosts,
         gimbal_warning=gimbal,
         gimbal_text=gimbal_text,
