@@ -21,6 +21,7 @@ import math
 import threading
 import time
 from pathlib import Path
+from typing import cast
 
 from .. import fusion
 from ..errors import UserError
@@ -97,9 +98,11 @@ class Dashboard:
         # refresh_slow() (with the plots); given this dashboard, they use only server, pipeline, model.
         self.panels: list = []
         if getattr(pipeline, "seekable", False):  # a replay: the timeline panel and the recordings browser
+            from ..replay.player import Player
             from .timeline import Timeline
 
-            self.timeline = Timeline(self, pipeline, folders)
+            # (cast: the one seekable feed is a replay's Player)
+            self.timeline = Timeline(self, cast(Player, pipeline), folders)
         self._thread = threading.Thread(target=self._refresh_loop, name="ahrs-viz-dashboard", daemon=True)
 
     @property
@@ -237,7 +240,7 @@ class Dashboard:
             self.filter_desc.content = f"*{cls.description}*"
             has_mag = any(p["name"] == "use_mag" for p in fusion.describe_params(cls.Params))
             self.use_mag.disabled = not has_mag
-            self.use_mag.value = bool(getattr(current, "use_mag", False))
+            self.use_mag.value = bool(getattr(current, "use_mag", False))  # type: ignore[misc]  # viser 1.1: the setter is apart from the getter, so mypy sees it read-only
             for name, cb in self.compare_boxes.items():
                 cb.disabled = name == self.pipeline.filter_name
             gui = self.server.gui
@@ -247,7 +250,11 @@ class Dashboard:
                         continue
                     self._param_handles.append(self._param_widget(gui, p, getattr(current, p["name"])))
                 reset = gui.add_button("defaults", hint="this filter's default parameters")
-                reset.on_click(lambda _: (self.pipeline.set_filter(self.pipeline.filter_name), self._rebuild_params()))
+                def defaults(_) -> None:
+                    self.pipeline.set_filter(self.pipeline.filter_name)
+                    self._rebuild_params()
+
+                reset.on_click(defaults)
                 self._param_handles.append(reset)
 
     def _param_widget(self, gui, p: dict, value):
@@ -354,8 +361,8 @@ class Dashboard:
             if event.client is not None:
                 event.client.add_notification("declination", str(e), color="red")
             return
-        self.decl.value = round(field.declination_deg, 2)
-        self.decl_known.value = True
+        self.decl.value = round(field.declination_deg, 2)  # type: ignore[misc]  # viser 1.1: the setter is apart from the getter, so mypy sees it read-only
+        self.decl_known.value = True  # type: ignore[misc]  # viser 1.1: the setter is apart from the getter, so mypy sees it read-only
         self._on_declination(None)
         if event.client is not None and not field.declination_reliable:
             event.client.add_notification("declination", "near a magnetic pole: the compass and the "

@@ -7,13 +7,16 @@ A :class:`~ahrs_viz.pipeline.Pipeline` (live, demo) and a replay's
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
+
+if TYPE_CHECKING:
+    from ..history import RingBuffer
 
 
 @runtime_checkable
 class Feed(Protocol):
     filter_name: str
-    history: object  # a RingBuffer with the pipeline's columns (history.py)
+    history: RingBuffer  # with the pipeline's columns
 
     @property
     def compare_names(self) -> list[str]: ...

@@ -134,13 +134,14 @@ def _number_problem(v, lo, hi) -> str:
 def _checked(original, check):
     """``original`` (viser calls it plain or awaits it) run only when ``check(client_id, message)``."""
     if inspect.iscoroutinefunction(original):
-        async def handler(client_id, message):
+        async def async_handler(client_id, message):
             if check(client_id, message):
                 await original(client_id, message)
-    else:
-        def handler(client_id, message):
-            if check(client_id, message):
-                original(client_id, message)
+        return async_handler
+
+    def handler(client_id, message):
+        if check(client_id, message):
+            original(client_id, message)
     return handler
 
 

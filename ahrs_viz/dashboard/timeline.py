@@ -27,6 +27,7 @@ import math
 import threading
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -37,6 +38,9 @@ from ..replay.player import SPEEDS, Player
 from . import plots
 from .scene import INITIAL_CAMERA
 from .view import md_cell
+
+if TYPE_CHECKING:
+    import viser  # (the handles' types; the module itself is imported by the server)
 
 log = logging.getLogger(__name__)
 
@@ -334,7 +338,7 @@ class Timeline:
         self._resync = 0  # pushes of the slider's value still owed to the browsers after a drag
         self._chart_t = 0.0
         self._strip_t = 0.0
-        self._chart_key = None
+        self._chart_key: tuple | None = None
         self._lock = threading.RLock()
         self._build()
         self.rebuild()
@@ -349,7 +353,7 @@ class Timeline:
         with self.tab:
             self.status_html = gui.add_html("", order=o["status"])
             self.progress = gui.add_progress_bar(0.0, visible=False, animated=True, order=o["progress"])
-            self.slider = None
+            self.slider: viser.GuiSliderHandle[float] | None = None  # (made per file by rebuild)
             self.transport = gui.add_button_group("", TRANSPORT, order=o["transport"],
                                                   hint="jump between markers, step a second or a sample, play/pause")
             self.transport.on_click(lambda e: self.press(e.target.value))
@@ -358,7 +362,7 @@ class Timeline:
             self.speed.on_click(lambda e: self.set_speed(float(e.target.value.rstrip("×"))))
             self.loop = gui.add_checkbox("loop", self.player.loop, hint="start again at the end", order=o["loop"])
             self.loop.on_update(lambda e: self.player.set_loop(bool(self.loop.value)))
-            self.range_slider = None
+            self.range_slider: viser.GuiMultiSliderHandle[float] | None = None
             self.strip_html = gui.add_html("", order=o["strip"])
             self.charts_html = gui.add_html("", order=o["charts"])
             self.metrics = gui.add_html("", order=o["metrics"])
@@ -552,11 +556,13 @@ class Timeline:
     # ------------------------------------------------------------------ GUI callbacks
 
     def _on_slider(self, event) -> None:
-        if event.client is None:  # the server moving it during play
+        if event.client is None or self.slider is None:  # the server moving it during play
             return
         self.scrub(float(self.slider.value))
 
     def _on_range(self, event) -> None:
+        if self.range_slider is None:
+            return
         lo, hi = self.range_slider.value
         self.set_range(lo, hi)
 
@@ -589,19 +595,20 @@ class Timeline:
             if self.transport.options != opts:
                 self.transport.options = opts
             idle = time.monotonic() - self._user_t
-            if idle > USER_HOLD_S:
-                v = min(max(round(now, 2), self.slider.min), self.slider.max)
-                if abs(self.slider.value - v) > self.slider.step / 2:
-                    self.slider.value = v
+            slider = self.slider
+            if idle > USER_HOLD_S and slider is not None:
+                v = min(max(round(now, 2), slider.min), slider.max)
+                if abs(slider.value - v) > slider.step / 2:
+                    slider.value = v  # type: ignore[misc]  # viser 1.1: the setter is apart from the getter, so mypy sees it read-only
                 elif self._resync and idle > USER_HOLD_S * (3 - self._resync):
                     # A browser ignores the server's value while its slider is being dragged and
                     # then keeps its own (once 54.2 s shown against 1:14.85 played): after a drag,
                     # push the value again even though the server's copy already has it (viser
                     # sends nothing for an unchanged value, hence the step there and back).
                     self._resync -= 1
-                    other = v - self.slider.step if v - self.slider.step >= self.slider.min else v + self.slider.step
-                    self.slider.value = other
-                    self.slider.value = v
+                    other = v - slider.step if v - slider.step >= slider.min else v + slider.step
+                    slider.value = other  # type: ignore[misc]  # viser 1.1: the setter is apart from the getter, so mypy sees it read-only
+                    slider.value = v  # type: ignore[misc]  # viser 1.1: the setter is apart from the getter, so mypy sees it read-only
             mono = time.monotonic()
             if not p.playing or mono - self._strip_t >= STRIP_EVERY_S or mono - self._user_t < USER_HOLD_S:
                 strip = strip_svg(s.markers, s.duration, now, self.range)

@@ -162,7 +162,7 @@ def panel_html(gt: dict | None, t_now: float | None) -> tuple[str, str]:
         return msg, msg
     run, t = gt["run"], np.asarray(gt["t"], dtype=float)
     latest = t_now is None or not math.isfinite(t_now) or gt.get("live")  # live: the fixes' host clock
-    k = len(t) - 1 if latest else int(np.searchsorted(t, t_now, side="right")) - 1
+    k = len(t) - 1 if latest or t_now is None else int(np.searchsorted(t, t_now, side="right")) - 1
     if k < 0:
         return track_svg(np.zeros((0, 2)), None), kalman_step_html(run, -1)
     fixes = run.z[:k + 1, :2]
