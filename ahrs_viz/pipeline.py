@@ -81,7 +81,7 @@ class Pipeline:
 
     # -- control
 
-    def start(self) -> "Pipeline":
+    def start(self) -> Pipeline:
         self._thread = threading.Thread(target=self._run, name="ahrs-viz-pipeline", daemon=True)
         self._thread.start()
         return self

@@ -118,7 +118,7 @@ class ImuData:
             None if self.speed_dot is None or not np.isfinite(self.speed_dot[i]) else float(self.speed_dot[i]),
         )
 
-    def slice(self, start: int, stop: int) -> "ImuData":
+    def slice(self, start: int, stop: int) -> ImuData:
         """Rows ``start:stop`` as a new ImuData sharing ``meta``."""
         kw = {}
         for f in dataclasses.fields(self):
@@ -127,7 +127,7 @@ class ImuData:
         return ImuData(**kw)
 
     @classmethod
-    def from_samples(cls, samples: list[ImuSample], meta: dict | None = None) -> "ImuData":
+    def from_samples(cls, samples: list[ImuSample], meta: dict | None = None) -> ImuData:
         """Stack samples; an optional part is kept when any sample has it (NaN where others lack it).
 
         ``gyr`` and ``acc`` are always kept: NaN rows where a sample carried none.

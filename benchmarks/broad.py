@@ -43,9 +43,9 @@ sys.path.insert(0, str(ROOT))
 
 from ahrs_viz import fusion, metrics  # noqa: E402
 from ahrs_viz import rotation as rot  # noqa: E402
-from ahrs_viz.fusion import offline  # noqa: E402
 from ahrs_viz.formats import load  # noqa: E402
 from ahrs_viz.formats.broad import BROAD_TO_FRD  # noqa: E402
+from ahrs_viz.fusion import offline  # noqa: E402
 from ahrs_viz.samples import GRAVITY  # noqa: E402
 
 PUBLISHED = {"vqf": 2.46, "madgwick": 4.79, "imufusion": 7.80}

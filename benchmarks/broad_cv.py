@@ -82,7 +82,7 @@ def main(argv=None) -> int:
         mark = " <- defaults" if i == d_index else ""
         print(f"{'':<4}" + "".join(f"{x:7.2f}" for x in scores[i]) + f"{scores[i].mean():8.3f}  {short(points[i])}{mark}")
     if vqf is not None:
-        print(f"VQF " + "".join(f"{x:7.2f}" for x in vqf) + f"{vqf.mean():8.3f}")
+        print("VQF " + "".join(f"{x:7.2f}" for x in vqf) + f"{vqf.mean():8.3f}")
 
     half = n // 2
     folds = []

@@ -112,7 +112,7 @@ class Cli:
         for r in self._readers:
             r.join(5)
 
-    def __enter__(self) -> "Cli":
+    def __enter__(self) -> Cli:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -144,7 +144,7 @@ class Chromium:
         self.width, self.height, self.timeout = width, height, timeout
         self.pages: list[Page] = []
 
-    def __enter__(self) -> "Chromium":
+    def __enter__(self) -> Chromium:
         self._dir = tempfile.mkdtemp(prefix="ahrs-viz-chromium-")
         # chromium's stderr into a file: it writes a lot there, and a pipe nobody reads fills and blocks it
         self._stderr = open(os.path.join(self._dir, "stderr.txt"), "wb")

@@ -8,12 +8,12 @@ import urllib.request
 
 import numpy as np
 import pytest
+from cli_proc import Cli, one_line_error, run_cli
+from dashboard_data import still_data
 
 from ahrs_viz.dashboard.app import Dashboard, view_model
 from ahrs_viz.pipeline import Pipeline
 from ahrs_viz.sources.replay import ReplaySource
-from cli_proc import Cli, one_line_error, run_cli
-from dashboard_data import still_data
 
 
 def test_view_model_follows_the_source():

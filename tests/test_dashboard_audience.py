@@ -156,8 +156,9 @@ def test_a_replays_audience_sees_where_the_timeline_is():
 def test_after_a_drag_the_slider_is_told_the_time_again():
     """A browser ignores the server's value while its slider is being dragged and then keeps its
     own: after a drag the server sends the value again, although its own copy already has it."""
-    from ahrs_viz.replay import Player, session_from_data
     from replay_data import events_data
+
+    from ahrs_viz.replay import Player, session_from_data
 
     player = Player(session_from_data(events_data(), ["default"]), playing=False)
     d = Dashboard(player, host="127.0.0.1", port=0).start()

@@ -13,13 +13,13 @@ import time
 
 import numpy as np
 import pytest
+from dashboard_data import still_data
+from headless import Chromium, ChromiumError, find_chromium
 
 from ahrs_viz.dashboard.app import Dashboard, camera_pose
 from ahrs_viz.dashboard.instruments import ADI_PX_PER_DEG
 from ahrs_viz.pipeline import Pipeline
 from ahrs_viz.sources.replay import ReplaySource
-from dashboard_data import still_data
-from headless import Chromium, ChromiumError, find_chromium
 
 ROLL, PITCH, YAW = 20.0, 10.0, 60.0
 

@@ -5,6 +5,7 @@ import re
 
 import numpy as np
 import pytest
+from dashboard_data import still_data
 
 from ahrs_viz import rotation as rot
 from ahrs_viz.dashboard import plots
@@ -12,7 +13,6 @@ from ahrs_viz.dashboard.view import Display, legend_html, render_instruments, st
 from ahrs_viz.history import RingBuffer
 from ahrs_viz.pipeline import MAX_COMPARE, Pipeline, Snapshot
 from ahrs_viz.sources.replay import ReplaySource
-from dashboard_data import still_data
 
 ROLL, PITCH, YAW = 20.0, 10.0, 60.0  # degrees: the fixed simulated attitude
 

@@ -9,6 +9,9 @@ import json
 
 import numpy as np
 import pytest
+from cli_proc import run_cli
+from conftest import SHARED
+from flightlog_writers import write_bag, write_dataflash_bin, write_dataflash_text, write_ulog, write_ulog_per_sensor
 
 from ahrs_viz import formats
 from ahrs_viz import rotation as rot
@@ -16,10 +19,6 @@ from ahrs_viz.batch import evaluate
 from ahrs_viz.errors import FormatError, UserError
 from ahrs_viz.formats.plain_csv import write_csv
 from ahrs_viz.sim.simulator import simulate
-
-from cli_proc import run_cli
-from conftest import SHARED
-from flightlog_writers import write_bag, write_dataflash_bin, write_dataflash_text, write_ulog, write_ulog_per_sensor
 
 PX4_LOG = SHARED / "data" / "flightlogs" / "sample_px4_events.ulg"
 GPS = (47.4, 8.5, 500.0)  # Zurich

@@ -134,8 +134,9 @@ def test_the_disturbance_check_is_compiled_the_same(name, kw):
 def test_mahony_and_ekf_reject_a_magnet_like_the_default_filter(name):
     """A magnet passing for a few seconds: with the disturbance check (their default now) the
     heading follows the gyro meanwhile instead of the magnet."""
-    from ahrs_viz import rotation as rot
     from test_fusion_decoupled import synthesize
+
+    from ahrs_viz import rotation as rot
 
     rate = 100.0
     t = np.arange(4000) / rate

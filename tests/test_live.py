@@ -10,12 +10,11 @@ import urllib.request
 
 import numpy as np
 import pytest
-
 from cli_proc import Cli
 
 from ahrs_viz import cli, formats, recording
-from ahrs_viz.batch import run_filter
 from ahrs_viz import rotation as rot
+from ahrs_viz.batch import run_filter
 from ahrs_viz.dashboard.app import Dashboard, view_model
 from ahrs_viz.pipeline import Pipeline
 from ahrs_viz.samples import GRAVITY, ImuData

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from ahrs_viz import fusion
 from ahrs_viz import rotation as rot
 from ahrs_viz.estimator import Estimator
-from ahrs_viz import fusion
 from ahrs_viz.samples import GRAVITY, ImuData
 from ahrs_viz.sensors import profiles
 from ahrs_viz.sensors.device import Device

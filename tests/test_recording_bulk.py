@@ -8,15 +8,20 @@ import random
 
 import numpy as np
 import pytest
-
 from fuzz_lines import Mutator, streams
 from test_live import motion
 
 from ahrs_viz import recording
 from ahrs_viz.samples import ImuData
 from ahrs_viz.sensors import profiles
-from ahrs_viz.sensors.calibration import (AccelCalibration, Calibration, GyroCalibration, MagCalibration,
-                                          RestBiasLearner, merge_sections)
+from ahrs_viz.sensors.calibration import (
+    AccelCalibration,
+    Calibration,
+    GyroCalibration,
+    MagCalibration,
+    RestBiasLearner,
+    merge_sections,
+)
 from ahrs_viz.sensors.protocols import raw
 from ahrs_viz.sensors.protocols.raw import RawEncoder
 

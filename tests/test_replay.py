@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from conftest import broad_trial
+from replay_data import DISTURBED, GAP, REST1, REST2, events_data
 
 from ahrs_viz import batch, formats, metrics, recording
 from ahrs_viz.commands import TerminalProgress
@@ -16,8 +18,6 @@ from ahrs_viz.replay import export as ex
 from ahrs_viz.replay.player import CACHE_TRACKS
 from ahrs_viz.replay.session import CHECKPOINT_EVERY
 from ahrs_viz.sensors.protocols import raw
-from conftest import broad_trial
-from replay_data import DISTURBED, GAP, REST1, REST2, events_data
 
 
 class Clock:

@@ -6,11 +6,11 @@ import re
 import time
 
 import pytest
+from replay_data import events_data
+from test_dashboard_browser import browser  # noqa: F401  (the fixture: Chromium, or a skip saying why)
 
 from ahrs_viz.dashboard.app import Dashboard
 from ahrs_viz.replay import Player, session_from_data
-from replay_data import events_data
-from test_dashboard_browser import browser  # noqa: F401  (the fixture: Chromium, or a skip saying why)
 
 TIME_SLIDER = """(() => { const st = document.getElementById('timeline-status').getBoundingClientRect();
   const r = [...document.querySelectorAll('[class*="Slider-root"]')].map(e => e.getBoundingClientRect())

@@ -10,6 +10,7 @@ import urllib.request
 
 import numpy as np
 import pytest
+from replay_data import DISTURBED, events_data
 
 from ahrs_viz.cli import main
 from ahrs_viz.config import ConfigError, Settings, from_dict
@@ -18,7 +19,6 @@ from ahrs_viz.dashboard.timeline import error_charts_svg, fmt_time, metrics_html
 from ahrs_viz.formats.plain_csv import write_csv
 from ahrs_viz.replay import Player, open_replay, session_from_data
 from ahrs_viz.replay.folders import Folder, UnsafePath, list_recordings, replay_folders, resolve_in
-from replay_data import DISTURBED, events_data
 
 
 @pytest.fixture

@@ -207,10 +207,11 @@ PATH_ATTEMPTS = ["../secret.csv", "mine: ../secret.csv", "mine: ../../../../etc/
 
 
 def test_a_browser_cannot_open_or_write_a_file_outside_the_recordings_folders(tmp_path, caplog):
+    from replay_data import events_data
+
     from ahrs_viz.formats.plain_csv import write_csv
     from ahrs_viz.replay import Player, session_from_data
     from ahrs_viz.replay.folders import Folder
-    from replay_data import events_data
 
     allowed, outside = tmp_path / "allowed", tmp_path / "outside"
     allowed.mkdir()

@@ -43,7 +43,7 @@ class WireClient:
         self.error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, daemon=True)
 
-    def __enter__(self) -> "WireClient":
+    def __enter__(self) -> WireClient:
         self._thread.start()
         if not self._ready.wait(10):
             raise RuntimeError(f"no connection to {self.url}: {self.error}")

@@ -14,9 +14,21 @@ import time
 from pathlib import Path
 
 from ..errors import UserError
-from . import (TerminalProgress, add_config_flag, add_filter_flag, add_gps_flags, add_imu_flag, add_server_flags,
-               check_filter,
-               gps_arg, info, load, profile_arg, stop_on_sigterm, warn)
+from . import (
+    TerminalProgress,
+    add_config_flag,
+    add_filter_flag,
+    add_gps_flags,
+    add_imu_flag,
+    add_server_flags,
+    check_filter,
+    gps_arg,
+    info,
+    load,
+    profile_arg,
+    stop_on_sigterm,
+    warn,
+)
 
 
 def add_parser(sub) -> None:

@@ -417,7 +417,7 @@ class Dashboard:
 
     # ------------------------------------------------------------------ running
 
-    def start(self) -> "Dashboard":
+    def start(self) -> Dashboard:
         if hasattr(self.pipeline, "add_listener"):  # a live feed: the pose follows each sample
             for pose in self._poses():
                 self.pipeline.add_listener(pose)

@@ -76,7 +76,7 @@ def _ticks(cx, cy, r, step, long_every, short=4.0, long=9.0, width=1.0, color=MA
     return "".join(out)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _top_view(scale: float = 1.0, fill=ACCENT) -> str:
     """An aircraft seen from above, nose up (north), centred on the origin."""
     s = scale
@@ -88,7 +88,7 @@ def _top_view(scale: float = 1.0, fill=ACCENT) -> str:
             f'<circle cx="{_f(29 * s)}" cy="{_f(6.5 * s)}" r="{_f(2.2 * s)}" fill="{STARBOARD}"/>')
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _rear_view(scale: float = 1.0) -> str:
     """An aircraft seen from behind (looking forward): its right wing on the right of the screen."""
     s = scale
@@ -103,7 +103,7 @@ def _rear_view(scale: float = 1.0) -> str:
             f'<circle cx="{_f(36 * s)}" cy="0" r="{_f(2.6 * s)}" fill="{STARBOARD}"/>')
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _side_view(scale: float = 1.0) -> str:
     """An aircraft seen from its right side: nose to the right of the screen, fin up."""
     s = scale
@@ -166,7 +166,7 @@ def compass_svg(heading_deg: float, *, true_heading_deg: float | None = None, co
     return _svg("".join(parts), 200, y - 4, f"{title} {heading_deg % 360:.1f} degrees")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _compass_card(cx: float, cy: float, r: float) -> str:
     """The fixed card: face, ticks every 5°, N NE E ... and the tens of degrees every 30°."""
     parts = [f'<circle cx="{_f(cx)}" cy="{_f(cy)}" r="{_f(r)}" fill="{FACE}" stroke="{RIM}" stroke-width="3"/>',
@@ -242,7 +242,7 @@ def _ladder_numbers(cx: float, cy: float, r: float, pitch_deg: float) -> str:
     return "".join(out)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _adi_static(cx: float, cy: float, r: float) -> tuple[str, str]:
     """The horizon (sky, ground, pitch ladder) before it is moved, and the fixed bank scale."""
     k = ADI_PX_PER_DEG
@@ -312,7 +312,7 @@ def dial_label_position(kind: str, value_deg: float, frame: str = "NED", cx: flo
 RAD_LABELS = {0: "0", 90: "+π/2", 180: "π", -90: "−π/2"}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _dial_face(kind: str, frame: str, units: str, cx: float, cy: float, r: float) -> str:
     """A dial's fixed face: ticks every 15°, the reference horizon and the scale labels."""
     parts = [f'<circle cx="{_f(cx)}" cy="{_f(cy)}" r="{_f(r)}" fill="{FACE}" stroke="{RIM}" stroke-width="2.5"/>',

@@ -50,8 +50,14 @@ class Guard:
 
     def check_update(self, handle, updates: dict) -> str:
         """Why ``updates`` to ``handle`` are refused, or "" when they are what the page can send."""
-        from viser._gui_handles import (GuiButtonGroupHandle, GuiButtonHandle, GuiCheckboxHandle,
-                                        GuiDropdownHandle, GuiTextHandle, GuiUploadButtonHandle)
+        from viser._gui_handles import (
+            GuiButtonGroupHandle,
+            GuiButtonHandle,
+            GuiCheckboxHandle,
+            GuiDropdownHandle,
+            GuiTextHandle,
+            GuiUploadButtonHandle,
+        )
 
         if set(updates) != {"value"}:
             return f"changes {sorted(updates)} (a browser changes only a control's value)"

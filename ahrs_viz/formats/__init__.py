@@ -13,9 +13,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import FormatError, UserError
+from ..limits import check_rows, check_times
 from ..samples import ImuData
 from . import broad, plain_csv
-from ..limits import check_rows, check_times
 
 if TYPE_CHECKING:
     from ..sensors.profiles import DeviceProfile
@@ -101,7 +101,6 @@ def apply_profile(data: ImuData, profile: DeviceProfile) -> ImuData:
     import numpy as np
 
     from ..rotation import axis_remap_matrix
-
     from ..sensors.device import CalibrationStage
 
     cal = profile.calibration()

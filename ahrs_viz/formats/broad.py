@@ -22,8 +22,8 @@ import numpy as np
 
 from .. import rotation as rot
 from ..errors import FormatError, UserError
-from ..samples import ImuData
 from ..limits import check_rows
+from ..samples import ImuData
 
 if TYPE_CHECKING:
     import h5py  # (imported where a file is read: the HDF5 library loads only for BROAD files)

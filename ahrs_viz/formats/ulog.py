@@ -208,7 +208,7 @@ class BoundedReader:
     def close(self) -> None:
         self._f.close()
 
-    def __enter__(self) -> "BoundedReader":
+    def __enter__(self) -> BoundedReader:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -26,8 +26,21 @@ import math
 
 import numpy as np
 
-from .jit import (BACKWARDS, BROKEN, DONE, I_ACC_BAD, I_DT, I_GAP, I_MAG_BAD, I_SKIPPED,  # noqa: F401
-                  I_T_PREV, decorator, entry, kernel_module, load_plain)
+from .jit import (  # noqa: F401
+    BACKWARDS,
+    BROKEN,
+    DONE,
+    I_ACC_BAD,
+    I_DT,
+    I_GAP,
+    I_MAG_BAD,
+    I_SKIPPED,
+    I_T_PREV,
+    decorator,
+    entry,
+    kernel_module,
+    load_plain,
+)
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)

@@ -57,7 +57,7 @@ class CalibrationStage:
             self.mounting = M
 
     @classmethod
-    def for_decoder(cls, decoder, profile=None, learn_gyro_bias: bool = False) -> "CalibrationStage":
+    def for_decoder(cls, decoder, profile=None, learn_gyro_bias: bool = False) -> CalibrationStage:
         """The stage for ``decoder``'s output (its magnetometer's sign and units)."""
         units = getattr(decoder, "units", None)
         if units is not None:
@@ -66,7 +66,7 @@ class CalibrationStage:
         return cls(profile, mag_on_device=decoder.mag_calibrated_on_device, learn_gyro_bias=learn_gyro_bias)
 
     @classmethod
-    def of(cls, calibration: Calibration) -> "CalibrationStage":
+    def of(cls, calibration: Calibration) -> CalibrationStage:
         """A stage that applies ``calibration`` alone (files already in body axes: CSV, BROAD)."""
         stage = cls()
         stage.calibration = calibration

@@ -7,7 +7,7 @@ until its stop event is set, and reports what it knows of itself in :meth:`Sourc
 from __future__ import annotations
 
 import threading
-from typing import Iterator
+from collections.abc import Iterator
 
 from ..samples import ImuSample
 

@@ -122,7 +122,7 @@ class FakeDevice:
 
     # -- control
 
-    def start(self) -> "FakeDevice":
+    def start(self) -> FakeDevice:
         self.replug()
         self._start_time = self.clock()
         self._thread = threading.Thread(target=self._run, name="ahrs-viz-fake-device", daemon=True)
@@ -135,7 +135,7 @@ class FakeDevice:
             self._thread.join(5.0)
         self.unplug()
 
-    def __enter__(self) -> "FakeDevice":
+    def __enter__(self) -> FakeDevice:
         return self.start()
 
     def __exit__(self, *exc) -> None:

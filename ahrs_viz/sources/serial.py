@@ -31,8 +31,9 @@ import queue
 import re
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -218,7 +219,7 @@ class SerialSource(Source):
 
     # -- Source
 
-    def start(self) -> "SerialSource":
+    def start(self) -> SerialSource:
         if self._thread is None:
             self._thread = threading.Thread(target=self._run, name="ahrs-viz-serial", daemon=True)
             self._thread.start()

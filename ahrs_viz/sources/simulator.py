@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from typing import Iterator
+from collections.abc import Iterator
 
 from ..samples import ImuSample
 from ..sensors.device import CalibrationStage

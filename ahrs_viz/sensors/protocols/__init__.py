@@ -10,8 +10,8 @@ from __future__ import annotations
 from ...errors import UserError
 from .base import Decoder, LineResult
 from .pololu import PololuDecoder, PololuEncoder
-from .razor import RazorDecoder, RazorEncoder
 from .raw import RawDecoder, RawEncoder
+from .razor import RazorDecoder, RazorEncoder
 
 # In the order --protocol auto tries them.
 DECODERS: dict[str, type[Decoder]] = {cls.name: cls for cls in (PololuDecoder, RazorDecoder, RawDecoder)}
