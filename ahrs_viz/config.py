@@ -188,7 +188,7 @@ def _convert(value: Any, tp: Any, where: str, source: str, meta: dict) -> Any:
         if origin is tuple and args and args[-1] is not Ellipsis:
             if len(value) != len(args):
                 raise ConfigError(f"{source}: {where}: expected {len(args)} values, found {len(value)} ({_show(value)})")
-            return tuple(_convert(v, a, f"{where}[{i}]", source, {}) for i, (v, a) in enumerate(zip(value, args)))
+            return tuple(_convert(v, a, f"{where}[{i}]", source, {}) for i, (v, a) in enumerate(zip(value, args, strict=True)))
         item = args[0] if args else Any
         out = [_convert(v, item, f"{where}[{i}]", source, {}) for i, v in enumerate(value)]
         return tuple(out) if origin is tuple else out

@@ -111,7 +111,7 @@ class Estimator:
         # re-acquire at each gap, as update(gap=True) does: run the pieces between the gaps, passing
         # over the samples without a magnetometer that update() passes over
         out, from_device = np.zeros((n, 4)), np.zeros(n, dtype=bool)
-        for a, b in zip(starts, starts[1:] + [n]):
+        for a, b in zip(starts, starts[1:] + [n], strict=True):
             if gap is not None and gap[a]:
                 self.filter.reacquire()
                 self._wait = REACQUIRE_WAIT if self.has_mag else 0

@@ -64,7 +64,7 @@ def main(argv=None) -> int:
 
         vqf = peer(broad.run_vqf)
         vqf_off = peer(broad.run_vqf_offline)
-    points = [dict(zip(GRID, values)) for values in itertools.product(*GRID.values())]
+    points = [dict(zip(GRID, values, strict=True)) for values in itertools.product(*GRID.values())]
     scores = np.empty((len(points), n))
     for i, kw in enumerate(points):
         for j, d in enumerate(trials):

@@ -74,7 +74,7 @@ def main() -> int:
             else:
                 served = serve_time(file, env)
             la = os.getloadavg()[0]
-            print(f"{label:24}" + "".join(f"{s:>{w}}" for s, w in zip(stages, (9, 8, 9, 11)))
+            print(f"{label:24}" + "".join(f"{s:>{w}}" for s, w in zip(stages, (9, 8, 9, 11), strict=False))
                   + f"{served:>9.2f}   {la:.2f}")
     print("seconds; 'session' includes compiling the filters on a first launch (numba); 'serves': the real "
           "command until it prints its address")

@@ -173,7 +173,7 @@ def write_dataflash_text(path, data, *, params=None, truth_declination_deg=0.0, 
     for name, values in _df_records(data, params, truth_declination_deg, gps):
         fmt = DF_FORMATS[name][1]
         text = [v if isinstance(v, str) else (f"{v * scale[c]:.9g}" if c in scale else f"{v:.9g}" if isinstance(v, float)
-                                              else str(v)) for v, c in zip(values, fmt)]
+                                              else str(v)) for v, c in zip(values, fmt, strict=True)]
         lines.append(", ".join([name] + text))
     with open(path, "w") as f:
         f.write("\n".join(lines) + "\n")

@@ -35,7 +35,7 @@ def test_simulate_list_aligns_every_description_in_one_column(capsys):
     lines = [ln for ln in capsys.readouterr().out.splitlines() if ln and not ln.startswith("sensor profiles")]
     names = maneuver_names()
     assert len(lines) == len(names) and "calibration-turns" in names
-    starts = {ln.index(load_maneuver(n).description) for n, ln in zip(names, lines)}
+    starts = {ln.index(load_maneuver(n).description) for n, ln in zip(names, lines, strict=True)}
     assert len(starts) == 1 and starts.pop() >= max(map(len, names)) + 2
 
 

@@ -54,7 +54,7 @@ def host_times(t_dev, *, latency=0.002, burst=0.0, stall=0.0, every=2.0, seed=0)
 
 def decode(protocol, profile, lines, t_host):
     dev = Device(protocol, profile, learn_gyro_bias=False)
-    samples = [r.sample for r in (dev.feed(ln, th) for (_, ln), th in zip(lines, t_host)) if r.sample is not None]
+    samples = [r.sample for r in (dev.feed(ln, th) for (_, ln), th in zip(lines, t_host, strict=True)) if r.sample is not None]
     return ImuData.from_samples(samples), dev
 
 
@@ -88,7 +88,7 @@ def test_stalls_and_bursts_give_the_estimates_of_perfect_timing(flight, protocol
 
 def receive_times(lines, th, data, prefix):
     """The host receive time of each sample's (last) line: the last ``len(data)`` starting ``prefix``."""
-    t = [t for (_, ln), t in zip(lines, th) if ln.startswith(prefix)]
+    t = [t for (_, ln), t in zip(lines, th, strict=True) if ln.startswith(prefix)]
     return np.array(t[-len(data):])
 
 
@@ -102,7 +102,7 @@ def test_a_lost_second_is_a_gap_and_the_attitude_is_reacquired(flight):
     profile, lines = board_lines("razor", flight)
     t_dev = np.array([t for t, _ in lines])
     keep = ~((t_dev >= 12.0) & (t_dev < 13.0))  # unplugged for 1 s: those lines never arrive
-    lines = [x for x, k in zip(lines, keep) if k]
+    lines = [x for x, k in zip(lines, keep, strict=True) if k]
     data, _ = decode("razor", profile, lines, host_times(t_dev[keep], burst=0.016))
     assert data.gap is not None and np.flatnonzero(data.gap).tolist() == [int(np.ceil(12.0 / PERIOD))]
     after = int(np.flatnonzero(data.gap)[0])
@@ -145,7 +145,7 @@ def test_reacquiring_after_gaps_is_the_same_sample_by_sample_and_in_chunks(fligh
     profile, lines = board_lines("pololu", flight)  # a magnetometer every 6th sample
     t_dev = np.array([t for t, _ in lines])
     keep = ~(((t_dev >= 8.0) & (t_dev < 9.0)) | ((t_dev >= 15.0) & (t_dev < 15.7)))
-    data, _ = decode("pololu", profile, [x for x, k in zip(lines, keep) if k], host_times(t_dev[keep]))
+    data, _ = decode("pololu", profile, [x for x, k in zip(lines, keep, strict=True) if k], host_times(t_dev[keep]))
     assert data.gap is not None and data.gap.sum() == 2
     est = Estimator(fusion.create("default"))
     one = np.array([est.update(s.t, s.gyr, s.acc, s.mag, s.device_q, gap=s.gap)
@@ -153,5 +153,5 @@ def test_reacquiring_after_gaps_is_the_same_sample_by_sample_and_in_chunks(fligh
     est = Estimator(fusion.create("default"))
     gap_at = int(np.flatnonzero(data.gap)[0])
     cuts = [0, gap_at - 3, gap_at + 2, gap_at + 5, len(data)]  # chunks that cut through the wait
-    chunks = np.concatenate([est.run(data.slice(a, b))[0] for a, b in zip(cuts, cuts[1:])])
+    chunks = np.concatenate([est.run(data.slice(a, b))[0] for a, b in zip(cuts, cuts[1:], strict=False)])  # consecutive pairs
     assert np.abs(chunks - one).max() < 1e-9 and np.abs(est.last - one[-1]).max() < 1e-9

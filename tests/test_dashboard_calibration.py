@@ -125,7 +125,7 @@ def test_the_six_position_walkthrough_guides_captures_and_saves_in_board_axes(tm
     # the raw board-axis readings that give the simulated body-axis ones after the stage
     a_board = d.acc @ M  # body = M board
     raw_acc = a_board / np.array([1.0, 1.0, 1.02]) + [0.1, 0.0, 0.0]
-    seen = np.array([stage.apply(ImuSample(0.0, g, a)).acc for g, a in zip(d.gyr @ M, raw_acc)])
+    seen = np.array([stage.apply(ImuSample(0.0, g, a)).acc for g, a in zip(d.gyr @ M, raw_acc, strict=True)])
     assert np.allclose(seen, d.acc, atol=1e-9)
     model = cm.CalibrationModel(stage=lambda: stage, folders=(str(tmp_path),))
     w = model.accel

@@ -49,7 +49,7 @@ def assert_lossless(fake, entries):
     sessions = device_payloads(entries)
     sent = [bytes(b) for b in fake.sent if b]
     assert len(sessions) == len(sent)
-    for i, (got, want) in enumerate(zip(sessions, sent)):
+    for i, (got, want) in enumerate(zip(sessions, sent, strict=True)):
         got, want = b"".join(got), re.sub(rb"[\r\n]", b"", want)
         assert got.endswith(want) and len(got) - len(want) < 200, \
             f"connection {i + 1}: the recording ({len(got)} bytes) differs from what was sent ({len(want)}): " \

@@ -290,7 +290,7 @@ def test_dcm_takes_its_gyro_offset_from_a_detected_still_period():
     moving = noisy(coning(0.3, 2.0, seconds=3), gyr_bias=bias)
     still = noisy(static(moving[4][-1], seconds=10), gyr_bias=bias, seed=2)
     t = np.concatenate([moving[0], still[0] + 3.0])
-    gyr, acc, mag = (np.concatenate([a, b]) for a, b in zip(moving[1:4], still[1:4]))
+    gyr, acc, mag = (np.concatenate([a, b]) for a, b in zip(moving[1:4], still[1:4], strict=True))
     f = fusion.create("dcm")
     f.run(t[:300], gyr[:300], acc[:300], mag[:300])
     assert not f.state()["offset_found"]  # no still block during the motion

@@ -140,7 +140,7 @@ def test_nwu_to_ned_flips_west_to_east():
 
 
 signed_axes = st.permutations(["x", "y", "z"]).flatmap(
-    lambda axes: st.tuples(*[st.sampled_from("+-")] * 3).map(lambda s: "".join(a + b for a, b in zip(s, axes))))
+    lambda axes: st.tuples(*[st.sampled_from("+-")] * 3).map(lambda s: "".join(a + b for a, b in zip(s, axes, strict=True))))
 
 
 @given(signed_axes, unit_quats, vectors)

@@ -61,7 +61,7 @@ def test_allan_deviation_gives_back_the_noise_density_and_bias_instability(stati
     # K √T: how far the bias wanders (1σ) over the Table's 300 s
     assert k * math.sqrt(300.0) == pytest.approx(spec.bias_instability, rel=0.2)
     # and the curve itself: white noise at 1 s, the random walk at an hour
-    at = dict(zip(np.round(taus, 3), adev.mean(axis=1)))
+    at = dict(zip(np.round(taus, 3), adev.mean(axis=1), strict=True))
     assert at[1.0] == pytest.approx(spec.noise_density, rel=0.1)
 
 

@@ -114,7 +114,7 @@ def test_a_long_file_is_evaluated_in_chunks_to_the_same_track(monkeypatch):
     times = np.arange(0, 60, 0.01)
     whole = [trk.track(t, fixes, times, smoothed=s) for s in (False, True)]
     monkeypatch.setattr(trk, "CHUNK", 777)
-    for s, ref in zip((False, True), whole):
+    for s, ref in zip((False, True), whole, strict=True):
         part = trk.track(t, fixes, times, smoothed=s)
         np.testing.assert_array_equal(part.pos, ref.pos)
         np.testing.assert_array_equal(part.speed_dot, ref.speed_dot)

@@ -33,7 +33,7 @@ def _matrix(M, digits: int = 3) -> str:
 
 
 def _vector(v, names, digits: int = 3) -> str:
-    return "".join(f'<div style="font-size:12px">{n} = <b>{_num(x, digits)}</b></div>' for n, x in zip(names, v))
+    return "".join(f'<div style="font-size:12px">{n} = <b>{_num(x, digits)}</b></div>' for n, x in zip(names, v, strict=True))
 
 
 def representations_html(q, omega=None, units: str = "deg", frame: str = "NED") -> str:
@@ -57,7 +57,7 @@ def representations_html(q, omega=None, units: str = "deg", frame: str = "NED") 
     quat = (f'<div style="{BOX}"><div style="{head}">quaternion q</div>'
             f'{_vector(q, ("q0", "q1", "q2", "q3"), 4)}</div>')
     euler = (f'<div style="{BOX}"><div style="{head}">Euler ZYX</div>'
-             + "".join(f'<div style="font-size:12px">{n} = <b>{a}</b></div>' for n, a in zip("φθψ", angles))
+             + "".join(f'<div style="font-size:12px">{n} = <b>{a}</b></div>' for n, a in zip("φθψ", angles, strict=True))
              + '</div>')
     w = "" if omega is None or not np.all(np.isfinite(omega)) else (
         f' with ω = ({", ".join(f"{x:+.3f}" for x in omega)}) rad/s')
@@ -226,10 +226,10 @@ def gimbal_html(roll: float, pitch: float, yaw: float, units: str = "deg") -> st
             "Move pitch to ±90° and watch the green ring swing into the blue ring's plane.")
     if units == "rad":
         ang, eq = f"{math.radians(a):.3f} rad", "π/2 − |θ|"
-        back = ", ".join(f"{n} {math.radians(v):+.3f} rad" for n, v in zip("φθψ", (er, ep, ey)))
+        back = ", ".join(f"{n} {math.radians(v):+.3f} rad" for n, v in zip("φθψ", (er, ep, ey), strict=True))
     else:
         ang, eq = f"{a:.1f}°", "90° − |θ|"
-        back = ", ".join(f"{n} {v:+.1f}°" for n, v in zip("φθψ", (er, ep, ey)))
+        back = ", ".join(f"{n} {v:+.1f}°" for n, v in zip("φθψ", (er, ep, ey), strict=True))
     return (f'<div style="font-size:13px;font-family:system-ui,sans-serif">'
             f'Angle between the roll axis and the yaw axis: <b id="rig-angle" style="color:{color}">{ang}</b> '
             f'(= {eq})<br>{note}<br>'

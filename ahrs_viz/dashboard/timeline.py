@@ -218,7 +218,7 @@ def error_charts_svg(session, t0: float, t1: float, now: float | None = None) ->
             py = top + CHART_H - np.clip(y / ymax, 0, 1) * CHART_H
             path = []
             pen = False
-            for xx, yy in zip(px, py):
+            for xx, yy in zip(px, py, strict=True):
                 if not math.isfinite(yy):
                     pen = False
                     continue

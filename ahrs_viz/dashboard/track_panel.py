@@ -51,13 +51,13 @@ def track_svg(fixes_ne, track_ne, smoothed_ne=None, width: int = 320, height: in
     parts = [(f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
               f'viewBox="0 0 {width} {height}" style="background:#fafbfc;border:1px solid #d0d5da;border-radius:6px">')]
     x, y, ok = xy(np.asarray(fixes_ne, dtype=float)[-MAX_DOTS:])
-    parts += [f'<circle cx="{a:.1f}" cy="{b:.1f}" r="1.6" fill="#9aa3ab"/>' for a, b, g in zip(x, y, ok) if g]
+    parts += [f'<circle cx="{a:.1f}" cy="{b:.1f}" r="1.6" fill="#9aa3ab"/>' for a, b, g in zip(x, y, ok, strict=True) if g]
 
     def line(a, color, w):
         if a is None:
             return ""
         x, y, ok = xy(a)
-        p = " ".join(f"{u:.1f},{v:.1f}" for u, v, g in zip(x, y, ok) if g)
+        p = " ".join(f"{u:.1f},{v:.1f}" for u, v, g in zip(x, y, ok, strict=True) if g)
         return f'<polyline points="{p}" fill="none" stroke="{color}" stroke-width="{w}"/>' if p else ""
 
     parts.append(line(smoothed_ne, "#f08c1e", 1.0))
@@ -89,7 +89,7 @@ def _sparkline(values, width: int = 300, height: int = 46) -> str:
     rng = max(hi - lo, 1e-9)
     x = np.linspace(2, width - 2, len(v))
     y = 2 + (hi - lv) / rng * (height - 4)
-    p = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(x, y))
+    p = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(x, y, strict=True))
     return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
             f'style="background:#fafbfc;border:1px solid #d0d5da;border-radius:4px">'
             f'<polyline points="{p}" fill="none" stroke="#2e86de" stroke-width="1.5"/></svg>')

@@ -81,7 +81,7 @@ def _columns_bin(reader: DFReader_binary, name: str) -> dict | None:
     start = start[start + size <= len(buf)]  # a message cut by the end of the file
     rows = buf[start[:, None] + np.arange(size)].copy().view(dtype).reshape(-1)
     out = {}
-    for k, (col, mul) in enumerate(zip(fmt.columns, fmt.msg_mults)):
+    for k, (col, mul) in enumerate(zip(fmt.columns, fmt.msg_mults, strict=False)):  # (a hostile FMT: its shorter list rules)
         v = rows[f"f{k}"]
         out[col] = v if v.dtype.kind == "S" else v.astype(float) * (1.0 if mul is None else mul)
     return out
@@ -172,7 +172,7 @@ def read_dataflash(path: str | Path, imu: int | None = None) -> ImuData:
         fix = tuple(g[good[0], 2:5]) if len(good) else None
     params = {}
     if "PARM" in msgs and "Name" in msgs["PARM"]:
-        for name, value in zip(msgs["PARM"]["Name"], msgs["PARM"]["Value"]):
+        for name, value in zip(msgs["PARM"]["Name"], msgs["PARM"]["Value"], strict=True):
             key = name.split(b"\0")[0].decode("ascii", "replace") if isinstance(name, bytes) else str(name)
             params[key] = float(value)
     ref, ref_name, decl, decl_from = None, None, None, None

@@ -93,7 +93,7 @@ def wmm_declination(lat: Iterable[float], lon: Iterable[float], alt: Iterable[fl
     """The World Magnetic Model's declination (degrees east) at the first good fix, or None."""
     from ..earth import EarthFieldError, magnetic_field
 
-    for la, lo, al in zip(lat, lon, alt):
+    for la, lo, al in zip(lat, lon, alt, strict=True):
         if np.isfinite(la) and np.isfinite(lo) and (la, lo) != (0.0, 0.0):
             try:
                 return magnetic_field(la, lo, al if np.isfinite(al) else 0.0, when).declination_deg

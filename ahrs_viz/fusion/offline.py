@@ -141,7 +141,7 @@ def undrift(t, qf, qb, bad):
     qf, qb = qf.copy(), qb.copy()
     n = len(t)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], bad.astype(np.int8), [0]])))
-    for a, b in zip(edges[::2], edges[1::2]):  # bad[a:b]
+    for a, b in zip(edges[::2], edges[1::2], strict=True):  # bad[a:b]
         if a == 0 or b >= n or t[b] <= t[a - 1]:
             continue  # no fresh pass at one end
         gap = heading_gap(qf[[a - 1, b]], qb[[a - 1, b]])

@@ -78,7 +78,7 @@ class AngleSmoother:
             f.reset()
 
     def update(self, euler) -> np.ndarray:
-        return np.array([f.update(a) for f, a in zip(self.filters, euler)])
+        return np.array([f.update(a) for f, a in zip(self.filters, euler, strict=True)])
 
 
 def smooth_angles(euler, q: float = DEFAULT_Q, r: float = DEFAULT_R) -> np.ndarray:

@@ -136,7 +136,7 @@ class PololuDecoder(Decoder):
             if parts[0] != b"":
                 return LineResult(bad="not a Pololu line (!ANG:, !,AN:, !,DCM:)")
         sections: dict[bytes, list[float]] = {}
-        for key, body in zip(parts[1::2], parts[2::2]):
+        for key, body in zip(parts[1::2], parts[2::2], strict=False):  # (a last key without a body is left)
             values = parse_numbers(body.split(b","))
             if key in sections:
                 return LineResult(bad=f"{key.decode()}: appears twice")

@@ -127,7 +127,7 @@ class RawDecoder(Decoder):
         conversion). A line with a value beyond :data:`MAX_ABS` is left to :meth:`feed`."""
         ok = self.canonical(lines)
         rows = [x[len(PREFIX):] if x.count(b",") == 11 else x[len(PREFIX):] + b",nan"
-                for x, good in zip(lines, ok) if good]
+                for x, good in zip(lines, ok, strict=True) if good]
         values = np.fromstring(b",".join(rows), sep=",") if rows else np.empty(0)
         if values.size != 11 * len(rows):  # canonical() rules it out; should it happen, every line goes to feed()
             return np.zeros(len(lines), bool), np.empty((0, 11))
