@@ -231,9 +231,11 @@ def main(argv=None) -> int:
                 if k not in rows:
                     continue
                 if k == "offline":
-                    runner = (lambda d, nat, um: run_offline("default", d, nat, um))
+                    def runner(d, nat, um):
+                        return run_offline("default", d, nat, um)
                 elif k in variants:
-                    runner = (lambda d, nat, um, k=k: run_ours(variants[k][0], d, nat, um, **variants[k][1]))
+                    def runner(d, nat, um, k=k):
+                        return run_ours(variants[k][0], d, nat, um, **variants[k][1])
                 else:
                     runner = peers[k][1] if k in peers else (lambda d, nat, um, k=k: run_ours(k, d, nat, um))
                 q, sec = runner(data, native, use_mag)

@@ -107,7 +107,7 @@ class Page:
         """Click the first visible element matching ``selector`` whose text is ``text``, scrolled into view
         first (a long panel puts controls below the fold, where a click at their coordinates misses)."""
         box = self.evaluate(
-            "(() => { for (const e of document.querySelectorAll(%s)) {"
+            "(() => { for (const e of document.querySelectorAll(%s)) {"  # noqa: UP031  (JavaScript: braces in format() would need doubling)
             " if (e.textContent.trim() !== %s) continue; e.scrollIntoView({block: 'center'});"
             " const r = e.getBoundingClientRect();"
             " if (r.width > 0 && r.height > 0) return [r.x + r.width / 2, r.y + r.height / 2]; }"

@@ -77,11 +77,11 @@ def test_twenty_unplugs_each_reconnect_within_2_s_into_the_same_recording_with_g
             assert md_cell(f"waiting for {link}") in shown and f"| reconnects | {i} |" in shown  # the dashboard
             back = time.monotonic()
             fake.replug()
-            wait_for(lambda: source.status()["reconnects"] == i + 1 and source.status()["state"] == "connected",
+            wait_for(lambda i=i: source.status()["reconnects"] == i + 1 and source.status()["state"] == "connected",
                      what=f"reconnection {i + 1}")
             latencies.append(time.monotonic() - back)
             n = source.status()["samples"]
-            wait_for(lambda: source.status()["samples"] > n + 2, what="samples after replugging")
+            wait_for(lambda n=n: source.status()["samples"] > n + 2, what="samples after replugging")
         fake.unplug(drain=1.0)
         wait_for(lambda: source.status()["state"].startswith("waiting for"), what="the last unplug")
         assert pipeline.running and not pipeline.latest().error
@@ -255,7 +255,7 @@ def test_without_pyserial_the_status_says_so_instead_of_waiting(tmp_path, monkey
         for port in (str(link), "auto"):
             source = SerialSource(port, "raw").start()
             try:
-                wait_for(lambda: "pyserial is not installed" in source.status()["state"], what=f"{port}: the message")
+                wait_for(lambda source=source: "pyserial is not installed" in source.status()["state"], what=f"{port}: the message")
             finally:
                 source.close()
 
@@ -336,7 +336,7 @@ def test_no_thread_or_file_handle_is_left_after_many_reconnections(tmp_path):
             fake.unplug()
             wait_for(lambda: source.status()["state"].startswith("waiting"), what="waiting")
             fake.replug()
-            wait_for(lambda: source.status()["reconnects"] == i + 1 and source.status()["samples"] > 0,
+            wait_for(lambda i=i: source.status()["reconnects"] == i + 1 and source.status()["samples"] > 0,
                      what="reconnected")
             wait_for(lambda: source.status()["state"] == "connected", what="connected")
             counts.append((threading.active_count(), fds()))

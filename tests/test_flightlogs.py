@@ -100,12 +100,14 @@ def test_the_in_place_cdr_reading_equals_rosbags_deserialiser(logs):
     from ahrs_viz.formats import rosbag
 
     with AnyReader([logs / "bag"], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as r:
-        for n, (c, _, raw) in enumerate(r.messages()):
+        n = 0
+        for c, _, raw in r.messages():
+            n += 1
             is_imu = c.msgtype == rosbag.IMU
             fast = rosbag._cdr(raw, 37 if is_imu else 12)
             assert fast is not None and fast == rosbag._fields(r.deserialize(raw, c.msgtype), is_imu)
             assert rosbag._cdr(raw[:-8], 37 if is_imu else 12) is None  # a short message: the general path
-    assert n + 1 == 2 * 1600
+    assert n == 2 * 1600
 
 
 def test_a_bare_mcap_or_db3_file_reads_as_its_bag(logs):

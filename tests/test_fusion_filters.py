@@ -303,7 +303,10 @@ def test_dcm_takes_its_gyro_offset_from_a_detected_still_period():
     assert not g.state()["offset_found"] and np.all(g.state()["gyro_offset"] == 0)
 
 
-def disturbed_field(seconds=20.0, rate=100.0, start=8.0, stop=10.0, turn=np.deg2rad(60)):
+TURN_60 = np.deg2rad(60)
+
+
+def disturbed_field(seconds=20.0, rate=100.0, start=8.0, stop=10.0, turn=TURN_60):
     t, gyr, acc, mag, q_true = noisy(static(rot.euler_to_quat(0.1, 0.1, 0.5), seconds=seconds, rate=rate))
     on = (t >= start) & (t < stop)
     # A magnet near the sensor: the field turns by 60° about the vertical for 2 s.

@@ -15,7 +15,8 @@ QUIRKS = Path(__file__).parent / "data" / "gps_quirks.nmea"
 
 
 def sentence(body, lower=False):
-    return "$%s*%s" % (body, ("%02x" if lower else "%02X") % functools.reduce(operator.xor, body.encode(), 0))
+    check = functools.reduce(operator.xor, body.encode(), 0)
+    return f"${body}*{check:02x}" if lower else f"${body}*{check:02X}"
 
 
 @pytest.fixture(scope="module")

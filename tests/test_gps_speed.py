@@ -25,7 +25,7 @@ from ahrs_viz.sources.replay import ReplaySource
 
 
 def sentence(body):
-    return "$%s*%02X" % (body, functools.reduce(operator.xor, body.encode(), 0))
+    return f"${body}*{functools.reduce(operator.xor, body.encode(), 0):02X}"
 
 
 def rmc(t_s, speed_mps, course_deg, day="010126", where="3758.800,N,02343.800,E"):

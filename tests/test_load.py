@@ -41,7 +41,8 @@ def test_ten_clients_all_get_updates_and_vanished_ones_are_cleaned_up():
             wait_for(lambda: len(dash.server.get_clients()) == 10, what="ten clients")
             start = [c.updates for c in clients]
             pushed = dash.updates
-            wait_for(lambda: all(c.updates - s >= 10 for c, s in zip(clients, start, strict=True)), timeout=30,
+            wait_for(lambda clients=clients, start=start: all(c.updates - s >= 10 for c, s in zip(clients, start, strict=True)),
+                     timeout=30,
                      what="updates at every client")
             got = [c.updates - s for c, s in zip(clients, start, strict=True)]
             pushed = dash.updates - pushed

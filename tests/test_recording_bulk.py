@@ -146,7 +146,7 @@ def test_damaged_streams_with_garbage_nan_and_escapes_decode_the_same(tmp_path, 
     rng = random.Random(name)
     mut = Mutator(random.Random(7))
     damaged = []
-    for i, line in enumerate(lines):
+    for line in lines:
         r = rng.random()
         if r < 0.06:
             damaged.append(mut.mutate(line, lines[rng.randrange(len(lines))]))

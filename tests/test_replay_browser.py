@@ -19,7 +19,7 @@ TIME_SLIDER = """(() => { const st = document.getElementById('timeline-status').
 HEADING = "document.getElementById('compass-heading').getAttribute('transform')"
 
 
-def test_clicking_the_time_slider_moves_the_instruments_and_play_goes_on_from_there(browser):
+def test_clicking_the_time_slider_moves_the_instruments_and_play_goes_on_from_there(browser):  # noqa: F811  (the fixture imported above)
     player = Player(session_from_data(events_data(), ["default"]), playing=False)
     dash = Dashboard(player, host="127.0.0.1", port=0).start()
     try:

@@ -30,7 +30,7 @@ def rows(draw_vec, n, rng):
     """A mostly healthy motion with some samples from ``draw_vec``."""
     t = 0.0
     out = []
-    for i in range(n):
+    for _ in range(n):
         t += DTS[rng.integers(len(DTS))] if rng.random() < 0.15 else 0.01
         g = rng.normal(0, 0.2, 3)
         a = LEVEL + rng.normal(0, 0.2, 3)
@@ -105,11 +105,11 @@ def test_run_over_arrays_agrees_with_the_per_sample_loop_on_bad_input(name):
 def test_saturated_gyro_and_accelerometer_for_seconds_keep_a_unit_attitude(name):
     f = fusion.create(name)
     t = 0.0
-    for i in range(600):  # 6 s pinned at full scale on every axis
+    for _ in range(600):  # 6 s pinned at full scale on every axis
         t += 0.01
         q = f.update(t, np.array([34.9, -34.9, 34.9]), np.array([156.9, 156.9, -156.9]), FIELD)
         assert np.all(np.isfinite(q)) and abs(np.linalg.norm(q) - 1.0) < 1e-6
-    for i in range(1500):  # then level and still: it settles (tilt at least) again
+    for _ in range(1500):  # then level and still: it settles (tilt at least) again
         t += 0.01
         q = f.update(t, np.zeros(3), LEVEL, FIELD)
     if name != "quaternion":  # (the gyro-only filter has nothing to settle with)

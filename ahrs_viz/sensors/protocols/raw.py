@@ -159,9 +159,9 @@ class RawDecoder(Decoder):
 def encode(t: float, gyr, acc, mag, temp: float | None = None) -> bytes:
     """One $RAW line (without newline) for SI values, as a device with the identity profile sends."""
     vals = [*gyr, *acc, *mag]
-    s = "$RAW,%d," % round(t * 1000.0) + ",".join("%.6g" % x for x in vals)
+    s = f"$RAW,{round(t * 1000.0)}," + ",".join(f"{x:.6g}" for x in vals)
     if temp is not None:
-        s += ",%.2f" % temp
+        s += f",{temp:.2f}"
     return s.encode("ascii")
 
 
