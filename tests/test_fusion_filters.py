@@ -290,7 +290,7 @@ def test_dcm_takes_its_gyro_offset_from_a_detected_still_period():
     moving = noisy(coning(0.3, 2.0, seconds=3), gyr_bias=bias)
     still = noisy(static(moving[4][-1], seconds=10), gyr_bias=bias, seed=2)
     t = np.concatenate([moving[0], still[0] + 3.0])
-    gyr, acc, mag = (np.concatenate([a, b]) for a, b in zip(moving[1:4], still[1:4]))
+    gyr, acc, mag = (np.concatenate([a, b]) for a, b in zip(moving[1:4], still[1:4], strict=True))
     f = fusion.create("dcm")
     f.run(t[:300], gyr[:300], acc[:300], mag[:300])
     assert not f.state()["offset_found"]  # no still block during the motion
@@ -303,7 +303,10 @@ def test_dcm_takes_its_gyro_offset_from_a_detected_still_period():
     assert not g.state()["offset_found"] and np.all(g.state()["gyro_offset"] == 0)
 
 
-def disturbed_field(seconds=20.0, rate=100.0, start=8.0, stop=10.0, turn=np.deg2rad(60)):
+TURN_60 = np.deg2rad(60)
+
+
+def disturbed_field(seconds=20.0, rate=100.0, start=8.0, stop=10.0, turn=TURN_60):
     t, gyr, acc, mag, q_true = noisy(static(rot.euler_to_quat(0.1, 0.1, 0.5), seconds=seconds, rate=rate))
     on = (t >= start) & (t < stop)
     # A magnet near the sensor: the field turns by 60° about the vertical for 2 s.

@@ -8,15 +8,20 @@ import random
 
 import numpy as np
 import pytest
-
 from fuzz_lines import Mutator, streams
 from test_live import motion
 
 from ahrs_viz import recording
 from ahrs_viz.samples import ImuData
 from ahrs_viz.sensors import profiles
-from ahrs_viz.sensors.calibration import (AccelCalibration, Calibration, GyroCalibration, MagCalibration,
-                                          RestBiasLearner, merge_sections)
+from ahrs_viz.sensors.calibration import (
+    AccelCalibration,
+    Calibration,
+    GyroCalibration,
+    MagCalibration,
+    RestBiasLearner,
+    merge_sections,
+)
 from ahrs_viz.sensors.protocols import raw
 from ahrs_viz.sensors.protocols.raw import RawEncoder
 
@@ -141,7 +146,7 @@ def test_damaged_streams_with_garbage_nan_and_escapes_decode_the_same(tmp_path, 
     rng = random.Random(name)
     mut = Mutator(random.Random(7))
     damaged = []
-    for i, line in enumerate(lines):
+    for line in lines:
         r = rng.random()
         if r < 0.06:
             damaged.append(mut.mutate(line, lines[rng.randrange(len(lines))]))

@@ -50,8 +50,14 @@ class Guard:
 
     def check_update(self, handle, updates: dict) -> str:
         """Why ``updates`` to ``handle`` are refused, or "" when they are what the page can send."""
-        from viser._gui_handles import (GuiButtonGroupHandle, GuiButtonHandle, GuiCheckboxHandle,
-                                        GuiDropdownHandle, GuiTextHandle, GuiUploadButtonHandle)
+        from viser._gui_handles import (
+            GuiButtonGroupHandle,
+            GuiButtonHandle,
+            GuiCheckboxHandle,
+            GuiDropdownHandle,
+            GuiTextHandle,
+            GuiUploadButtonHandle,
+        )
 
         if set(updates) != {"value"}:
             return f"changes {sorted(updates)} (a browser changes only a control's value)"
@@ -134,13 +140,14 @@ def _number_problem(v, lo, hi) -> str:
 def _checked(original, check):
     """``original`` (viser calls it plain or awaits it) run only when ``check(client_id, message)``."""
     if inspect.iscoroutinefunction(original):
-        async def handler(client_id, message):
+        async def async_handler(client_id, message):
             if check(client_id, message):
                 await original(client_id, message)
-    else:
-        def handler(client_id, message):
-            if check(client_id, message):
-                original(client_id, message)
+        return async_handler
+
+    def handler(client_id, message):
+        if check(client_id, message):
+            original(client_id, message)
     return handler
 
 

@@ -122,7 +122,7 @@ class FakeDevice:
 
     # -- control
 
-    def start(self) -> "FakeDevice":
+    def start(self) -> FakeDevice:
         self.replug()
         self._start_time = self.clock()
         self._thread = threading.Thread(target=self._run, name="ahrs-viz-fake-device", daemon=True)
@@ -135,7 +135,7 @@ class FakeDevice:
             self._thread.join(5.0)
         self.unplug()
 
-    def __enter__(self) -> "FakeDevice":
+    def __enter__(self) -> FakeDevice:
         return self.start()
 
     def __exit__(self, *exc) -> None:
@@ -267,9 +267,9 @@ class FakeDevice:
         self.lines_sent += 1
 
     def _drain(self) -> None:
-        while self._out and self.plugged:
+        while self._out and (master := self.master) is not None:  # (plugged)
             try:
-                k = os.write(self.master, self._out)
+                k = os.write(master, self._out)
             except BlockingIOError:
                 return
             except OSError:
@@ -280,9 +280,9 @@ class FakeDevice:
 
     def _read_host(self) -> None:
         """What the host sent: commands for the encoder, and the flush that opening a port does."""
-        while self.plugged:
+        while (master := self.master) is not None:  # (plugged)
             try:
-                packet = os.read(self.master, 4096)
+                packet = os.read(master, 4096)
             except (BlockingIOError, OSError):
                 return
             if not packet:

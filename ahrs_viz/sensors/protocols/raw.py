@@ -45,7 +45,7 @@ def parse_id(line: bytes) -> dict[str, str]:
     """``#ahrs-viz-raw v1 board=minimu9-v5`` -> {"version": "v1", "board": "minimu9-v5"}."""
     words = line[len(ID_PREFIX):].decode("ascii", "replace").split()
     out = {"version": words[0]} if words and "=" not in words[0] else {}
-    out.update(w.split("=", 1) for w in words if "=" in w)
+    out.update((k, v) for k, _, v in (w.partition("=") for w in words if "=" in w))
     return out
 
 
@@ -94,8 +94,8 @@ class RawDecoder(Decoder):
         if not np.all(np.isfinite(v)):
             self.nan_lines += 1
         temp = values[10] if len(values) == 11 and math.isfinite(values[10]) else None
-        if self.counts:
-            u = self.units
+        u = self.units  # (set exactly when the profile's units are counts)
+        if u is not None:
             gyr, acc, mag = u.gyro(v[0:3], u.offsets[0:3]), u.accel(v[3:6], u.offsets[3:6]), u.mag(v[6:9])
         else:
             gyr, acc, mag = v[0:3], v[3:6], v[6:9]
@@ -127,7 +127,7 @@ class RawDecoder(Decoder):
         conversion). A line with a value beyond :data:`MAX_ABS` is left to :meth:`feed`."""
         ok = self.canonical(lines)
         rows = [x[len(PREFIX):] if x.count(b",") == 11 else x[len(PREFIX):] + b",nan"
-                for x, good in zip(lines, ok) if good]
+                for x, good in zip(lines, ok, strict=True) if good]
         values = np.fromstring(b",".join(rows), sep=",") if rows else np.empty(0)
         if values.size != 11 * len(rows):  # canonical() rules it out; should it happen, every line goes to feed()
             return np.zeros(len(lines), bool), np.empty((0, 11))
@@ -148,8 +148,8 @@ class RawDecoder(Decoder):
         self.samples += n
         t = values[:, 0] / 1000.0
         v = values[:, 1:10]
-        if self.counts:
-            u = self.units
+        u = self.units
+        if u is not None:
             gyr, acc, mag = u.gyro(v[:, 0:3], u.offsets[0:3]), u.accel(v[:, 3:6], u.offsets[3:6]), u.mag(v[:, 6:9])
         else:
             gyr, acc, mag = v[:, 0:3].copy(), v[:, 3:6].copy(), v[:, 6:9].copy()
@@ -159,9 +159,9 @@ class RawDecoder(Decoder):
 def encode(t: float, gyr, acc, mag, temp: float | None = None) -> bytes:
     """One $RAW line (without newline) for SI values, as a device with the identity profile sends."""
     vals = [*gyr, *acc, *mag]
-    s = "$RAW,%d," % round(t * 1000.0) + ",".join("%.6g" % x for x in vals)
+    s = f"$RAW,{round(t * 1000.0)}," + ",".join(f"{x:.6g}" for x in vals)
     if temp is not None:
-        s += ",%.2f" % temp
+        s += f",{temp:.2f}"
     return s.encode("ascii")
 
 
@@ -192,10 +192,10 @@ class RawEncoder:
             self._last_id = t_device
             out.append(self.id_line())
         mag = sample.mag if sample.mag is not None else np.full(3, np.nan)
-        if not self.counts:
+        u = self.units  # (set exactly when the profile's units are counts)
+        if u is None:
             out.append(encode(t_device, sample.gyr, sample.acc, mag, sample.temp))
             return out
-        u = self.units
         m = self.profile.magnetometer
         if m.min is not None:
             center = (np.asarray(m.max) + np.asarray(m.min)) / 2.0
