@@ -43,9 +43,9 @@ sys.path.insert(0, str(ROOT))
 
 from ahrs_viz import fusion, metrics  # noqa: E402
 from ahrs_viz import rotation as rot  # noqa: E402
-from ahrs_viz.fusion import offline  # noqa: E402
 from ahrs_viz.formats import load  # noqa: E402
 from ahrs_viz.formats.broad import BROAD_TO_FRD  # noqa: E402
+from ahrs_viz.fusion import offline  # noqa: E402
 from ahrs_viz.samples import GRAVITY  # noqa: E402
 
 PUBLISHED = {"vqf": 2.46, "madgwick": 4.79, "imufusion": 7.80}
@@ -231,9 +231,11 @@ def main(argv=None) -> int:
                 if k not in rows:
                     continue
                 if k == "offline":
-                    runner = (lambda d, nat, um: run_offline("default", d, nat, um))
+                    def runner(d, nat, um):
+                        return run_offline("default", d, nat, um)
                 elif k in variants:
-                    runner = (lambda d, nat, um, k=k: run_ours(variants[k][0], d, nat, um, **variants[k][1]))
+                    def runner(d, nat, um, k=k):
+                        return run_ours(variants[k][0], d, nat, um, **variants[k][1])
                 else:
                     runner = peers[k][1] if k in peers else (lambda d, nat, um, k=k: run_ours(k, d, nat, um))
                 q, sec = runner(data, native, use_mag)

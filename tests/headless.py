@@ -107,7 +107,7 @@ class Page:
         """Click the first visible element matching ``selector`` whose text is ``text``, scrolled into view
         first (a long panel puts controls below the fold, where a click at their coordinates misses)."""
         box = self.evaluate(
-            "(() => { for (const e of document.querySelectorAll(%s)) {"
+            "(() => { for (const e of document.querySelectorAll(%s)) {"  # noqa: UP031  (JavaScript: braces in format() would need doubling)
             " if (e.textContent.trim() !== %s) continue; e.scrollIntoView({block: 'center'});"
             " const r = e.getBoundingClientRect();"
             " if (r.width > 0 && r.height > 0) return [r.x + r.width / 2, r.y + r.height / 2]; }"
@@ -144,7 +144,7 @@ class Chromium:
         self.width, self.height, self.timeout = width, height, timeout
         self.pages: list[Page] = []
 
-    def __enter__(self) -> "Chromium":
+    def __enter__(self) -> Chromium:
         self._dir = tempfile.mkdtemp(prefix="ahrs-viz-chromium-")
         # chromium's stderr into a file: it writes a lot there, and a pipe nobody reads fills and blocks it
         self._stderr = open(os.path.join(self._dir, "stderr.txt"), "wb")

@@ -6,11 +6,11 @@ import re
 import time
 
 import pytest
+from replay_data import events_data
+from test_dashboard_browser import browser  # noqa: F401  (the fixture: Chromium, or a skip saying why)
 
 from ahrs_viz.dashboard.app import Dashboard
 from ahrs_viz.replay import Player, session_from_data
-from replay_data import events_data
-from test_dashboard_browser import browser  # noqa: F401  (the fixture: Chromium, or a skip saying why)
 
 TIME_SLIDER = """(() => { const st = document.getElementById('timeline-status').getBoundingClientRect();
   const r = [...document.querySelectorAll('[class*="Slider-root"]')].map(e => e.getBoundingClientRect())
@@ -19,7 +19,7 @@ TIME_SLIDER = """(() => { const st = document.getElementById('timeline-status').
 HEADING = "document.getElementById('compass-heading').getAttribute('transform')"
 
 
-def test_clicking_the_time_slider_moves_the_instruments_and_play_goes_on_from_there(browser):
+def test_clicking_the_time_slider_moves_the_instruments_and_play_goes_on_from_there(browser):  # noqa: F811  (the fixture imported above)
     player = Player(session_from_data(events_data(), ["default"]), playing=False)
     dash = Dashboard(player, host="127.0.0.1", port=0).start()
     try:

@@ -85,7 +85,8 @@ def _cached(jit, python_callable: bool = True):
     def deco(f):
         d = jit(f)
         if not python_callable:
-            d.__class__ = _inner_dispatcher(type(d))  # a call from Python: a clear error, not a crash
+            base: type = type(d)  # (a numba Dispatcher class; mypy's type[Any] is not Hashable to functools.cache)
+            d.__class__ = _inner_dispatcher(base)  # a call from Python: a clear error, not a crash
         d._cache = cache_class(d.py_func)  # what numba's cache=True does, with our locators
         # numba types a constant argument (an index into the state) as a literal and compiles one
         # version per value (15 of one low-pass helper); plain types give one version.
@@ -96,7 +97,7 @@ def _cached(jit, python_callable: bool = True):
 
 
 @functools.cache
-def _inner_dispatcher(base):
+def _inner_dispatcher(base: type) -> type:
     def __call__(self, *args, **kwargs):
         raise TypeError(f"{self.py_func.__qualname__} is compiled for calls from kernels only (jit.entry: "
                         "for Python too)")
@@ -104,21 +105,26 @@ def _inner_dispatcher(base):
 
 
 @functools.cache
-def _stamp(stats) -> str:
+def _stamp(paths, stats) -> str:
     h = hashlib.sha256()
-    for name in KERNEL_SOURCES:
-        with open(os.path.join(HERE, name), "rb") as f:
+    for path in paths:
+        with open(path, "rb") as f:
             h.update(f.read())
     return h.hexdigest()
 
 
-def sources_stamp() -> str:
-    """A hash of every kernel source file (re-read when one changes on disk)."""
+def sources_stamp(own: str | None = None) -> str:
+    """A hash of every kernel source file and of ``own``, the file of the function cached (a kernel
+    module outside fusion/, such as the bias learner's, is keyed by its own source too), re-read
+    when one changes on disk."""
+    paths = tuple(os.path.join(HERE, name) for name in KERNEL_SOURCES)
+    if own is not None and os.path.abspath(own) not in paths:
+        paths += (os.path.abspath(own),)
     stats = []
-    for name in KERNEL_SOURCES:
-        st = os.stat(os.path.join(HERE, name))
+    for path in paths:
+        st = os.stat(path)
         stats.append((st.st_mtime_ns, st.st_size))
-    return _stamp(tuple(stats))
+    return _stamp(paths, tuple(stats))
 
 
 @functools.cache
@@ -127,7 +133,7 @@ def _cache_class():
 
     class SourcesStamp:
         def get_source_stamp(self):
-            return ("ahrs-viz kernel sources", sources_stamp())
+            return ("ahrs-viz kernel sources", sources_stamp(self._py_file))
 
     # numba's own places (NUMBA_CACHE_DIR, the source's __pycache__, the user's cache), our stamp
     locators = [type(cls.__name__, (SourcesStamp, cls), {})
@@ -152,8 +158,10 @@ def load_plain(name: str, path: str):
     if plain in sys.modules:
         return sys.modules[plain]
     spec = importlib.util.spec_from_file_location(plain, path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"cannot load {path} as a Python module")
     mod = importlib.util.module_from_spec(spec)
-    mod._PLAIN = True
+    mod.__dict__["_PLAIN"] = True  # (read by the module's own code: a run as plain Python)
     sys.modules[plain] = mod
     spec.loader.exec_module(mod)
     return mod
