@@ -149,13 +149,13 @@ def test_compare_switch_params_and_reset_recompute_the_whole_file(data):
     assert set(p.latest().compare) == {"mahony", "dcm"}
     assert p.history.snapshot(last=10)["cmp_q"][:, :8] == pytest.approx(
         np.hstack([p.session.tracks["mahony"].q, p.session.tracks["dcm"].q])[p.index() - 9:p.index() + 1])
-    p.set_filter("mahony")  # a compared filter becomes the main one; the old main one goes
+    p.set_filter("mahony", wait=True)  # a compared filter becomes the main one; the old main one goes
     assert p.filter_name == "mahony" and p.compare_names == ["dcm"]
     before = p.session.tracks["mahony"].q.copy()
     for kp in (0.5, 0.6, 0.7, 0.8, 0.9, 1.0):  # a dragged slider: the runs kept stay bounded
-        p.set_params(kp=kp)
+        p.set_params(kp=kp, wait=True)
     assert len(p._cache) <= CACHE_TRACKS
-    p.set_params(kp=5.0)
+    p.set_params(kp=5.0, wait=True)
     assert p.session.tracks["mahony"].params.kp == 5.0
     assert not np.allclose(p.session.tracks["mahony"].q, before)
     p.seek(10.0)

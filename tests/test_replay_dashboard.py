@@ -226,5 +226,6 @@ def test_replay_command_serves_the_timeline(tmp_path):
         proc.wait(timeout=20)
         reader.join(5)
     text = "".join(err)
-    assert "1950 samples, 20.0 s, ready in" in text and "4 markers" in text
+    assert "1950 samples, 20.0 s, read in" in text  # served before the filters ran, then their estimates
+    assert "estimates ready" in text and "4 markers" in text
     assert "compared with mahony" in text and "stopping" in text  # SIGTERM stops it cleanly

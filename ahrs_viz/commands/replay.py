@@ -1,15 +1,15 @@
 """``ahrs-viz replay [FILE]``: the dashboard over a file with a timeline: play, scrub, compare.
 
-The file is decoded and the main filter run over all of it first (a progress bar on the terminal),
-then the dashboard serves with the timeline (playing in real time, looping, as before) and the
-compared filters (``--compare``, else ``replay.compare`` in the config: the seed's ``dcm``) are
-computed in the background and appear when ready. Without FILE the first recording of the
+The file is decoded, then the dashboard serves with the timeline (playing in real time, looping)
+at once: the main filter's estimates and then the compared filters' (``--compare``, else
+``replay.compare`` in the config: the seed's ``dcm``) are computed in the background and appear
+when ready (on a first launch compiling the filter takes most of that time). Meanwhile the truth,
+the sensors and the timeline show and the status says the estimates are being computed. Without FILE the first recording of the
 browser's folders opens (the shipped BROAD trial).
 """
 
 from __future__ import annotations
 
-import threading
 import time
 from pathlib import Path
 
@@ -100,7 +100,7 @@ def run(args) -> int:
         info(f"no FILE given: opening {entries[0].key}")
     profile = profile_arg(args)
 
-    def opener(file, filters, progress):
+    def opener(file, filters, progress, compute=True):
         """Read with the command's options (its reader warnings printed), then index. The profile
         applies to every file; --gps to the file it was given with (others: a companion X.gps.rec)."""
         t = time.perf_counter()
@@ -108,26 +108,29 @@ def run(args) -> int:
         given = Path(file).resolve() == Path(path).resolve()
         data = load(file, config=profile, gps=gps_arg(args) if given else (False if args.no_gps else None),
                     gps_offset=args.gps_offset if given else None, imu=args.imu if given else None)
-        session = session_from_data(data, filters, progress, timings={"read": time.perf_counter() - t})
-        if args.offline:
-            offline_track(session)
-        return session
+        return session_from_data(data, filters, progress, timings={"read": time.perf_counter() - t},
+                                 compute=compute, finish=offline_track if args.offline else None)
 
     bar = TerminalProgress()
     t0 = time.perf_counter()
     try:
-        session = opener(path, [main], bar)
+        session = opener(path, [main], bar, compute=False)  # the filters run once the dashboard serves
     finally:
         bar.done()
-    info(f"{session.name}: {len(session)} samples, {session.duration:.1f} s, ready in "
-         f"{time.perf_counter() - t0:.2f} s; {len(session.markers)} markers")
+    info(f"{session.name}: {len(session)} samples, {session.duration:.1f} s, read in {time.perf_counter() - t0:.2f} s")
     player = Player(session, speed=speed, loop=rs.loop and not args.once, playing=not args.paused, opener=opener)
 
     def started(dash) -> None:
-        if not compare:
-            return
-
         def work():
+            ebar = TerminalProgress()
+            player.compute_estimates(progress=ebar)
+            ebar.done()
+            s = player.session
+            if s is session and s.ready:
+                info(f"{s.main}: estimates ready {time.perf_counter() - t0:.2f} s after the start; "
+                     f"{len(s.markers)} markers")
+            if not compare:
+                return
             cbar = TerminalProgress()
             try:
                 keys = player.set_compare(compare, progress=cbar)  # the GUI's progress bar shows it too
@@ -138,6 +141,6 @@ def run(args) -> int:
             cbar.done()
             info(f"compared with {', '.join(keys)}")
 
-        threading.Thread(target=work, name="ahrs-viz-compare", daemon=True).start()
+        player.in_background(work)
 
     return serve_feed(player, args, settings, folders=folders, started=started)

@@ -224,10 +224,11 @@ class Dashboard:
 
     def _on_filter(self, event) -> None:
         name = self.filter_dd.value
-        if name == self.pipeline.filter_name:
+        if name == (getattr(self.pipeline, "switching", None) or self.pipeline.filter_name):
             return
-        self.pipeline.set_filter(name)
-        self._rebuild_params()
+        self.pipeline.set_filter(name)  # a replay's returns at once: its timeline rebuilds the sliders later
+        if getattr(self.pipeline, "switching", None) is None:
+            self._rebuild_params()
 
     def _rebuild_params(self) -> None:
         """Sliders for the selected filter's parameters, from its metadata (any registered filter)."""

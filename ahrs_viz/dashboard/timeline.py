@@ -339,6 +339,7 @@ class Timeline:
         self._chart_t = 0.0
         self._strip_t = 0.0
         self._chart_key: tuple | None = None
+        self._params_for: tuple | None = None  # the main filter and params the dashboard's sliders show
         self._lock = threading.RLock()
         self._build()
         self.rebuild()
@@ -403,6 +404,12 @@ class Timeline:
             self._sync_controls()
         self._version = self.player.version
         self._chart_key = None
+        # A switch of the main filter computed in the background: its sliders once its estimates are in.
+        main = s.tracks[s.main]
+        shown = (main.name, main.params)
+        if self._params_for is not None and shown != self._params_for and hasattr(self.dash, "_rebuild_params"):
+            self.dash._rebuild_params()
+        self._params_for = shown
 
     def _sync_controls(self) -> None:
         """The Controls tab shows the filters the player runs (compared ones may come from --compare)."""
@@ -412,8 +419,9 @@ class Timeline:
             if cb.value != (name in compared):
                 cb.value = name in compared
         dd = getattr(self.dash, "filter_dd", None)
-        if dd is not None and dd.value != self.player.filter_name:
-            dd.value = self.player.filter_name
+        wanted = self.player.switching or self.player.filter_name  # (the one asked for, while it is computed)
+        if dd is not None and dd.value != wanted:
+            dd.value = wanted
 
     def _new_file(self, s) -> None:
         gui = self.dash.server.gui

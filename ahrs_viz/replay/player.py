@@ -11,6 +11,11 @@ The controls the dashboard has for a live pipeline (``set_filter``, ``set_params
 ``set_compare``, ``reset``) recompute the affected filters over the whole file. One computation
 runs at a time; a newer request supersedes one still waiting or running (dragging a parameter
 slider asks many times), and :attr:`Player.busy` says what is being computed, for the progress bar.
+Every computation first completes what the session still owes (a session opened with
+``compute=False``: its filters' estimates, its markers), which only a new main filter or file cancels;
+:meth:`Player.in_background` runs a request in a thread (the replay command's first estimates and
+compared filters, a switch of the main filter: ``set_filter`` returns at once and the old main
+filter's estimates stay shown, labelled, until the new ones are in).
 """
 
 from __future__ import annotations
@@ -96,7 +101,11 @@ class Player:
         self.busy: tuple[float, str] | None = None  # (fraction, what) while computing
         self.version = 0  # counts changes of the session or its filters (views rebuild on a change)
         self._gen = 0
+        self._latest: dict[str, int] = {}  # kind of request -> the newest one's number
         self._job = threading.Lock()
+        self.switching: str | None = None  # the filter being computed to become the main one
+        self.error: str | None = None  # why the last background computation failed
+        self._threads: list[threading.Thread] = []
         self._cache: collections.OrderedDict[tuple, Track] = collections.OrderedDict()  # (name, params) -> track
 
     # ------------------------------------------------------------------ position
@@ -206,8 +215,16 @@ class Player:
     def status(self, i: int | None = None) -> dict:
         s = self.session
         i = self.index() if i is None else i
-        if self.busy is not None:
-            state = f"{self.busy[1]} {self.busy[0]:.0%}"
+        busy = self.busy
+        done = "" if busy is None else f" {busy[0]:.0%}"
+        if s.computing and s.main in s.computing:
+            state = f"computing {s.main}'s estimates{done}; meanwhile the truth and the sensors show"
+        elif self.switching is not None and self.switching != s.main:
+            state = f"computing {self.switching}'s estimates{done}; {s.main}'s shown until then"
+        elif busy is not None:
+            state = f"{busy[1]}{done}"
+        elif self.error is not None:
+            state = self.error
         elif self.playing:
             state = f"playing {self.speed:g}×" + (" (loop)" if self.loop else "")
         else:
@@ -242,30 +259,53 @@ class Player:
 
     # ------------------------------------------------------------------ recomputing
 
-    def _exclusive(self, work: Callable, what: str, extra: Callable | None = None):
-        """Run ``work(progress)`` alone; None if a newer request superseded it. ``extra`` also
-        receives the progress (a terminal bar)."""
+    def _exclusive(self, work: Callable, what: str, extra: Callable | None = None, *, kind: str):
+        """Run ``work(progress)`` alone, after completing what the session still owes; None if a newer
+        request superseded it. ``extra`` also receives the progress (a terminal bar). A newer request
+        of the same ``kind`` (a slider dragged: many ``filter`` requests) or a newer file cancels
+        ``work``; what the session owes is cancelled only by a new main filter or file."""
         with self._lock:
             self._gen += 1
             gen = self._gen
+            self._latest[kind] = gen
+        latest = self._latest
 
-        def progress(fraction: float, doing: str) -> None:
-            if gen != self._gen:
-                raise Cancelled
+        def report(fraction: float, doing: str) -> None:
             self.busy = (fraction, doing)
             if extra is not None:
                 extra(fraction, doing)
 
+        def progress(fraction: float, doing: str) -> None:
+            if max(latest.get(kind, 0), latest.get("open", 0)) > gen:
+                raise Cancelled
+            report(fraction, doing)
+
+        def owed(fraction: float, doing: str) -> None:
+            if max(latest.get("filter", 0), latest.get("open", 0)) > gen:
+                raise Cancelled
+            report(fraction, doing)
+
         with self._job:
-            if gen != self._gen:
+            if max(latest.get(kind, 0), latest.get("open", 0)) > gen:
                 return None
             self.busy = (0.0, what)
+            self.error = None
             try:
-                return work(progress)
+                if kind not in ("filter", "open"):  # (a new main filter need not wait for the old one's)
+                    self._settle(owed)
+                out = work(progress)
+                self._settle(owed)  # a session's markers wait for its main filter
+                return out
             except Cancelled:
                 return None
             finally:
                 self.busy = None
+
+    def _settle(self, progress: Callable) -> None:
+        s = self.session
+        if not s.ready:
+            s.complete(progress)
+            self._changed()
 
     def _track(self, name: str, params, progress) -> Track:
         s = self.session
@@ -273,7 +313,7 @@ class Player:
         if params is None:
             params = fusion.filter_class(key).Params()
         for t in s.tracks.values():
-            if t.name == key and t.params == params and not t.resets:
+            if t.name == key and t.params == params and not t.resets and t.ready:
                 return t
         cached = self._cache.get((key, params))
         if cached is not None:
@@ -289,9 +329,13 @@ class Player:
         with self._lock:
             self.version += 1
 
-    def set_filter(self, name: str, params: object = None, progress: Callable | None = None) -> None:
-        """Make ``name`` (with ``params``) the main filter, computed over the whole file."""
+    def set_filter(self, name: str, params: object = None, progress: Callable | None = None, *,
+                   wait: bool = False) -> None:
+        """Make ``name`` (with ``params``) the main filter, computed over the whole file: in the
+        background (the dashboard's switch returns at once; the current estimates stay shown until
+        the new ones are in), or before returning with ``wait``."""
         key = fusion.resolve(name)
+        self.switching = key
 
         def work(progress):
             track = self._track(key, params, progress)
@@ -301,12 +345,55 @@ class Player:
             s.order([key] + others)
             self._changed()
 
-        self._exclusive(work, f"running {key}", progress)
+        def job():
+            try:
+                self._exclusive(work, f"running {key}", progress, kind="filter")
+            finally:
+                if self.switching == key:
+                    self.switching = None
 
-    def set_params(self, **changes: object) -> None:
+        if wait:
+            job()
+        else:
+            self.in_background(job)
+
+    def set_params(self, *, wait: bool = False, **changes: object) -> None:
         main = self.session.tracks[self.session.main]
         # a filter's params are a frozen dataclass (Track.params is typed object)
-        self.set_filter(main.name, dataclasses.replace(cast(Any, main.params), **changes))
+        self.set_filter(main.name, dataclasses.replace(cast(Any, main.params), **changes), wait=wait)
+
+    def compute_estimates(self, progress: Callable | None = None) -> None:
+        """Compute what the session still owes (a session made with ``compute=False``)."""
+        s = self.session
+        self._exclusive(lambda p: None, f"computing {s.main}'s estimates", progress, kind="owed")
+
+    def in_background(self, fn: Callable, *args: Any) -> threading.Thread:
+        """Run a request (``fn(*args)``: a method of this player) in a thread. Its failure is one line
+        in the status and the log, never a traceback on the terminal."""
+        def run() -> None:
+            try:
+                fn(*args)
+            except UserError as e:
+                self.error = str(e)
+                log.warning("replay: %s", e)
+            except Exception as e:  # a bug: logged with its traceback, the dashboard goes on
+                self.error = f"the computation failed: {type(e).__name__}: {e}"
+                log.exception("replay: a background computation failed")
+
+        t = threading.Thread(target=run, name="ahrs-viz-replay-job", daemon=True)
+        with self._lock:
+            self._threads = [x for x in self._threads if x.is_alive()] + [t]
+        t.start()
+        return t
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Wait for the background requests started so far; False if one is still running."""
+        end = None if timeout is None else time.monotonic() + timeout
+        with self._lock:
+            threads = list(self._threads)
+        for t in threads:
+            t.join(None if end is None else max(0.0, end - time.monotonic()))
+        return not any(t.is_alive() for t in threads)
 
     def set_compare(self, names: Iterable[str], progress: Callable | None = None) -> list[str]:
         """Compare these filters with the main one (each computed over the whole file once)."""
@@ -324,7 +411,7 @@ class Player:
             s.order([s.main] + keys)
             self._changed()
 
-        self._exclusive(work, "running " + ", ".join(keys) if keys else "compare", progress)
+        self._exclusive(work, "running " + ", ".join(keys) if keys else "compare", progress, kind="compare")
         return keys
 
     def reset(self) -> None:
@@ -339,7 +426,7 @@ class Player:
             s.order(names)
             self._changed()
 
-        self._exclusive(work, "restarting the filters")
+        self._exclusive(work, "restarting the filters", kind="reset")
 
     # ------------------------------------------------------------------ files
 
@@ -361,4 +448,4 @@ class Player:
             self.load(session)
             return session
 
-        return self._exclusive(work, "opening", progress)
+        return self._exclusive(work, "opening", progress, kind="open")

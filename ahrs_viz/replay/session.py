@@ -7,6 +7,12 @@ The filters run in chunks of :data:`CHECKPOINT_EVERY` samples through
 each filter's state at every chunk boundary. The estimates are the batch ones; the checkpoints
 only let :meth:`ReplaySession.filter_state` give the filter's own state at an instant (the theory
 panel's DCM terms, its flags) by re-running at most one chunk per sample.
+
+A session can be made before its filters have run (``session_from_data(..., compute=False)``): each
+filter is then a placeholder track (no estimate, ``ready`` false) and :meth:`ReplaySession.complete`
+runs them and finds the markers, exactly as the eager path does, when called (the replay command
+calls it in the background, so the dashboard serves at once: on a first launch compiling the
+filters takes most of a minute).
 """
 
 from __future__ import annotations
@@ -71,6 +77,7 @@ class Track:
     errors: dict | None = None  # total / heading / inclination (N,) rad against the reference
     resets: list = field(default_factory=list)  # samples from which a fresh filter took over
     error_seconds: float = 0.0  # spent computing the errors
+    ready: bool = True  # False: a placeholder (no estimate yet) until ReplaySession.complete runs it
 
     @property
     def samples_per_s(self) -> float:
@@ -115,6 +122,16 @@ def run_track(name: str, data: ImuData, params=None, progress: Progress | None =
     return Track(key, est.filter.params, q, dev, valid, checkpoints, seconds, resets=resets)
 
 
+def pending_track(name: str, n: int, params=None) -> Track:
+    """A filter not run yet: no estimate at any sample (``valid`` false, the identity as an
+    uninitialised filter gives), no checkpoints."""
+    key = fusion.resolve(name)
+    if params is None:
+        params = fusion.filter_class(key).Params()
+    return Track(key, params, np.tile(rot.IDENTITY, (n, 1)), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool),
+                 [], 0.0, ready=False)
+
+
 class _Cursor:
     """A filter stepped sample by sample from a checkpoint: its state at one instant."""
 
@@ -133,6 +150,8 @@ class ReplaySession:
     masks: dict[str, np.ndarray] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)  # seconds per stage of opening
+    markers_ready: bool = True  # False until complete() has found the markers (they need the main estimate)
+    finish: Callable | None = None  # finish(session), once complete() has run the main filter (--offline)
 
     def __post_init__(self) -> None:
         d = self.data
@@ -191,7 +210,47 @@ class ReplaySession:
         i1 = len(self.t) if t1 is None else int(np.searchsorted(self.t, float(t1) + TIME_EPS, side="right"))
         return i0, max(i0, i1)
 
+    @property
+    def ready(self) -> bool:
+        """Every filter's estimates and the markers computed (else :meth:`complete` still owes them)."""
+        return self.markers_ready and all(t.ready for t in self.tracks.values())
+
+    @property
+    def computing(self) -> list[str]:
+        """The filters whose estimates are not computed yet, the main one first."""
+        return [n for n, t in self.tracks.items() if not t.ready]
+
     # ------------------------------------------------------------------ filters
+
+    def complete(self, progress: Progress | None = None, lo: float = 0.0) -> None:
+        """Run the filters not run yet (placeholders) and find the markers: what opening a file eagerly
+        does, in the same order. ``progress`` goes from ``lo`` to 1."""
+        todo = self.computing
+        share = (1.0 - lo - _INDEX_SHARE) / max(1, len(todo))
+        for k, n in enumerate(todo):
+            t0 = time.perf_counter()
+            a = lo + k * share
+            track = self.compute(n, self.tracks[n].params, progress=_progress_of(progress, a, a + share))
+            # One assignment, the order kept: a view reading the session meanwhile sees the old or the new.
+            self.tracks = {k: track if k == n else v for k, v in self.tracks.items()}
+            self._cursor = None
+            if n == self.main and self.finish is not None:
+                self.finish(self)
+            self.timings[f"filter {n}"] = time.perf_counter() - t0
+        if not self.markers_ready:
+            t0 = time.perf_counter()
+            if progress is not None:
+                progress(1.0 - _INDEX_SHARE, "finding rest, disturbances and gaps")
+            # The dip needs the inclination: the reference's where there is one (so an estimate that is off
+            # in an aerobatic turn does not pass for a disturbed field), else the main filter's.
+            q = self.tracks[self.main].q
+            if self.data.ref_q is not None:
+                q = np.where(self.valid_ref[:, None], self.data.ref_q, q)
+            self.markers, self.masks = find_markers(self.t, self.data, q, self.rate)
+            self.markers_ready = True
+            self.timings["markers"] = time.perf_counter() - t0
+        if progress is not None:
+            progress(1.0, "ready")
 
     def compute(self, name: str, params=None, progress: Progress | None = None) -> Track:
         """Run one filter over the file (not yet added: see :meth:`set_track`)."""
@@ -246,6 +305,8 @@ class ReplaySession:
                    "gap": "a gap in the samples before this one (timeline marker)",
                    "rest": "gyro and accelerometer still (timeline marker)"}
         f["reason"] = "; ".join(r for k, r in reasons.items() if f[k])
+        if not main.ready:
+            f["reason"] = "the filter's estimates are being computed" + (f"; {f['reason']}" if f["reason"] else "")
         if main.from_device[i]:
             f = {"device_attitude": True, "reason": "the device's own attitude (no raw sensors)"}
         return f
@@ -273,6 +334,8 @@ class ReplaySession:
         """The filter's own :meth:`~ahrs_viz.fusion.base.Filter.state` after sample ``i`` (and its name
         and params), re-run from the nearest checkpoint."""
         track = self.tracks[name or self.main]
+        if not track.ready:
+            return {"name": track.name, "params": track.params, "computing": True}
         i = min(max(int(i), 0), len(self.data) - 1)
         c = self._cursor
         k = i // CHECKPOINT_EVERY
@@ -305,6 +368,8 @@ class ReplaySession:
             w = HISTORY_WIDTHS[k]
             if k == "t":
                 v = d.t[idx, None]
+            elif k in ("q", "euler") and not main.ready:
+                v = np.full((len(idx), w), np.nan)  # no estimate yet: the plots show the sensors only
             elif k == "q":
                 v = main.q[idx]
             elif k == "euler":
@@ -335,7 +400,8 @@ class ReplaySession:
         """One row per filter: its name, the whole file's metrics and those of the range."""
         if not self.has_reference:
             return []
-        return [{"filter": n, "file": self.metrics(n), "range": self.metrics(n, t0, t1)} for n in self.tracks]
+        return [{"filter": n, "file": self.metrics(n), "range": self.metrics(n, t0, t1)}
+                for n, t in self.tracks.items() if t.ready]
 
 
 def _progress_of(progress: Progress | None, lo: float, hi: float) -> Progress:
@@ -346,36 +412,24 @@ def _progress_of(progress: Progress | None, lo: float, hi: float) -> Progress:
 
 
 def session_from_data(data: ImuData, filters=("default",), progress: Progress | None = None,
-                      name: str | None = None, timings: dict | None = None, params: dict | None = None
-                      ) -> ReplaySession:
+                      name: str | None = None, timings: dict | None = None, params: dict | None = None,
+                      *, compute: bool = True, finish: Callable | None = None) -> ReplaySession:
     """A session over data already decoded (by a command with its own reading options, the
-    simulator, a test). ``params``: filter name -> Params record, for filters not at their defaults."""
+    simulator, a test). ``params``: filter name -> Params record, for filters not at their defaults.
+    ``compute=False``: the filters are placeholders and the markers not found yet, until
+    :meth:`ReplaySession.complete` (the replay command serves first and computes in the background).
+    ``finish(session)`` runs once the main filter has (``replay --offline`` smooths its estimates)."""
     names = list(dict.fromkeys(fusion.resolve(f) for f in (filters or ("default",))))
     params = {fusion.resolve(k): v for k, v in (params or {}).items()}
     if len(names) > 1 + MAX_COMPARE:
         raise UserError(f"a replay compares at most {MAX_COMPARE} filters beside the main one")
-    timings = dict(timings or {})
     session = ReplaySession(data, name or Path(str(data.meta.get("path", "data"))).name,
-                            warnings=list(data.meta.get("warnings", [])), timings=timings)
-    share = (1.0 - _LOAD_SHARE - _INDEX_SHARE) / len(names)
-    for k, n in enumerate(names):
-        t0 = time.perf_counter()
-        lo = _LOAD_SHARE + k * share
-        session.set_track(session.compute(n, params.get(n), progress=_progress_of(progress, lo, lo + share)))
-        timings[f"filter {n}"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    if progress is not None:
-        progress(1.0 - _INDEX_SHARE, "finding rest, disturbances and gaps")
-    # The dip needs the inclination: the reference's where there is one (so an estimate that is off
-    # in an aerobatic turn does not pass for a disturbed field), else the main filter's.
-    q = session.tracks[session.main].q
-    if data.ref_q is not None:
-        q = np.where(session.valid_ref[:, None], data.ref_q, q)
-    session.markers, session.masks = find_markers(session.t, data, q, session.rate)
-    timings["markers"] = time.perf_counter() - t0
-    session.timings = timings
-    if progress is not None:
-        progress(1.0, "ready")
+                            warnings=list(data.meta.get("warnings", [])), timings=dict(timings or {}))
+    session.tracks = {n: pending_track(n, len(data), params.get(n)) for n in names}
+    session.markers_ready = False
+    session.finish = finish
+    if compute:
+        session.complete(progress, lo=_LOAD_SHARE)
     return session
 
 
