@@ -1,11 +1,13 @@
-"""Where the time of `ahrs-viz replay FILE` goes before the dashboard serves, on a first launch
-(an empty numba cache, as after an install) and on the next one.
+"""Where the time of `ahrs-viz replay FILE` goes, on a first launch (an empty numba cache, as after an
+install) and on the next one: until the dashboard serves, and until the main filter's estimates are in
+(the command serves first and computes them in the background).
 
     python benchmarks/launch.py [FILE]     (default: the BROAD trial 07 under ../shared/data/broad)
 
 Each stage runs in a fresh process: the imports, reading the file, the session (the filters run
 over the whole file: on a first launch this includes compiling them), building the dashboard; then
-the real command's time to print its address. The load average is printed beside each figure.
+the real command's time to print its address ('serves') and to say its estimates are ready
+('estimates'). The load average is printed beside each figure.
 """
 
 from __future__ import annotations
@@ -36,15 +38,21 @@ print(f"{t1 - t0:.2f} {t2 - t1:.2f} {t3 - t2:.2f} {t4 - t3:.2f}")
 """
 
 
-def serve_time(file: str, env) -> float:
+def serve_time(file: str, env) -> tuple[float, float]:
+    """The real command: seconds until it prints its address, and until its estimates are ready."""
     t0 = time.monotonic()
-    p = subprocess.Popen([sys.executable, "-m", "ahrs_viz", "replay", file, "--no-browser", "--port", "0"],
-                         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
+    p = subprocess.Popen([sys.executable, "-m", "ahrs_viz", "replay", file, "--no-browser", "--port", "0",
+                          "--no-compare"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    served = ready = float("nan")
     try:
         for line in p.stdout:
             if "dashboard at" in line:
-                return time.monotonic() - t0
-        return float("nan")
+                served = time.monotonic() - t0
+            elif "estimates ready" in line:
+                ready = time.monotonic() - t0
+            if served == served and ready == ready:
+                break
+        return served, ready
     finally:
         p.send_signal(signal.SIGINT)
         try:
@@ -61,7 +69,8 @@ def main() -> int:
         print(f"{file}: not found (give a file, or set AHRS_VIZ_SHARED)")
         return 1
     print(f"{Path(file).name}; {os.cpu_count()} cores")
-    print(f"{'':24}{'imports':>9}{'read':>8}{'session':>9}{'dashboard':>11}{'serves':>9}   load avg")
+    print(f"{'':24}{'imports':>9}{'read':>8}{'session':>9}{'dashboard':>11}{'serves':>9}{'estimates':>11}"
+          "   load avg")
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, PYTHONPATH=str(root), NUMBA_CACHE_DIR=cache)
         for label in ("first launch (no cache)", "second launch"):
@@ -70,14 +79,14 @@ def main() -> int:
             stages = out.stdout.split() if out.returncode == 0 else ["?"] * 4
             if label.startswith("first"):  # the real command, on a fresh cache again
                 with tempfile.TemporaryDirectory() as cache2:
-                    served = serve_time(file, dict(env, NUMBA_CACHE_DIR=cache2))
+                    served, ready = serve_time(file, dict(env, NUMBA_CACHE_DIR=cache2))
             else:
-                served = serve_time(file, env)
+                served, ready = serve_time(file, env)
             la = os.getloadavg()[0]
             print(f"{label:24}" + "".join(f"{s:>{w}}" for s, w in zip(stages, (9, 8, 9, 11), strict=False))
-                  + f"{served:>9.2f}   {la:.2f}")
-    print("seconds; 'session' includes compiling the filters on a first launch (numba); 'serves': the real "
-          "command until it prints its address")
+                  + f"{served:>9.2f}{ready:>11.2f}   {la:.2f}")
+    print("seconds; 'session': the filters run eagerly (compiling them on a first launch: numba); the real "
+          "command: 'serves' until it prints its address, 'estimates' until the main filter's are in")
     return 0
 
 

@@ -248,6 +248,9 @@ def error_charts_svg(session, t0: float, t1: float, now: float | None = None) ->
 def metrics_html(session, t0: float, t1: float) -> str:
     """BROAD's RMSE per filter, for the whole file and for the range (the table under the charts)."""
     rows = session.metrics_table(t0, t1)
+    if not rows and session.has_reference and session.computing:
+        return ('<div style="font-size:12px;color:#666;font-family:system-ui,sans-serif">The metrics show once '
+                'the filters\' estimates are computed.</div>')
     if not rows:
         return ('<div style="font-size:12px;color:#666;font-family:system-ui,sans-serif">No reference in this '
                 'file: no errors or metrics (plain CSV needs qw,qx,qy,qz; BROAD has opt_quat; a flight log '
