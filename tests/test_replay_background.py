@@ -10,6 +10,7 @@ from replay_data import events_data
 from ahrs_viz import formats
 from ahrs_viz.dashboard.app import Dashboard
 from ahrs_viz.dashboard.timeline import metrics_html, status_line
+from ahrs_viz.dashboard.view import Display, view_model
 from ahrs_viz.replay import Player, session_from_data
 from ahrs_viz.replay.session import run_track
 from ahrs_viz.samples import ImuData
@@ -34,6 +35,7 @@ def test_served_before_its_estimates_it_shows_the_truth_and_the_sensors_then_the
     assert np.array_equal(snap.ref_q, data.ref_q[i]) and np.array_equal(snap.gyr, data.gyr[i])  # truth, sensors
     assert "computing decoupled's estimates" in snap.source["state"] and "computing" in status_line(p)
     assert "being computed" in snap.flags["reason"] and snap.compare == {}
+    assert "decoupled" not in view_model(snap, Display()).errors  # no error of an estimate not yet made
     rows = p.history.snapshot(last=50)
     assert np.isnan(rows["euler"]).all() and np.isfinite(rows["gyr"]).all()  # the plots: the sensors only
     assert s.metrics_table() == [] and not s.markers and p.filter_state()["computing"]

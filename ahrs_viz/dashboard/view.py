@@ -254,7 +254,9 @@ def view_model(s: Snapshot, display: Display | None = None) -> ViewModel:
             ghosts[name] = d.apply(qg)
     errors = {}
     if s.ref_q is not None and np.all(np.isfinite(s.ref_q)):
-        for name, qe in ((s.filter_name, s.q), *(s.compare or {}).items(), ("device", s.device_q)):
+        computing = bool((s.flags or {}).get("computing"))  # a replay's placeholder: no estimate to judge
+        for name, qe in ((s.filter_name, None if computing else s.q), *(s.compare or {}).items(),
+                         ("device", s.device_q)):
             if qe is not None and np.all(np.isfinite(qe)) and name not in errors:
                 e = metrics.error_angles(qe, s.ref_q)  # untared, as the error plot
                 errors[name] = tuple(math.degrees(float(e[k])) for k in ("total", "heading", "inclination"))

@@ -306,6 +306,7 @@ class ReplaySession:
                    "rest": "gyro and accelerometer still (timeline marker)"}
         f["reason"] = "; ".join(r for k, r in reasons.items() if f[k])
         if not main.ready:
+            f["computing"] = True  # (no lamp: the views leave out its error, the status says so)
             f["reason"] = "the filter's estimates are being computed" + (f"; {f['reason']}" if f["reason"] else "")
         if main.from_device[i]:
             f = {"device_attitude": True, "reason": "the device's own attitude (no raw sensors)"}
