@@ -6,8 +6,9 @@ install) and on the next one: until the dashboard serves, and until the main fil
 
 Each stage runs in a fresh process: the imports, reading the file, the session (the filters run
 over the whole file: on a first launch this includes compiling them), building the dashboard; then
-the real command's time to print its address ('serves') and to say its estimates are ready
-('estimates'). The load average is printed beside each figure.
+switching the main filter to mahony as the dashboard does (the call returns at once: 'switch';
+its estimates in: 'switched'); then the real command's time to print its address ('serves') and to
+say its estimates are ready ('estimates'). The load average is printed beside each figure.
 """
 
 from __future__ import annotations
@@ -32,9 +33,12 @@ s = session_from_data(data, ["default"], lambda *a: None); t3 = time.perf_counte
 with contextlib.redirect_stdout(io.StringIO()):
     d = Dashboard(Player(s, playing=False), port=0)
 t4 = time.perf_counter()
+p = d.pipeline
+p.set_filter("mahony"); t5 = time.perf_counter()  # the dashboard's switch: returns at once
+p.wait(); t6 = time.perf_counter()
 with contextlib.redirect_stdout(io.StringIO()):
     d.stop()
-print(f"{t1 - t0:.2f} {t2 - t1:.2f} {t3 - t2:.2f} {t4 - t3:.2f}")
+print(f"{t1 - t0:.2f} {t2 - t1:.2f} {t3 - t2:.2f} {t4 - t3:.2f} {t5 - t4:.2f} {t6 - t4:.2f}")
 """
 
 
@@ -69,24 +73,25 @@ def main() -> int:
         print(f"{file}: not found (give a file, or set AHRS_VIZ_SHARED)")
         return 1
     print(f"{Path(file).name}; {os.cpu_count()} cores")
-    print(f"{'':24}{'imports':>9}{'read':>8}{'session':>9}{'dashboard':>11}{'serves':>9}{'estimates':>11}"
-          "   load avg")
+    cols = (("imports", 9), ("read", 8), ("session", 9), ("dashboard", 11), ("switch", 8), ("switched", 10))
+    print(f"{'':24}" + "".join(f"{c:>{w}}" for c, w in cols) + f"{'serves':>9}{'estimates':>11}   load avg")
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, PYTHONPATH=str(root), NUMBA_CACHE_DIR=cache)
         for label in ("first launch (no cache)", "second launch"):
             out = subprocess.run([sys.executable, "-c", STAGES, file], capture_output=True, text=True, env=env,
                                  check=False)
-            stages = out.stdout.split() if out.returncode == 0 else ["?"] * 4
+            stages = out.stdout.split() if out.returncode == 0 else ["?"] * len(cols)
             if label.startswith("first"):  # the real command, on a fresh cache again
                 with tempfile.TemporaryDirectory() as cache2:
                     served, ready = serve_time(file, dict(env, NUMBA_CACHE_DIR=cache2))
             else:
                 served, ready = serve_time(file, env)
             la = os.getloadavg()[0]
-            print(f"{label:24}" + "".join(f"{s:>{w}}" for s, w in zip(stages, (9, 8, 9, 11), strict=False))
+            print(f"{label:24}" + "".join(f"{s:>{w}}" for s, (_, w) in zip(stages, cols, strict=False))
                   + f"{served:>9.2f}{ready:>11.2f}   {la:.2f}")
-    print("seconds; 'session': the filters run eagerly (compiling them on a first launch: numba); the real "
-          "command: 'serves' until it prints its address, 'estimates' until the main filter's are in")
+    print("seconds; 'session': the filters run eagerly (compiling them on a first launch: numba); 'switch': "
+          "the dashboard's switch to mahony returning, 'switched': its estimates in; the real command: 'serves' "
+          "until it prints its address, 'estimates' until the main filter's are in")
     return 0
 
 
