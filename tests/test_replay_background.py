@@ -135,3 +135,25 @@ def test_the_dashboard_shows_the_computing_state_then_switches_the_estimates_in(
         assert "computing" not in tl.status_html.content
     finally:
         dash.stop()
+
+
+def test_the_sliders_follow_a_background_switch_and_defaults_but_not_their_own_drag(data):
+    p = Player(session_from_data(data, ["mahony"]), playing=False)
+    dash = Dashboard(p, host="127.0.0.1", port=0)
+
+    def kp_slider():
+        return next(h for h in dash._param_handles if getattr(h, "label", "").startswith("kp"))
+
+    try:
+        default = kp_slider().value
+        kp_slider().value = 5.0  # dragged: the slider sends set_params, computed in the background
+        assert p.wait(60) and p.session.tracks["mahony"].params.kp == 5.0
+        handles = list(dash._param_handles)
+        dash.refresh()
+        assert dash._param_handles == handles and kp_slider().value == 5.0  # not taken from under the drag
+        p.set_filter("mahony")  # *defaults*
+        assert p.wait(60)
+        dash.refresh()
+        assert p.session.tracks["mahony"].params.kp == default and kp_slider().value == default
+    finally:
+        dash.stop()

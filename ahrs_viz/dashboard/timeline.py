@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .. import fusion
 from ..errors import UserError
 from ..replay import markers as mk
 from ..replay.folders import Entry, UnsafePath, export_folder, list_recordings, new_file
@@ -407,10 +408,13 @@ class Timeline:
             self._sync_controls()
         self._version = self.player.version
         self._chart_key = None
-        # A switch of the main filter computed in the background: its sliders once its estimates are in.
+        # A switch of the main filter (or *defaults*) computed in the background: its sliders once its
+        # estimates are in. Not after a slider's own change: rebuilding would take the slider from under a drag.
         main = s.tracks[s.main]
         shown = (main.name, main.params)
-        if self._params_for is not None and shown != self._params_for and hasattr(self.dash, "_rebuild_params"):
+        old = self._params_for
+        if old is not None and shown != old and hasattr(self.dash, "_rebuild_params") and (
+                main.name != old[0] or main.params == fusion.filter_class(main.name).Params()):
             self.dash._rebuild_params()
         self._params_for = shown
 
