@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .. import fusion
 from ..errors import UserError
 from ..replay import markers as mk
 from ..replay.folders import Entry, UnsafePath, export_folder, list_recordings, new_file
@@ -248,6 +249,9 @@ def error_charts_svg(session, t0: float, t1: float, now: float | None = None) ->
 def metrics_html(session, t0: float, t1: float) -> str:
     """BROAD's RMSE per filter, for the whole file and for the range (the table under the charts)."""
     rows = session.metrics_table(t0, t1)
+    if not rows and session.has_reference and session.computing:
+        return ('<div style="font-size:12px;color:#666;font-family:system-ui,sans-serif">The metrics show once '
+                'the filters\' estimates are computed.</div>')
     if not rows:
         return ('<div style="font-size:12px;color:#666;font-family:system-ui,sans-serif">No reference in this '
                 'file: no errors or metrics (plain CSV needs qw,qx,qy,qz; BROAD has opt_quat; a flight log '
@@ -339,6 +343,7 @@ class Timeline:
         self._chart_t = 0.0
         self._strip_t = 0.0
         self._chart_key: tuple | None = None
+        self._params_for: tuple | None = None  # the main filter and params the dashboard's sliders show
         self._lock = threading.RLock()
         self._build()
         self.rebuild()
@@ -403,6 +408,15 @@ class Timeline:
             self._sync_controls()
         self._version = self.player.version
         self._chart_key = None
+        # A switch of the main filter (or *defaults*) computed in the background: its sliders once its
+        # estimates are in. Not after a slider's own change: rebuilding would take the slider from under a drag.
+        main = s.tracks[s.main]
+        shown = (main.name, main.params)
+        old = self._params_for
+        if old is not None and shown != old and hasattr(self.dash, "_rebuild_params") and (
+                main.name != old[0] or main.params == fusion.filter_class(main.name).Params()):
+            self.dash._rebuild_params()
+        self._params_for = shown
 
     def _sync_controls(self) -> None:
         """The Controls tab shows the filters the player runs (compared ones may come from --compare)."""
@@ -412,8 +426,9 @@ class Timeline:
             if cb.value != (name in compared):
                 cb.value = name in compared
         dd = getattr(self.dash, "filter_dd", None)
-        if dd is not None and dd.value != self.player.filter_name:
-            dd.value = self.player.filter_name
+        wanted = self.player.switching or self.player.filter_name  # (the one asked for, while it is computed)
+        if dd is not None and dd.value != wanted:
+            dd.value = wanted
 
     def _new_file(self, s) -> None:
         gui = self.dash.server.gui
