@@ -165,7 +165,8 @@ def test_a_stalled_and_bursty_board_records_and_processes_to_the_live_estimates(
     assert cli.main(["process", str(rec), "--filter", "dcm", "--output", str(out)]) == 0
     table = np.loadtxt(out, delimiter=",", skiprows=1)
     n = len(hist["t"])
-    assert np.array_equal(table[:n, 0], np.round(hist["t"][:, 0], 6))
+    # the times as written, to the microsecond (%.6f and np.round part ways on a half microsecond)
+    assert np.abs(table[:n, 0] - hist["t"][:, 0]).max() <= 0.5e-6 + 1e-9
     assert np.allclose(table[:n, 1:5], hist["q"], atol=1e-8)
 
 

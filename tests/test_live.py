@@ -193,7 +193,8 @@ def test_a_recording_replays_through_process_to_the_live_estimates(tmp_path, pro
     table = np.loadtxt(out, delimiter=",", skiprows=1)
     n = len(hist["t"])
     assert n > 100 and len(table) >= n
-    assert np.array_equal(table[:n, 0], np.round(hist["t"][:, 0], 6))
+    # the times as written, to the microsecond (%.6f and np.round part ways on a half microsecond)
+    assert np.abs(table[:n, 0] - hist["t"][:, 0]).max() <= 0.5e-6 + 1e-9
     assert np.allclose(table[:n, 1:5], hist["q"], atol=1e-8)  # the CSV's nine decimals
     data = formats.load(rec)  # and before the CSV rounds them: the batch run is compiled, the live
     q, _ = run_filter("dcm", data)  # update the per-sample reference; they agree to 1e-9
