@@ -30,9 +30,10 @@ import functools
 import json
 import re
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, Iterator, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -193,7 +194,7 @@ class RecordingWriter:
     def closed(self) -> bool:
         return self._f.closed
 
-    def __enter__(self) -> "RecordingWriter":
+    def __enter__(self) -> RecordingWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -291,9 +292,8 @@ def recording_device(rec: Recording, config: DeviceProfile | None = None, calibr
                           f"({', '.join(DECODERS)})")
     profile = config
     if profile is None and rec.header.get("profile_data"):
-        from ..sensors import profiles
-
         from ..config import MAX_DEPTH, MAX_YAML_BYTES, nesting
+        from ..sensors import profiles
 
         text = rec.header["profile_data"]
         if len(text) > MAX_YAML_BYTES:
@@ -378,7 +378,7 @@ def load_recording(path: str | Path, config: DeviceProfile | None = None, calibr
         assert values is not None  # bulk_values gives both or neither
         edges = np.flatnonzero(np.diff(np.concatenate(([0], ok.view(np.int8), [0]))))
         i = row = 0
-        for start, end in zip(edges[0::2].tolist(), edges[1::2].tolist()):
+        for start, end in zip(edges[0::2].tolist(), edges[1::2].tolist(), strict=True):
             for j in range(i, start):
                 feed(j, lines[j])
             stack()
@@ -396,7 +396,7 @@ def load_recording(path: str | Path, config: DeviceProfile | None = None, calibr
         data = ImuData.from_samples(samples)
     else:
         stack()
-        t, gyr, acc, mag, temp, has_mag, has_temp, gap = zip(*parts)
+        t, gyr, acc, mag, temp, has_mag, has_temp, gap = zip(*parts, strict=True)
         gap = np.concatenate(gap)
         data = ImuData(t=np.concatenate(t), gyr=np.concatenate(gyr), acc=np.concatenate(acc),
                        mag=np.concatenate(mag) if any(has_mag) else None,

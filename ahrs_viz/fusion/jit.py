@@ -132,6 +132,8 @@ def _cache_class():
     from numba.core import caching
 
     class SourcesStamp:
+        _py_file: str  # set by numba's locator classes this is mixed into
+
         def get_source_stamp(self):
             return ("ahrs-viz kernel sources", sources_stamp(self._py_file))
 

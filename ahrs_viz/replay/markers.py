@@ -77,7 +77,7 @@ def _close_gaps(mask: np.ndarray, t: np.ndarray, min_s: float, bridge_s: float) 
     ``min_s``."""
     mask = mask.copy()
     found = runs(mask)
-    for (a0, b0), (a1, b1) in zip(found, found[1:]):
+    for (_, b0), (a1, _) in zip(found, found[1:], strict=False):  # each run with the next
         if t[a1] - t[b0 - 1] < bridge_s:
             mask[b0:a1] = True
     for a, b in runs(mask):

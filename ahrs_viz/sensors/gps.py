@@ -329,7 +329,7 @@ class GpsTrack:
         return np.where((t < tt.min()) | (t > tt.max()), np.nan, out)
 
     @classmethod
-    def from_fixes(cls, fixes: list[GpsFix], decoder: NmeaDecoder | None = None) -> "GpsTrack":
+    def from_fixes(cls, fixes: list[GpsFix], decoder: NmeaDecoder | None = None) -> GpsTrack:
         def col(name):
             return np.array([np.nan if getattr(f, name) is None else getattr(f, name) for f in fixes], dtype=float)
 

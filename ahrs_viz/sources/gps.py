@@ -61,11 +61,11 @@ class GpsSource:
         while not stop.is_set():
             try:
                 with self._lock:
-                    self._serial = self._open()
+                    ser = self._serial = self._open()
                 self._state = "connected"
                 while not stop.is_set():
                     # at most a line's worth: a receiver flooding without newlines cannot grow memory
-                    line = self._serial.readline(gpsmod.MAX_LINE + 1)
+                    line = ser.readline(gpsmod.MAX_LINE + 1)
                     if not line:
                         continue
                     now = self.clock()

@@ -61,7 +61,9 @@ def fit_six_position(
         if isinstance(pose_samples, Mapping)
         else [(f"pose {i + 1}", s) for i, s in enumerate(pose_samples)]
     )
-    means, found, kept = [], {}, []
+    means: list[np.ndarray] = []
+    found: dict[str, list[np.ndarray]] = {}
+    kept: list[np.ndarray] = []
     for name, s in items:
         s = _finite_rows(s)
         if len(s) == 0:
@@ -88,8 +90,8 @@ def fit_six_position(
         )
     b, s = np.zeros(3), np.ones(3)
     for i in range(3):
-        up = np.mean([m[i] for p in POSES if p.direction[i] > 0 for m in found[p.name]])
-        down = np.mean([m[i] for p in POSES if p.direction[i] < 0 for m in found[p.name]])
+        up = float(np.mean([m[i] for p in POSES if p.direction[i] > 0 for m in found[p.name]]))
+        down = float(np.mean([m[i] for p in POSES if p.direction[i] < 0 for m in found[p.name]]))
         b[i], s[i] = (up + down) / 2.0, 2.0 * g / (up - down)
     if not np.all(s > 0):
         raise CalibrationError("an axis reads the same up and down: check the poses and the axis signs")
@@ -106,7 +108,8 @@ def fit_six_position(
     # Over every sample, not the pose means (six means fit six unknowns exactly): noise and misfit.
     every = np.vstack(kept)
     residual = float(np.sqrt(np.mean((np.linalg.norm(s * (every - b), axis=1) - g) ** 2)))
-    return AccelCalibration(tuple(b), tuple(s), residual, len(means))
+    return AccelCalibration((float(b[0]), float(b[1]), float(b[2])), (float(s[0]), float(s[1]), float(s[2])),
+                            residual, len(means))
 
 
 def fit_accel_from_rest(t, gyr, acc, g: float = GRAVITY, **rest_options) -> AccelCalibration:
@@ -193,7 +196,8 @@ class SixPositionSession:
         if st.pose is None:
             raise CalibrationError("the device is between poses: turn one axis straight up or down")
         if not st.new:
-            raise CalibrationError(f"'{st.pose.name}' is already captured; next: {self.next_pose().name}")
+            nxt = self.next_pose()
+            raise CalibrationError(f"'{st.pose.name}' is already captured; next: {nxt.name if nxt else 'none'}")
         self.captured[st.pose.name] = np.array([x[6:9] for _, x in self.rest.window])
         self._status = self._make_status(st.still, st.pose)
         return st.pose
