@@ -34,15 +34,35 @@ def takes_speed(filt) -> bool:
     return hasattr(filt, "set_speed")
 
 
+# After a gap, samples without a magnetometer (a board that reads it every few loops) are passed
+# over, at most this many, so the re-acquired attitude has its heading from the start.
+REACQUIRE_WAIT = 8
+
+
 class Estimator:
     def __init__(self, filt) -> None:
         self.filter = filt
         self.last: np.ndarray | None = None
         self.source = FILTER  # where the last estimate came from
+        self.has_mag = False  # a sample with a magnetometer was seen
+        self._wait = 0  # samples still to pass over after a gap while none has a magnetometer
 
-    def update(self, t, gyr, acc, mag=None, device_q=None, speed=None) -> np.ndarray:
+    def update(self, t, gyr, acc, mag=None, device_q=None, speed=None, gap: bool = False) -> np.ndarray:
         """One sample. ``speed`` (m/s along body x; None: unknown) reaches a filter that takes one:
-        a sample without a speed has no centripetal correction (a stale speed is worse than none)."""
+        a sample without a speed has no centripetal correction (a stale speed is worse than none).
+        ``gap``: the device was gone before this sample (sensors/clock.py): the filter re-acquires
+        the attitude from it, as at start-up, keeping its gyro bias (:meth:`Filter.reacquire`)."""
+        if gap:
+            self.filter.reacquire()
+            self._wait = REACQUIRE_WAIT if self.has_mag else 0
+        has_mag = _finite(mag)
+        self.has_mag |= has_mag
+        if self._wait:
+            self._wait = 0 if has_mag or self.filter.initialised else self._wait - 1
+            if self._wait:
+                q = self.last if self.last is not None else self.filter.quaternion
+                self.last = q
+                return q
         if takes_speed(self.filter):
             self.filter.set_speed(0.0 if speed is None else speed)
         if _finite(gyr):
@@ -64,12 +84,43 @@ class Estimator:
         the filter takes a speed.
         """
         n = len(data)
+        gap = data.gap
+        starts = sorted({0, *([] if gap is None else np.flatnonzero(gap).tolist())})
+        if len(starts) == 1 and not (gap is not None and gap[0]) and not self._wait:
+            return self._run(data)
+        # re-acquire at each gap, as update(gap=True) does: run the pieces between the gaps, passing
+        # over the samples without a magnetometer that update() passes over
+        out, from_device = np.zeros((n, 4)), np.zeros(n, dtype=bool)
+        for a, b in zip(starts, starts[1:] + [n]):
+            if gap is not None and gap[a]:
+                self.filter.reacquire()
+                self._wait = REACQUIRE_WAIT if self.has_mag else 0
+            while a < b and self._wait:
+                has = data.mag is not None and bool(np.all(np.isfinite(data.mag[a])))
+                self._wait = 0 if has or self.filter.initialised else self._wait - 1
+                if not self._wait:
+                    break
+                out[a] = self.last = self.last if self.last is not None else self.filter.quaternion
+                a += 1
+            if b > a:
+                piece = data.slice(a, b)
+                piece.gap = None
+                out[a:b], from_device[a:b] = self._run(piece)
+        return out, from_device
+
+    def _run(self, data) -> tuple[np.ndarray, np.ndarray]:
+        n = len(data)
         usable = np.all(np.isfinite(data.gyr), axis=1)
         speed = data.speed if takes_speed(self.filter) else None
         if data.device_q is None or usable.all():
             if speed is not None:
-                return self.filter.run(data.t, data.gyr, data.acc, data.mag, speed=speed), np.zeros(n, dtype=bool)
-            return self.filter.run(data.t, data.gyr, data.acc, data.mag), np.zeros(n, dtype=bool)
+                q = self.filter.run(data.t, data.gyr, data.acc, data.mag, speed=speed)
+            else:
+                q = self.filter.run(data.t, data.gyr, data.acc, data.mag)
+            self.has_mag |= data.mag is not None and bool(np.all(np.isfinite(data.mag), axis=1).any())
+            if n:
+                self.last = q[-1]
+            return q, np.zeros(n, dtype=bool)
         out = np.empty((n, 4))
         from_device = np.zeros(n, dtype=bool)
         mag = data.mag
