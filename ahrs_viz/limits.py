@@ -31,7 +31,7 @@ def check_times(path, t: np.ndarray, row0: int = 0, unit: str = "row") -> None:
         return
     bad = np.flatnonzero(~np.isfinite(t))
     if len(bad):
-        raise FormatError(f"{path}: {unit} {row0 + int(bad[0])}: time {t[bad[0]]!r} is not a number "
+        raise FormatError(f"{path}: {unit} {row0 + int(bad[0])}: time {float(t[bad[0]])!r} is not a number "
                           f"({len(bad)} such)")
     lo, hi = int(np.argmin(t)), int(np.argmax(t))
     span = float(t[hi] - t[lo])

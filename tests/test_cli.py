@@ -10,7 +10,8 @@ import pytest
 from ahrs_viz import cli, fusion
 from ahrs_viz.commands.demo import DEMO_RECORDING
 
-KEYS = {"total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg", "samples", "filter_samples_per_s"}
+KEYS = {"total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg", "samples", "filter_samples_per_s",
+        "filter_startup_s"}
 
 # Measured on trial 02 (slow rotation): dcm total RMSE 1.98°, heading 1.60°, inclination 1.16°.
 DCM_TRIAL02_TOTAL_BOUND = 2.5
@@ -30,7 +31,7 @@ def eval_json(request):
     return json.loads(r.stdout)
 
 
-def test_eval_json_has_exactly_the_five_keys(eval_json):
+def test_eval_json_has_exactly_the_six_keys(eval_json):
     assert set(eval_json) == KEYS
     assert all(np.isfinite(v) for v in eval_json.values())
     assert eval_json["samples"] > 30000  # the movement samples with a valid reference

@@ -1,7 +1,8 @@
 """``ahrs-viz eval FILE... [--filter NAME]... [--json]``: accuracy against the reference.
 
 One row per file and filter (BROAD's total, heading and inclination RMSE, the samples counted,
-the filter's throughput) and, over several files, the mean per filter. A progress bar runs on the
+the filter's throughput, warm, and beside it the filter's one-time start-up in this process: numba
+and the compiled kernel loaded) and, over several files, the mean per filter. A progress bar runs on the
 terminal. With several files, one that cannot be evaluated (no reference, unreadable) is named in
 a warning and left out of the table and the means; the exit status is then 1.
 """
@@ -100,13 +101,13 @@ def means(rows, names) -> dict:
 
 def print_table(rows, names, with_means: bool) -> None:
     header = (f"{'file':<40} {'filter':<14} {'total°':>8} {'heading°':>9} {'incl.°':>8} {'samples':>8} "
-              f"{'samples/s':>11}")
+              f"{'samples/s':>11} {'start-up s':>10}")
     print(header)
     print("-" * len(header))
     for r in rows:
         print(f"{Path(r['file']).name[:40]:<40} {r['filter']:<14} {r['total_rmse_deg']:>8.2f} "
               f"{r['heading_rmse_deg']:>9.2f} {r['inclination_rmse_deg']:>8.2f} {r['samples']:>8d} "
-              f"{r['filter_samples_per_s']:>11.0f}")
+              f"{r['filter_samples_per_s']:>11.0f} {r['filter_startup_s']:>10.3f}")
     if with_means:
         print("-" * len(header))
         for name, m in means(rows, names).items():

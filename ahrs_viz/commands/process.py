@@ -1,4 +1,4 @@
-"""``ahrs-viz process FILE --filter NAME --output OUT.csv``: batch estimates."""
+"""``ahrs-viz process FILE --filter NAME --output OUT.csv``: batch estimates (``OUT.parquet``: Parquet)."""
 
 from __future__ import annotations
 
@@ -8,11 +8,12 @@ from . import (add_config_flag, add_filter_flag, add_force_flag, add_gps_flags, 
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("process", help="batch estimates of a file to CSV")
+    p = sub.add_parser("process", help="batch estimates of a file to CSV or Parquet")
     p.add_argument("file", metavar="FILE")
     add_filter_flag(p)
-    p.add_argument("--output", "-o", required=True, metavar="OUT.csv",
-                   help="where to write t,qw,qx,qy,qz,roll_deg,pitch_deg,yaw_deg")
+    p.add_argument("--output", "-o", required=True, metavar="OUT.csv|OUT.parquet",
+                   help="where to write t,qw,qx,qy,qz,roll_deg,pitch_deg,yaw_deg (Parquet where it ends in "
+                        ".parquet)")
     add_force_flag(p)
     add_config_flag(p)
     add_gps_flags(p)

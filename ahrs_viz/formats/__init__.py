@@ -1,7 +1,8 @@
 """Readers for every supported file, all returning :class:`ahrs_viz.samples.ImuData`.
 
 ``load(path)`` tells the format from the file's content, not its name: BROAD HDF5 (by the HDF5
-signature), an ahrs-viz recording (by its first line) or plain CSV (by its header row).
+signature), an ahrs-viz recording (by its first line), Parquet (by its signature) or plain CSV (by
+its header row).
 """
 
 from __future__ import annotations
@@ -11,10 +12,10 @@ from pathlib import Path
 
 from ..errors import FormatError, UserError
 from ..samples import ImuData
-from . import broad, plain_csv
+from . import broad, parquet, plain_csv
 from ..limits import check_rows, check_times
 
-FORMATS = ("csv", "broad", "recording")
+FORMATS = ("csv", "broad", "recording", "parquet")
 
 
 def detect_format(path: str | Path) -> str:
@@ -30,13 +31,16 @@ def detect_format(path: str | Path) -> str:
 
         if recording.looks_like_recording(path):
             return "recording"
+        if parquet.looks_like_parquet(path):
+            return "parquet"
         if plain_csv.looks_like_csv(path):
             return "csv"
     except PermissionError:
         raise UserError(f"{path}: permission denied") from None
     raise FormatError(
         f"{path}: unknown format (expected a plain CSV with header "
-        f"{','.join(plain_csv.REQUIRED + plain_csv.MAG)}, an ahrs-viz recording or a BROAD HDF5 trial)"
+        f"{','.join(plain_csv.REQUIRED + plain_csv.MAG)}, Parquet with those columns, an ahrs-viz recording or a "
+        "BROAD HDF5 trial)"
     )
 
 
@@ -50,13 +54,14 @@ def load(path: str | Path, config=None, calibrated: bool = True) -> ImuData:
             from .. import recording
 
             return recording.load_recording(path, config=config, calibrated=calibrated)
-        data = broad.read_broad(path) if kind == "broad" else plain_csv.read_csv(path)
+        read = {"broad": broad.read_broad, "parquet": parquet.read_parquet, "csv": plain_csv.read_csv}[kind]
+        data = read(path)
     except (EOFError, zlib.error, OSError, UnicodeDecodeError) as e:
         # a cut .gz, a disk error, bytes that are no text: the file's fault, said in one line
         why = getattr(e, "strerror", None) or str(e) or type(e).__name__
         raise FormatError(f"{path}: cannot read it as {kind} ({why})") from None
     check_rows(path, len(data.t), "samples")
-    if kind != "csv":  # (a CSV's reader checks its rows itself, naming their lines)
+    if kind not in ("csv", "parquet"):  # (those readers check their rows themselves)
         check_times(path, data.t, 1, "sample")
     if config is not None and calibrated:
         data = apply_profile(data, config)

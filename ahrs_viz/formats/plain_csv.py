@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import gzip
 import io
+import re
 import warnings as _warnings
 import zlib
 from pathlib import Path
@@ -33,8 +34,11 @@ REQUIRED = ("t", "gx", "gy", "gz", "ax", "ay", "az")
 MAG = ("mx", "my", "mz")
 REF = ("qw", "qx", "qy", "qz")
 SPEED = "speed_mps"
+COLUMNS = REQUIRED + MAG + REF + ("temp_c", "movement", SPEED)  # every column read; others are ignored
 MAX_WARNINGS = 20
 ROWS_PER_BLOCK = 16384  # rows formatted by one % operation in write_rows
+COMPILED_ROWS = 20000  # from this many rows write_rows formats compiled (fewer: not worth loading numba)
+COMPILED_BLOCK = 1 << 16  # rows formatted by one compiled call (bounds the buffer: ~8 MB)
 
 
 def _open_text(path: Path) -> io.TextIOBase:
@@ -69,8 +73,9 @@ def looks_like_csv(path: Path) -> bool:
     return all(c in cols for c in REQUIRED)
 
 
-def read_csv(path: str | Path) -> ImuData:
-    """Read a plain CSV file into :class:`ImuData`."""
+def read_csv(path: str | Path, *, fast: bool = True) -> ImuData:
+    """Read a plain CSV file into :class:`ImuData` (``fast=False``: without pyarrow, see
+    :func:`_parse_rows`)."""
     path = Path(path)
     cols, header_line = read_header(path)
     missing = [c for c in REQUIRED if c not in cols]
@@ -82,14 +87,23 @@ def read_csv(path: str | Path) -> ImuData:
     if len(set(cols)) != len(cols):
         dup = sorted({c for c in cols if cols.count(c) > 1})
         raise FormatError(f"{path}: column(s) {','.join(dup)} appear more than once in the header")
-    wanted = [c for c in REQUIRED + MAG + REF + ("temp_c", "movement", SPEED) if c in cols]
+    wanted = [c for c in COLUMNS if c in cols]
     idx = [cols.index(c) for c in wanted]
     bad_at: list[tuple[int, str]] = []
-    table, warnings, bad = _parse_rows(path, header_line, len(cols), idx, bad_at)
+    table, warnings, bad = _parse_rows(path, header_line, len(cols), idx, bad_at, fast)
     if len(table) == 0:
         raise FormatError(f"{path}: no data rows after the header")
     check_times(path, table[:, wanted.index("t")], 1, "data row")
     col = {name: table[:, k] for k, name in enumerate(wanted)}
+    # bad_at: (index of the next good row, "line N: why") of each row skipped (a replay marks them)
+    return columns_to_data(col, {"format": "csv", "path": str(path), "warnings": warnings, "bad_lines": bad,
+                                 "bad_at": bad_at})
+
+
+def columns_to_data(col: dict, meta: dict) -> ImuData:
+    """:class:`ImuData` from float columns named as a CSV's (``t``, ``gx``...; a Parquet file's
+    too): the reference normalised, ``movement`` as a mask; a warning in ``meta`` where time goes
+    backwards."""
 
     def group(names):
         return np.column_stack([col[c] for c in names]) if all(c in col for c in names) else None
@@ -100,8 +114,9 @@ def read_csv(path: str | Path) -> ImuData:
         with np.errstate(invalid="ignore", divide="ignore"):
             ref = np.where(n > 0, ref / n, np.nan)
     t = col["t"]
-    if np.any(np.diff(t) < 0):
-        warnings.append(f"{path}: time goes backwards at {int(np.sum(np.diff(t) < 0))} row(s)")
+    back = int(np.sum(np.diff(t) < 0))
+    if back:
+        meta["warnings"].append(f"{meta['path']}: time goes backwards at {back} row(s)")
     return ImuData(
         t=t,
         gyr=group(("gx", "gy", "gz")),
@@ -111,16 +126,16 @@ def read_csv(path: str | Path) -> ImuData:
         ref_q=ref,
         movement=None if "movement" not in col else np.nan_to_num(col["movement"]) > 0.5,
         speed=col.get(SPEED),
-        # bad_at: (index of the next good row, "line N: why") of each row skipped (a replay marks them)
-        meta={"format": "csv", "path": str(path), "warnings": warnings, "bad_lines": bad, "bad_at": bad_at},
+        meta=meta,
     )
 
 
-def _read_text(path: Path) -> tuple[str, str | None]:
-    """The whole text, and what went wrong where a compressed file is damaged or cut off: then the
-    text is what decompressed before the damage (the rows up to it still count). Refused beyond
-    :data:`MAX_TEXT_BYTES` of text or a line of :data:`MAX_LINE_BYTES` (a gzip bomb: 1 MB that
-    inflates to a 1 GiB line), checked as it inflates, so memory stays bounded."""
+def _read_bytes(path: Path) -> tuple[bytes, str | None]:
+    """The whole text as bytes (a UTF-8 byte-order mark removed), and what went wrong where a
+    compressed file is damaged or cut off: then the text is what decompressed before the damage
+    (the rows up to it still count). Refused beyond :data:`MAX_TEXT_BYTES` of text or a line of
+    :data:`MAX_LINE_BYTES` (a gzip bomb: 1 MB that inflates to a 1 GiB line), checked as it
+    inflates, so memory stays bounded."""
     size = path.stat().st_size
     lines = _LineCheck(path)
     if size > MAX_TEXT_BYTES:
@@ -128,7 +143,7 @@ def _read_text(path: Path) -> tuple[str, str | None]:
     raw = path.read_bytes()
     if raw[:2] != b"\x1f\x8b":
         lines.feed(raw)
-        return raw.decode("utf-8-sig", "replace"), None
+        return _no_bom(raw), None
     out: list[bytes] = []
     total = 0
     problem = None
@@ -156,7 +171,11 @@ def _read_text(path: Path) -> tuple[str, str | None]:
             problem = "the compressed file ends early (cut off)"
             break
         raw = (d.unused_data + raw[i:]).lstrip(b"\x00")  # the next member, if any
-    return b"".join(out).decode("utf-8-sig", "replace"), problem
+    return _no_bom(b"".join(out)), problem
+
+
+def _no_bom(raw: bytes) -> bytes:
+    return raw[3:] if raw.startswith(b"\xef\xbb\xbf") else raw
 
 
 class _LineCheck:
@@ -181,29 +200,36 @@ class _LineCheck:
         self.lineno += len(nl)
 
 
-def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at: list | None = None):
-    """All data rows as a float array; the C parser first, a line-by-line pass where it fails.
+def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at: list | None = None,
+                fast: bool = True):
+    """All data rows as a float array: pyarrow's CSV reader where the file is clean (no comment
+    row after the header, every field a number, every row as wide as the header), else NumPy's
+    parser, and a line-by-line pass where that fails. ``fast=False`` skips pyarrow (the tests
+    hold both to the same arrays, warnings and errors on every file).
 
     A last line without its newline was cut off (crash, full disk): it is dropped with a warning
     even when what is left of it would parse, since its last number may be incomplete. ``bad_at``
     receives (index of the next good row, "line N: why") for each row skipped.
     """
-    text, problem = _read_text(path)
+    raw, problem = _read_bytes(path)
+    if fast:
+        done = _parse_arrow(path, raw, problem, header_line, ncols, idx, bad_at)
+        if done is not None:
+            return done
+    text = raw.decode("utf-8", "replace")
+    del raw
     warnings: list[str] = []
     bad = 0
     lines = text.splitlines(keepends=True)
     del text
     check_rows(path, len(lines) - header_line)
-    if lines and not lines[-1].endswith(("\n", "\r")) and len(lines) > header_line:
+    cut = len(lines) if lines and not lines[-1].endswith(("\n", "\r")) and len(lines) > header_line else None
+    end = _end_warning(path, len(lines), problem, cut is not None)
+    if end:
+        warnings.append(end)
+    if cut is not None:
         bad += 1
-        warnings.append(f"{path}:{len(lines)}: " + (f"{problem}: read up to line {len(lines) - 1}" if problem else
-                                                    "dropped the last line: the file ends mid-line (cut off)"))
         lines = lines[:-1]
-        cut = len(lines) + 1
-    else:
-        cut = None
-        if problem:
-            warnings.append(f"{path}:{len(lines)}: {problem}: read up to line {len(lines)}")
     body = lines[header_line:]
     try:
         with _warnings.catch_warnings():
@@ -247,6 +273,74 @@ def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at
     return np.array(rows, dtype=float).reshape(-1, len(idx)), warnings, bad
 
 
+def _end_warning(path: Path, total: int, problem: str | None, cut: bool) -> str | None:
+    """The warning about the file's end (``total``: its lines): the last line cut off, the
+    compressed data damaged or cut."""
+    if cut:
+        return f"{path}:{total}: " + (f"{problem}: read up to line {total - 1}" if problem else
+                                      "dropped the last line: the file ends mid-line (cut off)")
+    return f"{path}:{total}: {problem}: read up to line {total}" if problem else None
+
+
+def _parse_arrow(path: Path, raw: bytes, problem: str | None, header_line: int, ncols: int, idx: list[int],
+                 bad_at: list | None):
+    """:func:`_parse_rows`'s result through pyarrow, or None where the file needs the careful
+    path. It takes only text whose lines the careful path splits the same way (``\\n`` or
+    ``\\r\\n`` endings) with no comment after the header and no ``nan(...)`` (which pyarrow
+    reads and NumPy refuses); any row pyarrow cannot take whole (a field that is no number, too
+    few or too many fields) sends the file to the careful path, which names the line."""
+    n_cr = raw.count(b"\r")
+    if n_cr and n_cr != raw.count(b"\r\n"):
+        return None
+    off = 0
+    for _ in range(header_line):
+        off = raw.find(b"\n", off) + 1
+        if off == 0:
+            return None
+    if len(raw[:off].decode("utf-8", "replace").splitlines()) != header_line:  # (a form feed in a comment)
+        return None
+    body = memoryview(raw)[off:]
+    if raw.find(b"#", off) >= 0 or raw.find(b"(", off) >= 0:
+        return None
+    n_lines = raw.count(b"\n", off)
+    warnings: list[str] = []
+    bad = 0
+    cut = None
+    if len(body) and raw[-1:] != b"\n":
+        n_lines += 1
+        bad += 1
+        body = body[:raw.rfind(b"\n") + 1 - off]
+        cut = header_line + n_lines
+    end = _end_warning(path, header_line + n_lines, problem, cut is not None)
+    if end:
+        warnings.append(end)
+    check_rows(path, n_lines)
+    try:
+        import pyarrow as pa
+        from pyarrow import csv as pacsv
+    except ImportError:  # pragma: no cover - pyarrow is a dependency; the careful path still works
+        return None
+    names = [f"c{k}" for k in range(ncols)]
+    try:
+        table = pacsv.read_csv(
+            pa.py_buffer(body),
+            read_options=pacsv.ReadOptions(column_names=names, block_size=1 << 22),
+            parse_options=pacsv.ParseOptions(quote_char=False, escape_char=False, double_quote=False),
+            convert_options=pacsv.ConvertOptions(
+                include_columns=names, column_types={c: pa.float64() for c in names}, null_values=[],
+                strings_can_be_null=False, quoted_strings_can_be_null=False))
+    except (pa.ArrowException, ValueError):
+        return None
+    if table.num_rows == 0:
+        return None  # no data rows: the careful path says so as before
+    out = np.empty((table.num_rows, len(idx)))
+    for k, i in enumerate(idx):
+        out[:, k] = table.column(i).to_numpy()
+    if cut is not None and bad_at is not None:
+        bad_at.append((len(out), f"line {cut}: cut off"))
+    return out, warnings, bad
+
+
 def write_csv(path: str | Path, data: ImuData, comments: list[str] | None = None) -> None:
     """Write ``data`` as plain CSV (with reference, temperature, mask and speed columns when present)."""
     names = list(REQUIRED)
@@ -283,11 +377,33 @@ def write_csv(path: str | Path, data: ImuData, comments: list[str] | None = None
 def write_rows(f, table, fmts) -> None:
     """The rows of ``table`` as CSV lines, column k formatted by the printf format ``fmts[k]``.
 
-    The same text as ``np.savetxt(f, table, fmt=fmts, delimiter=",")``, twice as fast: savetxt
-    formats row by row in Python, this formats a block of rows with a single ``%``.
+    The same text as ``np.savetxt(f, table, fmt=fmts, delimiter=",")``. Formats all ``%.Nf``
+    over at least :data:`COMPILED_ROWS` rows: compiled (:mod:`.fixed_text`, ten times Python's
+    speed); else a block of rows at a time with a single ``%`` (twice savetxt's speed: savetxt
+    formats row by row in Python).
     """
     table = np.asarray(table, dtype=float)
+    decimals = fixed_decimals(fmts)
+    binary = getattr(f, "buffer", None)
+    if decimals is not None and len(table) >= COMPILED_ROWS and binary is not None:
+        from .fixed_text import format_fixed
+
+        f.flush()
+        for i in range(0, len(table), COMPILED_BLOCK):
+            binary.write(format_fixed(table[i:i + COMPILED_BLOCK], decimals, fmts))
+        return
     row = ",".join(fmts) + "\n"
     for i in range(0, len(table), ROWS_PER_BLOCK):
         block = table[i:i + ROWS_PER_BLOCK]
         f.write((row * len(block)) % tuple(block.ravel().tolist()))
+
+
+def fixed_decimals(fmts) -> list[int] | None:
+    """The decimals of each ``%.Nf`` format (N <= 15), or None if any format is another kind."""
+    out = []
+    for fmt in fmts:
+        m = re.fullmatch(r"%\.(\d{1,2})f", fmt)
+        if m is None or int(m.group(1)) > 15:
+            return None
+        out.append(int(m.group(1)))
+    return out
