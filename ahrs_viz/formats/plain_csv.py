@@ -130,9 +130,9 @@ def columns_to_data(col: dict, meta: dict) -> ImuData:
     )
 
 
-def _read_bytes(path: Path) -> tuple[bytes, str | None]:
-    """The whole text as bytes (a UTF-8 byte-order mark removed), and what went wrong where a
-    compressed file is damaged or cut off: then the text is what decompressed before the damage
+def _read_bytes(path: Path) -> tuple[bytes, str | None, int]:
+    """The whole text as bytes (a UTF-8 byte-order mark removed), its count of ``\\n``, and what
+    went wrong where a compressed file is damaged or cut off: then the text is what decompressed before the damage
     (the rows up to it still count). Refused beyond :data:`MAX_TEXT_BYTES` of text or a line of
     :data:`MAX_LINE_BYTES` (a gzip bomb: 1 MB that inflates to a 1 GiB line), checked as it
     inflates, so memory stays bounded."""
@@ -143,7 +143,7 @@ def _read_bytes(path: Path) -> tuple[bytes, str | None]:
     raw = path.read_bytes()
     if raw[:2] != b"\x1f\x8b":
         lines.feed(raw)
-        return _no_bom(raw), None
+        return _no_bom(raw), None, lines.lineno - 1
     out: list[bytes] = []
     total = 0
     problem = None
@@ -171,7 +171,7 @@ def _read_bytes(path: Path) -> tuple[bytes, str | None]:
             problem = "the compressed file ends early (cut off)"
             break
         raw = (d.unused_data + raw[i:]).lstrip(b"\x00")  # the next member, if any
-    return _no_bom(b"".join(out)), problem
+    return _no_bom(b"".join(out)), problem, lines.lineno - 1
 
 
 def _no_bom(raw: bytes) -> bytes:
@@ -211,9 +211,9 @@ def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at
     even when what is left of it would parse, since its last number may be incomplete. ``bad_at``
     receives (index of the next good row, "line N: why") for each row skipped.
     """
-    raw, problem = _read_bytes(path)
+    raw, problem, newlines = _read_bytes(path)
     if fast:
-        done = _parse_arrow(path, raw, problem, header_line, ncols, idx, bad_at)
+        done = _parse_arrow(path, raw, problem, newlines, header_line, ncols, idx, bad_at)
         if done is not None:
             return done
     text = raw.decode("utf-8", "replace")
@@ -282,15 +282,14 @@ def _end_warning(path: Path, total: int, problem: str | None, cut: bool) -> str 
     return f"{path}:{total}: {problem}: read up to line {total}" if problem else None
 
 
-def _parse_arrow(path: Path, raw: bytes, problem: str | None, header_line: int, ncols: int, idx: list[int],
-                 bad_at: list | None):
+def _parse_arrow(path: Path, raw: bytes, problem: str | None, newlines: int, header_line: int, ncols: int,
+                 idx: list[int], bad_at: list | None):
     """:func:`_parse_rows`'s result through pyarrow, or None where the file needs the careful
     path. It takes only text whose lines the careful path splits the same way (``\\n`` or
     ``\\r\\n`` endings) with no comment after the header and no ``nan(...)`` (which pyarrow
     reads and NumPy refuses); any row pyarrow cannot take whole (a field that is no number, too
     few or too many fields) sends the file to the careful path, which names the line."""
-    n_cr = raw.count(b"\r")
-    if n_cr and n_cr != raw.count(b"\r\n"):
+    if raw.find(b"\r") >= 0 and raw.count(b"\r") != raw.count(b"\r\n"):
         return None
     off = 0
     for _ in range(header_line):
@@ -302,7 +301,7 @@ def _parse_arrow(path: Path, raw: bytes, problem: str | None, header_line: int, 
     body = memoryview(raw)[off:]
     if raw.find(b"#", off) >= 0 or raw.find(b"(", off) >= 0:
         return None
-    n_lines = raw.count(b"\n", off)
+    n_lines = newlines - header_line  # (the header and the lines before it end in one each)
     warnings: list[str] = []
     bad = 0
     cut = None
@@ -333,9 +332,10 @@ def _parse_arrow(path: Path, raw: bytes, problem: str | None, header_line: int, 
         return None
     if table.num_rows == 0:
         return None  # no data rows: the careful path says so as before
-    out = np.empty((table.num_rows, len(idx)))
+    out = np.empty((len(idx), table.num_rows))
     for k, i in enumerate(idx):
-        out[:, k] = table.column(i).to_numpy()
+        out[k] = table.column(i).to_numpy()
+    out = out.T  # (rows, columns) with each column contiguous, as the arrays made of them want
     if cut is not None and bad_at is not None:
         bad_at.append((len(out), f"line {cut}: cut off"))
     return out, warnings, bad
