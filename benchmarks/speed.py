@@ -1,19 +1,24 @@
 """Speed (issue 9): every figure beside its target and the peers measured in the same run.
 
     python benchmarks/speed.py [--quick] [--soak-hours 24] [--soak-speedup 50] [--live-seconds 10]
-                               [--retries 2] [--only throughput,process,replay,live,startup,soak]
+                               [--retries 2] [--only throughput,process,replay,live,startup,soak] [--csv X.csv]
 
 Figures, each printed with the 1-minute load average at the moment it was measured (the machine
 may be shared: a timing that misses its target is measured again, up to --retries times, once the
 load has settled; every attempt is printed):
 
-- batch throughput, samples/s inside the filter (``batch.run_filter``'s own timing), of every
-  registered filter over the 8 BROAD trials (best of 3 per trial, compiled kernels warmed first);
-  peers in the same run through benchmarks/broad.py's wrappers: VQF (C++ batch), imufusion
-  (per-sample C calls from Python), ahrs.Madgwick (over the first two trials: it is slow);
+- batch throughput, samples/s inside the filter (``batch.run_filter``'s own timing, warm: each
+  filter's one-time load printed apart) of every registered filter over the 8 BROAD trials
+  concatenated (best of 5 runs); the default filter in turn with VQF's C++ ``updateBatch`` on the
+  same samples in the same process, and their ratio (issue 22: >= 1.5 x); the other filters
+  against 2 M samples/s; imufusion (per-sample C calls from Python) and ahrs.Madgwick over the
+  first 50,000 samples beside;
 - ``ahrs-viz process`` of a 1-hour 100 Hz plain CSV (the simulator's airshow, 360,000 rows with
-  truth and temperature), the whole process from start to exit (median of 3; the split of one
-  in-process run into load, filter and write beside it);
+  truth and temperature) to an estimates CSV, the whole process from start to exit, warm (fastest
+  and median of 3), its CPU time, and the split of that same run (``process --timings``):
+  start-up (the interpreter, the imports, the filter's one-time load, the exit: what is left of
+  the whole), read, filter, write; beside the floor (``cat`` of the file, ``python -c pass``,
+  ``python -c 'import numpy'``);
 - replay of the same file ready to scrub: a fresh process importing ``ahrs_viz.replay`` and
   returning from ``open_replay(path)`` (the ``replay`` branch); "not available yet" until it is;
 - line arrival -> pose queued for the browser at 100 Hz, p50/p99: a fake board (raw protocol,
@@ -55,7 +60,9 @@ sys.path.insert(0, str(ROOT / "tests"))
 import broad  # noqa: E402  (the peers' wrappers and the machine line)
 import soak  # noqa: E402
 
-TARGETS = {"default": 2_000_000, "other": 1_000_000, "process": 5.0, "replay": 3.0, "latency_p99": 2.0,
+RUNS = 5  # warm runs per throughput figure, the best counted
+PEER_SAMPLES = 50_000
+TARGETS = {"vs_vqf": 1.5, "other": 2_000_000, "process": 1.5, "replay": 3.0, "latency_p99": 2.0,
            "updates": 50.0, "demo": 5.0}
 PEER_LABELS = {"vqf": "VQF C++ batch", "imufusion": "imufusion", "madgwick": "ahrs.Madgwick"}
 LOAD_SETTLED = 1.5  # retry a missed timing once the 1-minute load average is below this (or after a wait)
@@ -108,51 +115,79 @@ def fmt_rate(r: float) -> str:
 # ----------------------------------------------------------------------------- batch throughput
 
 
-def throughput(table: Table, retries: int) -> None:
-    from ahrs_viz import batch, formats, fusion
+def concatenated(trials):
+    """The trials one after the other as one ImuData (each shifted in time to follow the last, one
+    sample period apart), and the IMU's own axes of the same samples for the peers."""
+    import dataclasses
+
     from ahrs_viz.formats.broad import BROAD_TO_FRD
 
-    folder = ROOT.parent / "shared" / "data" / "broad"
+    parts, t_end = [], 0.0
+    for d in trials:
+        parts.append(d.t - d.t[0] + t_end)
+        t_end = parts[-1][-1] + 1.0 / d.sample_rate
+    stack = {f: np.concatenate([getattr(d, f) for d in trials]) for f in ("gyr", "acc", "mag")}
+    data = dataclasses.replace(trials[0], t=np.concatenate(parts), ref_q=None, movement=None, temp=None, speed=None,
+                               **stack)
+    native = tuple(np.ascontiguousarray(stack[f] @ BROAD_TO_FRD) for f in ("gyr", "acc", "mag"))
+    return data, native
+
+
+def throughput(table: Table, retries: int) -> None:
+    from ahrs_viz import batch, formats, fusion
+
+    folder = Path(os.environ.get("AHRS_VIZ_SHARED", ROOT.parent / "shared")) / "data" / "broad"
     files = sorted(folder.glob("*.hdf5"))
     if not files:
         table.add("batch throughput", "", f"no BROAD trials in {folder}", None)
         return
-    trials = [formats.load(p) for p in files]
-    print(f"batch throughput: {len(trials)} BROAD trials, {sum(len(d) for d in trials)} samples", flush=True)
+    data, native = concatenated([formats.load(p) for p in files])
+    print(f"batch throughput: {len(files)} BROAD trials concatenated, {len(data)} samples, best of {RUNS} warm runs "
+          "each, ours and the peers in turn in this process", flush=True)
     names = ["default"] + [n for n in fusion.FILTERS if n != fusion.resolve("default")]
-    warm = trials[0].slice(0, 500)
     for n in names:
-        batch.run_filter(n, warm)  # numba: compile or load from the cache outside the timing
+        print(f"  {n}: one-time load (numba, the compiled kernel) {batch.warm_up(n, data):.2f} s", flush=True)
+    have_vqf = bool(broad.version("vqf"))
 
-    def ours(name):
+    def ours_and_vqf(name):
         def measure():
-            samples = seconds = 0.0
-            for d in trials:
-                seconds += min(batch.run_filter(name, d)[1] for _ in range(3))
-                samples += len(d)
-            return samples / seconds, load1()
+            mine, theirs = [], []
+            for _ in range(RUNS):  # in turn, so that a burst of load hits both alike
+                mine.append(batch.run_filter(name, data)[1])
+                if have_vqf and name == "default":
+                    theirs.append(broad.run_vqf(data, native, True)[1])
+            rate = len(data) / min(mine)
+            return rate, load1(), (len(data) / min(theirs) if theirs else None)
         return measure
 
-    peers = {}
-    for key, (dist, runner, label) in broad.PEERS.items():
-        if not broad.version(dist):
-            continue
-        use = trials[:2] if key == "madgwick" else trials
-        samples = seconds = 0.0
-        for d in use:
-            native = tuple(np.asarray(a) @ BROAD_TO_FRD for a in (d.gyr, d.acc, d.mag))
-            seconds += min(runner(d, native, True)[1] for _ in range(1 if key == "madgwick" else 3))
-            samples += len(d)
-        peers[key] = (PEER_LABELS[key], samples / seconds)
-    peer_text = ", ".join(f"{label} {fmt_rate(r)}" for label, r in peers.values())
+    others = []
+    for key in ("imufusion", "madgwick"):  # per-sample from Python: over the first PEER_SAMPLES only
+        dist, runner, _ = broad.PEERS[key]
+        if broad.version(dist):
+            part = data.slice(0, PEER_SAMPLES)
+            sec = runner(part, tuple(a[:PEER_SAMPLES] for a in native), True)[1]
+            others.append(f"{PEER_LABELS[key]} {fmt_rate(PEER_SAMPLES / sec)} (first {PEER_SAMPLES} samples)")
     for name in names:
-        target = TARGETS["default"] if name == "default" else TARGETS["other"]
-        attempts = retried(ours(name), lambda r, t=target: r >= target, retries)
-        best, load = max(attempts)
-        label = f"default ({fusion.resolve('default')})" if name == "default" else name
+        if name == "default":
+            attempts = [ours_and_vqf(name)()]
+            while len(attempts) <= retries and (attempts[-1][2] is None
+                                                or attempts[-1][0] < TARGETS["vs_vqf"] * attempts[-1][2]):
+                wait_for_quiet()
+                attempts.append(ours_and_vqf(name)())
+            best = max(attempts, key=lambda a: a[0] / a[2] if a[2] else a[0])
+            rate, load, vqf = best
+            ratio = rate / vqf if vqf else float("nan")
+            note = "" if len(attempts) == 1 else " (attempts: " + ", ".join(
+                f"{a[0] / a[2]:.2f} x" if a[2] else fmt_rate(a[0]) for a in attempts) + ")"
+            table.add(f"batch throughput, default ({fusion.resolve('default')}) vs VQF C++ updateBatch",
+                      f">= {TARGETS['vs_vqf']:g} x VQF", f"{fmt_rate(rate)} vs {fmt_rate(vqf) if vqf else '-'}: "
+                      f"{ratio:.2f} x{note}", vqf is not None and ratio >= TARGETS["vs_vqf"], "; ".join(others), load)
+            continue
+        attempts = retried(lambda: ours_and_vqf(name)()[:2], lambda r: r >= TARGETS["other"], retries)
+        rate, load = max(attempts)
         note = "" if len(attempts) == 1 else " (attempts: " + ", ".join(fmt_rate(a) for a, _ in attempts) + ")"
-        table.add(f"batch throughput, {label}", f">= {fmt_rate(target)}", fmt_rate(best) + note, best >= target,
-                  peer_text if name == "default" else "", load)
+        table.add(f"batch throughput, {name}", f">= {fmt_rate(TARGETS['other'])}", fmt_rate(rate) + note,
+                  rate >= TARGETS["other"], "", load)
 
 
 # ----------------------------------------------------------------------------- process and replay
@@ -175,34 +210,64 @@ def timed(cmd, env=None) -> float:
     return time.perf_counter() - t0
 
 
+def timed_run(cmd) -> tuple[float, float, str]:
+    """(wall s, CPU s of the child, its stderr)."""
+    import resource
+
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), p.stderr
+
+
+def process_floor(csv: Path) -> str:
+    """What any process meets here: the file's bytes read (cat to /dev/null), Python started and
+    numpy imported, each the best of 3."""
+    cat = min(timed(["cat", str(csv)]) for _ in range(3))
+    bare = min(timed([sys.executable, "-c", "pass"]) for _ in range(3))
+    numpy_ = min(timed([sys.executable, "-c", "import numpy"]) for _ in range(3))
+    return f"floor: cat the file {cat:.2f} s, python -c pass {bare:.2f} s, python -c 'import numpy' {numpy_:.2f} s"
+
+
+def split_of(wall: float, cpu: float, stderr: str) -> str:
+    """The run's own --timings line, and the start-up as what is left of the whole (the interpreter,
+    the imports, the filter's one-time load, the exit)."""
+    import re
+
+    line = next((x for x in stderr.splitlines() if "timings:" in x), "")
+    m = re.search(r"read ([\d.]+) s, filter ([\d.]+) s inside .* one-time load ([\d.]+) s, write ([\d.]+) s", line)
+    if not m:
+        return f"(no timings line: {stderr.strip()[-200:]})"
+    read, inside, kernel, write = (float(x) for x in m.groups())
+    startup = wall - read - inside - write
+    return (f"start-up {startup:.2f} s (of which the filter's one-time load {kernel:.2f} s), read {read:.2f} s, "
+            f"filter {inside:.2f} s, write {write:.2f} s; CPU {cpu:.2f} s")
+
+
 def process_figure(table: Table, csv: Path, retries: int) -> None:
     out = csv.with_name("estimates.csv")
-    cmd = [sys.executable, "-m", "ahrs_viz", "process", str(csv), "--output", str(out)]
+    cmd = [sys.executable, "-m", "ahrs_viz", "process", str(csv), "--output", str(out), "--force", "--timings"]
     timed(cmd)  # the numba cache and the file in the page cache, as a user's second run
+    floor = process_floor(csv)
+    print(f"  {floor}", flush=True)
 
     def measure():
-        return statistics.median(timed(cmd) for _ in range(3)), load1()
+        runs = [timed_run(cmd) for _ in range(3)]
+        fastest = min(runs)
+        return fastest[0], load1(), statistics.median(r[0] for r in runs), fastest
 
-    attempts = retried(measure, lambda s: s <= TARGETS["process"], retries)
-    best, load = min(attempts)
-    split = subprocess.run([sys.executable, "-c", SPLIT, str(csv), str(out)], capture_output=True, text=True,
-                           check=True).stdout.strip()
-    note = "" if len(attempts) == 1 else " (attempts: " + ", ".join(f"{a:.2f} s" for a, _ in attempts) + ")"
-    table.add("process, 1 h 100 Hz CSV, whole process", f"<= {TARGETS['process']:g} s", f"{best:.2f} s{note}",
-              best <= TARGETS["process"], split, load)
+    attempts = [measure()]
+    while attempts[-1][0] > TARGETS["process"] and len(attempts) <= retries:
+        wait_for_quiet()
+        attempts.append(measure())
+    best, load, median, (wall, cpu, err) = min(attempts)
+    note = "" if len(attempts) == 1 else " (attempts: " + ", ".join(f"{a[0]:.2f} s" for a in attempts) + ")"
+    table.add("process, 1 h 100 Hz CSV -> estimates CSV, whole process, warm", f"<= {TARGETS['process']:g} s",
+              f"{best:.2f} s (median of 3 {median:.2f} s){note}", best <= TARGETS["process"],
+              f"{split_of(wall, cpu, err)}; {floor}", load)
 
-
-SPLIT = """
-import sys, time
-t0 = time.perf_counter()
-from ahrs_viz import batch, formats
-t1 = time.perf_counter(); d = formats.load(sys.argv[1])
-t2 = time.perf_counter(); q, inside = batch.run_filter("default", d)
-t3 = time.perf_counter(); batch.write_estimates(sys.argv[2], d.t, q)
-t4 = time.perf_counter()
-print(f"split: import {t1 - t0:.2f} s, read {t2 - t1:.2f} s, default filter {t3 - t2:.2f} s "
-      f"({inside:.2f} s inside), write {t4 - t3:.2f} s")
-"""
 
 REPLAY = """
 import sys, time
@@ -522,6 +587,9 @@ def main(argv=None) -> int:
     ap.add_argument("--soak-speedup", type=float, default=50.0, help="soak speed-up over real time (default 50)")
     ap.add_argument("--live-seconds", type=float, default=None, help="seconds per live run (default 10)")
     ap.add_argument("--retries", type=int, default=2, help="re-measure a missed timing this many times (default 2)")
+    ap.add_argument("--csv", type=Path, default=None,
+                    help="the 1-hour CSV to use (default: simulated here, 1-2 minutes; its estimates are written "
+                         "beside it)")
     ap.add_argument("--only", default="throughput,process,replay,live,startup,soak",
                     help="comma-separated parts to run (default all)")
     args = ap.parse_args(argv)
@@ -531,7 +599,9 @@ def main(argv=None) -> int:
     print("machine:", broad.machine(), flush=True)
     table = Table()
     with tempfile.TemporaryDirectory() as tmp:
-        csv = hour_csv(Path(tmp)) if parts & {"process", "replay", "startup"} else None
+        csv = None
+        if parts & {"process", "replay", "startup"}:
+            csv = hour_csv(Path(tmp)) if args.csv is None else args.csv
         if "throughput" in parts:
             throughput(table, args.retries)
         if "process" in parts:

@@ -230,13 +230,16 @@ def test_estimates_csv_bytes_are_the_python_ones(tmp_path, monkeypatch):
     assert fast == (batch.ESTIMATES_HEADER + "\n" + theirs.getvalue()).encode()
 
 
-def test_process_writes_parquet_and_parquet_reads_back(tmp_path):
+def test_process_writes_parquet_and_parquet_reads_back(tmp_path, capsys):
     pq = pytest.importorskip("pyarrow.parquet", reason="pyarrow writes Parquet")
     d = written(400)
     src = tmp_path / "in.csv"
     plain_csv.write_csv(src, d)
     assert cli.main(["process", str(src), "-o", str(tmp_path / "est.parquet")]) == 0
-    assert cli.main(["process", str(src), "-o", str(tmp_path / "est.csv")]) == 0
+    assert "timings" not in capsys.readouterr().err
+    assert cli.main(["process", str(src), "-o", str(tmp_path / "est.csv"), "--timings"]) == 0
+    timings = [x for x in capsys.readouterr().err.splitlines() if "timings:" in x]
+    assert len(timings) == 1 and all(w in timings[0] for w in ("read", "filter", "one-time load", "write"))
     table = pq.read_table(tmp_path / "est.parquet")
     assert table.column_names == batch.ESTIMATES_HEADER.split(",")
     est = np.column_stack([c.to_numpy() for c in table.columns])
