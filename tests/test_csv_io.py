@@ -245,20 +245,22 @@ def test_process_writes_parquet_and_parquet_reads_back(tmp_path, capsys):
     est = np.column_stack([c.to_numpy() for c in table.columns])
     text = np.loadtxt(tmp_path / "est.csv", delimiter=",", skiprows=1)
     assert np.allclose(est, text, atol=1e-4, rtol=0)  # the CSV keeps 4 to 9 decimals, Parquet all
-    # a Parquet input with the CSV's columns (and one more) reads as that CSV does
+    # the samples exported to Parquet read back as the CSV they came from, every digit kept
     back = formats.load(src)
-    from ahrs_viz.formats.parquet import write_table
-
-    names = ["t", "gx", "gy", "gz", "ax", "ay", "az", "mx", "my", "mz", "qw", "qx", "qy", "qz", "temp_c", "movement",
-             "speed_mps", "extra"]
-    cols = [back.t, *back.gyr.T, *back.acc.T, *back.mag.T, *back.ref_q.T, back.temp, back.movement.astype(float),
-            back.speed, back.t * 0]
-    write_table(tmp_path / "in.parquet", names, cols)
+    assert cli.main(["export", str(src), "-o", str(tmp_path / "in.parquet")]) == 0
     p = formats.load(tmp_path / "in.parquet")
     assert p.meta["format"] == "parquet"
     for k in ("t", "gyr", "acc", "mag", "temp", "movement", "speed"):
         assert np.array_equal(getattr(p, k), getattr(back, k), equal_nan=True), k
     assert np.allclose(p.ref_q, back.ref_q, rtol=0, atol=1e-15)  # (normalised once more)
+    assert b"cut from in.csv" in pq.read_schema(tmp_path / "in.parquet").metadata[b"comment"]
+    # columns by name in any order, others ignored
+    from ahrs_viz.formats.parquet import write_table
+
+    write_table(tmp_path / "few.parquet", ["extra", "az", "ay", "ax", "gz", "gy", "gx", "t"],
+                [np.ones(3), np.full(3, -9.8), *np.zeros((5, 3)), np.arange(3.0)])
+    few = formats.load(tmp_path / "few.parquet")
+    assert few.mag is None and few.t.tolist() == [0, 1, 2] and few.acc[:, 2].tolist() == [-9.8] * 3
 
 
 def test_hostile_parquet_is_one_line(tmp_path, capsys):

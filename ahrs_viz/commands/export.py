@@ -1,6 +1,6 @@
 """``ahrs-viz export FILE --from S --to S --output OUT``: a time range of a file, to a new file.
 
-``OUT.csv`` / ``OUT.csv.gz``: the samples as plain CSV (any input); ``OUT.rec``: a lossless cut of
+``OUT.csv`` / ``OUT.csv.gz``: the samples as plain CSV (any input; ``OUT.parquet``: as Parquet); ``OUT.rec``: a lossless cut of
 a recording (a recording input only); ``OUT.html``: a self-contained page playing the 3D scene of
 the range (the model, the truth and the ``--compare`` filters as ghosts). Times are seconds since
 the file's first sample, as the replay's timeline shows them. An existing OUT is kept unless
@@ -22,8 +22,8 @@ def add_parser(sub) -> None:
                    help="start, seconds after the first sample (default: the start)")
     p.add_argument("--to", dest="t_to", type=float, default=None, metavar="S",
                    help="end, seconds after the first sample (default: the end)")
-    p.add_argument("--output", "-o", required=True, metavar="OUT.csv|OUT.rec|OUT.html",
-                   help="what to write, by its name: .csv or .csv.gz, .rec (from a recording), .html")
+    p.add_argument("--output", "-o", required=True, metavar="OUT.csv|OUT.parquet|OUT.rec|OUT.html",
+                   help="what to write, by its name: .csv or .csv.gz, .parquet, .rec (from a recording), .html")
     add_force_flag(p)
     g = p.add_argument_group("3D HTML")
     g.add_argument("--filter", default=None, metavar="NAME", help="the filter shown as the model (default: default)")

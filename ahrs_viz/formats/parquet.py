@@ -4,7 +4,8 @@ in pandas or polars.
 In: a table with the plain CSV's column names (:data:`.plain_csv.COLUMNS`; ``t,gx,gy,gz,ax,ay,az``
 required, others ignored), numeric columns (a null reads as NaN). Its bounds are checked from the
 file's footer before any column is read (rows, uncompressed bytes), so that a small file cannot
-inflate without end. Out: :func:`write_table`, float64 columns, zstd-compressed.
+inflate without end. Out: :func:`write_data` (the samples, with the CSV's columns) and
+:func:`write_table` (any float columns: the estimates), float64, zstd-compressed.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import numpy as np
 from ..errors import FormatError
 from ..limits import MAX_SAMPLES, check_rows, check_times
 from ..samples import ImuData
-from .plain_csv import COLUMNS, REQUIRED, columns_to_data
+from .plain_csv import COLUMNS, REQUIRED, columns_to_data, data_columns
 
 MAGIC = b"PAR1"
 MAX_BYTES = MAX_SAMPLES * 8 * len(COLUMNS)  # uncompressed bytes of the columns read
@@ -75,10 +76,19 @@ def read_parquet(path: str | Path) -> ImuData:
                                  "bad_at": []})
 
 
-def write_table(path: str | Path, names: list[str], columns: list[np.ndarray]) -> None:
-    """Columns of float64 named ``names`` as a Parquet file."""
+def write_table(path: str | Path, names: list[str], columns: list[np.ndarray], note: str | None = None) -> None:
+    """Columns of float64 named ``names`` as a Parquet file; ``note`` in its metadata (``comment``)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     table = pa.table({n: np.ascontiguousarray(c, dtype=float) for n, c in zip(names, columns)})
+    if note:
+        table = table.replace_schema_metadata({"comment": note})
     pq.write_table(table, path, compression="zstd")
+
+
+def write_data(path: str | Path, data: ImuData, note: str | None = None) -> None:
+    """``data`` as Parquet with the plain CSV's columns (all digits kept)."""
+    names, blocks, _ = data_columns(data)
+    table = np.hstack(blocks)
+    write_table(path, names, list(table.T), note)

@@ -343,6 +343,18 @@ def _parse_arrow(path: Path, raw: bytes, problem: str | None, newlines: int, hea
 
 def write_csv(path: str | Path, data: ImuData, comments: list[str] | None = None) -> None:
     """Write ``data`` as plain CSV (with reference, temperature, mask and speed columns when present)."""
+    names, blocks, fmts = data_columns(data)
+    table = np.hstack(blocks)
+    header = "".join(f"# {c}\n" for c in (comments or [])) + ",".join(names)
+    opener = gzip.open if str(path).endswith(".gz") else open
+    with opener(path, "wt", newline="\n") as f:
+        f.write(header + "\n")
+        write_rows(f, table, fmts)
+
+
+def data_columns(data: ImuData) -> tuple[list[str], list[np.ndarray], list[str]]:
+    """The columns a file of ``data`` has: their names, the (N, k) blocks of values, and each
+    column's printf format in a CSV."""
     names = list(REQUIRED)
     blocks = [data.t[:, None], data.gyr, data.acc]
     fmts = ["%.6f"] + ["%.7g"] * 6
@@ -366,12 +378,7 @@ def write_csv(path: str | Path, data: ImuData, comments: list[str] | None = None
         names.append(SPEED)
         blocks.append(data.speed[:, None])
         fmts.append("%.3f")
-    table = np.hstack(blocks)
-    header = "".join(f"# {c}\n" for c in (comments or [])) + ",".join(names)
-    opener = gzip.open if str(path).endswith(".gz") else open
-    with opener(path, "wt", newline="\n") as f:
-        f.write(header + "\n")
-        write_rows(f, table, fmts)
+    return names, blocks, fmts
 
 
 def write_rows(f, table, fmts) -> None:

@@ -1,6 +1,6 @@
 """A time range of a file, written to a new recording or plain CSV.
 
-- To plain CSV (``.csv``, ``.csv.gz``), from any file: the samples in the range as ahrs-viz reads
+- To plain CSV (``.csv``, ``.csv.gz``) or Parquet (``.parquet``: the same columns), from any file: the samples in the range as ahrs-viz reads
   them (decoded and calibrated for a recording), with the reference and the movement mask where
   the file has them. Times are kept as in the source, so a cut lines up with the original.
 - To a recording (``.rec``), from a recording only, losslessly: the header and every entry (device
@@ -19,7 +19,7 @@ from pathlib import Path
 
 from ..errors import UserError
 
-CSV_SUFFIXES = (".csv", ".csv.gz")
+CSV_SUFFIXES = (".csv", ".csv.gz", ".parquet")  # (Parquet: the same columns, every digit)
 REC_SUFFIX = ".rec"
 
 
@@ -32,7 +32,7 @@ def output_kind(path: str | Path) -> str:
         return "recording"
     if name.endswith((".html", ".htm")):
         return "html"
-    raise UserError(f"{path}: name the output .csv, .csv.gz, .rec or .html")
+    raise UserError(f"{path}: name the output .csv, .csv.gz, .parquet, .rec or .html")
 
 
 def check_range(t_from: float | None, t_to: float | None, duration: float) -> tuple[float, float]:
@@ -63,7 +63,9 @@ def range_indices(data, t_from: float, t_to: float) -> tuple[int, int]:
 
 
 def export_csv(data, t_from: float, t_to: float, output: str | Path) -> int:
-    """The samples in the range as plain CSV; returns how many."""
+    """The samples in the range as plain CSV (Parquet where ``output`` ends in ``.parquet``);
+    returns how many."""
+    from ..formats.parquet import write_data
     from ..formats.plain_csv import write_csv
 
     i0, i1 = range_indices(data, t_from, t_to)
@@ -71,7 +73,10 @@ def export_csv(data, t_from: float, t_to: float, output: str | Path) -> int:
     comments = [f"cut from {src}: {t_from:.3f} s to {t_to:.3f} s after its first sample (samples {i0} to "
                 f"{i1 - 1}); times as in the source"]
     try:
-        write_csv(output, data.slice(i0, i1), comments=comments)
+        if str(output).lower().endswith(".parquet"):
+            write_data(output, data.slice(i0, i1), note=comments[0])
+        else:
+            write_csv(output, data.slice(i0, i1), comments=comments)
     except OSError as e:
         raise UserError(f"{output}: cannot write ({e.strerror or e})") from None
     return i1 - i0
