@@ -20,6 +20,7 @@ except ImportError:  # pragma: no cover - numba is a dependency; write_rows form
     numba = None
 
 BIG = 2.0 ** 52  # a product at or beyond it has no fractional bits left: the row goes to Python
+PAIRS = np.frombuffer("".join(f"{k:02d}" for k in range(100)).encode(), np.uint8).copy()  # "00".."99"
 ULP = 2.0 ** -51  # above an ulp of y (at most y * 2**-52) relative to y: the margin of a near-tie
 
 
@@ -89,9 +90,15 @@ def _format_rows(table, decimals, out):
             if d > 0:
                 out[pos] = 46  # '.'
                 pos += 1
-                for q in range(d - 1, -1, -1):
-                    out[pos + q] = 48 + fp % 10
-                    fp //= 10
+                q = d
+                while q >= 2:  # two digits per division
+                    r = 2 * (fp % 100)
+                    fp //= 100
+                    out[pos + q - 1] = PAIRS[r + 1]
+                    out[pos + q - 2] = PAIRS[r]
+                    q -= 2
+                if q == 1:
+                    out[pos] = 48 + fp
                 pos += d
         if python[i]:
             pos = row0
