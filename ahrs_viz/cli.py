@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 
 from . import __version__
@@ -45,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    as_program = argv is None  # (a test calls main with its arguments, in its own process)
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version", "-v", "--verbose")):
         argv.insert(0, "demo")
@@ -55,7 +57,14 @@ def main(argv: list[str] | None = None) -> int:
             args = parser.parse_args(argv + ["demo"])
         logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                             format=f"{PROG}: %(levelname)s: %(message)s")
-        return int(args.func(args) or 0)
+        status = int(args.func(args) or 0)
+        if as_program and getattr(args, "done_exit", False):
+            # a batch command whose files are written and closed: skip the interpreter's teardown
+            # (0.15-0.2 s once numba's compiled code is loaded; issue 22)
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(status)
+        return status
     except UsageError as e:
         print(f"{PROG}: error: {e}", file=sys.stderr)
         return EXIT_USAGE

@@ -204,9 +204,15 @@ def hour_csv(folder: Path) -> Path:
     return path
 
 
+# An installed package has its bytecode compiled (pip does it at install): the processes timed here
+# may write theirs too, whatever PYTHONDONTWRITEBYTECODE the caller's shell has.
+USER_ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def timed(cmd, env=None) -> float:
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                   env=USER_ENV if env is None else env)
     return time.perf_counter() - t0
 
 
@@ -216,7 +222,7 @@ def timed_run(cmd) -> tuple[float, float, str]:
 
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    p = subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    p = subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=USER_ENV)
     wall = time.perf_counter() - t0
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), p.stderr
@@ -516,7 +522,7 @@ def demo_start(env=None, timeout: float = 180.0) -> tuple[float, float]:
     MOVING pose updates (the first sample's pose comes before the filter's step has run)."""
     from viser_wire import WireClient
 
-    env = dict(os.environ if env is None else env, PYTHONUNBUFFERED="1")
+    env = dict(USER_ENV if env is None else env, PYTHONUNBUFFERED="1")
     t0 = time.monotonic()
     proc = subprocess.Popen([sys.executable, "-m", "ahrs_viz", "demo", "--no-browser", "--port", "0"],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
@@ -553,7 +559,7 @@ def startup_figures(table: Table, csv: Path, retries: int) -> None:
     table.add("demo serves, warm cache (address printed / model moving at a client)", f"<= {TARGETS['demo']:g} s",
               f"{served:.2f} s / {pose:.2f} s", pose <= TARGETS["demo"], "", load)
     with tempfile.TemporaryDirectory() as cache:
-        cold = dict(os.environ, NUMBA_CACHE_DIR=cache)  # pip compiles the bytecode at install; numba's is empty
+        cold = dict(USER_ENV, NUMBA_CACHE_DIR=cache)  # pip compiles the bytecode at install; numba's is empty
         served, pose = demo_start(cold)
         out = csv.with_name("cold.csv")
         p_default = timed([sys.executable, "-m", "ahrs_viz", "process", str(csv), "-o", str(out)], cold)

@@ -45,6 +45,7 @@ def run(args) -> int:
         raise UserError(f"{args.output}: cannot write ({e.strerror or e})") from None
     t3 = time.perf_counter()
     info(f"{len(q)} estimates from {name} written to {args.output}")
+    args.done_exit = True  # nothing left to do: the program may end without the interpreter's teardown
     if args.timings:
         info(f"timings: read {t1 - t0:.3f} s, filter {inside:.3f} s inside ({len(q) / max(inside, 1e-9) / 1e6:.2f} M "
              f"samples/s) after its one-time load {kernel:.3f} s, write {t3 - t2:.3f} s")
