@@ -183,7 +183,7 @@ def throughput(table: Table, retries: int) -> None:
                       f">= {TARGETS['vs_vqf']:g} x VQF", f"{fmt_rate(rate)} vs {fmt_rate(vqf) if vqf else '-'}: "
                       f"{ratio:.2f} x{note}", vqf is not None and ratio >= TARGETS["vs_vqf"], "; ".join(others), load)
             continue
-        attempts = retried(lambda: ours_and_vqf(name)()[:2], lambda r: r >= TARGETS["other"], retries)
+        attempts = retried(lambda n=name: ours_and_vqf(n)()[:2], lambda r: r >= TARGETS["other"], retries)
         rate, load = max(attempts)
         note = "" if len(attempts) == 1 else " (attempts: " + ", ".join(fmt_rate(a) for a, _ in attempts) + ")"
         table.add(f"batch throughput, {name}", f">= {fmt_rate(TARGETS['other'])}", fmt_rate(rate) + note,
