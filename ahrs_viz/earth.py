@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import rotation as rot
 from .errors import UserError
@@ -60,7 +61,7 @@ class MagneticField(NamedTuple):
         return self.horizontal_uT >= BLACKOUT_H_UT
 
 
-def decimal_year(date) -> float:
+def decimal_year(date: _dt.date | str | float) -> float:
     """A decimal year from a ``datetime.date``/``datetime``, an ISO date text or a number (e.g. 2025.5)."""
     if isinstance(date, bool):
         raise EarthFieldError(f"date {date!r}: expected a date such as 2025-06-30 or a decimal year")
@@ -81,14 +82,16 @@ def decimal_year(date) -> float:
     raise EarthFieldError(f"date {date!r}: expected a date such as 2025-06-30 or a decimal year")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _model(year_start: int):
     from pygeomag import GeoMag
 
     return GeoMag(base_year=year_start)
 
 
-def magnetic_field(lat_deg: float, lon_deg: float, alt_m: float = 0.0, date=None) -> MagneticField:
+def magnetic_field(
+    lat_deg: float, lon_deg: float, alt_m: float = 0.0, date: _dt.date | str | float | None = None
+) -> MagneticField:
     """The World Magnetic Model's field at geodetic latitude/longitude (degrees, east positive),
     ``alt_m`` above the WGS-84 ellipsoid, on ``date`` (a date, ISO text or decimal year; None: today).
 
@@ -118,7 +121,7 @@ def magnetic_field(lat_deg: float, lon_deg: float, alt_m: float = 0.0, date=None
                          float(r.z) * nT, geo.model)
 
 
-def true_heading(magnetic_heading, declination_deg: float):
+def true_heading(magnetic_heading: ArrayLike, declination_deg: float) -> np.ndarray:
     """True heading (radians, wrapped to [−π, π)) from a magnetic heading and the declination."""
     return rot.wrap_angle(np.asarray(magnetic_heading, dtype=float) + math.radians(declination_deg))
 
@@ -145,7 +148,7 @@ class Location:
         return out + (f", {self.date}" if self.date else "")
 
 
-def parse_location(text: str, name: str = "--location", date=None) -> Location:
+def parse_location(text: str, name: str = "--location", date: str | None = None) -> Location:
     """``LAT,LON[,ALT_M[,DATE]]`` (degrees, east positive; metres; ISO date) into a checked
     :class:`Location`; errors name ``name`` and the value. ``date`` (ISO text) is used when the text has none."""
     parts = [p.strip() for p in str(text).split(",")]
@@ -162,3 +165,50 @@ def parse_location(text: str, name: str = "--location", date=None) -> Location:
     except EarthFieldError as e:
         raise EarthFieldError(f"{name} {text!r}: {e}") from None
     return loc
+
+
+WGS84_A, WGS84_F = 6378137.0, 1.0 / 298.257223563  # m, flattening
+
+
+# --------------------------------------------------------------------------- a local metric plane
+
+
+def _radii(lat_deg: float) -> tuple[float, float]:
+    """The WGS-84 meridian and prime-vertical radii of curvature (m) at latitude ``lat_deg``."""
+    e2 = WGS84_F * (2.0 - WGS84_F)
+    s = math.sin(math.radians(lat_deg))
+    w = 1.0 - e2 * s * s
+    return WGS84_A * (1.0 - e2) / w ** 1.5, WGS84_A / math.sqrt(w)
+
+
+def local_ned(lat_deg, lon_deg, alt_m=None, origin=None) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """Positions (N, 3) in metres north, east and down of ``origin`` (lat, lon, alt; default the first
+    finite fix), and the origin. The local tangent plane with the WGS-84 radii of curvature at the
+    origin (meridian ``M = a(1−e²)/(1−e² sin²φ)^1.5``, prime vertical ``N = a/√(1−e² sin²φ)``): within
+    a few kilometres of the origin it is off by well under a metre. NaN where a fix lacks a value."""
+    lat = np.asarray(lat_deg, dtype=float)
+    lon = np.asarray(lon_deg, dtype=float)
+    alt = np.full(lat.shape, np.nan) if alt_m is None else np.asarray(alt_m, dtype=float)
+    if origin is None:
+        ok = np.flatnonzero(np.isfinite(lat) & np.isfinite(lon))
+        if len(ok) == 0:
+            return np.full(lat.shape + (3,), np.nan), (math.nan, math.nan, math.nan)
+        i = ok[0]
+        alts = alt[ok][np.isfinite(alt[ok])]
+        origin = (float(lat[i]), float(lon[i]), float(alts[0]) if len(alts) else 0.0)
+    lat0, lon0, alt0 = origin
+    meridian, prime = _radii(lat0)
+    dlon = (lon - lon0 + 180.0) % 360.0 - 180.0  # across the antimeridian
+    north = np.radians(lat - lat0) * (meridian + alt0)
+    east = np.radians(dlon) * (prime + alt0) * math.cos(math.radians(lat0))
+    return np.stack([north, east, -(alt - alt0)], axis=-1), (lat0, lon0, alt0)
+
+
+def ned_to_geodetic(ned, origin) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The inverse of :func:`local_ned`: latitude, longitude (degrees) and altitude of (N, 3) positions."""
+    ned = np.asarray(ned, dtype=float)
+    lat0, lon0, alt0 = origin
+    meridian, prime = _radii(lat0)
+    lat = lat0 + np.degrees(ned[..., 0] / (meridian + alt0))
+    lon = lon0 + np.degrees(ned[..., 1] / ((prime + alt0) * math.cos(math.radians(lat0))))
+    return lat, lon, alt0 - ned[..., 2]

@@ -35,6 +35,7 @@ class ImuSample(NamedTuple):
     ref_q: np.ndarray | None = None  # (4,) reference (truth) attitude, body -> NED
     speed: float | None = None  # m/s along body x (GPS ground speed, airspeed): the centripetal correction
     gap: bool = False  # the device was gone before this sample (unplug, reset): attitude re-acquired
+    speed_dot: float | None = None  # m/s²: its rate of change (a GPS track's v̇), off the accelerometer's x
 
 
 @dataclass
@@ -44,8 +45,10 @@ class ImuData:
     ``device_q`` and ``ref_q`` may hold NaN rows where the attitude is unknown (BROAD's optical
     reference is NaN where markers were occluded). ``movement`` is BROAD's mask of the samples over
     which errors are computed. ``speed`` is the forward speed (m/s along body x: a GPS ground speed
-    or an airspeed) for the centripetal correction, NaN where unknown. ``meta`` carries what the
-    reader knows of the source (format, path, sample rate, warnings, bad-line counts).
+    or an airspeed) for the centripetal correction, NaN where unknown; ``speed_dot`` its rate of change
+    (the along-track acceleration a GPS track gives), taken off the accelerometer's x. ``ref_name``
+    names the reference where it is not the truth (a flight controller's own estimate: "PX4 EKF2").
+    ``meta`` carries what the reader knows of the source (format, path, sample rate, warnings, bad-line counts).
     """
 
     t: np.ndarray
@@ -58,6 +61,8 @@ class ImuData:
     movement: np.ndarray | None = None
     speed: np.ndarray | None = None  # (N,) m/s along body x; NaN where unknown
     gap: np.ndarray | None = None  # (N,) bool: a gap in the device's data before the sample
+    speed_dot: np.ndarray | None = None  # (N,) m/s²: its rate of change (a GPS track's v̇), NaN where unknown
+    ref_name: str | None = None  # what the reference is, as the dashboard names its ghost (None: "truth")
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -68,7 +73,7 @@ class ImuData:
             if value is not None:
                 value = np.asarray(value, dtype=float).reshape(n, width)
                 setattr(self, name, value)
-        for name in ("temp", "speed"):
+        for name in ("temp", "speed", "speed_dot"):
             value = getattr(self, name)
             if value is not None:
                 setattr(self, name, np.asarray(value, dtype=float).reshape(n))
@@ -109,6 +114,7 @@ class ImuData:
             row(self.ref_q),
             None if self.speed is None or not np.isfinite(self.speed[i]) else float(self.speed[i]),
             self.gap is not None and bool(self.gap[i]),
+            None if self.speed_dot is None or not np.isfinite(self.speed_dot[i]) else float(self.speed_dot[i]),
         )
 
     def slice(self, start: int, stop: int) -> "ImuData":
@@ -116,7 +122,7 @@ class ImuData:
         kw = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            kw[f.name] = v if f.name == "meta" or v is None else v[start:stop]
+            kw[f.name] = v if f.name in ("meta", "ref_name") or v is None else v[start:stop]
         return ImuData(**kw)
 
     @classmethod
@@ -140,6 +146,7 @@ class ImuData:
         temps = [s.temp for s in samples]
         speeds = [s.speed for s in samples]
         gaps = [getattr(s, "gap", False) for s in samples]
+        speed_dots = [getattr(s, "speed_dot", None) for s in samples]
         return cls(
             t=np.array([s.t for s in samples], dtype=float),
             gyr=stack("gyr", 3, always=True),
@@ -150,5 +157,33 @@ class ImuData:
             ref_q=stack("ref_q", 4),
             speed=None if all(v is None for v in speeds) else np.array([np.nan if v is None else v for v in speeds]),
             gap=np.array(gaps, dtype=bool) if any(gaps) else None,
+            speed_dot=None if all(v is None for v in speed_dots)
+            else np.array([np.nan if v is None else v for v in speed_dots]),
             meta=dict(meta or {}),
         )
+
+
+SAT_MIN_RATE = 1.0  # rad/s: a flat run below this is a slow turn, not a clipped gyro
+SAT_PEAK_SHARE = 0.999  # a reading this close to the full scale (or to the peak seen) is at the limit
+
+
+def gyro_saturated(gyr, full_scale: float | None = None) -> np.ndarray:
+    """(N,) bool: the gyro samples that read clipped, by the default filter's rule
+    (``fusion/decoupled_kernel.py``, ``clip_axis``): an axis at ``full_scale`` (rad/s, when known),
+    or three equal readings in a row at the largest rate seen so far (at least SAT_MIN_RATE) — a
+    clipped axis reads flat at its limit, while a quantised gyro at the smooth peak of a turn repeats
+    a value twice now and then. The first two readings of a flat run are not yet known to be flat.
+    NaN rows are not clipped."""
+    g = np.asarray(gyr, dtype=float).reshape(-1, 3)
+    a = np.abs(g)
+    with np.errstate(invalid="ignore"):
+        peak = np.fmax.accumulate(np.nan_to_num(a.max(axis=1), nan=0.0)) if len(g) else np.zeros(0)
+        top = np.maximum(SAT_MIN_RATE, SAT_PEAK_SHARE * peak)[:, None]
+        flat = np.zeros_like(a, dtype=bool)
+        flat[1:] = (g[1:] == g[:-1]) & (a[1:] >= top[1:])
+        run = np.zeros_like(flat)
+        run[1:] = flat[1:] & flat[:-1]  # the second flat reading in a row: three equal ones
+        out = run.any(axis=1)
+        if full_scale:
+            out |= (a >= SAT_PEAK_SHARE * full_scale).any(axis=1)
+    return out

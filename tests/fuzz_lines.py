@@ -13,13 +13,15 @@ Shared by the decoder fuzz tests (tests/test_fuzz.py) and benchmarks/fuzz.py:
 
 from __future__ import annotations
 
+import functools
 import math
 import random
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
+from shared_data import BROAD, ROOT
 
 from ahrs_viz import fusion
 from ahrs_viz.estimator import Estimator
@@ -27,9 +29,7 @@ from ahrs_viz.fusion.base import _usable
 from ahrs_viz.sensors import profiles
 from ahrs_viz.sensors.protocols import ENCODERS
 
-ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = ROOT / "recordings" / "broad_02_undisturbed_slow_rotation.csv.gz"
-BROAD = ROOT.parent / "shared" / "data" / "broad"
 FIELD_UT = 50.0
 
 # (name, protocol, profile name or None, encoder keyword arguments): every output a board can give
@@ -56,8 +56,9 @@ def profile_for(name: str | None):
     return None if name is None else profiles.shipped_profile(name)
 
 
-def motions(seconds: float = 20.0, seed: int = 0) -> list:
-    """ImuData to encode: the simulator's airshow, the shipped recording and (where present) BROAD."""
+def motions(seconds: float = 20.0, seed: int = 0, broad: bool = True) -> list:
+    """ImuData to encode: the simulator's airshow, the shipped recording and (where present and
+    ``broad``) two BROAD trials. ``broad=False``: the same lines with or without the data."""
     from ahrs_viz import formats
     from ahrs_viz.sim import simulate
 
@@ -65,11 +66,8 @@ def motions(seconds: float = 20.0, seed: int = 0) -> list:
     if SHIPPED.exists():
         d = formats.load(SHIPPED)
         out.append(d.slice(0, min(len(d), int(seconds * 100))))
-    for trial in sorted(BROAD.glob("*.hdf5"))[:2]:
-        try:
-            d = formats.load(trial)
-        except Exception:  # h5py missing: the simulator and the shipped file are enough
-            continue
+    for trial in [t for p in ("02_", "07_") for t in sorted(BROAD.glob(p + "*.hdf5"))[:1]] if broad else []:
+        d = formats.load(trial)
         out.append(d.slice(0, min(len(d), int(seconds * 100))))
     for d in out:
         if d.device_q is None and d.ref_q is not None:
@@ -88,10 +86,33 @@ def encode(config, data) -> list[bytes]:
     return lines
 
 
-def streams(seconds: float = 20.0, seed: int = 0) -> dict[str, list[bytes]]:
-    """{config name: real lines}, every motion encoded by every config."""
-    data = motions(seconds, seed)
-    return {c[0]: [line for d in data for line in encode(c, d)] for c in CONFIGS}
+class Streams(Mapping):
+    """{config name: real lines}, every motion encoded by that config when first asked for: a test that
+    wants one board's lines does not pay for the nine (3 to 9 s each time on a busy machine)."""
+
+    def __init__(self, data: list) -> None:
+        self._data = data
+        self._lines: dict[str, list[bytes]] = {}
+
+    def __getitem__(self, name: str) -> list[bytes]:
+        if name not in self._lines:
+            config = next((c for c in CONFIGS if c[0] == name), None)
+            if config is None:
+                raise KeyError(name)
+            self._lines[name] = [line for d in self._data for line in encode(config, d)]
+        return list(self._lines[name])  # a copy: one test's edits never reach the next
+
+    def __iter__(self):
+        return (c[0] for c in CONFIGS)
+
+    def __len__(self) -> int:
+        return len(CONFIGS)
+
+
+@functools.lru_cache(maxsize=8)
+def streams(seconds: float = 20.0, seed: int = 0, broad: bool = True) -> Streams:
+    """{config name: real lines}, every motion encoded by every config; made once per arguments."""
+    return Streams(motions(seconds, seed, broad))
 
 
 _NUM = re.compile(rb"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")

@@ -13,6 +13,7 @@ import pytest
 import serial
 
 from ahrs_viz import cli, formats
+from ahrs_viz.earth import ned_to_geodetic
 from ahrs_viz.formats.plain_csv import write_csv
 from ahrs_viz.recording import RecordingWriter, read_recording
 from ahrs_viz.samples import ImuData, ImuSample
@@ -27,10 +28,10 @@ def sentence(body):
     return "$%s*%02X" % (body, functools.reduce(operator.xor, body.encode(), 0))
 
 
-def rmc(t_s, speed_mps, course_deg, day="010126"):
+def rmc(t_s, speed_mps, course_deg, day="010126", where="3758.800,N,02343.800,E"):
     hh, rem = divmod(t_s, 3600.0)
     mm, ss = divmod(rem, 60.0)
-    return sentence(f"GPRMC,{int(hh):02d}{int(mm):02d}{ss:06.3f},A,3758.800,N,02343.800,E,"
+    return sentence(f"GPRMC,{int(hh):02d}{int(mm):02d}{ss:06.3f},A,{where},"
                     f"{speed_mps / gps.KNOT:.2f},{course_deg:.1f},{day},,")
 
 
@@ -48,8 +49,11 @@ def test_an_nmea_log_beside_a_csv_gives_its_speed_and_fixes_the_turn(tmp_path, c
     write_csv(csv, ImuData(t=d.t, gyr=d.gyr, acc=d.acc, mag=d.mag, ref_q=d.ref_q))  # no speed column
     v = d.meta["truth"]["velocity"]
     lines = ["$GPGSV,1,1,00*79"]  # quirks: another sentence type, a bad checksum
-    for i in range(0, len(d), 10):  # 5 Hz
-        lines.append(rmc(43200.0 + d.t[i], float(np.hypot(*v[i, :2])), math.degrees(math.atan2(v[i, 1], v[i, 0])) % 360))
+    lat, lon, _ = ned_to_geodetic(d.meta["truth"]["position"], (37.98, 23.73, 0.0))
+    for i in range(0, len(d), 10):  # 5 Hz, the position moving with the speed (as a receiver's does)
+        where = (f"{int(lat[i]):02d}{(lat[i] % 1) * 60:09.6f},N,{int(lon[i]):03d}{(lon[i] % 1) * 60:09.6f},E")
+        lines.append(rmc(43200.0 + d.t[i], float(np.hypot(*v[i, :2])), math.degrees(math.atan2(v[i, 1], v[i, 0])) % 360,
+                         where=where))
     lines[5] = lines[5][:-2] + "00"
     nmea = tmp_path / "gps.nmea"
     nmea.write_text("\n".join(lines) + "\n")
@@ -131,7 +135,9 @@ def test_a_recording_replays_with_the_speed_of_its_companion_gps_recording(tmp_p
 
     d = load(str(rec), gps=None)  # None: the companion beside it
     assert np.all(np.isnan(d.speed[:100])) and d.speed[150] == pytest.approx(20.0, abs=0.01)
-    assert d.speed[250] == pytest.approx(25.0, abs=0.01)
+    # with positions the speed is the position track's (it extrapolates the speed-up); the receiver's own is kept
+    assert d.meta["gps"]["speed_from"] == "track" and d.meta["gps"]["receiver_speed"][250] == pytest.approx(25.0, abs=0.01)
+    assert d.speed[200] == pytest.approx(25.0, abs=0.1) and d.speed[250] > 25.0
     assert load(str(rec), gps=False).speed is None
 
 

@@ -74,6 +74,7 @@ def test_binding_elsewhere_warns_who_can_connect_and_hostile_requests_print_no_t
         assert proc.stop() == 0
         err = proc.stderr
     assert "warning: binding 0.0.0.0: anyone who can reach this machine" in err
+    assert f"on port {port} can watch" in err  # the port bound (asked: 0)
     assert "Traceback" not in err and "Traceback" not in proc.stdout
     assert "share-tunnel request" in err  # logged
 
@@ -376,3 +377,12 @@ def test_the_host_rules_by_bound_address():
     assert socket.gethostname().lower() not in local or socket.gethostname().lower() == "localhost"
     assert not security.host_ok("192.168.7.9", "127.0.0.1", local)
     assert security.host_ok("[::1]:80", "127.0.0.1", local)
+
+
+def test_allow_host_on_the_command_line():
+    with Cli("demo", "--port", "0", "--no-browser", "--allow-host", "lab-pc.school.example") as proc:
+        port = int(proc.url(timeout=60).rstrip("/").rsplit(":", 1)[1])
+        assert status(raw_request(port, b"GET / HTTP/1.1\r\nHost: lab-pc.school.example\r\n\r\n")) == 200
+        assert status(raw_request(port, b"GET / HTTP/1.1\r\nHost: evil.example\r\n\r\n")) == 403
+        assert proc.stop() == 0
+    assert "Traceback" not in proc.stderr and "refused a request" in proc.stderr

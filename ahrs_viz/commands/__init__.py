@@ -54,7 +54,11 @@ class TerminalProgress:
 
 
 def stop_on_sigterm() -> None:
-    """Make SIGTERM (kill, a service manager) stop like Ctrl-C: ports closed, recordings flushed, links removed."""
+    """Make SIGTERM (kill, a service manager) stop like Ctrl-C: ports closed, recordings flushed, links removed.
+
+    SIGINT too when it arrives ignored: a shell starts a background job (``ahrs-viz fake-device ... &``)
+    with SIGINT ignored, and Python then never raises KeyboardInterrupt, so neither Ctrl-C nor a
+    script's ``kill -INT`` could stop it."""
     import signal
     import threading
 
@@ -63,31 +67,39 @@ def stop_on_sigterm() -> None:
 
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, interrupt)
+        if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
-def load(path: str, config=None, calibrated: bool = True, gps=False, gps_offset: float | None = None):
-    """Read any supported file, printing its warnings.
+def load(path: str, config=None, calibrated: bool = True, gps=False, gps_offset: float | None = None,
+         imu: int | None = None, notes: list | None = None):
+    """Read any supported file, printing its warnings. ``imu``: which IMU of a flight log (``--imu``);
+    ``notes``: a list that receives ("warning" | "info", text) instead of printing (a worker process).
 
     ``gps``: a GPS file whose speed (and course) the samples get; None: the companion recording
     ``X.gps.rec`` of a recording ``X.rec`` when there is one; False: none.
     """
     from .. import formats
 
-    data = formats.load(path, config=config, calibrated=calibrated)
+    say_warn = warn if notes is None else (lambda m: notes.append(("warning", m)))
+    say_info = info if notes is None else (lambda m: notes.append(("info", m)))
+    data = formats.load(path, config=config, calibrated=calibrated, imu=imu)
     for w in data.meta.get("warnings", []):
-        warn(w)
+        say_warn(w)
     if gps is None and data.meta.get("format") == "recording":
         from ..sensors.gps import companion_path
 
         companion = companion_path(path)
         gps = str(companion) if companion.is_file() else False
     if gps:
-        from ..sensors.gps import attach_track, read_gps
+        from ..batch import attach_gps
+        from ..sensors.gps import read_gps
 
-        data = attach_track(data, read_gps(gps), gps_offset)
+        data = attach_gps(data, read_gps(gps), gps_offset)
         g = data.meta["gps"]
-        info(f"GPS from {gps}: {g['fixes']} fixes ({g['bad_lines']} bad lines), aligned by {g['aligned']}; "
-             f"{g['with_speed']} of {len(data)} samples have a speed")
+        src = "the position track's (and its v̇)" if g.get("speed_from") == "track" else "the receiver's"
+        say_info(f"GPS from {gps}: {g['fixes']} fixes ({g['bad_lines']} bad lines), aligned by {g['aligned']}; "
+                 f"{g['with_speed']} of {len(data)} samples have a speed, {src}")
     return data
 
 
@@ -107,6 +119,12 @@ def gps_arg(args):
     if getattr(args, "no_gps", False):
         return False
     return getattr(args, "gps", None)
+
+
+def add_imu_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--imu", type=int, default=None, metavar="N",
+                   help="a flight log's IMU N (ULog: sensor_gyro/sensor_accel instance; DataFlash: IMU instance; "
+                        "ROS 2 bag: the N-th Imu topic, sorted); default: the one the flight controller selected")
 
 
 def add_config_flag(p: argparse.ArgumentParser) -> None:
@@ -140,6 +158,9 @@ def add_server_flags(p: argparse.ArgumentParser) -> None:
     g.add_argument("--allow-host", action="append", default=None, metavar="NAME",
                    help="also answer requests for this host name (repeatable; e.g. a classroom's DNS name): "
                         "pages are served only for the bound address, localhost and this machine's names")
+    g.add_argument("--audience", default=None, metavar="HOST:PORT",
+                   help="also serve a watch-only page for a class there (e.g. 0.0.0.0:8081): it mirrors this "
+                        "page and has no control; this page keeps the controls (and may stay on 127.0.0.1)")
     g.add_argument("--compare", action="append", default=None, metavar="NAME",
                    help="also run this filter, shown as a translucent ghost (repeatable; see 'ahrs-viz filters')")
     g.add_argument("--declination", type=float, default=None, metavar="DEG",

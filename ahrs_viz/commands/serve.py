@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 
 from ..errors import UserError
-from . import filter_params, info, location_arg, warn
+from . import filter_params, info, location_arg, stop_on_sigterm, warn
 
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
 
@@ -55,25 +55,37 @@ def serve_feed(feed, args, settings, start=None, stop=None, folders=(), started=
         declination = ds.declination_deg if field is None else field.declination_deg
     elif not -180.0 <= declination <= 180.0:
         raise UserError(f"--declination {declination}: must be between -180 and 180 degrees")
-    if args.host not in LOCAL_HOSTS:
-        warn(f"binding {args.host}: anyone who can reach this machine on port {args.port} can watch "
-             "and use the controls")
+    stop_on_sigterm()  # demo, replay and live alike: SIGTERM says "stopping" and closes what is open
+    audience = None
+    if getattr(args, "audience", None):
+        from ..dashboard.audience import parse_host_port
+
+        audience = parse_host_port(args.audience)
     try:
         dash = Dashboard(feed, host=args.host, port=args.port, refresh_hz=ds.refresh_hz, plot_hz=ds.plot_hz,
                          model=ds.model, declination_deg=declination, plot_window_s=ds.plot_window_s,
                          folders=folders, location=location, profile_path=_profile_file(args),
-                         profile_folders=ds.profile_folders, pose_hz=ds.pose_hz,
+                         profile_folders=ds.profile_folders, pose_hz=ds.pose_hz, audience=audience,
                          allow_hosts=getattr(args, "allow_host", None) or ())
     except OSError as e:
-        raise UserError(f"cannot serve on {args.host}:{args.port}: {e.strerror or e}") from None
+        where = f"{args.host}:{args.port}" if audience is None else f"{args.host}:{args.port} or --audience {args.audience}"
+        raise UserError(f"cannot serve on {where}: {e.strerror or e}") from None
     if dash.port != args.port and args.port != 0:
         info(f"port {args.port} is taken; using {dash.port}")
+    if args.host not in LOCAL_HOSTS:  # the port really bound (--port 0 or a taken one: not the one asked)
+        warn(f"binding {args.host}: anyone who can reach this machine on port {dash.port} can watch "
+             "and use the controls")
     freeze_startup_objects()
     try:  # Ctrl-C (or SIGTERM) at any moment from here stops cleanly: port closed, recording flushed
         if start is not None:
             start()
         dash.start()
         print(f"ahrs-viz: dashboard at {dash.url}  (Ctrl-C stops)", flush=True)
+        if dash.audience is not None:
+            a = dash.audience
+            where = "" if a.host in LOCAL_HOSTS else (
+                f"; bound to {a.host}: the class opens http://<this machine's address>:{a.port}/")
+            print(f"ahrs-viz: audience page (watch only, no controls) at {a.url}{where}", flush=True)
         if started is not None:
             started(dash)
         if not args.no_browser:

@@ -7,7 +7,8 @@ Columns (by name, in any order; others are ignored):
 - ``qw,qx,qy,qz``: reference attitude (body -> NED); ``temp_c``: temperature (°C);
 - ``movement``: 1 where errors are to be computed (BROAD's mask), 0 elsewhere;
 - ``speed_mps``: forward speed along body x (m/s; GPS ground speed, airspeed) for the centripetal
-  correction; ``nan`` where unknown.
+  correction; ``nan`` where unknown;
+- ``north_m,east_m``: the true position (the simulator's), metres north and east, in ``meta["true_ne"]``.
 
 Lines starting with ``#`` are comments. A row that does not parse, or has more or fewer fields than
 the header, is counted, skipped and named in a warning; a gzip-compressed file (``.csv.gz``) is read
@@ -27,14 +28,15 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FormatError
-from ..limits import MAX_LINE_BYTES, MAX_TEXT_BYTES, check_rows, check_times
+from ..limits import MAX_CSV_ROWS, MAX_LINE_BYTES, MAX_TEXT_BYTES, check_rows, check_times
 from ..samples import ImuData
 
 REQUIRED = ("t", "gx", "gy", "gz", "ax", "ay", "az")
 MAG = ("mx", "my", "mz")
 REF = ("qw", "qx", "qy", "qz")
 SPEED = "speed_mps"
-COLUMNS = REQUIRED + MAG + REF + ("temp_c", "movement", SPEED)  # every column read; others are ignored
+TRUE_NE = ("north_m", "east_m")  # the simulator's true position (m from true north's origin), meta["true_ne"]
+COLUMNS = REQUIRED + MAG + REF + ("temp_c", "movement", SPEED) + TRUE_NE  # every column read; others are ignored
 MAX_WARNINGS = 20
 ROWS_PER_BLOCK = 16384  # rows formatted by one % operation in write_rows
 COMPILED_ROWS = 20000  # from this many rows write_rows formats compiled (fewer: not worth loading numba)
@@ -113,6 +115,9 @@ def columns_to_data(col: dict, meta: dict) -> ImuData:
         n = np.linalg.norm(ref, axis=1, keepdims=True)
         with np.errstate(invalid="ignore", divide="ignore"):
             ref = np.where(n > 0, ref / n, np.nan)
+    true_ne = group(TRUE_NE)
+    if true_ne is not None:
+        meta["true_ne"] = true_ne
     t = col["t"]
     back = int(np.sum(np.diff(t) < 0))
     if back:
@@ -179,7 +184,8 @@ def _no_bom(raw: bytes) -> bytes:
 
 
 class _LineCheck:
-    """Refuses a line longer than MAX_LINE_BYTES, fed the text piece by piece."""
+    """Refuses a line longer than MAX_LINE_BYTES, or more lines than a CSV may have (the header
+    among the first 1000), fed the text piece by piece: a bomb stops as soon as it is one."""
 
     def __init__(self, path) -> None:
         self.path, self.run, self.lineno = path, 0, 1
@@ -198,6 +204,8 @@ class _LineCheck:
         if max(longest, self.run) > MAX_LINE_BYTES:
             raise FormatError(f"{self.path}:{self.lineno + at}: line longer than {MAX_LINE_BYTES} bytes")
         self.lineno += len(nl)
+        if self.lineno > MAX_CSV_ROWS + 1000:
+            raise FormatError(f"{self.path}: more than {MAX_CSV_ROWS} lines, more than ahrs-viz reads from one file")
 
 
 def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at: list | None = None,
@@ -220,9 +228,9 @@ def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at
     del raw
     warnings: list[str] = []
     bad = 0
+    check_rows(path, text.count("\n") - header_line, "lines", MAX_CSV_ROWS)  # before a string is made of each
     lines = text.splitlines(keepends=True)
     del text
-    check_rows(path, len(lines) - header_line)
     cut = len(lines) if lines and not lines[-1].endswith(("\n", "\r")) and len(lines) > header_line else None
     end = _end_warning(path, len(lines), problem, cut is not None)
     if end:
@@ -313,7 +321,7 @@ def _parse_arrow(path: Path, raw: bytes, problem: str | None, newlines: int, hea
     end = _end_warning(path, header_line + n_lines, problem, cut is not None)
     if end:
         warnings.append(end)
-    check_rows(path, n_lines)
+    check_rows(path, newlines - header_line, "lines", MAX_CSV_ROWS)  # (the careful path's check)
     try:
         import pyarrow as pa
         from pyarrow import csv as pacsv
@@ -341,9 +349,10 @@ def _parse_arrow(path: Path, raw: bytes, problem: str | None, newlines: int, hea
     return out, warnings, bad
 
 
-def write_csv(path: str | Path, data: ImuData, comments: list[str] | None = None) -> None:
-    """Write ``data`` as plain CSV (with reference, temperature, mask and speed columns when present)."""
-    names, blocks, fmts = data_columns(data)
+def write_csv(path: str | Path, data: ImuData, comments: list[str] | None = None, extra: dict | None = None) -> None:
+    """Write ``data`` as plain CSV (with reference, temperature, mask and speed columns when present,
+    then the ``extra`` columns: name -> (N,) array)."""
+    names, blocks, fmts = data_columns(data, extra)
     table = np.hstack(blocks)
     header = "".join(f"# {c}\n" for c in (comments or [])) + ",".join(names)
     opener = gzip.open if str(path).endswith(".gz") else open
@@ -352,9 +361,9 @@ def write_csv(path: str | Path, data: ImuData, comments: list[str] | None = None
         write_rows(f, table, fmts)
 
 
-def data_columns(data: ImuData) -> tuple[list[str], list[np.ndarray], list[str]]:
-    """The columns a file of ``data`` has: their names, the (N, k) blocks of values, and each
-    column's printf format in a CSV."""
+def data_columns(data: ImuData, extra: dict | None = None) -> tuple[list[str], list[np.ndarray], list[str]]:
+    """The columns a file of ``data`` has (then the ``extra`` ones: name -> (N,) array): their
+    names, the (N, k) blocks of values, and each column's printf format in a CSV."""
     names = list(REQUIRED)
     blocks = [data.t[:, None], data.gyr, data.acc]
     fmts = ["%.6f"] + ["%.7g"] * 6
@@ -377,6 +386,10 @@ def data_columns(data: ImuData) -> tuple[list[str], list[np.ndarray], list[str]]
     if data.speed is not None:
         names.append(SPEED)
         blocks.append(data.speed[:, None])
+        fmts.append("%.3f")
+    for name, values in (extra or {}).items():
+        names.append(name)
+        blocks.append(np.asarray(values, dtype=float).reshape(-1, 1))
         fmts.append("%.3f")
     return names, blocks, fmts
 

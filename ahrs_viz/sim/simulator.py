@@ -21,6 +21,7 @@ The truth behind them (position, velocity, rates, specific force, forces and mom
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -35,7 +36,7 @@ MIN_RATE, MAX_RATE = 1.0, 10000.0  # Hz
 MAX_SECONDS = 86400.0
 
 
-def check_rate(rate, name: str = "rate") -> float:
+def check_rate(rate: float | str, name: str = "rate") -> float:
     try:
         rate = float(rate)
     except (TypeError, ValueError):
@@ -45,7 +46,7 @@ def check_rate(rate, name: str = "rate") -> float:
     return rate
 
 
-def check_seconds(seconds, name: str = "seconds") -> float:
+def check_seconds(seconds: float | str, name: str = "seconds") -> float:
     try:
         seconds = float(seconds)
     except (TypeError, ValueError):
@@ -57,14 +58,16 @@ def check_seconds(seconds, name: str = "seconds") -> float:
 
 def new_seed() -> int:
     """A fresh seed, reported so the run can be repeated."""
-    return int(np.random.SeedSequence().entropy % (2**31))
+    entropy = np.random.SeedSequence().entropy  # an int when drawn fresh (no entropy given)
+    assert isinstance(entropy, int)
+    return int(entropy % (2**31))
 
 
 class Simulator:
     """A running simulation: ``run(n)`` returns the next ``n`` samples as :class:`ImuData`."""
 
-    def __init__(self, maneuver="loop", rate: float = 100.0, *, ideal: bool = False, seed: int | None = None,
-                 profile=None) -> None:
+    def __init__(self, maneuver: Maneuver | str | Path = "loop", rate: float = 100.0, *, ideal: bool = False,
+                 seed: int | None = None, profile: sensors.SensorProfile | str | Path | None = None) -> None:
         self.maneuver: Maneuver = load_maneuver(maneuver)
         self.rate = check_rate(rate)
         self.dt = 1.0 / self.rate
@@ -74,13 +77,15 @@ class Simulator:
         prof = sensors.load_profile(profile)
         self.profile = prof.ideal() if ideal else prof
         self.ideal = ideal
-        # spawn() children depend on their index only: the speed's stream, last, changes no other draw.
-        streams = np.random.SeedSequence(self.seed).spawn(1 + sensors.STREAMS + 1)
+        # spawn() children depend on their index only: the speed's stream and the GPS receiver's, last,
+        # change no other draw.
+        streams = np.random.SeedSequence(self.seed).spawn(1 + sensors.STREAMS + 2)
         gens = [np.random.default_rng(s) for s in streams]
         self.pilot = Pilot(self.maneuver, gens[0])
-        self.sensors = sensors.SensorModel(self.profile, self.rate, gens[1:-1])
+        self.sensors = sensors.SensorModel(self.profile, self.rate, gens[1:-2])
+        self.gps_rng = gens[-1]  # the position noise of sim.gps.receiver_lines
         # An aircraft's AHRS is given its speed (a GPS) for the centripetal correction; a board has none.
-        self.speed_sensor = sensors.SpeedSensor(self.profile.speed, gens[-1]) \
+        self.speed_sensor = sensors.SpeedSensor(self.profile.speed, gens[-2]) \
             if self.maneuver.vehicle.kind == "aircraft" else None
         env = self.maneuver.environment
         self.field_ned = np.array(env.field_ned)
@@ -125,7 +130,7 @@ class Simulator:
             tk = t + k * h
             force, moment = first if (k == 0 and first is not None) else pilot.command(tk, x)[:2]
             k1 = dynamics.derivative(x, force, moment, body, j_inv)
-            if pilot.leg.time_invariant and not any(k1):
+            if pilot.leg is not None and pilot.leg.time_invariant and not any(k1):
                 # At rest and told to stay: nothing changes until the segment does.
                 self.resting = k == 0
                 break
@@ -231,8 +236,9 @@ class Simulator:
         )
 
 
-def simulate(maneuver: str = "loop", seconds: float = 60.0, rate: float = 100.0, *, ideal: bool = False,
-             seed: int | None = None, profile=None) -> ImuData:
+def simulate(maneuver: Maneuver | str | Path = "loop", seconds: float = 60.0, rate: float = 100.0, *,
+             ideal: bool = False, seed: int | None = None,
+             profile: sensors.SensorProfile | str | Path | None = None) -> ImuData:
     """``seconds`` of ``maneuver`` sampled at ``rate`` Hz, with the true attitude as ``ref_q``.
 
     ``maneuver``: a name from :func:`maneuver_names` or a YAML file; ``profile``: a sensor profile
