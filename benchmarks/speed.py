@@ -7,9 +7,10 @@ Figures, each printed with the 1-minute load average at the moment it was measur
 may be shared: a timing that misses its target is measured again, up to --retries times, once the
 load has settled; every attempt is printed):
 
-- batch throughput, samples/s inside the filter (``batch.run_filter``'s own timing, warm: each
-  filter's one-time load printed apart) of every registered filter over the 8 BROAD trials
-  concatenated (best of 5 runs); the default filter in turn with VQF's C++ ``updateBatch`` on the
+- batch throughput, samples/s of each filter's own batch ``run`` over arrays (as VQF's
+  ``updateBatch``; warm: each filter's one-time load printed apart) for every registered filter
+  over the 8 BROAD trials concatenated (best of 5 runs; the default also through
+  ``batch.run_filter``, which process and eval call); the default filter in turn with VQF's C++ ``updateBatch`` on the
   same samples in the same process, and their ratio (issue 22: >= 1.5 x); the other filters
   against 2 M samples/s; imufusion (per-sample C calls from Python) and ahrs.Madgwick over the
   first 50,000 samples beside;
@@ -155,7 +156,7 @@ def throughput(table: Table, retries: int) -> None:
         def measure():
             mine, theirs = [], []
             for _ in range(RUNS):  # in turn, so that a burst of load hits both alike
-                mine.append(batch.run_filter(name, data)[1])
+                mine.append(broad.run_ours(name, data, native)[1])  # the filter's own batch run, as VQF's
                 if have_vqf and name == "default":
                     theirs.append(broad.run_vqf(data, native, True)[1])
             rate = len(data) / min(mine)
@@ -181,6 +182,9 @@ def throughput(table: Table, retries: int) -> None:
             ratio = rate / vqf if vqf else float("nan")
             note = "" if len(attempts) == 1 else " (attempts: " + ", ".join(
                 f"{a[0] / a[2]:.2f} x" if a[2] else fmt_rate(a[0]) for a in attempts) + ")"
+            via = len(data) / min(batch.run_filter(name, data)[1] for _ in range(RUNS))
+            others.insert(0, f"through batch.run_filter (the Estimator's input checks, as process and eval) "
+                             f"{fmt_rate(via)}")
             table.add(f"batch throughput, default ({fusion.resolve('default')}) vs VQF C++ updateBatch",
                       f">= {TARGETS['vs_vqf']:g} x VQF", f"{fmt_rate(rate)} vs {fmt_rate(vqf) if vqf else '-'}: "
                       f"{ratio:.2f} x{note}", vqf is not None and ratio >= TARGETS["vs_vqf"], "; ".join(others), load)
