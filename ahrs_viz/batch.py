@@ -128,12 +128,13 @@ def evaluate(data: ImuData, name: str, params=None, offline: bool = False) -> di
     """BROAD's metrics of filter ``name`` over ``data`` (``offline``: of its forward-backward
     estimate), its throughput inside the filter, warm (the kernel loaded before the timing), and
     beside it that one-time cost (:func:`warm_up`)."""
-    if not has_reference(data):
+    ref = data.ref_q
+    if ref is None or not has_reference(data):
         raise UserError(f"{data.meta.get('path', 'input')}: has no reference orientation to evaluate against "
                         "(plain CSV: columns qw,qx,qy,qz; BROAD: opt_quat)")
     startup = warm_up(name, data, params, offline)
     q, seconds = run_filter(name, data, params, offline)
-    m = metrics.rmse_deg(q, data.ref_q, data.movement)
+    m = metrics.rmse_deg(q, ref, data.movement)
     m["filter_samples_per_s"] = float(len(q) / seconds) if seconds > 0 else float("inf")
     m["filter_startup_s"] = startup
     return m

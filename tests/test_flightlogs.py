@@ -9,6 +9,9 @@ import json
 
 import numpy as np
 import pytest
+from cli_proc import run_cli
+from conftest import SHARED
+from flightlog_writers import write_bag, write_dataflash_bin, write_dataflash_text, write_ulog, write_ulog_per_sensor
 
 from ahrs_viz import formats
 from ahrs_viz import rotation as rot
@@ -16,10 +19,6 @@ from ahrs_viz.batch import evaluate
 from ahrs_viz.errors import FormatError, UserError
 from ahrs_viz.formats.plain_csv import write_csv
 from ahrs_viz.sim.simulator import simulate
-
-from cli_proc import run_cli
-from conftest import SHARED
-from flightlog_writers import write_bag, write_dataflash_bin, write_dataflash_text, write_ulog, write_ulog_per_sensor
 
 PX4_LOG = SHARED / "data" / "flightlogs" / "sample_px4_events.ulg"
 GPS = (47.4, 8.5, 500.0)  # Zurich
@@ -101,12 +100,14 @@ def test_the_in_place_cdr_reading_equals_rosbags_deserialiser(logs):
     from ahrs_viz.formats import rosbag
 
     with AnyReader([logs / "bag"], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as r:
-        for n, (c, _, raw) in enumerate(r.messages()):
+        n = 0
+        for c, _, raw in r.messages():
+            n += 1
             is_imu = c.msgtype == rosbag.IMU
             fast = rosbag._cdr(raw, 37 if is_imu else 12)
             assert fast is not None and fast == rosbag._fields(r.deserialize(raw, c.msgtype), is_imu)
             assert rosbag._cdr(raw[:-8], 37 if is_imu else 12) is None  # a short message: the general path
-    assert n + 1 == 2 * 1600
+    assert n == 2 * 1600
 
 
 def test_a_bare_mcap_or_db3_file_reads_as_its_bag(logs):
