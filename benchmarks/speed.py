@@ -7,8 +7,9 @@ Figures, each printed with the 1-minute load average at the moment it was measur
 may be shared: a timing that misses its target is measured again, up to --retries times, once the
 load has settled; every attempt is printed):
 
-- batch throughput, samples/s of each filter's own batch ``run`` over arrays (as VQF's
-  ``updateBatch``; warm: each filter's one-time load printed apart) for every registered filter
+- batch throughput, samples per CPU second of the thread (steadier than wall time on a shared
+  machine) of each filter's own batch ``run`` over arrays (as VQF's ``updateBatch``; warm: each
+  filter's one-time load printed apart) for every registered filter
   over the 8 BROAD trials concatenated (best of 5 runs; the default also through
   ``batch.run_filter``, which process and eval call); the default filter in turn with VQF's C++ ``updateBatch`` on the
   same samples in the same process, and their ratio (issue 22: >= 1.5 x); the other filters
@@ -136,6 +137,14 @@ def concatenated(trials):
     return data, native
 
 
+def thread_seconds(fn) -> float:
+    """CPU seconds of this thread in ``fn()``: both loops run on the calling thread, and its CPU
+    time holds still on a shared machine where wall time does not (other work preempting it)."""
+    t0 = time.thread_time()
+    fn()
+    return time.thread_time() - t0
+
+
 def throughput(table: Table, retries: int) -> None:
     from ahrs_viz import batch, formats, fusion
 
@@ -156,9 +165,12 @@ def throughput(table: Table, retries: int) -> None:
         def measure():
             mine, theirs = [], []
             for _ in range(RUNS):  # in turn, so that a burst of load hits both alike
-                mine.append(broad.run_ours(name, data, native)[1])  # the filter's own batch run, as VQF's
+                mine.append(thread_seconds(lambda f=fusion.create(name): f.run(data.t, data.gyr, data.acc, data.mag)))
                 if have_vqf and name == "default":
-                    theirs.append(broad.run_vqf(data, native, True)[1])
+                    from vqf import VQF
+
+                    v = VQF(1.0 / data.sample_rate)
+                    theirs.append(thread_seconds(lambda v=v: v.updateBatch(*native)))
             rate = len(data) / min(mine)
             return rate, load1(), (len(data) / min(theirs) if theirs else None)
         return measure

@@ -38,6 +38,7 @@ from .jit import (  # noqa: F401
     I_T_PREV,
     decorator,
     entry,
+    inlined,
     kernel_module,
     load_plain,
 )
@@ -45,6 +46,8 @@ from .jit import (  # noqa: F401
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
 _jit_entry = entry(_PLAIN)  # called from Python too
+_jit_step = entry(_PLAIN, inline=True)  # called from Python, and inlined into the batch loop
+_jit_stage = inlined(_PLAIN)  # the step's stages, once per sample each: inlined where called
 Q = kernel_module("quat", _PLAIN)  # the scalar quaternion helpers
 RULES = kernel_module("rules", _PLAIN)  # the input rules every filter shares
 rules, after, STEP, N_INFO, I_REASON = RULES.rules, RULES.after, RULES.STEP, RULES.N_INFO, RULES.I_REASON
@@ -180,7 +183,7 @@ def q6(S):
     return qmul(S[S_QA], S[S_QA + 1], S[S_QA + 2], S[S_QA + 3], S[S_QG], S[S_QG + 1], S[S_QG + 2], S[S_QG + 3])
 
 
-@_jit_entry
+@_jit_step
 def attitude(S):
     """9D attitude (δ about down) ⊗ q6, with w ≥ 0 [VQF Alg. 1 step 21]."""
     w, x, y, z = q6(S)
@@ -404,7 +407,7 @@ def bias_clip(S, P):
             S[S_BIAS + i] = -c
 
 
-@_jit
+@_jit_stage
 def rest_detect(S, P, dt, g0, g1, g2, a0, a1, a2):
     """Rest: gyro and specific force stay close to their low-passed values, and the low-passed gyro
     below bias_clip, for rest_min_t [VQF rest detection]."""
@@ -424,7 +427,7 @@ def rest_detect(S, P, dt, g0, g1, g2, a0, a1, a2):
             S[S_REST] = 1.0
 
 
-@_jit
+@_jit_stage
 def accel_update(S, P, W, dt, a0, a1, a2, recovering):
     """Inclination correction from the specific force low-passed in the almost-inertial frame I
     [VQF Alg. 1 steps 9-14], and the motion bias estimate from that correction. While
@@ -508,7 +511,7 @@ def accel_update(S, P, W, dt, a0, a1, a2, recovering):
     qnormalize(S, S_QA)
 
 
-@_jit
+@_jit_stage
 def mag_update(S, P, W, dt, gyr_norm, m0, m1, m2):
     """Heading: the field's direction in E corrects the scalar offset δ [VQF Alg. 1 steps 16-20]; the
     field's norm and dip against a learned reference decide whether to trust it [VQF magnetic
@@ -665,7 +668,7 @@ def clip_axis(S, P, k, g, top, dt):
     return clipped, hidden
 
 
-@_jit
+@_jit_stage
 def saturated(S, P, g0, g1, g2, dt):
     """*ours*: is this gyro sample clipped (any axis), and the turn (rotation vector, body, rad) the
     limit hid on the axes whose clipping just ended."""
@@ -678,7 +681,7 @@ def saturated(S, P, g0, g1, g2, dt):
     return c0 or c1 or c2, h0, h1, h2
 
 
-@_jit_entry
+@_jit_step
 def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
     """Advance by dt (s) with one sample; acc_ok / mag_ok say which inputs are usable; v is the
     forward speed (m/s along body x, 0: unknown) for the centripetal correction."""

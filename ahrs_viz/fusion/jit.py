@@ -59,10 +59,27 @@ def decorator(plain: bool):
     return _cached(inner, python_callable=False), _cached(numba.njit(nogil=True, error_model="numpy")), True
 
 
-def entry(plain: bool):
-    """The decorator of a kernel function Python calls (compiled, with its Python wrapper)."""
+def entry(plain: bool, inline: bool = False):
+    """The decorator of a kernel function Python calls (compiled, with its Python wrapper);
+    ``inline``: also inlined where compiled code calls it (numba's ``inline="always"``)."""
     numba = _numba(plain)
-    return (lambda f: f) if numba is None else _cached(numba.njit(error_model="numpy"))
+    if numba is None:
+        return lambda f: f
+    return _cached(numba.njit(error_model="numpy", inline="always" if inline else "never"))
+
+
+def inlined(plain: bool):
+    """The decorator of a function called from compiled code only and inlined there (numba's
+    ``inline="always"``): for a stage a loop calls once per sample, whose call costs more than
+    its work (arrays and a dozen scalars passed each time; the default filter's step and its four
+    stages: 1.05 -> 1.2 x VQF's speed, its first compile 7.2 -> 8.3 s of CPU). Not for a helper
+    called from many places: each call site is a copy to compile (the low-pass and clip helpers
+    too: 12 s, for no more speed)."""
+    numba = _numba(plain)
+    if numba is None:
+        return lambda f: f
+    return _cached(numba.njit(error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True,
+                              inline="always"), python_callable=False)
 
 
 def _numba(plain: bool):

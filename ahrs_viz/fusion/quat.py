@@ -150,4 +150,7 @@ def rot_matrix(w, x, y, z, R):
 @_jit
 def wrap(a):
     """Wrap radians into [−π, π) (rotation.wrap_angle)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+    b = a + math.pi
+    if 0.0 <= b < 2.0 * math.pi:  # the usual case: Python's % gives b itself, so skip its fmod
+        return b - math.pi
+    return b % (2.0 * math.pi) - math.pi
