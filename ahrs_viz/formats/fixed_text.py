@@ -17,14 +17,14 @@ import numpy as np
 try:
     import numba
 except ImportError:  # pragma: no cover - numba is a dependency; write_rows formats in Python then
-    numba = None
+    numba = None  # type: ignore[assignment]
 
 BIG = 2.0 ** 52  # a product at or beyond it has no fractional bits left: the row goes to Python
 PAIRS = np.frombuffer("".join(f"{k:02d}" for k in range(100)).encode(), np.uint8).copy()  # "00".."99"
 ULP = 2.0 ** -51  # above an ulp of y (at most y * 2**-52) relative to y: the margin of a near-tie
 
 
-def _format_rows(table, decimals, out):
+def _format_rows(table: np.ndarray, decimals: np.ndarray, out: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
     """Rows of ``table`` (float64, 2-D) as CSV text into ``out`` (uint8); column k with
     ``decimals[k]`` decimals. Returns (bytes written, start offset of each row, whether each row
     needs Python: such a row is written as nothing)."""
@@ -113,12 +113,12 @@ if numba is not None:
     _format_rows = numba.njit(cache=True, nogil=True)(_format_rows)
 
 
-def row_bytes(decimals) -> int:
+def row_bytes(decimals: list[int]) -> int:
     """The most bytes a row of fixed fields may take: sign, 16 integer digits, point, decimals, comma."""
     return sum(19 + d for d in decimals) + 1
 
 
-def format_fixed(table: np.ndarray, decimals: np.ndarray, fmts: list[str]) -> bytes:
+def format_fixed(table: np.ndarray, decimals: list[int], fmts: list[str]) -> bytes:
     """``table``'s rows as the text ``"%.Nf,...\\n" % row`` gives, row after row."""
     table = np.ascontiguousarray(table, dtype=np.float64)
     out = np.empty(len(table) * row_bytes(decimals), np.uint8)

@@ -52,7 +52,7 @@ def read_parquet(path: str | Path) -> ImuData:
     wanted = [c for c in COLUMNS if c in names]
     picked = [pf.schema_arrow.names[names.index(c)] for c in wanted]
     schema = pf.schema_arrow
-    for c, orig in zip(wanted, picked):
+    for c, orig in zip(wanted, picked, strict=True):
         typ = schema.field(orig).type
         if not (pa.types.is_floating(typ) or pa.types.is_integer(typ) or pa.types.is_boolean(typ)):
             raise FormatError(f"{path}: column {c} is {typ}, not numbers")
@@ -68,7 +68,7 @@ def read_parquet(path: str | Path) -> ImuData:
     if table.num_rows == 0:
         raise FormatError(f"{path}: no rows")
     col = {}
-    for c, orig in zip(wanted, picked):
+    for c, orig in zip(wanted, picked, strict=True):
         a = table.column(orig).cast(pa.float64()).fill_null(np.nan)
         col[c] = np.ascontiguousarray(a.to_numpy(), dtype=float)
     check_times(path, col["t"], 0, "row")
@@ -81,7 +81,7 @@ def write_table(path: str | Path, names: list[str], columns: list[np.ndarray], n
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    table = pa.table({n: np.ascontiguousarray(c, dtype=float) for n, c in zip(names, columns)})
+    table = pa.table({n: np.ascontiguousarray(c, dtype=float) for n, c in zip(names, columns, strict=True)})
     if note:
         table = table.replace_schema_metadata({"comment": note})
     pq.write_table(table, path, compression="zstd")

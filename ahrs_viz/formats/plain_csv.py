@@ -48,7 +48,7 @@ def _open_text(path: Path) -> io.TextIOBase:
         magic = f.read(2)
     if magic == b"\x1f\x8b":
         return io.TextIOWrapper(gzip.open(path, "rb"), encoding="utf-8-sig", errors="replace", newline="")
-    return open(path, "r", encoding="utf-8-sig", errors="replace", newline="")
+    return open(path, encoding="utf-8-sig", errors="replace", newline="")
 
 
 def read_header(path: Path) -> tuple[list[str], int]:
@@ -209,7 +209,7 @@ class _LineCheck:
 
 
 def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at: list | None = None,
-                fast: bool = True):
+                fast: bool = True) -> tuple[np.ndarray, list[str], int]:
     """All data rows as a float array: pyarrow's CSV reader where the file is clean (no comment
     row after the header, every field a number, every row as wide as the header), else NumPy's
     parser, and a line-by-line pass where that fails. ``fast=False`` skips pyarrow (the tests
@@ -291,7 +291,7 @@ def _end_warning(path: Path, total: int, problem: str | None, cut: bool) -> str 
 
 
 def _parse_arrow(path: Path, raw: bytes, problem: str | None, newlines: int, header_line: int, ncols: int,
-                 idx: list[int], bad_at: list | None):
+                 idx: list[int], bad_at: list | None) -> tuple[np.ndarray, list[str], int] | None:
     """:func:`_parse_rows`'s result through pyarrow, or None where the file needs the careful
     path. It takes only text whose lines the careful path splits the same way (``\\n`` or
     ``\\r\\n`` endings) with no comment after the header and no ``nan(...)`` (which pyarrow
@@ -418,7 +418,7 @@ def write_rows(f, table, fmts) -> None:
         f.write((row * len(block)) % tuple(block.ravel().tolist()))
 
 
-def fixed_decimals(fmts) -> list[int] | None:
+def fixed_decimals(fmts: list[str]) -> list[int] | None:
     """The decimals of each ``%.Nf`` format (N <= 15), or None if any format is another kind."""
     out = []
     for fmt in fmts:
