@@ -3,7 +3,8 @@
 ``load(path)`` tells the format from the file's content, not its name: BROAD HDF5 (by the HDF5
 signature), PX4 ULog (its magic bytes), ArduPilot DataFlash (a binary log's first FMT message
 header, a text log's ``FMT,`` line), a ROS 2 bag (a folder with ``metadata.yaml``, an MCAP file's
-magic, an SQLite ``.db3``), an ahrs-viz recording (by its first line) or plain CSV (by its header row).
+magic, an SQLite ``.db3``), an ahrs-viz recording (by its first line), Parquet (by its signature) or
+plain CSV (by its header row).
 
 Beside the readers: the writers of the formats ahrs-viz writes (:mod:`.plain_csv`, :mod:`.recording`,
 which a live source records through) and the GPS files (:mod:`.gps`). A format may decode through
@@ -19,12 +20,12 @@ from typing import TYPE_CHECKING
 from ..errors import FormatError, UserError
 from ..limits import check_rows, check_times
 from ..samples import ImuData
-from . import broad, plain_csv
+from . import broad, parquet, plain_csv
 
 if TYPE_CHECKING:
     from ..sensors.profiles import DeviceProfile
 
-FORMATS = ("csv", "broad", "recording", "ulog", "dataflash", "rosbag")
+FORMATS = ("csv", "broad", "recording", "ulog", "dataflash", "rosbag", "parquet")
 FLIGHT_LOGS = ("ulog", "dataflash", "rosbag")  # the formats ``imu=`` picks a sensor of
 
 
@@ -51,14 +52,16 @@ def detect_format(path: str | Path) -> str:
 
         if recording.looks_like_recording(path):
             return "recording"
+        if parquet.looks_like_parquet(path):
+            return "parquet"
         if plain_csv.looks_like_csv(path):
             return "csv"
     except PermissionError:
         raise UserError(f"{path}: permission denied") from None
     raise FormatError(
         f"{path}: unknown format (expected a plain CSV with header "
-        f"{','.join(plain_csv.REQUIRED + plain_csv.MAG)}, an ahrs-viz recording, a BROAD HDF5 trial, a PX4 ULog, an "
-        "ArduPilot DataFlash log or a ROS 2 bag)"
+        f"{','.join(plain_csv.REQUIRED + plain_csv.MAG)}, Parquet with those columns, an ahrs-viz recording, a "
+        "BROAD HDF5 trial, a PX4 ULog, an ArduPilot DataFlash log or a ROS 2 bag)"
     )
 
 
@@ -86,13 +89,14 @@ def load(path: str | Path, config: DeviceProfile | None = None, calibrated: bool
                 # what a log's content still throws past its reader's checks: the file's fault, one line
                 raise FormatError(f"{path}: cannot read it as {kind} ({type(e).__name__}: {e})") from None
         else:
-            data = broad.read_broad(path) if kind == "broad" else plain_csv.read_csv(path)
+            read = {"broad": broad.read_broad, "parquet": parquet.read_parquet, "csv": plain_csv.read_csv}[kind]
+            data = read(path)
     except (EOFError, zlib.error, OSError, UnicodeDecodeError) as e:
         # a cut .gz, a disk error, bytes that are no text: the file's fault, said in one line
         why = getattr(e, "strerror", None) or str(e) or type(e).__name__
         raise FormatError(f"{path}: cannot read it as {kind} ({why})") from None
     check_rows(path, len(data.t), "samples")
-    if kind != "csv":  # (a CSV's reader checks its rows itself, naming their lines)
+    if kind not in ("csv", "parquet"):  # (those readers check their rows themselves)
         check_times(path, data.t, 1, "sample")
     if config is not None and calibrated:
         data = apply_profile(data, config)
