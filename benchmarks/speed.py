@@ -165,7 +165,8 @@ def throughput(table: Table, retries: int) -> None:
         def measure():
             mine, theirs = [], []
             for _ in range(RUNS):  # in turn, so that a burst of load hits both alike
-                mine.append(thread_seconds(lambda f=fusion.create(name): f.run(data.t, data.gyr, data.acc, data.mag)))
+                filt = fusion.create(name)
+                mine.append(thread_seconds(lambda f=filt: f.run(data.t, data.gyr, data.acc, data.mag)))
                 if have_vqf and name == "default":
                     from vqf import VQF
 
@@ -509,7 +510,7 @@ def live_figures(table: Table, seconds: float, retries: int) -> None:
                   f"({floor['wake_over2']:.1f} % late by over 2 ms)")
     print(f"  {floor_text}", flush=True)
     for n in (1, 5):
-        def measure():
+        def measure(n=n):
             r = live_run(n, seconds)
             return r["p99"], r["load"], r
 

@@ -21,8 +21,22 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
-from . import (TerminalProgress, add_config_flag, add_filter_flag, add_gps_flags, add_imu_flag, add_location_flags,
-               check_filter, filter_params, gps_arg, info, load, location_arg, profile_arg, warn)
+from . import (
+    TerminalProgress,
+    add_config_flag,
+    add_filter_flag,
+    add_gps_flags,
+    add_imu_flag,
+    add_location_flags,
+    check_filter,
+    filter_params,
+    gps_arg,
+    info,
+    load,
+    location_arg,
+    profile_arg,
+    warn,
+)
 
 CONNECT_TIMEOUT_S = 10  # to reach a Dask scheduler
 
@@ -82,7 +96,7 @@ def run(args) -> int:
     task = (names, params, profile, gps_arg(args), args.gps_offset, args.imu, args.offline)
     results = run_tasks(args.files, task, jobs, args.scheduler)
     rows, skipped = [], []
-    for path, res in zip(args.files, results):
+    for path, res in zip(args.files, results, strict=True):
         for kind, text in res["notes"]:
             (warn if kind == "warning" else info)(text)
         if res["error"] is not None:
@@ -117,9 +131,8 @@ def run_tasks(files: list, task: tuple, jobs: int, scheduler: str | None) -> lis
                 bar(k / len(files), Path(path).name)
                 out[k] = evaluate_file(path, *task)
         else:
-            from concurrent.futures import ProcessPoolExecutor, as_completed
-
             import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor, as_completed
 
             # Forked workers inherit the kernels loaded here instead of each loading them again (where
             # the platform forks; elsewhere each worker loads them from the on-disk cache).

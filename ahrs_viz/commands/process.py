@@ -3,8 +3,22 @@
 from __future__ import annotations
 
 from ..errors import UserError
-from . import (add_config_flag, add_filter_flag, add_force_flag, add_gps_flags, add_imu_flag, add_location_flags,
-               check_filter, check_output, filter_params, gps_arg, info, load, location_arg, profile_arg)
+from . import (
+    add_config_flag,
+    add_filter_flag,
+    add_force_flag,
+    add_gps_flags,
+    add_imu_flag,
+    add_location_flags,
+    check_filter,
+    check_output,
+    filter_params,
+    gps_arg,
+    info,
+    load,
+    location_arg,
+    profile_arg,
+)
 
 
 def add_parser(sub) -> None:
@@ -30,7 +44,6 @@ def run(args) -> int:
     import time
 
     from ..batch import run_filter, warm_up, write_estimates
-
     from ..config import load_settings
 
     check_output(args.output, [args.file, args.gps, args.config], args.force)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import gzip
 import io
 import re
+import typing
 import warnings as _warnings
 import zlib
 from pathlib import Path
@@ -107,7 +108,7 @@ def columns_to_data(col: dict, meta: dict) -> ImuData:
     too): the reference normalised, ``movement`` as a mask; a warning in ``meta`` where time goes
     backwards."""
 
-    def group(names):
+    def group(names: tuple[str, ...] | list[str]) -> np.ndarray | None:
         return np.column_stack([col[c] for c in names]) if all(c in col for c in names) else None
 
     ref = group(REF)
@@ -119,13 +120,15 @@ def columns_to_data(col: dict, meta: dict) -> ImuData:
     if true_ne is not None:
         meta["true_ne"] = true_ne
     t = col["t"]
+    gyr, acc = group(("gx", "gy", "gz")), group(("ax", "ay", "az"))
+    assert gyr is not None and acc is not None  # REQUIRED columns: the header was checked before
     back = int(np.sum(np.diff(t) < 0))
     if back:
         meta["warnings"].append(f"{meta['path']}: time goes backwards at {back} row(s)")
     return ImuData(
         t=t,
-        gyr=group(("gx", "gy", "gz")),
-        acc=group(("ax", "ay", "az")),
+        gyr=gyr,
+        acc=acc,
         mag=group(MAG),
         temp=col.get("temp_c"),
         ref_q=ref,
@@ -187,7 +190,7 @@ class _LineCheck:
     """Refuses a line longer than MAX_LINE_BYTES, or more lines than a CSV may have (the header
     among the first 1000), fed the text piece by piece: a bomb stops as soon as it is one."""
 
-    def __init__(self, path) -> None:
+    def __init__(self, path: str | Path) -> None:
         self.path, self.run, self.lineno = path, 0, 1
 
     def feed(self, piece: bytes) -> None:
@@ -394,7 +397,7 @@ def data_columns(data: ImuData, extra: dict | None = None) -> tuple[list[str], l
     return names, blocks, fmts
 
 
-def write_rows(f, table, fmts) -> None:
+def write_rows(f: typing.IO[str], table: np.ndarray, fmts: list[str]) -> None:
     """The rows of ``table`` as CSV lines, column k formatted by the printf format ``fmts[k]``.
 
     The same text as ``np.savetxt(f, table, fmt=fmts, delimiter=",")``. Formats all ``%.Nf``
