@@ -16,8 +16,14 @@ from .formats.plain_csv import write_rows
 from .samples import ImuData
 
 ESTIMATES_HEADER = "t,qw,qx,qy,qz,roll_deg,pitch_deg,yaw_deg"
-METRIC_KEYS = ("total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg", "samples", "filter_samples_per_s",
-               "filter_startup_s")
+METRIC_KEYS = (
+    "total_rmse_deg",
+    "heading_rmse_deg",
+    "inclination_rmse_deg",
+    "samples",
+    "filter_samples_per_s",
+    "filter_startup_s",
+)
 WARM_SAMPLES = 200  # the first samples, run once before the timed run: the kernel loaded outside the timing
 
 
@@ -97,8 +103,9 @@ def attach_gps(data: ImuData, gps, offset_s: float | None = None, model=None) ->
     tr, run = gps_track(data, gps, offset_s, model)
     times, _ = track_times(data, gps, offset_s)
     meta = dict(out.meta)
-    meta["gps"] = dict(meta["gps"], speed_from="track", receiver_speed=out.speed,
-                       with_speed=int(np.isfinite(tr.speed).sum()))
+    meta["gps"] = dict(
+        meta["gps"], speed_from="track", receiver_speed=out.speed, with_speed=int(np.isfinite(tr.speed).sum())
+    )
     # for the dashboard's track panel: the fixes on the file's clock, the filter's run, the smoothed states
     order = np.argsort(times, kind="stable")
     meta["gps_track"] = {"t": np.interp(run.t, times[order], data.t[order]), "run": run, "smoothed": smooth(run)[0]}
@@ -130,8 +137,10 @@ def evaluate(data: ImuData, name: str, params=None, offline: bool = False) -> di
     beside it that one-time cost (:func:`warm_up`)."""
     ref = data.ref_q
     if ref is None or not has_reference(data):
-        raise UserError(f"{data.meta.get('path', 'input')}: has no reference orientation to evaluate against "
-                        "(plain CSV: columns qw,qx,qy,qz; BROAD: opt_quat)")
+        raise UserError(
+            f"{data.meta.get('path', 'input')}: has no reference orientation to evaluate against "
+            "(plain CSV: columns qw,qx,qy,qz; BROAD: opt_quat)"
+        )
     startup = warm_up(name, data, params, offline)
     q, seconds = run_filter(name, data, params, offline)
     m = metrics.rmse_deg(q, ref, data.movement)

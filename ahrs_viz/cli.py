@@ -19,8 +19,20 @@ from .commands import PROG
 from .errors import UsageError, UserError
 
 # The commands in the order --help lists them; each is ahrs_viz/commands/<name>.py with add_parser().
-COMMANDS = ("demo", "replay", "process", "export", "eval", "filters", "simulate", "track", "calibrate", "live",
-            "devices", "fake-device")
+COMMANDS = (
+    "demo",
+    "replay",
+    "process",
+    "export",
+    "eval",
+    "filters",
+    "simulate",
+    "track",
+    "calibrate",
+    "live",
+    "devices",
+    "fake-device",
+)
 EXIT_USAGE = 2
 EXIT_ERROR = 1
 
@@ -52,8 +64,9 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
         if args.command is None:  # only global flags were given
             args = parser.parse_args(argv + ["demo"])
-        logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                            format=f"{PROG}: %(levelname)s: %(message)s")
+        logging.basicConfig(
+            level=logging.INFO if args.verbose else logging.WARNING, format=f"{PROG}: %(levelname)s: %(message)s"
+        )
         status = int(args.func(args) or 0)
         if as_program and getattr(args, "done_exit", False):
             # a batch command whose files are written and closed: skip the interpreter's teardown

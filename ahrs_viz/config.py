@@ -65,8 +65,9 @@ class _BoundedLoader(yaml.SafeLoader):
     def construct_yaml_int(self, node: yaml.ScalarNode) -> int:
         digits = sum(c.isalnum() for c in str(node.value))
         if digits > MAX_INT_DIGITS:
-            raise yaml.YAMLError(f"line {node.start_mark.line + 1}: an integer of {digits} digits "
-                                 f"(at most {MAX_INT_DIGITS})")
+            raise yaml.YAMLError(
+                f"line {node.start_mark.line + 1}: an integer of {digits} digits (at most {MAX_INT_DIGITS})"
+            )
         return super().construct_yaml_int(node)
 
 
@@ -144,8 +145,9 @@ def read_yaml(path: str | Path) -> dict:
     path = Path(path)
     try:
         if path.stat().st_size > MAX_YAML_BYTES:
-            raise ConfigError(f"{path}: {path.stat().st_size} bytes, more than the {MAX_YAML_BYTES} a "
-                              "configuration may have")
+            raise ConfigError(
+                f"{path}: {path.stat().st_size} bytes, more than the {MAX_YAML_BYTES} a configuration may have"
+            )
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such file") from None
@@ -187,8 +189,12 @@ def _convert(value: Any, tp: Any, where: str, source: str, meta: dict) -> Any:
             raise ConfigError(f"{source}: {where}: expected a list, found {_show(value)}")
         if origin is tuple and args and args[-1] is not Ellipsis:
             if len(value) != len(args):
-                raise ConfigError(f"{source}: {where}: expected {len(args)} values, found {len(value)} ({_show(value)})")
-            return tuple(_convert(v, a, f"{where}[{i}]", source, {}) for i, (v, a) in enumerate(zip(value, args, strict=True)))
+                raise ConfigError(
+                    f"{source}: {where}: expected {len(args)} values, found {len(value)} ({_show(value)})"
+                )
+            return tuple(
+                _convert(v, a, f"{where}[{i}]", source, {}) for i, (v, a) in enumerate(zip(value, args, strict=True))
+            )
         item = args[0] if args else Any
         out = [_convert(v, item, f"{where}[{i}]", source, {}) for i, v in enumerate(value)]
         return tuple(out) if origin is tuple else out
@@ -203,8 +209,11 @@ def _convert(value: Any, tp: Any, where: str, source: str, meta: dict) -> Any:
             raise ConfigError(f"{source}: {where}: expected true or false, found {_show(value)}")
         return value
     if tp in (int, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or (tp is int and isinstance(value, float)
-                                                                               and not value.is_integer()):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or (tp is int and isinstance(value, float) and not value.is_integer())
+        ):
             raise ConfigError(f"{source}: {where}: expected a number ({tp.__name__}), found {_show(value)}")
         value = tp(value)
         lo, hi = meta.get("range", (None, None))
@@ -231,8 +240,9 @@ def from_dict(cls: type[T], data: dict, source: str = "<config>", prefix: str = 
     unknown = [k for k in data if k not in fields]
     if unknown:
         k = unknown[0]
-        raise ConfigError(f"{source}: {prefix}{k}: unknown key (value {_show(data[k])}); known keys: "
-                          f"{', '.join(fields)}")
+        raise ConfigError(
+            f"{source}: {prefix}{k}: unknown key (value {_show(data[k])}); known keys: {', '.join(fields)}"
+        )
     kwargs = {}
     for name, value in data.items():
         f = fields[name]

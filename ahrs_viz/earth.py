@@ -111,14 +111,16 @@ def magnetic_field(
         raise EarthFieldError(f"altitude {alt_m!r} m: WMM covers −1 km to 850 km above the WGS-84 ellipsoid")
     year = decimal_year(_dt.date.today() if date is None else date)
     if not 2015.0 <= year <= 2030.0:
-        raise EarthFieldError(f"date {date!r} ({year:.2f}) is outside the World Magnetic Models shipped "
-                              "(2015.0 to 2030.0)")
+        raise EarthFieldError(
+            f"date {date!r} ({year:.2f}) is outside the World Magnetic Models shipped (2015.0 to 2030.0)"
+        )
     # Each model is valid for 5 years from its epoch (WMM2025: 2025.0 to 2030.0).
     geo = _model(min(int(year // 5) * 5, 2025))
     r = geo.calculate(glat=lat, glon=lon, alt=alt / 1000.0, time=year, allow_date_outside_lifespan=False)
     nT = 1e-3
-    return MagneticField(float(r.d), float(r.i), float(r.f) * nT, float(r.x) * nT, float(r.y) * nT,
-                         float(r.z) * nT, geo.model)
+    return MagneticField(
+        float(r.d), float(r.i), float(r.f) * nT, float(r.x) * nT, float(r.y) * nT, float(r.z) * nT, geo.model
+    )
 
 
 def true_heading(magnetic_heading: ArrayLike, declination_deg: float) -> np.ndarray:
@@ -178,7 +180,7 @@ def _radii(lat_deg: float) -> tuple[float, float]:
     e2 = WGS84_F * (2.0 - WGS84_F)
     s = math.sin(math.radians(lat_deg))
     w = 1.0 - e2 * s * s
-    return WGS84_A * (1.0 - e2) / w ** 1.5, WGS84_A / math.sqrt(w)
+    return WGS84_A * (1.0 - e2) / w**1.5, WGS84_A / math.sqrt(w)
 
 
 def local_ned(lat_deg, lon_deg, alt_m=None, origin=None) -> tuple[np.ndarray, tuple[float, float, float]]:

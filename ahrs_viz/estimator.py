@@ -62,8 +62,7 @@ class Estimator:
         self.has_mag = False  # a sample with a magnetometer was seen
         self._wait = 0  # samples still to pass over after a gap while none has a magnetometer
 
-    def update(self, t, gyr, acc, mag=None, device_q=None, speed=None, speed_dot=None,
-               gap: bool = False) -> np.ndarray:
+    def update(self, t, gyr, acc, mag=None, device_q=None, speed=None, speed_dot=None, gap: bool = False) -> np.ndarray:
         """One sample. ``speed`` (m/s along body x; None: unknown) reaches a filter that takes one:
         a sample without a speed has no centripetal correction (a stale speed is worse than none).
         ``speed_dot`` (m/s², a GPS track's along-track acceleration) is taken off the specific force's
@@ -144,7 +143,6 @@ class Estimator:
         mag = data.mag
         for i in range(n):
             v = None if speed is None or not np.isfinite(speed[i]) else float(speed[i])
-            out[i] = self.update(data.t[i], data.gyr[i], acc[i], None if mag is None else mag[i],
-                                 data.device_q[i], v)
+            out[i] = self.update(data.t[i], data.gyr[i], acc[i], None if mag is None else mag[i], data.device_q[i], v)
             from_device[i] = self.source == DEVICE
         return out, from_device

@@ -32,8 +32,9 @@ def check_times(path, t: np.ndarray, row0: int = 0, unit: str = "row") -> None:
         return
     bad = np.flatnonzero(~np.isfinite(t))
     if len(bad):
-        raise FormatError(f"{path}: {unit} {row0 + int(bad[0])}: time {float(t[bad[0]])!r} is not a number "
-                          f"({len(bad)} such)")
+        raise FormatError(
+            f"{path}: {unit} {row0 + int(bad[0])}: time {float(t[bad[0]])!r} is not a number ({len(bad)} such)"
+        )
     lo, hi = int(np.argmin(t)), int(np.argmax(t))
     span = float(t[hi] - t[lo])
     if span > MAX_SPAN_S:
@@ -41,5 +42,7 @@ def check_times(path, t: np.ndarray, row0: int = 0, unit: str = "row") -> None:
         med = float(np.median(t))
         odd = hi if t[hi] - med >= med - t[lo] else lo
         hint = " (a time in milliseconds among seconds?)" if t[odd] > 1e9 else ""
-        raise FormatError(f"{path}: {unit} {row0 + odd}: time {t[odd]:.6g} s makes the file span {span:.3g} s, "
-                          f"more than {MAX_SPAN_S / 86400:.0f} days{hint}")
+        raise FormatError(
+            f"{path}: {unit} {row0 + odd}: time {t[odd]:.6g} s makes the file span {span:.3g} s, "
+            f"more than {MAX_SPAN_S / 86400:.0f} days{hint}"
+        )

@@ -32,8 +32,17 @@ log = logging.getLogger(__name__)
 # Compare mode runs up to this many filters beside the main one; their attitudes share one history
 # column, four values per slot, in the order of Pipeline.compare_names.
 MAX_COMPARE = 4
-HISTORY_WIDTHS = {"t": 1, "q": 4, "euler": 3, "gyr": 3, "acc": 3, "mag": 3, "ref_q": 4, "device_q": 4,
-                  "cmp_q": 4 * MAX_COMPARE}
+HISTORY_WIDTHS = {
+    "t": 1,
+    "q": 4,
+    "euler": 3,
+    "gyr": 3,
+    "acc": 3,
+    "mag": 3,
+    "ref_q": 4,
+    "device_q": 4,
+    "cmp_q": 4 * MAX_COMPARE,
+}
 
 
 @dataclass
@@ -43,7 +52,9 @@ class Snapshot:
     samples: int = 0  # samples fused since start
     t: float = float("nan")  # sample time (s)
     q: np.ndarray = field(default_factory=lambda: rot.IDENTITY.copy())  # body -> NED
-    euler: np.ndarray | tuple[float, float, float] = field(default_factory=lambda: np.zeros(3))  # roll, pitch, yaw (rad)
+    euler: np.ndarray | tuple[float, float, float] = field(
+        default_factory=lambda: np.zeros(3)
+    )  # roll, pitch, yaw (rad)
     gyr: np.ndarray | None = None
     acc: np.ndarray | None = None
     mag: np.ndarray | None = None
@@ -64,8 +75,14 @@ class Snapshot:
 class Pipeline:
     """Runs ``source`` through a filter in a daemon thread."""
 
-    def __init__(self, source: Source, filter_name: str = "default", params=None,
-                 history_seconds: float = 60.0, history_rate_hz: float = 300.0) -> None:
+    def __init__(
+        self,
+        source: Source,
+        filter_name: str = "default",
+        params=None,
+        history_seconds: float = 60.0,
+        history_rate_hz: float = 300.0,
+    ) -> None:
         self.source = source
         self.filter_name = fusion.resolve(filter_name)
         self.estimator = Estimator(fusion.create(self.filter_name, params))
@@ -172,8 +189,11 @@ class Pipeline:
             s = self._snapshot
             s.source = status
             # A device-only stream never feeds the filter: its flags would say "initialising" forever.
-            s.flags = {"device_attitude": True, "reason": "the device's own attitude (no raw sensors)"} \
-                if self._device_estimate else self.filter.flags.as_dict()
+            s.flags = (
+                {"device_attitude": True, "reason": "the device's own attitude (no raw sensors)"}
+                if self._device_estimate
+                else self.filter.flags.as_dict()
+            )
             s.rate_hz = self._rate()
             return dataclasses.replace(s, compare=dict(s.compare), euler=np.array(s.euler))
 
@@ -206,8 +226,16 @@ class Pipeline:
         now = time.monotonic()
         with self._lock:
             speed = getattr(sample, "speed", None)
-            q = self.estimator.update(sample.t, sample.gyr, sample.acc, sample.mag, sample.device_q, speed,
-                                      getattr(sample, "speed_dot", None), gap=bool(getattr(sample, "gap", False)))
+            q = self.estimator.update(
+                sample.t,
+                sample.gyr,
+                sample.acc,
+                sample.mag,
+                sample.device_q,
+                speed,
+                getattr(sample, "speed_dot", None),
+                gap=bool(getattr(sample, "gap", False)),
+            )
             euler = rot.q_to_euler(q)
             self._arrivals.append(now)
             s = self._snapshot
@@ -234,9 +262,18 @@ class Pipeline:
                     qc = c.update(sample.t, sample.gyr, sample.acc, sample.mag)
                     if c.initialised:  # an uninitialised filter's identity is no estimate to show
                         s.compare[k] = qc
-                        cmp_q[4 * i: 4 * i + 4] = qc
-        self.history.append(t=sample.t, q=q, euler=euler, gyr=sample.gyr, acc=sample.acc, mag=sample.mag,
-                            ref_q=sample.ref_q, device_q=sample.device_q, cmp_q=cmp_q)
+                        cmp_q[4 * i : 4 * i + 4] = qc
+        self.history.append(
+            t=sample.t,
+            q=q,
+            euler=euler,
+            gyr=sample.gyr,
+            acc=sample.acc,
+            mag=sample.mag,
+            ref_q=sample.ref_q,
+            device_q=sample.device_q,
+            cmp_q=cmp_q,
+        )
         for fn in self._listeners:
             try:
                 fn(s)

@@ -159,7 +159,8 @@ class ImuData:
             ref_q=stack_optional("ref_q", 4),
             speed=None if all(v is None for v in speeds) else np.array([np.nan if v is None else v for v in speeds]),
             gap=np.array(gaps, dtype=bool) if any(gaps) else None,
-            speed_dot=None if all(v is None for v in speed_dots)
+            speed_dot=None
+            if all(v is None for v in speed_dots)
             else np.array([np.nan if v is None else v for v in speed_dots]),
             meta=dict(meta or {}),
         )

@@ -69,8 +69,10 @@ def machine() -> str:
         pass
     load_avg = " ".join(f"{x:.1f}" for x in os.getloadavg()) if hasattr(os, "getloadavg") else "?"
     libs = ", ".join(f"{d} {version(d)}" for d in ("numpy", "numba", "vqf", "ahrs", "imufusion") if version(d))
-    return (f"{platform.platform()}; {cpu}; {os.cpu_count()} logical CPUs; load average {load_avg}; "
-            f"Python {platform.python_version()}; {libs}")
+    return (
+        f"{platform.platform()}; {cpu}; {os.cpu_count()} logical CPUs; load average {load_avg}; "
+        f"Python {platform.python_version()}; {libs}"
+    )
 
 
 # ----------------------------------------------------------------------------- runners
@@ -169,15 +171,25 @@ def fmt_rate(samples, seconds):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("folder", nargs="?", default=str(ROOT.parent / "shared" / "data" / "broad"))
-    ap.add_argument("--filters", default="all",
-                    help="comma-separated registered filters ('default' included); 'all' (default) runs every one")
+    ap.add_argument(
+        "--filters",
+        default="all",
+        help="comma-separated registered filters ('default' included); 'all' (default) runs every one",
+    )
     ap.add_argument("--no-peers", action="store_true", help="skip vqf, ahrs.Madgwick and imufusion")
     ap.add_argument("--no-offline", action="store_true", help="skip the default filter's --offline estimate")
-    ap.add_argument("--repeat", type=int, default=5,
-                    help="time runs shorter than 1 s this many times and keep the fastest (default 5)")
-    ap.add_argument("--wmm", metavar="LAT,LON[,ALT_M[,DATE]]",
-                    help="also run the default filter with the World Magnetic Model's field at that place as "
-                         "its magnetic reference prior (BROAD was recorded in Berlin: 52.512,13.327,50,2020-06-01)")
+    ap.add_argument(
+        "--repeat",
+        type=int,
+        default=5,
+        help="time runs shorter than 1 s this many times and keep the fastest (default 5)",
+    )
+    ap.add_argument(
+        "--wmm",
+        metavar="LAT,LON[,ALT_M[,DATE]]",
+        help="also run the default filter with the World Magnetic Model's field at that place as "
+        "its magnetic reference prior (BROAD was recorded in Berlin: 52.512,13.327,50,2020-06-01)",
+    )
     args = ap.parse_args(argv)
 
     files = sorted(Path(args.folder).glob("*.hdf5"))
@@ -231,9 +243,11 @@ def main(argv=None) -> int:
                 if k not in rows:
                     continue
                 if k == "offline":
+
                     def runner(d, nat, um):
                         return run_offline("default", d, nat, um)
                 elif k in variants:
+
                     def runner(d, nat, um, k=k):
                         return run_ours(variants[k][0], d, nat, um, **variants[k][1])
                 else:
@@ -260,8 +274,12 @@ def main(argv=None) -> int:
             line += "".join(f"{a[:, c].mean():8.2f}" for c in range(3) if means[c])
             print(line + f"{fmt_rate(n, sec):>12}")
 
-    table("9-axis: total RMSE (°) per trial; means of total, heading, inclination (°); throughput inside the filter",
-          rows9, 0, ["total", "heading", "incl"])
+    table(
+        "9-axis: total RMSE (°) per trial; means of total, heading, inclination (°); throughput inside the filter",
+        rows9,
+        0,
+        ["total", "heading", "incl"],
+    )
     for c, name in ((1, "heading"), (2, "inclination")):
         print()
         print(f"9-axis: {name} RMSE (°) per trial")
@@ -281,8 +299,10 @@ def main(argv=None) -> int:
 
     print()
     if peers:
-        print("published mean total RMSE on these trials:",
-              ", ".join(f"{k} {PUBLISHED[k]:.2f}°" for k in peers if k in PUBLISHED))
+        print(
+            "published mean total RMSE on these trials:",
+            ", ".join(f"{k} {PUBLISHED[k]:.2f}°" for k in peers if k in PUBLISHED),
+        )
     if "default" in rows9 and "vqf" in rows9:
         ours_mean = np.mean([x[0] for x in rows9["default"]])
         vqf_mean = np.mean([x[0] for x in rows9["vqf"]])
@@ -295,8 +315,10 @@ def main(argv=None) -> int:
     if "offline" in rows9 and "vqf_offline" in rows9:
         o = np.mean([x[0] for x in rows9["offline"]])
         v = np.mean([x[0] for x in rows9["vqf_offline"]])
-        print(f"offline mean total RMSE: default --offline {o:.3f}°, VQF offline {v:.3f}° "
-              f"({'below' if o < v else 'NOT below'})")
+        print(
+            f"offline mean total RMSE: default --offline {o:.3f}°, VQF offline {v:.3f}° "
+            f"({'below' if o < v else 'NOT below'})"
+        )
     print("data: BROAD (Laidig, Caruso, Cereatti, Seel, Data 6(7), 2021), CC BY 4.0")
     return 0
 

@@ -58,9 +58,16 @@ def main(argv=None) -> int:
 
     vqf = vqf_off = None
     if broad.version("vqf"):
+
         def peer(run):
-            return np.array([metrics.rmse_deg(run(d, tuple(a @ BROAD_TO_FRD for a in (d.gyr, d.acc, d.mag)))[0],
-                                              d.ref_q, d.movement)["total_rmse_deg"] for d in trials])
+            return np.array(
+                [
+                    metrics.rmse_deg(
+                        run(d, tuple(a @ BROAD_TO_FRD for a in (d.gyr, d.acc, d.mag)))[0], d.ref_q, d.movement
+                    )["total_rmse_deg"]
+                    for d in trials
+                ]
+            )
 
         vqf = peer(broad.run_vqf)
         vqf_off = peer(broad.run_vqf_offline)
@@ -80,7 +87,9 @@ def main(argv=None) -> int:
     print(f"{'':<4}" + "".join(f"{t:>7}" for t in ids) + f"{'mean':>8}  point")
     for i in np.argsort(scores.mean(1)):
         mark = " <- defaults" if i == d_index else ""
-        print(f"{'':<4}" + "".join(f"{x:7.2f}" for x in scores[i]) + f"{scores[i].mean():8.3f}  {short(points[i])}{mark}")
+        print(
+            f"{'':<4}" + "".join(f"{x:7.2f}" for x in scores[i]) + f"{scores[i].mean():8.3f}  {short(points[i])}{mark}"
+        )
     if vqf is not None:
         print("VQF " + "".join(f"{x:7.2f}" for x in vqf) + f"{vqf.mean():8.3f}")
 
@@ -100,11 +109,15 @@ def main(argv=None) -> int:
             v = vqf[list(test)].mean()
             wins += h < v
             margins.append(h - v)
-    print(f"\n{len(folds)} folds, tuned on {half} trials and scored on the other {n - half}: held-out mean total RMSE "
-          f"{np.mean(held):.3f}° (range {np.min(held):.2f}-{np.max(held):.2f})")
+    print(
+        f"\n{len(folds)} folds, tuned on {half} trials and scored on the other {n - half}: held-out mean total RMSE "
+        f"{np.mean(held):.3f}° (range {np.min(held):.2f}-{np.max(held):.2f})"
+    )
     if vqf is not None:
-        print(f"  VQF on the same held-out trials: {np.mean(vqf):.3f}° on average; ours lower in {wins}/{len(folds)} "
-              f"folds; largest excess over VQF {max(margins):+.3f}°")
+        print(
+            f"  VQF on the same held-out trials: {np.mean(vqf):.3f}° on average; ours lower in {wins}/{len(folds)} "
+            f"folds; largest excess over VQF {max(margins):+.3f}°"
+        )
     print("\nleave-one-out (tuned on the other trials); --offline: the offline estimate at the same point:")
     loo, loo_off = [], []
     for j in range(n):

@@ -34,8 +34,10 @@ TRUE_S = np.linalg.inv(DIST) / np.cbrt(np.linalg.det(np.linalg.inv(DIST)))
 
 
 def machine() -> str:
-    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, " \
-           f"numpy {np.__version__}"
+    return (
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"numpy {np.__version__}"
+    )
 
 
 def cap_run(cap_deg: float, rng, n=3000, noise=0.25):
@@ -58,10 +60,14 @@ def heading_rms(mag, q) -> float:
 
 
 def synthetic() -> None:
-    print(f"synthetic: |B| = {FIELD} µT, dip 60°, hard iron {HARD} µT, soft iron axes 1.15/0.95/0.88 turned 0.7 rad, "
-          "noise 0.25 µT per axis, 3000 samples; 5 runs per row, mean")
-    print(f"{'cap':>5} {'coverage':>9} | {'ellipsoid: |Δh|/B':>18} {'ΔS':>7} {'heading°':>9} | "
-          f"{'min/max: |Δh|/B':>16} {'heading°':>9}")
+    print(
+        f"synthetic: |B| = {FIELD} µT, dip 60°, hard iron {HARD} µT, soft iron axes 1.15/0.95/0.88 turned 0.7 rad, "
+        "noise 0.25 µT per axis, 3000 samples; 5 runs per row, mean"
+    )
+    print(
+        f"{'cap':>5} {'coverage':>9} | {'ellipsoid: |Δh|/B':>18} {'ΔS':>7} {'heading°':>9} | "
+        f"{'min/max: |Δh|/B':>16} {'heading°':>9}"
+    )
     rng = np.random.default_rng(0)
     for cap in (45, 60, 75, 90, 105, 120, 150, 180):
         rows = []
@@ -73,8 +79,16 @@ def synthetic() -> None:
             r = (hi - lo) / 2
             mm_h = (hi + lo) / 2
             mm = (raw - mm_h) / r
-            rows.append((e.coverage, np.linalg.norm(e.h - HARD) / FIELD, np.linalg.norm(S - TRUE_S) / np.linalg.norm(TRUE_S),
-                         heading_rms(e.apply(raw), q), np.linalg.norm(mm_h - HARD) / FIELD, heading_rms(mm, q)))
+            rows.append(
+                (
+                    e.coverage,
+                    np.linalg.norm(e.h - HARD) / FIELD,
+                    np.linalg.norm(S - TRUE_S) / np.linalg.norm(TRUE_S),
+                    heading_rms(e.apply(raw), q),
+                    np.linalg.norm(mm_h - HARD) / FIELD,
+                    heading_rms(mm, q),
+                )
+            )
         m = np.mean(rows, axis=0)
         print(f"{cap:>4}° {m[0]:>9.2f} | {m[1]:>17.2%} {m[2]:>7.2%} {m[3]:>9.2f} | {m[4]:>15.2%} {m[5]:>9.2f}")
     raw, _ = cap_run(180, rng, n=20000)
@@ -91,9 +105,11 @@ def broad(folder: Path) -> None:
     if not files:
         print(f"(no BROAD trials under {folder})")
         return
-    print("\nBROAD trials (their magnetometer comes already calibrated: the accepted fits find at most 2 µT of "
-          "hard iron):\nthe compass heading against the optical reference, roll/pitch from the reference, constant "
-          "offset removed, RMS°")
+    print(
+        "\nBROAD trials (their magnetometer comes already calibrated: the accepted fits find at most 2 µT of "
+        "hard iron):\nthe compass heading against the optical reference, roll/pitch from the reference, constant "
+        "offset removed, RMS°"
+    )
     print(f"{'trial':<36} {'coverage':>9} {'residual':>9} {'raw':>7} {'ellipsoid':>10} {'min/max':>8}  refused")
     for f in files:
         d = formats.load(f)

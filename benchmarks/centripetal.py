@@ -46,13 +46,15 @@ FILTERS = ("default", "dcm")
 
 def machine() -> str:
     load = " ".join(f"{x:.1f}" for x in os.getloadavg())
-    return (f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, load {load}, "
-            f"Python {platform.python_version()}")
+    return (
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, load {load}, "
+        f"Python {platform.python_version()}"
+    )
 
 
 def errors(q, ref):
     e = np.rad2deg(metrics.error_angles(q, ref)["total"])
-    return float(np.sqrt(np.mean(e ** 2))), float(e.max())
+    return float(np.sqrt(np.mean(e**2))), float(e.max())
 
 
 def main() -> None:
@@ -63,8 +65,10 @@ def main() -> None:
     ap.add_argument("--maneuvers", default=",".join(MANEUVERS), help="comma-separated (default all aircraft ones)")
     a = ap.parse_args()
     print(f"machine: {machine()}")
-    print(f"one pass of each maneuver at {a.rate:g} Hz, seed {a.seed}, receiver 5 Hz with {a.gps_noise:g} m noise; "
-          "total error (deg) RMS / max")
+    print(
+        f"one pass of each maneuver at {a.rate:g} Hz, seed {a.seed}, receiver 5 Hz with {a.gps_noise:g} m noise; "
+        "total error (deg) RMS / max"
+    )
     cols = ("no speed", "GPS-like speed", "receiver RMC", "track", "track + v̇", "true speed")
     print(f"{'maneuver':<14} {'s':>6} {'filter':<8} " + " ".join(f"{c:>15}" for c in cols) + f" {'µs/sample':>10}")
     tmp = tempfile.TemporaryDirectory()
@@ -72,7 +76,7 @@ def main() -> None:
     throttle.write_text(THROTTLE)
     for name in a.maneuvers.split(","):
         sim = Simulator(str(throttle) if name == "throttle" else name, a.rate, seed=a.seed)
-        d = sim.run(10 ** 7, until_pass_end=True)
+        d = sim.run(10**7, until_pass_end=True)
         nmea = decode_lines(simulated_receiver(d, sim.maneuver.environment, sim.gps_rng, noise_m=a.gps_noise))
         rmc = attach_track(d, nmea)
         tracked = attach_gps(d, nmea)

@@ -79,8 +79,11 @@ def rows(data, gyr, lim):
     d = dataclasses.replace(data, gyr=gyr)
     native = tuple(np.asarray(a) @ BROAD_TO_FRD for a in (gyr, data.acc, data.mag))
     out = []
-    for label, kw in (("default", {}), ("default, range known", {"gyro_range": np.degrees(lim)}),
-                      ("default, no clip handling", {"sat_recovery_time": 0.0})):
+    for label, kw in (
+        ("default", {}),
+        ("default, range known", {"gyro_range": np.degrees(lim)}),
+        ("default, no clip handling", {"sat_recovery_time": 0.0}),
+    ):
         out.append((label, broad.run_ours("default", d, native, **kw)[0]))
     out.append(("vqf", broad.run_vqf(d, native)[0]))
     out.append(("madgwick", broad.run_madgwick(d, native)[0]))
@@ -96,9 +99,14 @@ def table(title, cases):
     print(f"{'filter':<{w}}" + "".join(f"{c:>22}" for c, _ in cases) + f"{'mean total':>12}")
     for lab in labels:
         cells = [m[lab] for _, m in cases]
-        print(f"{lab:<{w}}" + "".join(f"{m['total_rmse_deg']:8.2f} ({m['heading_rmse_deg']:5.2f}/"
-                                      f"{m['inclination_rmse_deg']:5.2f})" for m in cells)
-              + f"{np.mean([m['total_rmse_deg'] for m in cells]):12.2f}")
+        print(
+            f"{lab:<{w}}"
+            + "".join(
+                f"{m['total_rmse_deg']:8.2f} ({m['heading_rmse_deg']:5.2f}/{m['inclination_rmse_deg']:5.2f})"
+                for m in cells
+            )
+            + f"{np.mean([m['total_rmse_deg'] for m in cells]):12.2f}"
+        )
     print("cells: total RMSE (heading / inclination), degrees")
 
 
@@ -113,8 +121,10 @@ def main(argv=None) -> int:
 
         base = sensors.load_profile(None)
         with tempfile.TemporaryDirectory() as tmp:
-            for title, text, seconds, lim in (("the tumble (rate steps)", FAST, 38.0, SIM_RANGE_DPS),
-                                              ("the shake by hand (smooth)", SHAKE, 50.0, SHAKE_RANGE_DPS)):
+            for title, text, seconds, lim in (
+                ("the tumble (rate steps)", FAST, 38.0, SIM_RANGE_DPS),
+                ("the shake by hand (smooth)", SHAKE, 50.0, SHAKE_RANGE_DPS),
+            ):
                 prof = dataclasses.replace(base, gyroscope=dataclasses.replace(base.gyroscope, range_dps=lim))
                 path = Path(tmp) / "clipped.yaml"
                 path.write_text(text)

@@ -71,15 +71,16 @@ def readers(path: Path, ncols: int):
 
         def arrow(threads):
             def read():
-                t = pacsv.read_csv(pa.py_buffer(memoryview(raw)[off:]),
-                                   read_options=pacsv.ReadOptions(column_names=names, use_threads=threads,
-                                                                  block_size=1 << 22),
-                                   parse_options=pacsv.ParseOptions(quote_char=False, escape_char=False,
-                                                                    double_quote=False),
-                                   convert_options=pacsv.ConvertOptions(
-                                       column_types={c: pa.float64() for c in names}, null_values=[],
-                                       strings_can_be_null=False))
+                t = pacsv.read_csv(
+                    pa.py_buffer(memoryview(raw)[off:]),
+                    read_options=pacsv.ReadOptions(column_names=names, use_threads=threads, block_size=1 << 22),
+                    parse_options=pacsv.ParseOptions(quote_char=False, escape_char=False, double_quote=False),
+                    convert_options=pacsv.ConvertOptions(
+                        column_types={c: pa.float64() for c in names}, null_values=[], strings_can_be_null=False
+                    ),
+                )
                 return np.column_stack([c.to_numpy() for c in t.columns])
+
             return read
 
         out["pyarrow.csv, threads"] = arrow(True)
@@ -113,7 +114,7 @@ def writers(table: np.ndarray, folder: Path):
         with open(target, "w", newline="\n") as f:
             row = ",".join(FMTS) + "\n"
             for i in range(0, len(table), plain_csv.ROWS_PER_BLOCK):
-                b = table[i:i + plain_csv.ROWS_PER_BLOCK]
+                b = table[i : i + plain_csv.ROWS_PER_BLOCK]
                 f.write((row * len(b)) % tuple(b.ravel().tolist()))
 
     def compiled():
@@ -128,8 +129,11 @@ def writers(table: np.ndarray, folder: Path):
         names = [f"c{k}" for k in range(table.shape[1])]
 
         def arrow():
-            pacsv.write_csv(pa.table({n: table[:, k] for k, n in enumerate(names)}), target,
-                            pacsv.WriteOptions(include_header=False, quoting_style="none"))
+            pacsv.write_csv(
+                pa.table({n: table[:, k] for k, n in enumerate(names)}),
+                target,
+                pacsv.WriteOptions(include_header=False, quoting_style="none"),
+            )
 
         out["pyarrow.csv.write_csv"] = arrow
     except ImportError:
@@ -138,7 +142,8 @@ def writers(table: np.ndarray, folder: Path):
         import pandas as pd
 
         out["pandas.to_csv (float_format %.9f)"] = lambda: pd.DataFrame(table).to_csv(
-            target, header=False, index=False, float_format="%.9f")
+            target, header=False, index=False, float_format="%.9f"
+        )
     except ImportError:
         pass
     return out, target
@@ -170,8 +175,11 @@ def main(argv=None) -> int:
             path, data = args.file, formats.load(args.file)
         ncols = len(path.open().readline().split(","))
         size = path.stat().st_size
-        print(f"read: {path.name}, {len(data)} rows x {ncols} columns, {size / 1e6:.0f} MB "
-              f"(best of {args.repeat}; load {os.getloadavg()[0]:.1f})", flush=True)
+        print(
+            f"read: {path.name}, {len(data)} rows x {ncols} columns, {size / 1e6:.0f} MB "
+            f"(best of {args.repeat}; load {os.getloadavg()[0]:.1f})",
+            flush=True,
+        )
         wall, c, _ = best(path.read_bytes, args.repeat)
         print(f"  {'floor: the bytes read (page cache)':<40} {wall:6.3f} s wall {c:6.3f} s CPU", flush=True)
         ref = None
@@ -181,8 +189,11 @@ def main(argv=None) -> int:
                 wall, c, arr = best(fn, args.repeat)
                 ref = arr if ref is None else ref
                 same = "same array" if np.array_equal(arr, ref, equal_nan=True) else "OTHER VALUES"
-                print(f"  {name:<40} {wall:6.3f} s wall {c:6.3f} s CPU  {size / wall / 1e6:5.0f} MB/s  {same}; "
-                      f"load {os.getloadavg()[0]:.1f}", flush=True)
+                print(
+                    f"  {name:<40} {wall:6.3f} s wall {c:6.3f} s CPU  {size / wall / 1e6:5.0f} MB/s  {same}; "
+                    f"load {os.getloadavg()[0]:.1f}",
+                    flush=True,
+                )
         q = data.ref_q
         table = np.column_stack([data.t, q, np.rad2deg(rot.quat_to_euler(q))])
         expected = "".join((",".join(FMTS) + "\n") % tuple(r) for r in table.tolist()).encode()
@@ -195,8 +206,11 @@ def main(argv=None) -> int:
         for name, fn in fns.items():
             wall, c, _ = best(fn, args.repeat)
             same = "Python's % text" if target.read_bytes() == expected else "OTHER TEXT"
-            print(f"  {name:<40} {wall:6.3f} s wall {c:6.3f} s CPU  {len(expected) / wall / 1e6:5.0f} MB/s  {same}; "
-                  f"load {os.getloadavg()[0]:.1f}", flush=True)
+            print(
+                f"  {name:<40} {wall:6.3f} s wall {c:6.3f} s CPU  {len(expected) / wall / 1e6:5.0f} MB/s  {same}; "
+                f"load {os.getloadavg()[0]:.1f}",
+                flush=True,
+            )
     print("machine:", broad.machine())
     return 0
 

@@ -57,8 +57,10 @@ class RawLineSource:
                 time.sleep(delay)
             t = i / RATE
             a = 0.6 * np.sin(0.5 * t)  # a slow roll and yaw swing, so every refresh has a new pose
-            line = (f"$RAW,{t * 1000:.0f},{0.3 * np.cos(0.5 * t):.5f},0.0,{0.2:.5f},"
-                    f"0.0,{9.81 * np.sin(a):.4f},{-9.81 * np.cos(a):.4f},20.0,0.0,40.0").encode()
+            line = (
+                f"$RAW,{t * 1000:.0f},{0.3 * np.cos(0.5 * t):.5f},0.0,{0.2:.5f},"
+                f"0.0,{9.81 * np.sin(a):.4f},{-9.81 * np.cos(a):.4f},20.0,0.0,40.0"
+            ).encode()
             arrived = time.monotonic()
             res = self.decoder.feed(line, arrived)
             if res.sample is not None:
@@ -144,8 +146,10 @@ def machine() -> str:
     import viser
 
     load = "load average {:.1f} {:.1f} {:.1f}".format(*os.getloadavg()) if hasattr(os, "getloadavg") else ""
-    return (f"{platform.node()}: {cpu}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}, "
-            f"Python {platform.python_version()}, viser {viser.__version__}; {load}")
+    return (
+        f"{platform.node()}: {cpu}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}, "
+        f"Python {platform.python_version()}, viser {viser.__version__}; {load}"
+    )
 
 
 def main() -> None:
@@ -160,11 +164,17 @@ def main() -> None:
     from ahrs_viz.dashboard.app import REFRESH_HZ
     from ahrs_viz.dashboard.pose import POSE_HZ
 
-    print(f"input: $RAW lines at {RATE:.0f} Hz; filter {fusion.resolve('default')}; pose up to {POSE_HZ:.0f} Hz, "
-          f"instruments {REFRESH_HZ:.0f} Hz; {args.seconds:.0f} s per row\n")
+    print(
+        f"input: $RAW lines at {RATE:.0f} Hz; filter {fusion.resolve('default')}; pose up to {POSE_HZ:.0f} Hz, "
+        f"instruments {REFRESH_HZ:.0f} Hz; {args.seconds:.0f} s per row\n"
+    )
     print(f"{'configuration':28s} {'updates/s per client':>22s} {'latency p50/p99 (ms)':>22s} {'CPU (% core)':>13s}")
-    for label, n in (("pipeline only", None), ("dashboard, 0 clients", 0), ("dashboard, 1 client", 1),
-                     ("dashboard, 5 clients", 5)):
+    for label, n in (
+        ("pipeline only", None),
+        ("dashboard, 0 clients", 0),
+        ("dashboard, 1 client", 1),
+        ("dashboard, 5 clients", 5),
+    ):
         r = run(n, args.seconds)
         if r["rates"]:
             rates = f"{np.mean(r['rates']):.1f} (min {min(r['rates']):.1f})"

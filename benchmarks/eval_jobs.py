@@ -26,8 +26,10 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def machine() -> str:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    return (f"{platform.platform()}; {platform.processor() or platform.machine()}; {os.cpu_count()} CPUs; "
-            f"load average {load:.2f}; Python {platform.python_version()}")
+    return (
+        f"{platform.platform()}; {platform.processor() or platform.machine()}; {os.cpu_count()} CPUs; "
+        f"load average {load:.2f}; Python {platform.python_version()}"
+    )
 
 
 def cpu_times() -> tuple[float, float]:
@@ -82,8 +84,10 @@ def main() -> int:
     print(f"eval of {args.files} files x {args.seconds:.0f} s at 100 Hz, filters {args.filters}:")
     print(f"  --jobs 1: {one:6.2f} s")
     print(f"  --jobs {args.jobs}: {many:6.2f} s   speed-up {one / many:.2f}x (ideal {ideal}x)")
-    print(f"  the machine's idle CPU share during the runs: {', '.join(f'{x:.0%}' for x in IDLE[1:])} "
-          "(near 0 %: other processes hold the cores, no speed-up is possible)")
+    print(
+        f"  the machine's idle CPU share during the runs: {', '.join(f'{x:.0%}' for x in IDLE[1:])} "
+        "(near 0 %: other processes hold the cores, no speed-up is possible)"
+    )
     print(machine())
     return 0
 

@@ -45,8 +45,10 @@ from ahrs_viz.sources.serial import MAX_LINE  # noqa: E402
 
 def machine() -> str:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    return (f"{platform.platform()}; {platform.processor() or platform.machine()}; {os.cpu_count()} CPUs; "
-            f"load average {load:.2f}; Python {platform.python_version()}")
+    return (
+        f"{platform.platform()}; {platform.processor() or platform.machine()}; {os.cpu_count()} CPUs; "
+        f"load average {load:.2f}; Python {platform.python_version()}"
+    )
 
 
 def proc_resources(pid: int) -> tuple[float, int, int]:
@@ -121,8 +123,10 @@ def session(args, tmp: Path) -> bool:
             status = cli.stop()
             err, out = cli.stderr, cli.stdout
         watch.stop()
-        print(f"  RSS {before[0]:.1f} MB -> {after[0]:.1f} MB, threads {before[1]} -> {after[1]}, "
-              f"open files {before[2]} -> {after[2]}")
+        print(
+            f"  RSS {before[0]:.1f} MB -> {after[0]:.1f} MB, threads {before[1]} -> {after[1]}, "
+            f"open files {before[2]} -> {after[2]}"
+        )
         ok &= after[0] - before[0] < 20.0
         entries = recording.read_recording(rec).entries
         lossless = True
@@ -135,22 +139,34 @@ def session(args, tmp: Path) -> bool:
         good = good_lines(fake)
         missing = sum(ln not in recorded for ln in good)
         t = np.array([e.t for e in entries if e.kind == "L"])
-        gaps = np.sort(np.diff(t))[::-1][:len(unplugs)]
-    print(f"\nsession: {args.seconds:g} s, {args.garbage:.0%} garbage, unplugged {len(unplugs)} times for "
-          f"{min(unplugs):.2f} to {max(unplugs):.2f} s")
-    print(f"  reconnection after the port's return: max {max(latencies):.3f} s, median "
-          f"{np.median(latencies):.3f} s (bar: < 2 s each)")
-    print(f"  longest data gaps {', '.join(f'{g:.2f}' for g in gaps[:3])} s for unplugs of at most {max(unplugs):.2f} s"
-          f" (plus the drain before each)")
-    print(f"  good lines the board sent: {len(good)}; missing from the recording: {missing}; every byte recorded "
-          f"per connection: {'yes' if lossless else 'NO'}")
+        gaps = np.sort(np.diff(t))[::-1][: len(unplugs)]
+    print(
+        f"\nsession: {args.seconds:g} s, {args.garbage:.0%} garbage, unplugged {len(unplugs)} times for "
+        f"{min(unplugs):.2f} to {max(unplugs):.2f} s"
+    )
+    print(
+        f"  reconnection after the port's return: max {max(latencies):.3f} s, median "
+        f"{np.median(latencies):.3f} s (bar: < 2 s each)"
+    )
+    print(
+        f"  longest data gaps {', '.join(f'{g:.2f}' for g in gaps[:3])} s for unplugs of at most {max(unplugs):.2f} s"
+        f" (plus the drain before each)"
+    )
+    print(
+        f"  good lines the board sent: {len(good)}; missing from the recording: {missing}; every byte recorded "
+        f"per connection: {'yes' if lossless else 'NO'}"
+    )
     flood = sum(e.kind == "B" and len(e.payload) == MAX_LINE for e in entries)
-    print(f"  recording: {len(entries)} entries, {sum(e.kind == 'B' for e in entries) - flood} bad lines "
-          f"(and the flood's {flood} pieces of {MAX_LINE} bytes), "
-          f"{sum(e.kind == 'E' and e.payload.startswith(b'gap:') for e in entries)} gap markers")
-    print(f"  CLI process: RSS {start[0]:.1f} -> {end[0]:.1f} MB, threads {start[1]} -> {end[1]}, "
-          f"open files {start[2]} -> {end[2]}; exit status {status}; traceback: "
-          f"{'YES' if 'Traceback' in err + out else 'none'}")
+    print(
+        f"  recording: {len(entries)} entries, {sum(e.kind == 'B' for e in entries) - flood} bad lines "
+        f"(and the flood's {flood} pieces of {MAX_LINE} bytes), "
+        f"{sum(e.kind == 'E' and e.payload.startswith(b'gap:') for e in entries)} gap markers"
+    )
+    print(
+        f"  CLI process: RSS {start[0]:.1f} -> {end[0]:.1f} MB, threads {start[1]} -> {end[1]}, "
+        f"open files {start[2]} -> {end[2]}; exit status {status}; traceback: "
+        f"{'YES' if 'Traceback' in err + out else 'none'}"
+    )
     ok &= max(latencies) < 2.0 and missing == 0 and lossless and status == 0 and "Traceback" not in err + out
     ok &= end[1:] == start[1:]
     return ok
@@ -161,8 +177,10 @@ def kills(args, tmp: Path) -> bool:
     losses, opened = [], 0
     for k in range(args.kills):
         link, rec = tmp / f"k{k}.tty", tmp / f"k{k}.rec"
-        with FakeDevice(encoder("raw"), motion(rate=100.0), link, rate=100.0, keep_sent=True) as fake, \
-                Cli("live", "--serial", link, "--headless", "--record", rec, "--protocol", "raw") as cli:
+        with (
+            FakeDevice(encoder("raw"), motion(rate=100.0), link, rate=100.0, keep_sent=True) as fake,
+            Cli("live", "--serial", link, "--headless", "--record", rec, "--protocol", "raw") as cli,
+        ):
             cli.wait_for_text("samples", timeout=60)
             time.sleep(rng.uniform(0.5, 3.0))
             cli.proc.kill()
@@ -176,8 +194,10 @@ def kills(args, tmp: Path) -> bool:
             opened += run_cli("process", rec, "--output", tmp / f"k{k}.csv").returncode == 0
         except Exception as e:
             print(f"  kill {k}: the file does not open: {e}")
-    print(f"\nSIGKILL while recording at 100 Hz, {args.kills} times: lost {', '.join(f'{x:.3f}' for x in losses)} s "
-          f"(max {max(losses):.3f} s; bar 0.5 s); the file opens and processes: {opened}/{args.kills}")
+    print(
+        f"\nSIGKILL while recording at 100 Hz, {args.kills} times: lost {', '.join(f'{x:.3f}' for x in losses)} s "
+        f"(max {max(losses):.3f} s; bar 0.5 s); the file opens and processes: {opened}/{args.kills}"
+    )
     return max(losses) <= 0.5 and opened == args.kills
 
 

@@ -56,8 +56,10 @@ def machine() -> str:
             versions.append(f"{pkg} {importlib.metadata.version(pkg)}")
         except importlib.metadata.PackageNotFoundError:
             versions.append(f"{pkg} (not installed)")
-    return (f"{cpu}, {os.cpu_count()} logical CPUs; {platform.system()} {platform.release()}; "
-            f"Python {platform.python_version()}; " + ", ".join(versions))
+    return (
+        f"{cpu}, {os.cpu_count()} logical CPUs; {platform.system()} {platform.release()}; "
+        f"Python {platform.python_version()}; " + ", ".join(versions)
+    )
 
 
 def to_ned_frd(q_peer, frame: str):
@@ -100,8 +102,11 @@ def peer_ahrs_madgwick(gyr, acc, mag, rate):
     return to_ned_frd(q, "NWU"), time.perf_counter() - t0
 
 
-PEERS = {"vqf": ("vqf", peer_vqf), "imufusion": ("imufusion", peer_imufusion),
-         "ahrs.Madgwick(0.12)": ("ahrs", peer_ahrs_madgwick)}
+PEERS = {
+    "vqf": ("vqf", peer_vqf),
+    "imufusion": ("imufusion", peer_imufusion),
+    "ahrs.Madgwick(0.12)": ("ahrs", peer_ahrs_madgwick),
+}
 
 
 def available_peers() -> dict:
@@ -162,8 +167,11 @@ def main(argv=None) -> int:
             m["rate"] = len(q) / seconds
             m["n"], m["seconds"] = len(q), seconds
             rows[n].append(m)
-            print(f"{path.stem[:34]:<34} {n:<20} {m['total_rmse_deg']:>7.2f} {m['heading_rmse_deg']:>9.2f} "
-                  f"{m['inclination_rmse_deg']:>7.2f} {m['rate']:>11,.0f}", flush=True)
+            print(
+                f"{path.stem[:34]:<34} {n:<20} {m['total_rmse_deg']:>7.2f} {m['heading_rmse_deg']:>9.2f} "
+                f"{m['inclination_rmse_deg']:>7.2f} {m['rate']:>11,.0f}",
+                flush=True,
+            )
 
     print(f"\nmeans over {len(files)} trials (throughput: all samples / all time inside the filter)\n")
     print("| filter | total RMSE ° | heading RMSE ° | inclination RMSE ° | worst trial total ° | samples/s |")
@@ -172,8 +180,10 @@ def main(argv=None) -> int:
         mean = {k: np.mean([m[k] for m in ms]) for k in ("total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg")}
         worst = max(m["total_rmse_deg"] for m in ms)
         rate = sum(m["n"] for m in ms) / sum(m["seconds"] for m in ms)
-        print(f"| {n} | {mean['total_rmse_deg']:.2f} | {mean['heading_rmse_deg']:.2f} | "
-              f"{mean['inclination_rmse_deg']:.2f} | {worst:.2f} | {rate:,.0f} |")
+        print(
+            f"| {n} | {mean['total_rmse_deg']:.2f} | {mean['heading_rmse_deg']:.2f} | "
+            f"{mean['inclination_rmse_deg']:.2f} | {worst:.2f} | {rate:,.0f} |"
+        )
     return 0
 
 

@@ -46,8 +46,10 @@ from ahrs_viz.sources.serial import LineFramer  # noqa: E402
 
 def machine() -> str:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    return (f"{platform.platform()}; {platform.processor() or platform.machine()}; {os.cpu_count()} CPUs; "
-            f"load average {load:.2f}; Python {platform.python_version()}; numpy {np.__version__}")
+    return (
+        f"{platform.platform()}; {platform.processor() or platform.machine()}; {os.cpu_count()} CPUs; "
+        f"load average {load:.2f}; Python {platform.python_version()}; numpy {np.__version__}"
+    )
 
 
 class Problems(collections.Counter):
@@ -109,9 +111,17 @@ def fuzz_protocol(config, lines, n, rng, filter_names, problems):
     for r, c in d.reasons.items():
         if r.startswith("decoder error"):
             problems.add("bugs", f"{name}: {c} x {r}")
-    return {"name": name, "lines": d.lines, "accepted": d.lines - d.bad, "bad": d.bad, "reasons": d.reasons,
-            "samples": samples, "nonfinite_samples": nonfinite, "steps": boundaries[0].steps,
-            "all_steps": sum(b.steps for b in boundaries)}
+    return {
+        "name": name,
+        "lines": d.lines,
+        "accepted": d.lines - d.bad,
+        "bad": d.bad,
+        "reasons": d.reasons,
+        "samples": samples,
+        "nonfinite_samples": nonfinite,
+        "steps": boundaries[0].steps,
+        "all_steps": sum(b.steps for b in boundaries),
+    }
 
 
 def fuzz_nmea(n, rng, problems):
@@ -139,8 +149,11 @@ def main() -> int:
     ap.add_argument("--lines", type=int, default=1_000_000, help="device lines in all (default 1000000)")
     ap.add_argument("--nmea", type=int, default=100_000, help="NMEA lines (default 100000)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--filter", default="all",
-                    help="the filter(s) behind the estimator, comma-separated (default: all: every registered one)")
+    ap.add_argument(
+        "--filter",
+        default="all",
+        help="the filter(s) behind the estimator, comma-separated (default: all: every registered one)",
+    )
     ap.add_argument("--seconds", type=float, default=20.0, help="seconds of each motion encoded (default 20)")
     ap.add_argument("--files", type=int, default=0, help="hostile files of each kind (default 0: none)")
     args = ap.parse_args()
@@ -150,8 +163,10 @@ def main() -> int:
         return 1 if bad_files else 0
     t0 = time.perf_counter()
     real = streams(args.seconds, args.seed)
-    print(f"real lines: {sum(map(len, real.values()))} from {len(CONFIGS)} encoder configurations "
-          f"({time.perf_counter() - t0:.1f} s to encode)")
+    print(
+        f"real lines: {sum(map(len, real.values()))} from {len(CONFIGS)} encoder configurations "
+        f"({time.perf_counter() - t0:.1f} s to encode)"
+    )
     from ahrs_viz import fusion
 
     filters = sorted(fusion.FILTERS) if args.filter == "all" else [fusion.resolve(f) for f in args.filter.split(",")]
@@ -160,19 +175,25 @@ def main() -> int:
     problems = Problems()
     results = []
     t0 = time.perf_counter()
-    print(f"\n{'configuration':<15} {'lines':>8} {'accepted':>9} {'rejected':>9} {'samples':>8} {'with nan':>9} "
-          f"{'reasons':>8} {'steps':>8} {'lines/s':>8}")  # steps: of each filter
+    print(
+        f"\n{'configuration':<15} {'lines':>8} {'accepted':>9} {'rejected':>9} {'samples':>8} {'with nan':>9} "
+        f"{'reasons':>8} {'steps':>8} {'lines/s':>8}"
+    )  # steps: of each filter
     for config in CONFIGS:
         t1 = time.perf_counter()
         r = fuzz_protocol(config, real[config[0]], per, rng, filters, problems)
         dt = time.perf_counter() - t1
         results.append(r)
-        print(f"{r['name']:<15} {r['lines']:>8} {r['accepted']:>9} {r['bad']:>9} {r['samples']:>8} "
-              f"{r['nonfinite_samples']:>9} {len(r['reasons']):>8} {r['steps']:>8} {r['lines'] / dt:>8.0f}")
+        print(
+            f"{r['name']:<15} {r['lines']:>8} {r['accepted']:>9} {r['bad']:>9} {r['samples']:>8} "
+            f"{r['nonfinite_samples']:>9} {len(r['reasons']):>8} {r['steps']:>8} {r['lines'] / dt:>8.0f}"
+        )
     nmea = fuzz_nmea(args.nmea, rng, problems)
     total = time.perf_counter() - t0
-    print(f"{'nmea (gps)':<15} {nmea['lines']:>8} {nmea['lines'] - nmea['bad']:>9} {nmea['bad']:>9} "
-          f"{nmea['fixes']:>8} {'':>9} {len(nmea['reasons']):>8}")
+    print(
+        f"{'nmea (gps)':<15} {nmea['lines']:>8} {nmea['lines'] - nmea['bad']:>9} {nmea['bad']:>9} "
+        f"{nmea['fixes']:>8} {'':>9} {len(nmea['reasons']):>8}"
+    )
     lines = sum(r["lines"] for r in results)
     print(f"\n{lines} device lines + {nmea['lines']} NMEA lines in {total:.1f} s")
 
@@ -215,11 +236,15 @@ def fuzz_files_report(n: int, seed: int) -> int:
     t0 = time.perf_counter()
     res = fuzz_files(n, seed)
     print(f"\nfiles ({n} of each kind, {time.perf_counter() - t0:.1f} s; a hang is over {HANG_S:g} s):")
-    print(f"{'kind':<10} {'cases':>6} {'loaded':>7} {'refused':>8} {'tracebacks':>11} {'hangs':>6} "
-          f"{'not 1 line':>11} {'peak MiB':>9} {'slowest s':>10}")
+    print(
+        f"{'kind':<10} {'cases':>6} {'loaded':>7} {'refused':>8} {'tracebacks':>11} {'hangs':>6} "
+        f"{'not 1 line':>11} {'peak MiB':>9} {'slowest s':>10}"
+    )
     for kind, r in res.items():
-        print(f"{kind:<10} {r['cases']:>6} {r['loaded']:>7} {r['refused']:>8} {r['tracebacks']:>11} {r['hangs']:>6} "
-              f"{r['bad_lines']:>11} {r['peak_mib']:>9.1f} {r['slowest_s']:>10.2f}")
+        print(
+            f"{kind:<10} {r['cases']:>6} {r['loaded']:>7} {r['refused']:>8} {r['tracebacks']:>11} {r['hangs']:>6} "
+            f"{r['bad_lines']:>11} {r['peak_mib']:>9.1f} {r['slowest_s']:>10.2f}"
+        )
     print(f"process peak RSS: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
     examples = [e for r in res.values() for e in r["examples"]]
     for e in examples[:20]:

@@ -41,16 +41,35 @@ def seed_csv(rng: random.Random) -> bytes:
 
     n = rng.randint(1, 400)
     a = np.random.default_rng(rng.randint(0, 1 << 30))
-    table = np.column_stack([np.arange(n) * 0.01, a.normal(size=(n, 9)), np.tile([1.0, 0, 0, 0], (n, 1)),
-                             a.random(n) > 0.5])
+    table = np.column_stack(
+        [np.arange(n) * 0.01, a.normal(size=(n, 9)), np.tile([1.0, 0, 0, 0], (n, 1)), a.random(n) > 0.5]
+    )
     buf = io.StringIO()
     buf.write(",".join(pc.REQUIRED + pc.MAG + pc.REF + ("movement",)) + "\n")
     pc.write_rows(buf, table, ["%.6f"] + ["%.7g"] * 9 + ["%.9f"] * 4 + ["%d"])
     return buf.getvalue().encode()
 
 
-HOSTILE_TOKENS = [b"1.7e12", b"nan", b"inf", b"-inf", b"1e308", b"9" * 400, b"", b"\xef\xbb\xbf", b"\x00", b",,,,",
-                  b"#", b"\r", b"\n", b"t,gx,gy,gz,ax,ay,az", b"-0", b"0x10", b"1_000", b"\xff\xfe"]
+HOSTILE_TOKENS = [
+    b"1.7e12",
+    b"nan",
+    b"inf",
+    b"-inf",
+    b"1e308",
+    b"9" * 400,
+    b"",
+    b"\xef\xbb\xbf",
+    b"\x00",
+    b",,,,",
+    b"#",
+    b"\r",
+    b"\n",
+    b"t,gx,gy,gz,ax,ay,az",
+    b"-0",
+    b"0x10",
+    b"1_000",
+    b"\xff\xfe",
+]
 
 
 def mutate_text(data: bytes, rng: random.Random) -> bytes:
@@ -63,12 +82,12 @@ def mutate_text(data: bytes, rng: random.Random) -> bytes:
         elif op == 1:
             b[i:i] = rng.choice(HOSTILE_TOKENS)
         elif op == 2:
-            del b[i:i + rng.randint(1, 50)]
+            del b[i : i + rng.randint(1, 50)]
         elif op == 3:
             b = b[:i]
         elif op == 4:
             j = rng.randrange(len(b) + 1)
-            b[i:i] = b[j:j + rng.randint(1, 200)] * rng.randint(1, 20)
+            b[i:i] = b[j : j + rng.randint(1, 200)] * rng.randint(1, 20)
         elif op == 5:
             b[i:i] = bytes(rng.randrange(256) for _ in range(rng.randint(1, 30)))
         elif op == 6:
@@ -80,7 +99,9 @@ def case_csv(rng, d: Path) -> Path:
     p = d / "f.csv"
     text = seed_csv(rng)
     if rng.random() < 0.15:  # a millisecond time, a BOM, a row too wide: the cases
-        text = rng.choice([text.replace(b"\n0.5", b"\n1.7e12", 1), b"\xef\xbb\xbf" + text, text + b"1,2,3,4,5,6,7,8,9\n"])
+        text = rng.choice(
+            [text.replace(b"\n0.5", b"\n1.7e12", 1), b"\xef\xbb\xbf" + text, text + b"1,2,3,4,5,6,7,8,9\n"]
+        )
     p.write_bytes(mutate_text(text, rng))
     return p
 
@@ -101,7 +122,7 @@ def case_gzip(rng, d: Path) -> Path:
     if kind == 1:
         raw = mutate_text(raw, rng)  # damaged compressed bytes
     elif kind == 2:
-        raw = raw[:rng.randrange(len(raw))]  # cut off
+        raw = raw[: rng.randrange(len(raw))]  # cut off
     else:
         raw = gzip.compress(mutate_text(seed_csv(rng), rng)) * rng.randint(1, 3)  # members
     p.write_bytes(raw)
@@ -126,8 +147,12 @@ def case_hdf5(rng, d: Path) -> Path:
             elif r < 0.7:
                 f.create_group(k)
             elif r < 0.75:
-                f.create_dataset(k, shape=(len(other.read_bytes()) // 24, 3), dtype="<f8",
-                                 external=[(str(other), 0, h5py.h5f.UNLIMITED)])
+                f.create_dataset(
+                    k,
+                    shape=(len(other.read_bytes()) // 24, 3),
+                    dtype="<f8",
+                    external=[(str(other), 0, h5py.h5f.UNLIMITED)],
+                )
             elif r < 0.8:
                 f[k] = h5py.ExternalLink(str(other), "/x")
             elif r < 0.85:
@@ -158,8 +183,12 @@ def case_yaml(rng, d: Path) -> Path:
         text = "description: " + "9" * rng.choice((31, 5000, 100000))
     elif kind == 3:
         w = rng.randint(2, 12)
-        text = "a0: &a0 [" + ",".join(['"lol"'] * w) + "]\n" + "".join(
-            f"a{i + 1}: &a{i + 1} [" + ",".join([f"*a{i}"] * w) + "]\n" for i in range(rng.randint(2, 12)))
+        text = (
+            "a0: &a0 ["
+            + ",".join(['"lol"'] * w)
+            + "]\n"
+            + "".join(f"a{i + 1}: &a{i + 1} [" + ",".join([f"*a{i}"] * w) + "]\n" for i in range(rng.randint(2, 12)))
+        )
     else:
         seeds = sorted(YAML_SEED)
         text = mutate_text(rng.choice(seeds).read_bytes(), rng).decode("utf-8", "replace") if seeds else "x: 1"
@@ -172,8 +201,12 @@ def seed_recording(rng) -> bytes:
 
     lines = [f"{recording.MAGIC} v{recording.VERSION}", "# protocol: raw", "# start: 2026-01-01T00:00:00+00:00"]
     if rng.random() < 0.3:
-        lines.append("# profile_data: " + rng.choice(['{"name":"x"}', "[" * 100000 + "]" * 100000,
-                                                      '{"name":' * 5000 + "1" + "}" * 5000, "{" + "x" * 3000000]))
+        lines.append(
+            "# profile_data: "
+            + rng.choice(
+                ['{"name":"x"}', "[" * 100000 + "]" * 100000, '{"name":' * 5000 + "1" + "}" * 5000, "{" + "x" * 3000000]
+            )
+        )
     t = 0.0
     for i in range(rng.randint(0, 300)):
         t += 0.01
@@ -211,8 +244,17 @@ def fuzz_files(n: int, seed: int) -> dict:
     old = signal.signal(signal.SIGALRM, _alarm)
     try:
         for kind, make in KINDS.items():
-            r = {"cases": 0, "loaded": 0, "refused": 0, "tracebacks": 0, "hangs": 0, "bad_lines": 0,
-                 "peak_mib": 0.0, "slowest_s": 0.0, "examples": []}
+            r = {
+                "cases": 0,
+                "loaded": 0,
+                "refused": 0,
+                "tracebacks": 0,
+                "hangs": 0,
+                "bad_lines": 0,
+                "peak_mib": 0.0,
+                "slowest_s": 0.0,
+                "examples": [],
+            }
             for _ in range(n):
                 with tempfile.TemporaryDirectory() as tmp:
                     path = make(rng, Path(tmp))

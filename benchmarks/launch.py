@@ -45,8 +45,13 @@ print(f"{t1 - t0:.2f} {t2 - t1:.2f} {t3 - t2:.2f} {t4 - t3:.2f} {t5 - t4:.2f} {t
 def serve_time(file: str, env) -> tuple[float, float]:
     """The real command: seconds until it prints its address, and until its estimates are ready."""
     t0 = time.monotonic()
-    p = subprocess.Popen([sys.executable, "-m", "ahrs_viz", "replay", file, "--no-browser", "--port", "0",
-                          "--no-compare"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "ahrs_viz", "replay", file, "--no-browser", "--port", "0", "--no-compare"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+    )
     served = ready = float("nan")
     try:
         for line in p.stdout:
@@ -78,8 +83,9 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, PYTHONPATH=str(root), NUMBA_CACHE_DIR=cache)
         for label in ("first launch (no cache)", "second launch"):
-            out = subprocess.run([sys.executable, "-c", STAGES, file], capture_output=True, text=True, env=env,
-                                 check=False)
+            out = subprocess.run(
+                [sys.executable, "-c", STAGES, file], capture_output=True, text=True, env=env, check=False
+            )
             stages = out.stdout.split() if out.returncode == 0 else ["?"] * len(cols)
             if label.startswith("first"):  # the real command, on a fresh cache again
                 with tempfile.TemporaryDirectory() as cache2:
@@ -87,11 +93,16 @@ def main() -> int:
             else:
                 served, ready = serve_time(file, env)
             la = os.getloadavg()[0]
-            print(f"{label:24}" + "".join(f"{s:>{w}}" for s, (_, w) in zip(stages, cols, strict=False))
-                  + f"{served:>9.2f}{ready:>11.2f}   {la:.2f}")
-    print("seconds; 'session': the filters run eagerly (compiling them on a first launch: numba); 'switch': "
-          "the dashboard's switch to mahony returning, 'switched': its estimates in; the real command: 'serves' "
-          "until it prints its address, 'estimates' until the main filter's are in")
+            print(
+                f"{label:24}"
+                + "".join(f"{s:>{w}}" for s, (_, w) in zip(stages, cols, strict=False))
+                + f"{served:>9.2f}{ready:>11.2f}   {la:.2f}"
+            )
+    print(
+        "seconds; 'session': the filters run eagerly (compiling them on a first launch: numba); 'switch': "
+        "the dashboard's switch to mahony returning, 'switched': its estimates in; the real command: 'serves' "
+        "until it prints its address, 'estimates' until the main filter's are in"
+    )
     return 0
 
 

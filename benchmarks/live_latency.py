@@ -51,8 +51,12 @@ FIELD = np.array([20.0, 0.0, 40.0])
 def still(seconds=10.0, rate=100.0) -> ImuData:
     n = int(seconds * rate)
     R = rot.euler_to_dcm(*TRUTH)
-    return ImuData(t=np.arange(n) / rate, gyr=np.zeros((n, 3)), acc=np.tile(R.T @ [0, 0, -GRAVITY], (n, 1)),
-                   mag=np.tile(R.T @ FIELD, (n, 1)))
+    return ImuData(
+        t=np.arange(n) / rate,
+        gyr=np.zeros((n, 3)),
+        acc=np.tile(R.T @ [0, 0, -GRAVITY], (n, 1)),
+        mag=np.tile(R.T @ FIELD, (n, 1)),
+    )
 
 
 def encoder(protocol, **kw):
@@ -96,9 +100,24 @@ def first_attitude(link: Path, enc, heading: bool = True) -> tuple[float, float]
 def cli_to_url(link: Path) -> float:
     with FakeDevice(encoder("pololu"), still(), link):
         t0 = time.monotonic()
-        proc = subprocess.Popen([sys.executable, "-m", "ahrs_viz", "live", "--serial", str(link), "--no-browser",
-                                 "--port", "0", "--no-record"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                                text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "ahrs_viz",
+                "live",
+                "--serial",
+                str(link),
+                "--no-browser",
+                "--port",
+                "0",
+                "--no-record",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+            env=dict(os.environ, PYTHONUNBUFFERED="1"),
+        )
         try:
             for line in proc.stdout:
                 if "dashboard at" in line:
@@ -146,10 +165,15 @@ def stalled_host(link: Path, seconds: float) -> dict:
         d.t = np.asarray(t, dtype=float)
         q = Estimator(fusion.create("default")).run(d)[0]
         e = np.degrees(rot.quat_angle(rot.quat_multiply(q, rot.quat_conjugate(truth))))
-        return float(np.sqrt(np.mean(e[len(e) // 10:] ** 2)))  # after the start-up
+        return float(np.sqrt(np.mean(e[len(e) // 10 :] ** 2)))  # after the start-up
 
-    return {"clock": rms(got.t), "device": rms(np.array(rows) * period), "host": rms(t_host),
-            "n": len(got), "bursts": int((np.diff(t_host) < 1e-4).sum())}
+    return {
+        "clock": rms(got.t),
+        "device": rms(np.array(rows) * period),
+        "host": rms(t_host),
+        "n": len(got),
+        "bursts": int((np.diff(t_host) < 1e-4).sum()),
+    }
 
 
 def after_unplug(link: Path) -> dict:
@@ -216,28 +240,40 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=10.0, help="length of the latency and stall runs (default 10)")
     args = ap.parse_args()
-    print(f"machine: {platform.node()} {platform.machine()} {platform.processor() or ''} {os.cpu_count()} CPUs, "
-          f"Python {platform.python_version()}, {platform.system()} {platform.release()}")
+    print(
+        f"machine: {platform.node()} {platform.machine()} {platform.processor() or ''} {os.cpu_count()} CPUs, "
+        f"Python {platform.python_version()}, {platform.system()} {platform.release()}"
+    )
     print(f"{'protocol':<22} {'first attitude (ms)':>20} {'unplug 1 s: gap (s)':>20}")
     with tempfile.TemporaryDirectory() as tmp:
-        for name, enc in (("pololu AN", encoder("pololu")), ("pololu ANG only", encoder("pololu", analogs=False)),
-                          ("razor #YPR", encoder("razor")), ("razor #YPRAG", encoder("razor", mode="yprag")),
-                          ("raw (minimu9-v5)", encoder("raw"))):
+        for name, enc in (
+            ("pololu AN", encoder("pololu")),
+            ("pololu ANG only", encoder("pololu", analogs=False)),
+            ("razor #YPR", encoder("razor")),
+            ("razor #YPRAG", encoder("razor", mode="yprag")),
+            ("raw (minimu9-v5)", encoder("raw")),
+        ):
             link = Path(tmp) / name.replace(" ", "_").replace("(", "").replace(")", "").replace("#", "")
             first, gap = first_attitude(link, enc, heading=name != "razor #YPRAG")
             print(f"{name:<22} {first * 1000:>20.0f} {gap:>20.2f}")
         print(f"cli start to dashboard url: {cli_to_url(Path(tmp) / 'cli'):.2f} s")
         st = stalled_host(Path(tmp) / "stalled", max(args.seconds, 10.0))
-        print(f"stalled host (0.3 s every 2 s, {st['n']} samples, {st['bursts']} lines within 0.1 ms of the one "
-              f"before): RMS error {st['clock']:.2f}° with the device clock, {st['device']:.2f}° at the exact device "
-              f"times ({(st['clock'] / st['device'] - 1) * 100:+.0f} %), {st['host']:.2f}° with host receive times")
+        print(
+            f"stalled host (0.3 s every 2 s, {st['n']} samples, {st['bursts']} lines within 0.1 ms of the one "
+            f"before): RMS error {st['clock']:.2f}° with the device clock, {st['device']:.2f}° at the exact device "
+            f"times ({(st['clock'] / st['device'] - 1) * 100:+.0f} %), {st['host']:.2f}° with host receive times"
+        )
         un = after_unplug(Path(tmp) / "unplug")
-        print(f"after a 1 s unplug (razor sensor frames, {un['gaps']} gap marked): p90 error over the next 3 s "
-              f"{un['reacquired']:.2f}° re-acquired, {un['not']:.2f}° integrating across the gap")
+        print(
+            f"after a 1 s unplug (razor sensor frames, {un['gaps']} gap marked): p90 error over the next 3 s "
+            f"{un['reacquired']:.2f}° re-acquired, {un['not']:.2f}° integrating across the gap"
+        )
     live, floor = latency(args.seconds)
-    print(f"line arrival -> pose queued: p50 {live['p50']:.2f} ms, p99 {live['p99']:.2f} ms ({live['n']} samples); "
-          f"floor here (bare reader thread -> queue -> thread, same pty): p50 {floor['p50']:.2f} ms, "
-          f"p99 {floor['p99']:.2f} ms; ratio p50 {live['p50'] / floor['p50']:.1f}x, p99 {live['p99'] / floor['p99']:.1f}x")
+    print(
+        f"line arrival -> pose queued: p50 {live['p50']:.2f} ms, p99 {live['p99']:.2f} ms ({live['n']} samples); "
+        f"floor here (bare reader thread -> queue -> thread, same pty): p50 {floor['p50']:.2f} ms, "
+        f"p99 {floor['p99']:.2f} ms; ratio p50 {live['p50'] / floor['p50']:.1f}x, p99 {live['p99'] / floor['p99']:.1f}x"
+    )
 
 
 if __name__ == "__main__":

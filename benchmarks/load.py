@@ -29,8 +29,10 @@ sys.path.insert(0, str(ROOT / "tests"))  # viser_wire: the bare websocket client
 
 def machine() -> str:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    return (f"{platform.platform()}; {platform.processor() or platform.machine()}; {os.cpu_count()} CPUs; "
-            f"load average {load:.2f}; Python {platform.python_version()}")
+    return (
+        f"{platform.platform()}; {platform.processor() or platform.machine()}; {os.cpu_count()} CPUs; "
+        f"load average {load:.2f}; Python {platform.python_version()}"
+    )
 
 
 def vanish(clients) -> None:
@@ -130,18 +132,24 @@ def main() -> int:
     from ahrs_viz.dashboard import app
 
     print(f"100 Hz input, {app.REFRESH_HZ:g} Hz refresh, {args.seconds:g} s measured per configuration\n")
-    print(f"{'clients':>7} {'updates/s min':>14} {'mean':>6} {'refreshes/s':>12} {'server CPU %':>13}   "
-          f"{'clients, threads, fds after warm-up -> after vanishing':<40} pool")
+    print(
+        f"{'clients':>7} {'updates/s min':>14} {'mean':>6} {'refreshes/s':>12} {'server CPU %':>13}   "
+        f"{'clients, threads, fds after warm-up -> after vanishing':<40} pool"
+    )
     ok = True
     for n in (1, args.clients):
         r = run(n, args.seconds, args.rounds)
         rates = r["rates"]
-        print(f"{n:>7} {min(rates):>14.1f} {sum(rates) / len(rates):>6.1f} {r['refresh']:>12.1f} {r['cpu']:>13.0f}   "
-              f"{r['before']} -> {r['after']}   {r['pool']}")
+        print(
+            f"{n:>7} {min(rates):>14.1f} {sum(rates) / len(rates):>6.1f} {r['refresh']:>12.1f} {r['cpu']:>13.0f}   "
+            f"{r['before']} -> {r['after']}   {r['pool']}"
+        )
         rate_ok = min(rates) >= 30.0
         clean = r["after"][0] == 0 and r["after"][1:] <= r["before"][1:]
-        print(f"{'':>7} every client >= 30 updates/s: {'yes' if rate_ok else 'no'}; "
-              f"nothing left behind: {'yes' if clean else 'no'}")
+        print(
+            f"{'':>7} every client >= 30 updates/s: {'yes' if rate_ok else 'no'}; "
+            f"nothing left behind: {'yes' if clean else 'no'}"
+        )
         ok &= rate_ok and clean
     return 0 if ok else 1
 

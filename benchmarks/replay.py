@@ -31,8 +31,10 @@ import numpy as np
 
 def machine() -> str:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    return (f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, Python "
-            f"{platform.python_version()}, load average {load:.2f}")
+    return (
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, Python "
+        f"{platform.python_version()}, load average {load:.2f}"
+    )
 
 
 def make_files(folder: Path, hours: float, rate: float) -> dict[str, Path]:
@@ -68,8 +70,12 @@ print(time.perf_counter() - t0, len(s))
 
 
 def fresh_process(path: Path, filters: list[str]) -> float:
-    out = subprocess.run([sys.executable, "-c", FRESH.format(path=str(path), filters=filters)],
-                         capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", FRESH.format(path=str(path), filters=filters)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     return float(out.stdout.split()[0])
 
 
@@ -101,8 +107,11 @@ def seek_costs(path: Path, filters: list[str], seeks: int = 40) -> None:
     rng = np.random.default_rng(0)
     times = rng.uniform(0, s.duration, seeks)
     d = Display()
-    cost: dict[str, list[float]] = {"snapshot + view model + instruments": [], "plots (20 s window)": [],
-                                    "filter state at the instant": []}
+    cost: dict[str, list[float]] = {
+        "snapshot + view model + instruments": [],
+        "plots (20 s window)": [],
+        "filter state at the instant": [],
+    }
     for t in times:
         p.seek(float(t))
         t0 = time.perf_counter()
@@ -118,8 +127,10 @@ def seek_costs(path: Path, filters: list[str], seeks: int = 40) -> None:
     t0 = time.perf_counter()
     svg = error_charts_svg(s, 0.0, s.duration, now=s.duration / 2)
     charts = time.perf_counter() - t0
-    print(f"\none seek in {path.name} ({len(s)} samples, filters {', '.join(s.filters)}), median of {seeks} "
-          "random instants:")
+    print(
+        f"\none seek in {path.name} ({len(s)} samples, filters {', '.join(s.filters)}), median of {seeks} "
+        "random instants:"
+    )
     for k, v in cost.items():
         print(f"  {k:<40} {1000 * statistics.median(v):7.2f} ms   (max {1000 * max(v):.2f})")
     print(f"  {'error charts over the whole file':<40} {1000 * charts:7.2f} ms   ({len(svg) / 1000:.0f} kB of SVG)")

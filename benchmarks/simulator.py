@@ -35,18 +35,21 @@ def allan_table(hours: float, seed: int) -> None:
     t0 = time.perf_counter()
     d = simulate("static", hours * 3600, 10, seed=seed, profile=steady)
     print(f"\nstatic run: {hours:g} h at 10 Hz in {time.perf_counter() - t0:.1f} s; Allan fit vs the profile")
-    print(f"{'sensor':<14} {'N (SI/√Hz)':>12} {'Table 1':>12} {'ratio':>6}   {'σ_b(300 s) meas.':>17} "
-          f"{'Table 1':>10} {'ratio':>6}")
-    for name, col, unit in (("gyroscope", "gyr", "°/h"), ("accelerometer", "acc", "mg"),
-                            ("magnetometer", "mag", "nT")):
+    print(
+        f"{'sensor':<14} {'N (SI/√Hz)':>12} {'Table 1':>12} {'ratio':>6}   {'σ_b(300 s) meas.':>17} "
+        f"{'Table 1':>10} {'ratio':>6}"
+    )
+    for name, col, unit in (("gyroscope", "gyr", "°/h"), ("accelerometer", "acc", "mg"), ("magnetometer", "mag", "nT")):
         spec = getattr(p, name).spec()
         taus, adev, cl = allan_deviation(getattr(d, col), 10.0)
         keep = cl >= 10
         n, k = noise_terms(taus[keep], adev[keep], cl[keep])
         scale = {"°/h": math.degrees(1) * 3600, "mg": 1000 / 9.80665, "nT": 1000}[unit]
         bi, bi_ref = k * math.sqrt(300) * scale, spec.bias_instability * scale
-        print(f"{name:<14} {n:12.4g} {spec.noise_density:12.4g} {n / spec.noise_density:6.3f}   "
-              f"{bi:13.3f} {unit:<3} {bi_ref:10.3f} {bi / bi_ref:6.3f}")
+        print(
+            f"{name:<14} {n:12.4g} {spec.noise_density:12.4g} {n / spec.noise_density:6.3f}   "
+            f"{bi:13.3f} {unit:<3} {bi_ref:10.3f} {bi / bi_ref:6.3f}"
+        )
 
 
 def maneuvers_table(rate: float, seed: int) -> None:
@@ -61,8 +64,10 @@ def maneuvers_table(rate: float, seed: int) -> None:
         path = os.path.join(folder, f"{name}.yaml")
         with open(path, "w") as f:
             start = {k: v for k, v in dataclasses.asdict(m.start).items() if v is not None}
-            f.write(f"vehicle: {m.vehicle.kind}\nstart: {json.dumps(start)}\nsegments:\n"
-                    f"  - include: {name}\n  - {rest}: {{duration_s: {REST_S}}}\n")
+            f.write(
+                f"vehicle: {m.vehicle.kind}\nstart: {json.dumps(start)}\nsegments:\n"
+                f"  - include: {name}\n  - {rest}: {{duration_s: {REST_S}}}\n"
+            )
         t0 = time.perf_counter()
         d = Simulator(path, rate, seed=seed).run(10**7, until_pass_end=True)
         us = (time.perf_counter() - t0) / len(d) * 1e6

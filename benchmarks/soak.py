@@ -105,12 +105,20 @@ def machine() -> str:
     except (OSError, StopIteration):
         pass
     load = " ".join(f"{x:.1f}" for x in os.getloadavg())
-    return (f"{platform.node()}: {cpu}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}, "
-            f"Python {platform.python_version()}; load average {load}")
+    return (
+        f"{platform.node()}: {cpu}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}, "
+        f"Python {platform.python_version()}; load average {load}"
+    )
 
 
-def soak(hours: float = 24.0, speedup: float = 50.0, rate: float = 100.0, clients: int = 1, every_min: float = 60.0,
-         out=print) -> dict:
+def soak(
+    hours: float = 24.0,
+    speedup: float = 50.0,
+    rate: float = 100.0,
+    clients: int = 1,
+    every_min: float = 60.0,
+    out=print,
+) -> dict:
     """Run the session; returns the rows and the verdict (also printed through ``out``)."""
     import logging
 
@@ -142,8 +150,10 @@ def soak(hours: float = 24.0, speedup: float = 50.0, rate: float = 100.0, client
             q = ctx.Queue()
             cl = ctx.Process(target=clients_process, args=(dash.url, clients, stop, q), daemon=True)
             cl.start()
-        out(f"{'simulated':>10} {'wall':>8} {'samples':>10} {'kept':>6} {'dropped':>8} {'RSS MB':>8} "
-            f"{'threads':>8} {'files':>6} {'rec MB':>8}")
+        out(
+            f"{'simulated':>10} {'wall':>8} {'samples':>10} {'kept':>6} {'dropped':>8} {'RSS MB':>8} "
+            f"{'threads':>8} {'files':>6} {'rec MB':>8}"
+        )
         while pipeline.latest().samples == 0 and time.monotonic() - clock.t0 < 60:
             time.sleep(0.05)  # the reader has found the device and the first lines are fused
         t_wall0 = time.monotonic()
@@ -156,14 +166,22 @@ def soak(hours: float = 24.0, speedup: float = 50.0, rate: float = 100.0, client
                 sim = clock() - sim0
                 if sim >= next_report:
                     st = source.status()
-                    row = {"sim_h": sim / 3600.0, "wall_s": time.monotonic() - t_wall0,
-                           "samples": pipeline.latest().samples - samples0, "dropped": st.get("dropped", 0),
-                           "rss": rss_mb(), "threads": threads(), "files": open_files(),
-                           "rec_mb": rec.stat().st_size / 1e6 if rec.exists() else 0.0}
+                    row = {
+                        "sim_h": sim / 3600.0,
+                        "wall_s": time.monotonic() - t_wall0,
+                        "samples": pipeline.latest().samples - samples0,
+                        "dropped": st.get("dropped", 0),
+                        "rss": rss_mb(),
+                        "threads": threads(),
+                        "files": open_files(),
+                        "rec_mb": rec.stat().st_size / 1e6 if rec.exists() else 0.0,
+                    }
                     rows.append(row)
                     kept = min(1.0, row["samples"] / (sim * rate)) if sim > 1.0 else 1.0
-                    out(f"{row['sim_h']:>9.2f}h {row['wall_s']:>7.0f}s {row['samples']:>10d} {kept:>6.1%} "
-                        f"{row['dropped']:>8} {row['rss']:>8.1f} {row['threads']:>8d} {row['files']:>6d} {row['rec_mb']:>8.1f}")
+                    out(
+                        f"{row['sim_h']:>9.2f}h {row['wall_s']:>7.0f}s {row['samples']:>10d} {kept:>6.1%} "
+                        f"{row['dropped']:>8} {row['rss']:>8.1f} {row['threads']:>8d} {row['files']:>6d} {row['rec_mb']:>8.1f}"
+                    )
                     next_report += every_min * 60.0
                 if sim >= end:
                     break
@@ -188,9 +206,11 @@ def verdict(rows: list[dict], rates, out=print) -> dict:
     slope = float(np.polyfit(h, rss, 1)[0]) if len(after) >= 3 and np.ptp(h) > 0 else 0.0
     growth = {k: max(r[k] for r in after) - base[k] for k in ("rss", "threads", "files")}
     flat = growth["rss"] <= RSS_TOLERANCE_MB and growth["threads"] <= 0 and growth["files"] <= 0
-    out(f"after the warm-up ({base['sim_h']:.1f} h simulated): RSS {base['rss']:.1f} -> max {base['rss'] + growth['rss']:.1f} MB "
+    out(
+        f"after the warm-up ({base['sim_h']:.1f} h simulated): RSS {base['rss']:.1f} -> max {base['rss'] + growth['rss']:.1f} MB "
         f"(growth {growth['rss']:+.1f} MB, slope {slope:+.2f} MB per simulated hour), threads {growth['threads']:+d}, "
-        f"open files {growth['files']:+d}")
+        f"open files {growth['files']:+d}"
+    )
     if rates:
         out(f"pose updates per client: {np.mean(rates):.1f}/s (min {min(rates):.1f})")
     out("verdict: " + ("flat (bounded: no growth after warm-up)" if flat else "GROWING"))
@@ -207,11 +227,13 @@ def main(argv=None) -> int:
     ap.add_argument("--check", action="store_true", help="exit 1 when RSS, threads or open files grow")
     args = ap.parse_args(argv)
     print(f"machine: {machine()}")
-    print(f"soak: {args.hours:g} h simulated at {args.rate:g} Hz, {args.speedup:g}x real time "
-          f"({args.hours * 3600 / args.speedup / 60:.1f} min), raw protocol over a pty, recording, default filter, "
-          f"dashboard, {args.clients} client(s)", flush=True)
-    result = soak(args.hours, args.speedup, args.rate, args.clients, args.every,
-                  out=lambda s: print(s, flush=True))
+    print(
+        f"soak: {args.hours:g} h simulated at {args.rate:g} Hz, {args.speedup:g}x real time "
+        f"({args.hours * 3600 / args.speedup / 60:.1f} min), raw protocol over a pty, recording, default filter, "
+        f"dashboard, {args.clients} client(s)",
+        flush=True,
+    )
+    result = soak(args.hours, args.speedup, args.rate, args.clients, args.every, out=lambda s: print(s, flush=True))
     return 1 if args.check and not result["flat"] else 0
 
 

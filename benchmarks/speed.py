@@ -66,8 +66,16 @@ import soak  # noqa: E402
 
 RUNS = 5  # warm runs per throughput figure, the best counted
 PEER_SAMPLES = 50_000
-TARGETS = {"vs_vqf": 1.5, "other": 2_000_000, "process": 1.5, "replay": 3.0, "latency_p99": 2.0,
-           "updates": 50.0, "demo": 5.0, "first": 4.0}
+TARGETS = {
+    "vs_vqf": 1.5,
+    "other": 2_000_000,
+    "process": 1.5,
+    "replay": 3.0,
+    "latency_p99": 2.0,
+    "updates": 50.0,
+    "demo": 5.0,
+    "first": 4.0,
+}
 PEER_LABELS = {"vqf": "VQF C++ batch", "imufusion": "imufusion", "madgwick": "ahrs.Madgwick"}
 LOAD_SETTLED = 1.5  # retry a missed timing once the 1-minute load average is below this (or after a wait)
 
@@ -89,8 +97,12 @@ class Table:
     def add(self, figure: str, target: str, measured: str, ok: bool | None, peers: str = "", load: float | None = None):
         verdict = "" if ok is None else ("met" if ok else "MISSED")
         self.rows.append((figure, target, measured, verdict, peers, "" if load is None else f"{load:.1f}"))
-        print(f"  {figure}: {measured} (target {target}) {verdict}" + (f"; peers {peers}" if peers else "")
-              + (f"; load {load:.1f}" if load is not None else ""), flush=True)
+        print(
+            f"  {figure}: {measured} (target {target}) {verdict}"
+            + (f"; peers {peers}" if peers else "")
+            + (f"; load {load:.1f}" if load is not None else ""),
+            flush=True,
+        )
 
     def print(self) -> None:
         head = ("figure", "target", "measured", "", "peers in the same run; notes", "load")
@@ -131,8 +143,9 @@ def concatenated(trials):
         parts.append(d.t - d.t[0] + t_end)
         t_end = parts[-1][-1] + 1.0 / d.sample_rate
     stack = {f: np.concatenate([getattr(d, f) for d in trials]) for f in ("gyr", "acc", "mag")}
-    data = dataclasses.replace(trials[0], t=np.concatenate(parts), ref_q=None, movement=None, temp=None, speed=None,
-                               **stack)
+    data = dataclasses.replace(
+        trials[0], t=np.concatenate(parts), ref_q=None, movement=None, temp=None, speed=None, **stack
+    )
     native = tuple(np.ascontiguousarray(stack[f] @ BROAD_TO_FRD) for f in ("gyr", "acc", "mag"))
     return data, native
 
@@ -154,8 +167,11 @@ def throughput(table: Table, retries: int) -> None:
         table.add("batch throughput", "", f"no BROAD trials in {folder}", None)
         return
     data, native = concatenated([formats.load(p) for p in files])
-    print(f"batch throughput: {len(files)} BROAD trials concatenated, {len(data)} samples, best of {RUNS} warm runs "
-          "each, ours and the peers in turn in this process", flush=True)
+    print(
+        f"batch throughput: {len(files)} BROAD trials concatenated, {len(data)} samples, best of {RUNS} warm runs "
+        "each, ours and the peers in turn in this process",
+        flush=True,
+    )
     names = ["default"] + [n for n in fusion.FILTERS if n != fusion.resolve("default")]
     for n in names:
         print(f"  {n}: one-time load (numba, the compiled kernel) {batch.warm_up(n, data):.2f} s", flush=True)
@@ -174,6 +190,7 @@ def throughput(table: Table, retries: int) -> None:
                     theirs.append(thread_seconds(lambda v=v: v.updateBatch(*native)))
             rate = len(data) / min(mine)
             return rate, load1(), (len(data) / min(theirs) if theirs else None)
+
         return measure
 
     others = []
@@ -186,27 +203,45 @@ def throughput(table: Table, retries: int) -> None:
     for name in names:
         if name == "default":
             attempts = [ours_and_vqf(name)()]
-            while len(attempts) <= retries and (attempts[-1][2] is None
-                                                or attempts[-1][0] < TARGETS["vs_vqf"] * attempts[-1][2]):
+            while len(attempts) <= retries and (
+                attempts[-1][2] is None or attempts[-1][0] < TARGETS["vs_vqf"] * attempts[-1][2]
+            ):
                 wait_for_quiet()
                 attempts.append(ours_and_vqf(name)())
             best = max(attempts, key=lambda a: a[0] / a[2] if a[2] else a[0])
             rate, load, vqf = best
             ratio = rate / vqf if vqf else float("nan")
-            note = "" if len(attempts) == 1 else " (attempts: " + ", ".join(
-                f"{a[0] / a[2]:.2f} x" if a[2] else fmt_rate(a[0]) for a in attempts) + ")"
+            note = (
+                ""
+                if len(attempts) == 1
+                else " (attempts: "
+                + ", ".join(f"{a[0] / a[2]:.2f} x" if a[2] else fmt_rate(a[0]) for a in attempts)
+                + ")"
+            )
             via = len(data) / min(batch.run_filter(name, data)[1] for _ in range(RUNS))
-            others.insert(0, f"through batch.run_filter (the Estimator's input checks, as process and eval) "
-                             f"{fmt_rate(via)}")
-            table.add(f"batch throughput, default ({fusion.resolve('default')}) vs VQF C++ updateBatch",
-                      f">= {TARGETS['vs_vqf']:g} x VQF", f"{fmt_rate(rate)} vs {fmt_rate(vqf) if vqf else '-'}: "
-                      f"{ratio:.2f} x{note}", vqf is not None and ratio >= TARGETS["vs_vqf"], "; ".join(others), load)
+            others.insert(
+                0, f"through batch.run_filter (the Estimator's input checks, as process and eval) {fmt_rate(via)}"
+            )
+            table.add(
+                f"batch throughput, default ({fusion.resolve('default')}) vs VQF C++ updateBatch",
+                f">= {TARGETS['vs_vqf']:g} x VQF",
+                f"{fmt_rate(rate)} vs {fmt_rate(vqf) if vqf else '-'}: {ratio:.2f} x{note}",
+                vqf is not None and ratio >= TARGETS["vs_vqf"],
+                "; ".join(others),
+                load,
+            )
             continue
         attempts = retried(lambda n=name: ours_and_vqf(n)()[:2], lambda r: r >= TARGETS["other"], retries)
         rate, load = max(attempts)
         note = "" if len(attempts) == 1 else " (attempts: " + ", ".join(fmt_rate(a) for a, _ in attempts) + ")"
-        table.add(f"batch throughput, {name}", f">= {fmt_rate(TARGETS['other'])}", fmt_rate(rate) + note,
-                  rate >= TARGETS["other"], "", load)
+        table.add(
+            f"batch throughput, {name}",
+            f">= {fmt_rate(TARGETS['other'])}",
+            fmt_rate(rate) + note,
+            rate >= TARGETS["other"],
+            "",
+            load,
+        )
 
 
 # ----------------------------------------------------------------------------- process and replay
@@ -230,8 +265,9 @@ USER_ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE
 
 def timed(cmd, env=None) -> float:
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                   env=USER_ENV if env is None else env)
+    subprocess.run(
+        cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=USER_ENV if env is None else env
+    )
     return time.perf_counter() - t0
 
 
@@ -267,8 +303,10 @@ def split_of(wall: float, cpu: float, stderr: str) -> str:
         return f"(no timings line: {stderr.strip()[-200:]})"
     read, inside, kernel, write = (float(x) for x in m.groups())
     startup = wall - read - inside - write
-    return (f"start-up {startup:.2f} s (of which the filter's one-time load {kernel:.2f} s), read {read:.2f} s, "
-            f"filter {inside:.2f} s, write {write:.2f} s; CPU {cpu:.2f} s")
+    return (
+        f"start-up {startup:.2f} s (of which the filter's one-time load {kernel:.2f} s), read {read:.2f} s, "
+        f"filter {inside:.2f} s, write {write:.2f} s; CPU {cpu:.2f} s"
+    )
 
 
 def process_figure(table: Table, csv: Path, retries: int) -> None:
@@ -289,9 +327,14 @@ def process_figure(table: Table, csv: Path, retries: int) -> None:
         attempts.append(measure())
     best, load, median, (wall, cpu, err) = min(attempts)
     note = "" if len(attempts) == 1 else " (attempts: " + ", ".join(f"{a[0]:.2f} s" for a in attempts) + ")"
-    table.add("process, 1 h 100 Hz CSV -> estimates CSV, whole process, warm", f"<= {TARGETS['process']:g} s",
-              f"{best:.2f} s (median of 3 {median:.2f} s){note}", best <= TARGETS["process"],
-              f"{split_of(wall, cpu, err)}; {floor}", load)
+    table.add(
+        "process, 1 h 100 Hz CSV -> estimates CSV, whole process, warm",
+        f"<= {TARGETS['process']:g} s",
+        f"{best:.2f} s (median of 3 {median:.2f} s){note}",
+        best <= TARGETS["process"],
+        f"{split_of(wall, cpu, err)}; {floor}",
+        load,
+    )
 
 
 REPLAY = """
@@ -315,18 +358,28 @@ print(time.perf_counter() - t0)
 def replay_figure(table: Table, csv: Path, retries: int) -> None:
     spec = importlib.util.find_spec("ahrs_viz.replay")
     available = spec is not None and "open_replay" in Path(spec.origin).read_text()
-    parts = float(subprocess.run([sys.executable, "-c", PARTS, str(csv)], capture_output=True, text=True,
-                                 check=True).stdout)
+    parts = float(
+        subprocess.run([sys.executable, "-c", PARTS, str(csv)], capture_output=True, text=True, check=True).stdout
+    )
     parts_text = f"what it relies on (fresh process: import, read, default filter): {parts:.2f} s"
     if not available:
-        table.add("replay, same file, ready to scrub", f"<= {TARGETS['replay']:g} s", "not available yet", None,
-                  parts_text, load1())
+        table.add(
+            "replay, same file, ready to scrub",
+            f"<= {TARGETS['replay']:g} s",
+            "not available yet",
+            None,
+            parts_text,
+            load1(),
+        )
         return
 
     def measure():
         t0 = time.perf_counter()
-        inner = float(subprocess.run([sys.executable, "-c", REPLAY, str(csv)], capture_output=True, text=True,
-                                     check=True).stdout.split()[-1])
+        inner = float(
+            subprocess.run(
+                [sys.executable, "-c", REPLAY, str(csv)], capture_output=True, text=True, check=True
+            ).stdout.split()[-1]
+        )
         return time.perf_counter() - t0, load1(), inner
 
     attempts = [measure()]
@@ -334,8 +387,14 @@ def replay_figure(table: Table, csv: Path, retries: int) -> None:
         wait_for_quiet()
         attempts.append(measure())
     best = min(attempts)
-    table.add("replay, same file, ready to scrub (process start to open_replay done)", f"<= {TARGETS['replay']:g} s",
-              f"{best[0]:.2f} s (open_replay {best[2]:.2f} s)", best[0] <= TARGETS["replay"], parts_text, best[1])
+    table.add(
+        "replay, same file, ready to scrub (process start to open_replay done)",
+        f"<= {TARGETS['replay']:g} s",
+        f"{best[0]:.2f} s (open_replay {best[2]:.2f} s)",
+        best[0] <= TARGETS["replay"],
+        parts_text,
+        best[1],
+    )
 
 
 # ----------------------------------------------------------------------------- the live path
@@ -428,8 +487,15 @@ def live_run(n_clients: int, seconds: float) -> dict:
         cl.join(10)
         dash.stop()
         pipeline.stop()
-    return {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99)), "max": float(lat.max()),
-            "n": len(lat), "rates": rates, "cpu": cpu, "load": load1()}
+    return {
+        "p50": float(np.percentile(lat, 50)),
+        "p99": float(np.percentile(lat, 99)),
+        "max": float(lat.max()),
+        "n": len(lat),
+        "rates": rates,
+        "cpu": cpu,
+        "load": load1(),
+    }
 
 
 def bare_handoff(seconds: float) -> dict:
@@ -484,8 +550,12 @@ def bare_handoff(seconds: float) -> dict:
         os.close(fd)
         wake = [float(x) for x in sleeper.communicate(timeout=30)[0].split()]
     a = np.array(lat) * 1000.0
-    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "wake_p99": wake[0],
-            "wake_over2": wake[1]}
+    return {
+        "p50": float(np.percentile(a, 50)),
+        "p99": float(np.percentile(a, 99)),
+        "wake_p99": wake[0],
+        "wake_over2": wake[1],
+    }
 
 
 SLEEPER = """
@@ -502,32 +572,49 @@ print(over[int(0.99 * len(over))] * 1000, sum(o > 0.002 for o in over) / len(ove
 def live_figures(table: Table, seconds: float, retries: int) -> None:
     from ahrs_viz.dashboard.pose import POSE_HZ
 
-    print(f"live: raw protocol at 100 Hz over a pty, default filter, pose feed at {POSE_HZ:g} Hz, {seconds:g} s "
-          "per run", flush=True)
+    print(
+        f"live: raw protocol at 100 Hz over a pty, default filter, pose feed at {POSE_HZ:g} Hz, {seconds:g} s per run",
+        flush=True,
+    )
     floor = bare_handoff(seconds)
-    floor_text = (f"floor here: a bare reader thread -> queue -> thread over the same pty p50 {floor['p50']:.2f} / "
-                  f"p99 {floor['p99']:.2f} ms; a sleeping process's 1 ms wake-up p99 {floor['wake_p99']:.2f} ms "
-                  f"({floor['wake_over2']:.1f} % late by over 2 ms)")
+    floor_text = (
+        f"floor here: a bare reader thread -> queue -> thread over the same pty p50 {floor['p50']:.2f} / "
+        f"p99 {floor['p99']:.2f} ms; a sleeping process's 1 ms wake-up p99 {floor['wake_p99']:.2f} ms "
+        f"({floor['wake_over2']:.1f} % late by over 2 ms)"
+    )
     print(f"  {floor_text}", flush=True)
     for n in (1, 5):
+
         def measure(n=n):
             r = live_run(n, seconds)
             return r["p99"], r["load"], r
 
         attempts = [measure()]
-        while (attempts[-1][0] > TARGETS["latency_p99"] or min(attempts[-1][2]["rates"]) < TARGETS["updates"]) \
-                and len(attempts) <= retries:
+        while (attempts[-1][0] > TARGETS["latency_p99"] or min(attempts[-1][2]["rates"]) < TARGETS["updates"]) and len(
+            attempts
+        ) <= retries:
             wait_for_quiet()
             attempts.append(measure())
         best = min(attempts, key=lambda a: a[0])
         r = best[2]
         note = "" if len(attempts) == 1 else " (attempts p99: " + ", ".join(f"{a[0]:.2f}" for a in attempts) + " ms)"
-        table.add(f"line arrival -> pose queued at 100 Hz, {n} client(s)", f"p99 <= {TARGETS['latency_p99']:g} ms",
-                  f"p50 {r['p50']:.2f} / p99 {r['p99']:.2f} / max {r['max']:.1f} ms over {r['n']} poses{note}",
-                  r["p99"] <= TARGETS["latency_p99"], f"CPU {r['cpu']:.0f} % of a core; {floor_text}", best[1])
+        table.add(
+            f"line arrival -> pose queued at 100 Hz, {n} client(s)",
+            f"p99 <= {TARGETS['latency_p99']:g} ms",
+            f"p50 {r['p50']:.2f} / p99 {r['p99']:.2f} / max {r['max']:.1f} ms over {r['n']} poses{note}",
+            r["p99"] <= TARGETS["latency_p99"],
+            f"CPU {r['cpu']:.0f} % of a core; {floor_text}",
+            best[1],
+        )
         rates = max((a[2]["rates"] for a in attempts), key=min)
-        table.add(f"pose updates reaching each browser, {n} client(s)", f">= {TARGETS['updates']:g}/s",
-                  f"{np.mean(rates):.1f}/s (slowest {min(rates):.1f})", min(rates) >= TARGETS["updates"], "", best[1])
+        table.add(
+            f"pose updates reaching each browser, {n} client(s)",
+            f">= {TARGETS['updates']:g}/s",
+            f"{np.mean(rates):.1f}/s (slowest {min(rates):.1f})",
+            min(rates) >= TARGETS["updates"],
+            "",
+            best[1],
+        )
 
 
 # ----------------------------------------------------------------------------- start-up
@@ -543,8 +630,13 @@ def demo_start(env=None, timeout: float = 180.0) -> tuple[float, float]:
 
     env = dict(USER_ENV if env is None else env, PYTHONUNBUFFERED="1")
     t0 = time.monotonic()
-    proc = subprocess.Popen([sys.executable, "-m", "ahrs_viz", "demo", "--no-browser", "--port", "0"],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ahrs_viz", "demo", "--no-browser", "--port", "0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        env=env,
+    )
     try:
         url = None
         for line in proc.stdout:
@@ -575,16 +667,28 @@ def startup_figures(table: Table, csv: Path, retries: int) -> None:
         wait_for_quiet()
         attempts.append(measure())
     served, load, pose = min(attempts, key=lambda a: a[2])
-    table.add("demo serves, warm cache (address printed / model moving at a client)", f"<= {TARGETS['demo']:g} s",
-              f"{served:.2f} s / {pose:.2f} s", pose <= TARGETS["demo"], "", load)
+    table.add(
+        "demo serves, warm cache (address printed / model moving at a client)",
+        f"<= {TARGETS['demo']:g} s",
+        f"{served:.2f} s / {pose:.2f} s",
+        pose <= TARGETS["demo"],
+        "",
+        load,
+    )
     broad = sorted((Path(os.environ.get("AHRS_VIZ_SHARED", ROOT.parent / "shared")) / "data" / "broad").glob("*.hdf5"))
     if broad:
         with tempfile.TemporaryDirectory() as cache:
             cold = dict(os.environ, NUMBA_CACHE_DIR=cache)
             out = csv.with_name("cold_broad.csv")
             first = timed([sys.executable, "-m", "ahrs_viz", "process", str(broad[0]), "-o", str(out)], cold)
-        table.add(f"first process of a BROAD trial ({broad[0].stem}), empty numba cache", f"< {TARGETS['first']:g} s",
-                  f"{first:.1f} s", first < TARGETS["first"], "the default filter's kernel compiles once", load1())
+        table.add(
+            f"first process of a BROAD trial ({broad[0].stem}), empty numba cache",
+            f"< {TARGETS['first']:g} s",
+            f"{first:.1f} s",
+            first < TARGETS["first"],
+            "the default filter's kernel compiles once",
+            load1(),
+        )
     with tempfile.TemporaryDirectory() as cache:
         cold = dict(USER_ENV, NUMBA_CACHE_DIR=cache)  # pip compiles the bytecode at install; numba's is empty
         served, pose = demo_start(cold)
@@ -592,10 +696,15 @@ def startup_figures(table: Table, csv: Path, retries: int) -> None:
         p_default = timed([sys.executable, "-m", "ahrs_viz", "process", str(csv), "-o", str(out)], cold)
         p_ekf = timed([sys.executable, "-m", "ahrs_viz", "process", str(csv), "-o", str(out), "--filter", "ekf"], cold)
         p_again = timed([sys.executable, "-m", "ahrs_viz", "process", str(csv), "-o", str(out)], cold)
-    table.add("first run after install (empty numba cache)", "reasonable",
-              f"demo: address {served:.1f} s, model moving {pose:.1f} s; process: default {p_default:.1f} s, "
-              f"then ekf {p_ekf:.1f} s, then default again {p_again:.1f} s", None,
-              "each kernel compiles once, on its first use", load1())
+    table.add(
+        "first run after install (empty numba cache)",
+        "reasonable",
+        f"demo: address {served:.1f} s, model moving {pose:.1f} s; process: default {p_default:.1f} s, "
+        f"then ekf {p_ekf:.1f} s, then default again {p_again:.1f} s",
+        None,
+        "each kernel compiles once, on its first use",
+        load1(),
+    )
 
 
 # ----------------------------------------------------------------------------- soak
@@ -603,14 +712,25 @@ def startup_figures(table: Table, csv: Path, retries: int) -> None:
 
 def soak_figure(table: Table, hours: float, speedup: float) -> None:
     print(f"soak: {hours:g} h simulated at 100 Hz, {speedup:g}x ({hours * 3600 / speedup / 60:.0f} min)", flush=True)
-    r = soak.soak(hours=hours, speedup=speedup, rate=100.0, clients=1, every_min=max(10.0, hours * 60 / 24),
-                  out=lambda s: print("    " + s, flush=True))
+    r = soak.soak(
+        hours=hours,
+        speedup=speedup,
+        rate=100.0,
+        clients=1,
+        every_min=max(10.0, hours * 60 / 24),
+        out=lambda s: print("    " + s, flush=True),
+    )
     g = r["growth"]
     rows = r["rows"]
-    table.add(f"{hours:g} h session at 100 Hz ({speedup:g}x soak)", "RSS bounded, no growth after warm-up",
-              f"RSS {rows[-1]['rss']:.0f} MB, growth after warm-up {g['rss']:+.1f} MB ({r['slope_mb_per_h']:+.2f} MB/h), "
-              f"threads {g['threads']:+d}, open files {g['files']:+d}, {rows[-1]['samples']} samples",
-              r["flat"], "", load1())
+    table.add(
+        f"{hours:g} h session at 100 Hz ({speedup:g}x soak)",
+        "RSS bounded, no growth after warm-up",
+        f"RSS {rows[-1]['rss']:.0f} MB, growth after warm-up {g['rss']:+.1f} MB ({r['slope_mb_per_h']:+.2f} MB/h), "
+        f"threads {g['threads']:+d}, open files {g['files']:+d}, {rows[-1]['samples']} samples",
+        r["flat"],
+        "",
+        load1(),
+    )
 
 
 def main(argv=None) -> int:
@@ -620,11 +740,17 @@ def main(argv=None) -> int:
     ap.add_argument("--soak-speedup", type=float, default=50.0, help="soak speed-up over real time (default 50)")
     ap.add_argument("--live-seconds", type=float, default=None, help="seconds per live run (default 10)")
     ap.add_argument("--retries", type=int, default=2, help="re-measure a missed timing this many times (default 2)")
-    ap.add_argument("--csv", type=Path, default=None,
-                    help="the 1-hour CSV to use (default: simulated here, 1-2 minutes; its estimates are written "
-                         "beside it)")
-    ap.add_argument("--only", default="throughput,process,replay,live,startup,soak",
-                    help="comma-separated parts to run (default all)")
+    ap.add_argument(
+        "--csv",
+        type=Path,
+        default=None,
+        help="the 1-hour CSV to use (default: simulated here, 1-2 minutes; its estimates are written beside it)",
+    )
+    ap.add_argument(
+        "--only",
+        default="throughput,process,replay,live,startup,soak",
+        help="comma-separated parts to run (default all)",
+    )
     args = ap.parse_args(argv)
     parts = {p.strip() for p in args.only.split(",")}
     hours = args.soak_hours if args.soak_hours is not None else (2.0 if args.quick else 24.0)

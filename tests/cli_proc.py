@@ -18,21 +18,36 @@ import time
 
 def run_cli(*args, timeout: float = 120.0, cwd=None, env=None) -> subprocess.CompletedProcess:
     """``ahrs-viz ARGS`` to its end (at most ``timeout`` s, then it is killed and the test fails)."""
-    return subprocess.run([sys.executable, "-m", "ahrs_viz", *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout, cwd=cwd, env=env)
+    return subprocess.run(
+        [sys.executable, "-m", "ahrs_viz", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=cwd,
+        env=env,
+    )
 
 
 class Cli:
     def __init__(self, *args, cwd=None, env=None) -> None:
         env = dict(os.environ if env is None else env, PYTHONUNBUFFERED="1")
         self.args = [str(a) for a in args]
-        self.proc = subprocess.Popen([sys.executable, "-m", "ahrs_viz", *self.args], stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True, env=env, cwd=cwd)
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "ahrs_viz", *self.args],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            stdin=subprocess.DEVNULL,
+            text=True,
+            env=env,
+            cwd=cwd,
+        )
         self.out: list[str] = []
         self.err: list[str] = []
         self._cond = threading.Condition()
-        self._readers = [threading.Thread(target=self._read, args=(s, lst), daemon=True)
-                         for s, lst in ((self.proc.stdout, self.out), (self.proc.stderr, self.err))]
+        self._readers = [
+            threading.Thread(target=self._read, args=(s, lst), daemon=True)
+            for s, lst in ((self.proc.stdout, self.out), (self.proc.stderr, self.err))
+        ]
         for r in self._readers:
             r.start()
 
@@ -74,9 +89,11 @@ class Cli:
                 if left <= 0:
                     break
                 self._cond.wait(min(left, 0.2))
-        raise AssertionError(f"ahrs-viz {' '.join(self.args)}: no such line within {timeout} s "
-                             f"(exit status {self.proc.poll()});\nstdout: {self.stdout[-3000:]}\n"
-                             f"stderr: {self.stderr[-3000:]}")
+        raise AssertionError(
+            f"ahrs-viz {' '.join(self.args)}: no such line within {timeout} s "
+            f"(exit status {self.proc.poll()});\nstdout: {self.stdout[-3000:]}\n"
+            f"stderr: {self.stderr[-3000:]}"
+        )
 
     def wait_for_text(self, text: str, timeout: float = 30.0, stream: str = "out") -> str:
         return self.wait_for(lambda line: text in line, timeout, stream)
@@ -99,8 +116,9 @@ class Cli:
             rc = self.proc.wait(timeout)
         except subprocess.TimeoutExpired:
             self.kill()
-            raise AssertionError(f"ahrs-viz {' '.join(self.args)} did not end within {timeout} s;\n"
-                                 f"stderr: {self.stderr[-3000:]}") from None
+            raise AssertionError(
+                f"ahrs-viz {' '.join(self.args)} did not end within {timeout} s;\nstderr: {self.stderr[-3000:]}"
+            ) from None
         for r in self._readers:
             r.join(5)
         return rc

@@ -14,6 +14,11 @@ def still_data(roll=0.2, pitch=-0.1, yaw=1.0, n=400, rate=100.0, ref=None) -> Im
     q = rot.euler_to_quat(roll, pitch, yaw)
     R = rot.quat_to_dcm(q)
     ref_q = q if ref is None else np.asarray(ref, dtype=float)
-    return ImuData(t=np.arange(n) / rate, gyr=np.zeros((n, 3)), acc=np.tile(R.T @ [0, 0, -9.81], (n, 1)),
-                   mag=np.tile(R.T @ FIELD_NED, (n, 1)), ref_q=np.tile(ref_q, (n, 1)),
-                   meta={"path": "still.csv"})
+    return ImuData(
+        t=np.arange(n) / rate,
+        gyr=np.zeros((n, 3)),
+        acc=np.tile(R.T @ [0, 0, -9.81], (n, 1)),
+        mag=np.tile(R.T @ FIELD_NED, (n, 1)),
+        ref_q=np.tile(ref_q, (n, 1)),
+        meta={"path": "still.csv"},
+    )

@@ -20,12 +20,12 @@ from ahrs_viz import rotation as rot
 
 ULOG_TOPICS = {
     "sensor_combined": "uint64_t timestamp;float[3] gyro_rad;uint32_t gyro_integral_dt;"
-                       "int32_t accelerometer_timestamp_relative;float[3] accelerometer_m_s2;"
-                       "uint32_t accelerometer_integral_dt;",
+    "int32_t accelerometer_timestamp_relative;float[3] accelerometer_m_s2;"
+    "uint32_t accelerometer_integral_dt;",
     "vehicle_magnetometer": "uint64_t timestamp;uint64_t timestamp_sample;uint32_t device_id;float[3] magnetometer_ga;",
     "vehicle_attitude": "uint64_t timestamp;uint64_t timestamp_sample;float[4] q;",
     "vehicle_gps_position": "uint64_t timestamp;double latitude_deg;double longitude_deg;"
-                            "double altitude_ellipsoid_m;float vel_m_s;uint8_t fix_type;",
+    "double altitude_ellipsoid_m;float vel_m_s;uint8_t fix_type;",
 }
 
 
@@ -38,8 +38,9 @@ def _key_value(key: str, value: bytes) -> bytes:
     return struct.pack("<B", len(k)) + k + value
 
 
-def write_ulog(path, data, *, params=None, truth_declination_deg=0.0, gps=None, swap_rows=True,
-               attitude=True, magnetometer=True):
+def write_ulog(
+    path, data, *, params=None, truth_declination_deg=0.0, gps=None, swap_rows=True, attitude=True, magnetometer=True
+):
     """``data`` (ImuData, body FRD) as a ULog. ``truth_declination_deg``: the reference is written in
     a true-north frame that far west of magnetic north (as PX4's is); ``gps``: (lat, lon, alt)
     written at 5 Hz with the data's speed; ``swap_rows``: some sensor rows written out of time order
@@ -47,8 +48,13 @@ def write_ulog(path, data, *, params=None, truth_declination_deg=0.0, gps=None, 
     t_us = np.round(np.asarray(data.t) * 1e6).astype(np.int64) + 1_000_000
     out = [b"ULog\x01\x12\x35" + bytes([1]) + struct.pack("<Q", int(t_us[0]))]
     out.append(_ulog_msg("B", bytes(16) + bytes(24)))  # flag bits: none set
-    topics = [n for n in ULOG_TOPICS if (attitude or n != "vehicle_attitude")
-              and (magnetometer or n != "vehicle_magnetometer") and (gps is not None or n != "vehicle_gps_position")]
+    topics = [
+        n
+        for n in ULOG_TOPICS
+        if (attitude or n != "vehicle_attitude")
+        and (magnetometer or n != "vehicle_magnetometer")
+        and (gps is not None or n != "vehicle_gps_position")
+    ]
     for name in topics:
         out.append(_ulog_msg("F", f"{name}:{ULOG_TOPICS[name]}".encode()))
     out.append(_ulog_msg("I", _key_value("char[3] sys_name", b"PX4")))
@@ -68,7 +74,9 @@ def write_ulog(path, data, *, params=None, truth_declination_deg=0.0, gps=None, 
     rows = []
     for i, ts in enumerate(t_us):
         ts = int(ts)
-        rows.append(data_msg("sensor_combined", struct.pack("<Q3fIi3fI", ts, *data.gyr[i], 4000, 0, *data.acc[i], 4000)))
+        rows.append(
+            data_msg("sensor_combined", struct.pack("<Q3fIi3fI", ts, *data.gyr[i], 4000, 0, *data.acc[i], 4000))
+        )
         if magnetometer:
             rows.append(data_msg("vehicle_magnetometer", struct.pack("<QQI3f", ts, ts, 1, *(data.mag[i] / 100.0))))
         if attitude and i % 2 == 0:  # the FC's estimate at half the rate: the reader interpolates
@@ -88,9 +96,11 @@ def write_ulog_per_sensor(path, data, *, selected=1, instances=2):
     """``data`` as a ULog with no ``sensor_combined``: ``sensor_gyro``/``sensor_accel`` instances
     0..instances-1 (instance k's gyro offset by k × 0.01 rad/s, to tell them apart), device ids
     100 + k, and ``sensor_selection`` naming instance ``selected``."""
-    fmts = {"sensor_gyro": "uint64_t timestamp;uint64_t timestamp_sample;uint32_t device_id;float x;float y;float z;",
-            "sensor_accel": "uint64_t timestamp;uint64_t timestamp_sample;uint32_t device_id;float x;float y;float z;",
-            "sensor_selection": "uint64_t timestamp;uint32_t accel_device_id;uint32_t gyro_device_id;"}
+    fmts = {
+        "sensor_gyro": "uint64_t timestamp;uint64_t timestamp_sample;uint32_t device_id;float x;float y;float z;",
+        "sensor_accel": "uint64_t timestamp;uint64_t timestamp_sample;uint32_t device_id;float x;float y;float z;",
+        "sensor_selection": "uint64_t timestamp;uint32_t accel_device_id;uint32_t gyro_device_id;",
+    }
     t_us = np.round(np.asarray(data.t) * 1e6).astype(np.int64) + 1_000_000
     out = [b"ULog\x01\x12\x35" + bytes([1]) + struct.pack("<Q", int(t_us[0])), _ulog_msg("B", bytes(40))]
     out += [_ulog_msg("F", f"{n}:{f}".encode()) for n, f in fmts.items()]
@@ -103,8 +113,11 @@ def write_ulog_per_sensor(path, data, *, selected=1, instances=2):
         for k in range(instances):
             g = data.gyr[i] + 0.01 * k
             out.append(_ulog_msg("D", struct.pack("<HQQI3f", ids[("sensor_gyro", k)], int(ts), int(ts), 100 + k, *g)))
-            out.append(_ulog_msg("D", struct.pack("<HQQI3f", ids[("sensor_accel", k)], int(ts), int(ts), 100 + k,
-                                                  *data.acc[i])))
+            out.append(
+                _ulog_msg(
+                    "D", struct.pack("<HQQI3f", ids[("sensor_accel", k)], int(ts), int(ts), 100 + k, *data.acc[i])
+                )
+            )
     with open(path, "wb") as f:
         f.write(b"".join(out))
 
@@ -118,8 +131,19 @@ DF_FORMATS = {  # ArduPilot's own formats for these messages (LogStructure.h)
     "ATT": (133, "QccccCCCC", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw,ErrRP,ErrYaw"),
     "GPS": (134, "QBBIHBcLLeffffB", "TimeUS,I,Status,GMS,GWk,NSats,HDop,Lat,Lng,Alt,Spd,GCrs,VZ,Yaw,U"),
 }
-DF_STRUCT = {"Q": "Q", "B": "B", "f": "f", "h": "h", "c": "h", "C": "H", "I": "I", "H": "H", "L": "i", "e": "i",
-             "N": "16s"}
+DF_STRUCT = {
+    "Q": "Q",
+    "B": "B",
+    "f": "f",
+    "h": "h",
+    "c": "h",
+    "C": "H",
+    "I": "I",
+    "H": "H",
+    "L": "i",
+    "e": "i",
+    "N": "16s",
+}
 
 
 def _df_records(data, params, truth_declination_deg, gps, imus=1):
@@ -136,12 +160,33 @@ def _df_records(data, params, truth_declination_deg, gps, imus=1):
         recs.append(("MAG", (ts, 0, *(int(round(x * 10.0)) for x in data.mag[i]))))  # µT -> milligauss
         if i % 2 == 0:
             r, p, y = euler[i]
-            recs.append(("ATT", (ts, 0, int(round(r * 100)), 0, int(round(p * 100)), 0, int(round((y % 360) * 100)),
-                                 0, 0)))
+            recs.append(
+                ("ATT", (ts, 0, int(round(r * 100)), 0, int(round(p * 100)), 0, int(round((y % 360) * 100)), 0, 0))
+            )
         if gps is not None and i % 20 == 0:
             v = float(data.speed[i]) if data.speed is not None and np.isfinite(data.speed[i]) else 0.0
-            recs.append(("GPS", (ts, 0, 3, 0, 0, 10, 100, int(round(gps[0] * 1e7)), int(round(gps[1] * 1e7)),
-                                 int(round(gps[2] * 100)), v, 0.0, 0.0, 0.0, 1)))
+            recs.append(
+                (
+                    "GPS",
+                    (
+                        ts,
+                        0,
+                        3,
+                        0,
+                        0,
+                        10,
+                        100,
+                        int(round(gps[0] * 1e7)),
+                        int(round(gps[1] * 1e7)),
+                        int(round(gps[2] * 100)),
+                        v,
+                        0.0,
+                        0.0,
+                        0.0,
+                        1,
+                    ),
+                )
+            )
     return recs
 
 
@@ -152,8 +197,9 @@ def write_dataflash_bin(path, data, *, params=None, truth_declination_deg=0.0, g
     for name, (typ, fmt, cols) in DF_FORMATS.items():
         st = struct.Struct("<" + "".join(DF_STRUCT[c] for c in fmt))
         packers[name] = (typ, st)
-        out.append(b"\xa3\x95\x80" + struct.pack(fmt_struct, typ, st.size + 3, name.encode(), fmt.encode(),
-                                                 cols.encode()))
+        out.append(
+            b"\xa3\x95\x80" + struct.pack(fmt_struct, typ, st.size + 3, name.encode(), fmt.encode(), cols.encode())
+        )
     for name, values in _df_records(data, params, truth_declination_deg, gps, imus):
         typ, st = packers[name]
         values = tuple(v.encode() if isinstance(v, str) else v for v in values)
@@ -172,8 +218,12 @@ def write_dataflash_text(path, data, *, params=None, truth_declination_deg=0.0, 
     scale = {"c": 0.01, "C": 0.01, "e": 0.01, "L": 1e-7}
     for name, values in _df_records(data, params, truth_declination_deg, gps):
         fmt = DF_FORMATS[name][1]
-        text = [v if isinstance(v, str) else (f"{v * scale[c]:.9g}" if c in scale else f"{v:.9g}" if isinstance(v, float)
-                                              else str(v)) for v, c in zip(values, fmt, strict=True)]
+        text = [
+            v
+            if isinstance(v, str)
+            else (f"{v * scale[c]:.9g}" if c in scale else f"{v:.9g}" if isinstance(v, float) else str(v))
+            for v, c in zip(values, fmt, strict=True)
+        ]
         lines.append(", ".join([name] + text))
     with open(path, "w") as f:
         f.write("\n".join(lines) + "\n")
@@ -193,8 +243,12 @@ def write_bag(path, data, *, mcap=False, orientation=True, magnetometer=True, to
     ts = get_typestore(Stores.ROS2_HUMBLE)
     T = ts.types
     Imu, Mag = T["sensor_msgs/msg/Imu"], T["sensor_msgs/msg/MagneticField"]
-    Header, Time, V3, Q = (T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"], T["geometry_msgs/msg/Vector3"],
-                           T["geometry_msgs/msg/Quaternion"])
+    Header, Time, V3, Q = (
+        T["std_msgs/msg/Header"],
+        T["builtin_interfaces/msg/Time"],
+        T["geometry_msgs/msg/Vector3"],
+        T["geometry_msgs/msg/Quaternion"],
+    )
     q_enu_flu = rot.ned_to_earth_frame(rot.quat_multiply(data.ref_q, rot.dcm_to_quat(FLU)), "ENU")
     cov = np.zeros(9)
     nocov = np.array([-1.0] + [0.0] * 8)
@@ -207,12 +261,23 @@ def write_bag(path, data, *, mcap=False, orientation=True, magnetometer=True, to
             h = Header(stamp=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), frame_id="imu_link")
             g, a = FLU @ data.gyr[i], FLU @ data.acc[i]
             q = q_enu_flu[i]
-            msg = Imu(header=h, orientation=Q(x=q[1], y=q[2], z=q[3], w=q[0]) if orientation else Q(x=0, y=0, z=0, w=0),
-                      orientation_covariance=cov if orientation else nocov,
-                      angular_velocity=V3(x=g[0], y=g[1], z=g[2]), angular_velocity_covariance=cov,
-                      linear_acceleration=V3(x=a[0], y=a[1], z=a[2]), linear_acceleration_covariance=cov)
+            msg = Imu(
+                header=h,
+                orientation=Q(x=q[1], y=q[2], z=q[3], w=q[0]) if orientation else Q(x=0, y=0, z=0, w=0),
+                orientation_covariance=cov if orientation else nocov,
+                angular_velocity=V3(x=g[0], y=g[1], z=g[2]),
+                angular_velocity_covariance=cov,
+                linear_acceleration=V3(x=a[0], y=a[1], z=a[2]),
+                linear_acceleration_covariance=cov,
+            )
             w.write(ci, ns, ts.serialize_cdr(msg, Imu.__msgtype__))
             if cm is not None:
                 m = FLU @ data.mag[i] * 1e-6
-                w.write(cm, ns, ts.serialize_cdr(Mag(header=h, magnetic_field=V3(x=m[0], y=m[1], z=m[2]),
-                                                     magnetic_field_covariance=cov), Mag.__msgtype__))
+                w.write(
+                    cm,
+                    ns,
+                    ts.serialize_cdr(
+                        Mag(header=h, magnetic_field=V3(x=m[0], y=m[1], z=m[2]), magnetic_field_covariance=cov),
+                        Mag.__msgtype__,
+                    ),
+                )

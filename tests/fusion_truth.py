@@ -48,8 +48,7 @@ def coning(half_angle, cone_rate, seconds=20.0, rate=100.0, heading=0.3):
     c, s = np.cos(b / 2), np.sin(b / 2)
     q_cone = np.stack([np.full(n, c), s * np.cos(w * t), s * np.sin(w * t), np.zeros(n)], axis=-1)
     qs = rot.quat_multiply(rot.euler_to_quat(0.0, 0.0, heading), q_cone)
-    gyr = np.stack([-w * np.sin(b) * np.sin(w * t), w * np.sin(b) * np.cos(w * t),
-                    np.full(n, -2 * w * s * s)], axis=-1)
+    gyr = np.stack([-w * np.sin(b) * np.sin(w * t), w * np.sin(b) * np.cos(w * t), np.full(n, -2 * w * s * s)], axis=-1)
     return sensors_from_truth(qs, gyr, t)
 
 

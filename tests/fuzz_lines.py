@@ -45,11 +45,13 @@ CONFIGS = [
     ("raw-v2", "raw", "minimu9-v2", {}),
 ]
 
-NMEA = [b"$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*47",
-        b"$GPRMC,123519,A,4807.038,N,01131.000,E,022.4,084.4,230394,003.1,W*6A",
-        b"$GPVTG,054.7,T,034.4,M,005.5,N,010.2,K*48",
-        b"$GNRMC,083559.00,A,4717.11437,N,00833.91522,E,0.004,77.52,091202,,,A*57",
-        b"$GPGSV,3,1,11,03,03,111,00,04,15,270,00,06,01,010,00,13,06,292,00*74"]
+NMEA = [
+    b"$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*47",
+    b"$GPRMC,123519,A,4807.038,N,01131.000,E,022.4,084.4,230394,003.1,W*6A",
+    b"$GPVTG,054.7,T,034.4,M,005.5,N,010.2,K*48",
+    b"$GNRMC,083559.00,A,4717.11437,N,00833.91522,E,0.004,77.52,091202,,,A*57",
+    b"$GPGSV,3,1,11,03,03,111,00,04,15,270,00,06,01,010,00,13,06,292,00*74",
+]
 
 
 def profile_for(name: str | None):
@@ -116,11 +118,54 @@ def streams(seconds: float = 20.0, seed: int = 0, broad: bool = True) -> Streams
 
 
 _NUM = re.compile(rb"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
-SPECIAL = [b"nan", b"-nan", b"inf", b"-inf", b"ovf", b"NaN", b"1e309", b"-1e309", b"1e-400", b"99999999999999999999",
-           b"-0", b"0", b"", b"1" * 400, b"0." + b"0" * 300 + b"1", b"1e308", b"4.9e-324", b"1.7976931348623157e308",
-           b"1e155", b"65535", b"-32768", b"2147483648", b" 1", b"1,2", b"0x10", b"+", b"-", b".", b"e5"]
-PREFIXES = [b"!ANG:", b",AN:", b",DCM:", b"#YPR=", b"#YPRAG=", b"#A-C=", b"#M-C=", b"#G-C=", b"#A-R=", b"#G-R=",
-            b"$RAW,", b"#ahrs-viz-raw v1 board=", b"#SYNCH", b"Pololu MinIMU-9 + Arduino AHRS", b"$GPRMC,"]
+SPECIAL = [
+    b"nan",
+    b"-nan",
+    b"inf",
+    b"-inf",
+    b"ovf",
+    b"NaN",
+    b"1e309",
+    b"-1e309",
+    b"1e-400",
+    b"99999999999999999999",
+    b"-0",
+    b"0",
+    b"",
+    b"1" * 400,
+    b"0." + b"0" * 300 + b"1",
+    b"1e308",
+    b"4.9e-324",
+    b"1.7976931348623157e308",
+    b"1e155",
+    b"65535",
+    b"-32768",
+    b"2147483648",
+    b" 1",
+    b"1,2",
+    b"0x10",
+    b"+",
+    b"-",
+    b".",
+    b"e5",
+]
+PREFIXES = [
+    b"!ANG:",
+    b",AN:",
+    b",DCM:",
+    b"#YPR=",
+    b"#YPRAG=",
+    b"#A-C=",
+    b"#M-C=",
+    b"#G-C=",
+    b"#A-R=",
+    b"#G-R=",
+    b"$RAW,",
+    b"#ahrs-viz-raw v1 board=",
+    b"#SYNCH",
+    b"Pololu MinIMU-9 + Arduino AHRS",
+    b"$GPRMC,",
+]
 
 
 def nmea_checksum(line: bytes) -> bytes:
@@ -129,7 +174,7 @@ def nmea_checksum(line: bytes) -> bytes:
     star = line.rfind(b"*")
     if start < 0:
         return line
-    body = line[start + 1:star if star > start else len(line)]
+    body = line[start + 1 : star if star > start else len(line)]
     c = 0
     for b in body:
         c ^= b
@@ -142,9 +187,22 @@ class Mutator:
     counts: dict = field(default_factory=dict)
 
     def ops(self):
-        return [self.flip_bit, self.random_byte, self.insert_bytes, self.delete_span, self.truncate,
-                self.duplicate_span, self.special_number, self.special_number, self.huge_digits, self.swap_fields,
-                self.drop_field, self.extra_field, self.swap_prefix, self.nul]
+        return [
+            self.flip_bit,
+            self.random_byte,
+            self.insert_bytes,
+            self.delete_span,
+            self.truncate,
+            self.duplicate_span,
+            self.special_number,
+            self.special_number,
+            self.huge_digits,
+            self.swap_fields,
+            self.drop_field,
+            self.extra_field,
+            self.swap_prefix,
+            self.nul,
+        ]
 
     def mutate(self, line: bytes, other: bytes) -> bytes:
         r = self.rng
@@ -168,13 +226,13 @@ class Mutator:
         if not line:
             return line
         i = self.rng.randrange(len(line))
-        return line[:i] + bytes([line[i] ^ (1 << self.rng.randrange(8))]) + line[i + 1:]
+        return line[:i] + bytes([line[i] ^ (1 << self.rng.randrange(8))]) + line[i + 1 :]
 
     def random_byte(self, line: bytes) -> bytes:
         if not line:
             return line
         i = self.rng.randrange(len(line))
-        return line[:i] + bytes([self.rng.randrange(256)]) + line[i + 1:]
+        return line[:i] + bytes([self.rng.randrange(256)]) + line[i + 1 :]
 
     def insert_bytes(self, line: bytes) -> bytes:
         i = self._pos(line)
@@ -183,10 +241,10 @@ class Mutator:
 
     def delete_span(self, line: bytes) -> bytes:
         i = self._pos(line)
-        return line[:i] + line[i + self.rng.randrange(1, 20):]
+        return line[:i] + line[i + self.rng.randrange(1, 20) :]
 
     def truncate(self, line: bytes) -> bytes:
-        return line[:self._pos(line)]
+        return line[: self._pos(line)]
 
     def duplicate_span(self, line: bytes) -> bytes:
         i = self._pos(line)
@@ -194,14 +252,14 @@ class Mutator:
         return line[:j] + line[i:j] + line[j:]
 
     def splice(self, line: bytes, other: bytes) -> bytes:
-        return line[:self._pos(line)] + other[self._pos(other):]
+        return line[: self._pos(line)] + other[self._pos(other) :]
 
     def special_number(self, line: bytes) -> bytes:
         nums = list(_NUM.finditer(line))
         if not nums:
             return line
         m = self.rng.choice(nums)
-        return line[:m.start()] + self.rng.choice(SPECIAL) + line[m.end():]
+        return line[: m.start()] + self.rng.choice(SPECIAL) + line[m.end() :]
 
     def huge_digits(self, line: bytes) -> bytes:
         nums = list(_NUM.finditer(line))
@@ -209,7 +267,7 @@ class Mutator:
             return line
         m = self.rng.choice(nums)
         digits = b"9" * self.rng.choice([10, 20, 40, 310, 2000])
-        return line[:m.start()] + self.rng.choice([b"", b"-"]) + digits + line[m.end():]
+        return line[: m.start()] + self.rng.choice([b"", b"-"]) + digits + line[m.end() :]
 
     def swap_fields(self, line: bytes) -> bytes:
         f = line.split(b",")
@@ -234,7 +292,7 @@ class Mutator:
     def swap_prefix(self, line: bytes) -> bytes:
         for p in PREFIXES:
             if line.startswith(p):
-                return self.rng.choice(PREFIXES) + line[len(p):]
+                return self.rng.choice(PREFIXES) + line[len(p) :]
         return self.rng.choice(PREFIXES) + line
 
     def nul(self, line: bytes) -> bytes:
@@ -273,8 +331,13 @@ class Boundary:
 
         def watched(dt, gyr, acc, mag):
             self.steps += 1
-            ok = math.isfinite(dt) and 0.0 <= dt <= f.params.max_dt and bool(np.all(np.isfinite(gyr))) and \
-                (acc is None or _usable(acc)) and (mag is None or _usable(mag))
+            ok = (
+                math.isfinite(dt)
+                and 0.0 <= dt <= f.params.max_dt
+                and bool(np.all(np.isfinite(gyr)))
+                and (acc is None or _usable(acc))
+                and (mag is None or _usable(mag))
+            )
             if not ok:
                 self.leaks += 1
                 if len(self.examples) < 5:

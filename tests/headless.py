@@ -20,12 +20,21 @@ import tempfile
 import time
 import urllib.request
 
-CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--enable-unsafe-swiftshader", "--disable-background-networking",
-                  "--disable-gpu", "--no-first-run", "--no-default-browser-check", "--hide-scrollbars",
-                  "--mute-audio")
+CHROMIUM_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-gpu",
+    "--no-first-run",
+    "--no-default-browser-check",
+    "--hide-scrollbars",
+    "--mute-audio",
+)
 # viser's client shows a toast about software WebGL (swiftshader); screenshots remove it.
-REMOVE_TOASTS = ("document.querySelectorAll('.mantine-Notification-root, .mantine-Notifications-root')"
-                 ".forEach(e => e.remove())")
+REMOVE_TOASTS = (
+    "document.querySelectorAll('.mantine-Notification-root, .mantine-Notifications-root').forEach(e => e.remove())"
+)
 
 
 def find_chromium() -> str | None:
@@ -53,8 +62,10 @@ class Page:
         self.send("Page.enable")
         self.send("Network.enable")
         self.send("Runtime.enable")
-        self.send("Emulation.setDeviceMetricsOverride",
-                  {"width": width, "height": height, "deviceScaleFactor": 1, "mobile": False})
+        self.send(
+            "Emulation.setDeviceMetricsOverride",
+            {"width": width, "height": height, "deviceScaleFactor": 1, "mobile": False},
+        )
 
     def close(self) -> None:
         try:
@@ -111,7 +122,8 @@ class Page:
             " if (e.textContent.trim() !== %s) continue; e.scrollIntoView({block: 'center'});"
             " const r = e.getBoundingClientRect();"
             " if (r.width > 0 && r.height > 0) return [r.x + r.width / 2, r.y + r.height / 2]; }"
-            " return null; })()" % (json.dumps(selector), json.dumps(text)))
+            " return null; })()" % (json.dumps(selector), json.dumps(text))
+        )
         if not box:
             return False
         self.click(*box)
@@ -136,8 +148,9 @@ class Page:
 class Chromium:
     """A headless Chromium process with one open page (``.page``); ``new_page()`` opens more."""
 
-    def __init__(self, width: int = 1600, height: int = 1000, executable: str | None = None,
-                 timeout: float = 30.0) -> None:
+    def __init__(
+        self, width: int = 1600, height: int = 1000, executable: str | None = None, timeout: float = 30.0
+    ) -> None:
         self.executable = executable or find_chromium()
         if self.executable is None:
             raise ChromiumError("no chromium on PATH")
@@ -149,9 +162,17 @@ class Chromium:
         # chromium's stderr into a file: it writes a lot there, and a pipe nobody reads fills and blocks it
         self._stderr = open(os.path.join(self._dir, "stderr.txt"), "wb")
         self.proc = subprocess.Popen(
-            [self.executable, *CHROMIUM_FLAGS, f"--user-data-dir={self._dir}",
-             f"--window-size={self.width},{self.height}", "--remote-debugging-port=0", "about:blank"],
-            stdout=subprocess.DEVNULL, stderr=self._stderr)
+            [
+                self.executable,
+                *CHROMIUM_FLAGS,
+                f"--user-data-dir={self._dir}",
+                f"--window-size={self.width},{self.height}",
+                "--remote-debugging-port=0",
+                "about:blank",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=self._stderr,
+        )
         try:
             port_file = os.path.join(self._dir, "DevToolsActivePort")
             deadline = time.monotonic() + self.timeout

@@ -36,8 +36,26 @@ def known_distortion():
 def fitted(tmp_path_factory):
     folder = tmp_path_factory.mktemp("evidence")
     turns, profile = folder / "turns.csv", folder / "board.yaml"
-    assert cli.main(["simulate", "-m", "calibration-turns", "--profile", "iron", "--seed", str(SEED),
-                     "--rate", str(RATE), "-s", "75", "-o", str(turns)]) == 0
+    assert (
+        cli.main(
+            [
+                "simulate",
+                "-m",
+                "calibration-turns",
+                "--profile",
+                "iron",
+                "--seed",
+                str(SEED),
+                "--rate",
+                str(RATE),
+                "-s",
+                "75",
+                "-o",
+                str(turns),
+            ]
+        )
+        == 0
+    )
     assert cli.main(["calibrate", "mag", str(turns), "-o", str(profile)]) == 0
     return folder, turns, profile
 
@@ -54,9 +72,9 @@ def test_calibrate_mag_recovers_the_simulators_hard_and_soft_iron(fitted):
     assert np.linalg.norm(unit_det(c.S) - truth) / np.linalg.norm(truth) < 0.02
     data = formats.load(turns)
     err = cal.heading_errors(c.apply(data.mag), data.ref_q)
-    assert math.degrees(float(np.sqrt(np.mean(err ** 2)))) < 1.0
+    assert math.degrees(float(np.sqrt(np.mean(err**2)))) < 1.0
     raw = cal.heading_errors(data.mag, data.ref_q)
-    assert math.degrees(float(np.sqrt(np.mean(raw ** 2)))) > 10.0
+    assert math.degrees(float(np.sqrt(np.mean(raw**2)))) > 10.0
 
 
 def heading_rmse(capsys, *args):
@@ -68,8 +86,26 @@ def heading_rmse(capsys, *args):
 def test_the_profile_given_with_config_makes_another_flights_heading_right(fitted, capsys):
     folder, _, profile = fitted
     flight = folder / "turn.csv"
-    assert cli.main(["simulate", "-m", "turn", "--profile", "iron", "--seed", str(SEED), "--rate", str(RATE),
-                     "-s", "60", "-o", str(flight)]) == 0
+    assert (
+        cli.main(
+            [
+                "simulate",
+                "-m",
+                "turn",
+                "--profile",
+                "iron",
+                "--seed",
+                str(SEED),
+                "--rate",
+                str(RATE),
+                "-s",
+                "60",
+                "-o",
+                str(flight),
+            ]
+        )
+        == 0
+    )
     raw = heading_rmse(capsys, str(flight))
     calibrated = heading_rmse(capsys, str(flight), "--config", str(profile))
     assert raw > 4.0 and calibrated < 1.0

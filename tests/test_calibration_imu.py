@@ -39,8 +39,9 @@ def still_and_moving(segments, rng, bias_at=lambda T: BIAS, acc_of=lambda i: (0.
 
 def test_rest_detection_finds_the_still_periods():
     rng = np.random.default_rng(0)
-    t, gyr, acc, _, truth = still_and_moving([(3, True, 25), (4, False, 25), (2, True, 25), (0.5, False, 25),
-                                               (0.6, True, 25), (3, False, 25)], rng)
+    t, gyr, acc, _, truth = still_and_moving(
+        [(3, True, 25), (4, False, 25), (2, True, 25), (0.5, False, 25), (0.6, True, 25), (3, False, 25)], rng
+    )
     rest = detect_rest(t, gyr, acc)
     assert not np.any(rest & ~truth)  # never calls motion rest
     # every still period of at least 1 s is found, up to half a window at its edges; the 0.6 s one is not
@@ -194,8 +195,13 @@ def full_calibration():
 def test_apply_and_apply_data_agree_and_leave_the_input_alone():
     rng = np.random.default_rng(10)
     n = 50
-    data = ImuData(t=np.arange(n) / RATE, gyr=rng.normal(size=(n, 3)), acc=rng.normal(size=(n, 3)),
-                   mag=rng.normal(size=(n, 3)) * 40, temp=np.where(np.arange(n) % 7 == 0, np.nan, 30.0))
+    data = ImuData(
+        t=np.arange(n) / RATE,
+        gyr=rng.normal(size=(n, 3)),
+        acc=rng.normal(size=(n, 3)),
+        mag=rng.normal(size=(n, 3)) * 40,
+        temp=np.where(np.arange(n) % 7 == 0, np.nan, 30.0),
+    )
     before = data.gyr.copy()
     c = full_calibration()
     out = c.apply_data(data)

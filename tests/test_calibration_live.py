@@ -94,8 +94,12 @@ def test_the_temperature_model_applies_per_sample_and_the_bias_learnt_at_rest_is
 
 
 def test_the_dashboard_shows_the_active_calibrations_and_lights_calibrating():
-    src = {"kind": "serial", "name": "/dev/ttyACM0", "calibration": "mag ellipsoid, gyro bias at rest (0.3 °/s, 4 s still)",
-           "calibrating": True}
+    src = {
+        "kind": "serial",
+        "name": "/dev/ttyACM0",
+        "calibration": "mag ellipsoid, gyro bias at rest (0.3 °/s, 4 s still)",
+        "calibrating": True,
+    }
     s = Snapshot(samples=10, source=src, flags={"initialising": False}, filter_name="default", speed=12.5)
     rows = dict(status_rows(s))
     assert rows["calibration"] == "mag ellipsoid, gyro bias at rest (0.3 °/s, 4 s still)"

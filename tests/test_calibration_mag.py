@@ -81,7 +81,9 @@ def test_minmax_is_the_sketchs_method_and_loses_to_the_ellipsoid_on_cross_axis_s
     assert np.allclose(mm.h, (hi + lo) / 2)  # the sketch's offset
     # the sketch's (m − min)/(max − min) − ½ is the same direction as S (m − h)
     sketch = (raw - lo) / (hi - lo) - 0.5
-    cos = np.sum(sketch * mm.apply(raw), axis=1) / np.linalg.norm(sketch, axis=1) / np.linalg.norm(mm.apply(raw), axis=1)
+    cos = (
+        np.sum(sketch * mm.apply(raw), axis=1) / np.linalg.norm(sketch, axis=1) / np.linalg.norm(mm.apply(raw), axis=1)
+    )
     assert np.all(cos > 1 - 1e-12)
     assert heading_rms_deg(mm.apply(raw), q) > 2.0 * heading_rms_deg(ellipsoid.apply(raw), q)
     assert heading_rms_deg(mm.apply(raw), q) > 1.0
@@ -168,8 +170,10 @@ def test_cli_writes_the_magnetometer_section_and_keeps_the_rest(tmp_path, capsys
     f = tmp_path / "turns.csv"
     write_mag_csv(f, raw, q)
     profile = tmp_path / "board.yaml"
-    profile.write_text("# my board\nname: minimu9\nmagnetometer:\n  gain: 1100\n  hard_iron: [0, 0, 0]\n"
-                       "gyroscope:\n  bias: [0.01, 0.0, 0.0]\n")
+    profile.write_text(
+        "# my board\nname: minimu9\nmagnetometer:\n  gain: 1100\n  hard_iron: [0, 0, 0]\n"
+        "gyroscope:\n  bias: [0.01, 0.0, 0.0]\n"
+    )
     assert cli.main(["calibrate", "mag", str(f), "--output", str(profile)]) == 0
     data = yaml.safe_load(profile.read_text())
     assert data["name"] == "minimu9" and data["gyroscope"] == {"bias": [0.01, 0.0, 0.0]}
@@ -195,8 +199,12 @@ def test_cli_refuses_too_little_coverage_in_one_line_and_leaves_the_profile(tmp_
     write_mag_csv(f, raw, q)
     profile = tmp_path / "p.yaml"
     profile.write_text("name: x\n")
-    r = subprocess.run([sys.executable, "-m", "ahrs_viz", "calibrate", "mag", str(f), "-o", str(profile)],
-                       capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "ahrs_viz", "calibrate", "mag", str(f), "-o", str(profile)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 1
     assert r.stderr.count("\n") == 1 and "of the sphere" in r.stderr and "Traceback" not in r.stderr
     assert profile.read_text() == "name: x\n"

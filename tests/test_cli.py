@@ -10,16 +10,21 @@ import pytest
 from ahrs_viz import cli, fusion
 from ahrs_viz.commands.demo import DEMO_RECORDING
 
-KEYS = {"total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg", "samples", "filter_samples_per_s",
-        "filter_startup_s"}
+KEYS = {
+    "total_rmse_deg",
+    "heading_rmse_deg",
+    "inclination_rmse_deg",
+    "samples",
+    "filter_samples_per_s",
+    "filter_startup_s",
+}
 
 # Measured on trial 02 (slow rotation): dcm total RMSE 1.98°, heading 1.60°, inclination 1.16°.
 DCM_TRIAL02_TOTAL_BOUND = 2.5
 
 
 def run_cli(*args, timeout=120):
-    return subprocess.run([sys.executable, "-m", "ahrs_viz", *args], capture_output=True, text=True,
-                          timeout=timeout)
+    return subprocess.run([sys.executable, "-m", "ahrs_viz", *args], capture_output=True, text=True, timeout=timeout)
 
 
 @pytest.fixture(scope="module")
@@ -109,8 +114,7 @@ def test_eval_table_over_several_files_and_filters(tmp_path, capsys):
         q = np.tile(rot.euler_to_quat(0.1 * k, 0.2, 0.3), (n, 1))
         f = rot.quat_to_dcm(q[0]).T @ [0, 0, -9.81]
         m = rot.quat_to_dcm(q[0]).T @ [20, 0, 40]
-        d = ImuData(t=np.arange(n) / 100, gyr=np.zeros((n, 3)), acc=np.tile(f, (n, 1)), mag=np.tile(m, (n, 1)),
-                    ref_q=q)
+        d = ImuData(t=np.arange(n) / 100, gyr=np.zeros((n, 3)), acc=np.tile(f, (n, 1)), mag=np.tile(m, (n, 1)), ref_q=q)
         paths.append(tmp_path / f"f{k}.csv")
         plain_csv.write_csv(paths[-1], d)
     assert cli.main(["eval", *map(str, paths), "--filter", "dcm", "--filter", "default"]) == 0
@@ -122,8 +126,10 @@ def test_eval_table_over_several_files_and_filters(tmp_path, capsys):
 
 
 def test_shipped_data_is_found_from_any_folder(tmp_path):
-    code = ("from ahrs_viz.resources import data_dir; "
-            "print(*[sorted(p.name for p in data_dir(k).iterdir()) for k in ('static', 'configs', 'recordings')], sep='|')")
+    code = (
+        "from ahrs_viz.resources import data_dir; "
+        "print(*[sorted(p.name for p in data_dir(k).iterdir()) for k in ('static', 'configs', 'recordings')], sep='|')"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=60)
     assert r.returncode == 0, r.stderr
     static, configs, recordings = r.stdout.strip().split("|")

@@ -29,7 +29,7 @@ BAD_FILES = {
     "v9.rec": b"# ahrs-viz recording v9\n# protocol: raw\n0.1 L $RAW,1,0,0,0,0,0,-9.8,1,0,0\n",
     "noproto.rec": b"# ahrs-viz recording v1\n# protocol: mavlink\n0.1 L x\n",
     "nolines.rec": b"# ahrs-viz recording v1\n# protocol: raw\n0.1 E connected\n",
-    "badprofile.rec": b"# ahrs-viz recording v1\n# protocol: raw\n# profile_data: {\"baud\": \"fast\"}\n",
+    "badprofile.rec": b'# ahrs-viz recording v1\n# protocol: raw\n# profile_data: {"baud": "fast"}\n',
     "notyaml.yaml": b"key: [unclosed\n",
     "list.yaml": b"- a\n- b\n",
     "unknown_key.yaml": b"base: minimu9-v5\nbaudrate: 9600\n",
@@ -100,8 +100,11 @@ CASES = [
     ("process-wmm-prior", ["process", "SHIPPED", "-o", "{dir}/o.csv", "--wmm-prior"], "--wmm-prior"),
     ("eval-location", ["eval", "SHIPPED", "--location", "1,2,3,4,5"], "1,2,3,4,5"),
     ("demo-location", ["demo", "--location", "nan,nan"], "nan"),
-    ("live-gps-baud", ["live", "--serial", "auto", "--no-record", "--gps", "/dev/null", "--gps-baud", "7"],
-     "--gps-baud 7"),
+    (
+        "live-gps-baud",
+        ["live", "--serial", "auto", "--no-record", "--gps", "/dev/null", "--gps-baud", "7"],
+        "--gps-baud 7",
+    ),
     ("process-no-output", ["process", "{missing}"], "--output"),
     ("process-missing", ["process", "{missing}", "--output", "{dir}/o.csv"], "no such file"),
     ("process-output-dir", ["process", "SHIPPED", "--output", "{dir}"], "dir"),
@@ -118,13 +121,19 @@ CASES = [
     ("simulate-maneuver", ["simulate", "--maneuver", "nope", "-o", "{dir}/s.csv"], "unknown maneuver"),
     ("simulate-output-nodir", ["simulate", "-s", "1", "-o", "{missing}/s.csv"], "s.csv"),
     ("simulate-profile", ["simulate", "--profile", "{notyaml.yaml}", "-o", "{dir}/s.csv"], "not valid YAML"),
-    ("simulate-gps-noise", ["simulate", "-s", "1", "-o", "{dir}/s.csv", "--gps-output", "{dir}/g.nmea",
-                            "--gps-noise", "-1"], "--gps-noise"),
+    (
+        "simulate-gps-noise",
+        ["simulate", "-s", "1", "-o", "{dir}/s.csv", "--gps-output", "{dir}/g.nmea", "--gps-noise", "-1"],
+        "--gps-noise",
+    ),
     ("track-no-gps", ["track", "{data.csv}", "-o", "{dir}/t.csv"], "--gps"),
     ("track-gps-missing", ["track", "{data.csv}", "--gps", "{missing}", "-o", "{dir}/t.csv"], "no such file"),
     ("track-gps-garbage", ["track", "{data.csv}", "--gps", "{garbage.csv}", "-o", "{dir}/t.csv"], "no GPS fix"),
-    ("track-origin", ["track", "{data.csv}", "--gps", "{garbage.csv}", "-o", "{dir}/t.csv", "--origin", "x"],
-     "--origin"),
+    (
+        "track-origin",
+        ["track", "{data.csv}", "--gps", "{garbage.csv}", "-o", "{dir}/t.csv", "--origin", "x"],
+        "--origin",
+    ),
     ("track-jerk", ["track", "{data.csv}", "--gps", "{garbage.csv}", "-o", "{dir}/t.csv", "--jerk", "0"], "jerk"),
     ("calibrate-nothing", ["calibrate"], ""),
     ("calibrate-missing", ["calibrate", "mag", "{missing}"], "no such file"),
@@ -145,18 +154,26 @@ CASES = [
     ("live-protocol", ["live", "--serial", "auto", "--protocol", "mavlink"], "invalid choice"),
     ("live-filter", ["live", "--serial", "auto", "--filter", "nope", "--no-record"], "unknown filter"),
     ("live-record-exists", ["live", "--serial", "auto", "--record", "{empty.csv}"], "exists already"),
-    ("live-settings", ["live", "--serial", "auto", "--no-record", "--settings", "{settings_range.yaml}"],
-     "refresh_hz"),
+    ("live-settings", ["live", "--serial", "auto", "--no-record", "--settings", "{settings_range.yaml}"], "refresh_hz"),
     ("devices-extra", ["devices", "extra"], "unrecognized arguments"),
     ("fake-no-link", ["fake-device", "--protocol", "raw", "--source", "sim"], "--link"),
     ("fake-source", ["fake-device", "--protocol", "raw", "--source", "{missing}", "--link", "{dir}/t"], "no such"),
-    ("fake-garbage", ["fake-device", "--protocol", "raw", "--source", "sim", "--link", "x", "--garbage", "2"],
-     "--garbage"),
+    (
+        "fake-garbage",
+        ["fake-device", "--protocol", "raw", "--source", "sim", "--link", "x", "--garbage", "2"],
+        "--garbage",
+    ),
     ("fake-rate", ["fake-device", "--protocol", "raw", "--source", "sim", "--link", "x", "--rate", "0"], "--rate"),
-    ("fake-unplug", ["fake-device", "--protocol", "raw", "--source", "sim", "--link", "x", "--unplug-every", "-1"],
-     "--unplug-every"),
-    ("fake-config", ["fake-device", "--protocol", "raw", "--source", "sim", "--link", "x", "--config",
-                     "{unknown_key.yaml}"], "baudrate"),
+    (
+        "fake-unplug",
+        ["fake-device", "--protocol", "raw", "--source", "sim", "--link", "x", "--unplug-every", "-1"],
+        "--unplug-every",
+    ),
+    (
+        "fake-config",
+        ["fake-device", "--protocol", "raw", "--source", "sim", "--link", "x", "--config", "{unknown_key.yaml}"],
+        "baudrate",
+    ),
 ]
 
 SHIPPED = "recordings/broad_02_undisturbed_slow_rotation.csv.gz"
@@ -206,8 +223,9 @@ def test_every_command_has_a_bad_argument_case():
 
 
 @pytest.mark.parametrize("case, args, message", CASES, ids=[c[0] for c in CASES])
-def test_bad_arguments_and_files_are_one_line(case, args, message, bad_files, no_serving, capsys, monkeypatch,
-                                              tmp_path):
+def test_bad_arguments_and_files_are_one_line(
+    case, args, message, bad_files, no_serving, capsys, monkeypatch, tmp_path
+):
     monkeypatch.chdir(tmp_path)  # nothing lands in the repository (recordings/, fake links)
     argv = argv_for(args, bad_files)
     try:
@@ -221,9 +239,18 @@ def test_bad_arguments_and_files_are_one_line(case, args, message, bad_files, no
     assert message in lines[0], lines[0]
 
 
-SUBPROCESS_SAMPLE = ["unknown-option", "demo-settings-key", "replay-garbage", "replay-bad-hdf5", "replay-broken-gz",
-                     "replay-header-only", "process-output-proc", "simulate-seconds-huge", "live-config-key",
-                     "calibrate-accel-still"]
+SUBPROCESS_SAMPLE = [
+    "unknown-option",
+    "demo-settings-key",
+    "replay-garbage",
+    "replay-bad-hdf5",
+    "replay-broken-gz",
+    "replay-header-only",
+    "process-output-proc",
+    "simulate-seconds-huge",
+    "live-config-key",
+    "calibrate-accel-still",
+]
 
 
 def test_a_sample_through_the_real_cli(bad_files, tmp_path):
@@ -234,9 +261,14 @@ def test_a_sample_through_the_real_cli(bad_files, tmp_path):
     procs = {}
     for name in SUBPROCESS_SAMPLE:  # all at once: each spends most of a second importing
         argv = argv_for(cases[name][1], bad_files)
-        procs[name] = subprocess.Popen([sys.executable, "-m", "ahrs_viz", *argv], stdout=subprocess.PIPE,
-                                       stderr=subprocess.PIPE, text=True, cwd=tmp_path,
-                                       env=dict(os.environ, PYTHONWARNINGS="default"))
+        procs[name] = subprocess.Popen(
+            [sys.executable, "-m", "ahrs_viz", *argv],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=tmp_path,
+            env=dict(os.environ, PYTHONWARNINGS="default"),
+        )
     for name, p in procs.items():
         try:
             out, err = p.communicate(timeout=120)

@@ -15,13 +15,32 @@ from ahrs_viz import cli
 
 def test_calibrate_mag_gives_its_figures_with_units_and_a_share_that_is_not_zero(tmp_path, capsys):
     turns = tmp_path / "turns.csv"
-    assert cli.main(["simulate", "-m", "calibration-turns", "--profile", "iron", "--seed", "1", "--rate", "50",
-                     "-s", "60", "-o", str(turns)]) == 0
+    assert (
+        cli.main(
+            [
+                "simulate",
+                "-m",
+                "calibration-turns",
+                "--profile",
+                "iron",
+                "--seed",
+                "1",
+                "--rate",
+                "50",
+                "-s",
+                "60",
+                "-o",
+                str(turns),
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     assert cli.main(["calibrate", "mag", str(turns)]) == 0
     err = capsys.readouterr().err
-    m = re.search(r"hard iron \[[^]]+\] µT, field ([\d.]+) µT, residual ([\d.e-]+) µT RMS \(([\d.e-]+) % of the field\)",
-                  err)
+    m = re.search(
+        r"hard iron \[[^]]+\] µT, field ([\d.]+) µT, residual ([\d.e-]+) µT RMS \(([\d.e-]+) % of the field\)", err
+    )
     assert m, err
     field, residual, share = map(float, m.groups())
     assert 40 < field < 60 and residual > 0
@@ -50,9 +69,25 @@ def test_a_fake_board_started_as_a_background_job_still_stops_on_ctrl_c(tmp_path
     """``cmd &`` in a script starts cmd with SIGINT ignored; Ctrl-C (SIGINT) must stop it all the same,
     cleanly: exit status 0 and its link removed."""
     link = tmp_path / "board"
-    proc = subprocess.Popen(["sh", "-c", 'trap "" INT; exec "$0" -m ahrs_viz "$@"', sys.executable, "fake-device",
-                             "--protocol", "raw", "--source", "sim", "--link", str(link)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
+    proc = subprocess.Popen(
+        [
+            "sh",
+            "-c",
+            'trap "" INT; exec "$0" -m ahrs_viz "$@"',
+            sys.executable,
+            "fake-device",
+            "--protocol",
+            "raw",
+            "--source",
+            "sim",
+            "--link",
+            str(link),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        stdin=subprocess.DEVNULL,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 60
         while not link.is_symlink() and proc.poll() is None and time.monotonic() < deadline:

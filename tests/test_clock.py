@@ -54,7 +54,9 @@ def host_times(t_dev, *, latency=0.002, burst=0.0, stall=0.0, every=2.0, seed=0)
 
 def decode(protocol, profile, lines, t_host):
     dev = Device(protocol, profile, learn_gyro_bias=False)
-    samples = [r.sample for r in (dev.feed(ln, th) for (_, ln), th in zip(lines, t_host, strict=True)) if r.sample is not None]
+    samples = [
+        r.sample for r in (dev.feed(ln, th) for (_, ln), th in zip(lines, t_host, strict=True)) if r.sample is not None
+    ]
     return ImuData.from_samples(samples), dev
 
 
@@ -89,7 +91,7 @@ def test_stalls_and_bursts_give_the_estimates_of_perfect_timing(flight, protocol
 def receive_times(lines, th, data, prefix):
     """The host receive time of each sample's (last) line: the last ``len(data)`` starting ``prefix``."""
     t = [t for (_, ln), t in zip(lines, th, strict=True) if ln.startswith(prefix)]
-    return np.array(t[-len(data):])
+    return np.array(t[-len(data) :])
 
 
 def dataclass_with_t(data, t):
@@ -148,10 +150,16 @@ def test_reacquiring_after_gaps_is_the_same_sample_by_sample_and_in_chunks(fligh
     data, _ = decode("pololu", profile, [x for x, k in zip(lines, keep, strict=True) if k], host_times(t_dev[keep]))
     assert data.gap is not None and data.gap.sum() == 2
     est = Estimator(fusion.create("default"))
-    one = np.array([est.update(s.t, s.gyr, s.acc, s.mag, s.device_q, gap=s.gap)
-                    for s in (data.sample(i) for i in range(len(data)))])
+    one = np.array(
+        [
+            est.update(s.t, s.gyr, s.acc, s.mag, s.device_q, gap=s.gap)
+            for s in (data.sample(i) for i in range(len(data)))
+        ]
+    )
     est = Estimator(fusion.create("default"))
     gap_at = int(np.flatnonzero(data.gap)[0])
     cuts = [0, gap_at - 3, gap_at + 2, gap_at + 5, len(data)]  # chunks that cut through the wait
-    chunks = np.concatenate([est.run(data.slice(a, b))[0] for a, b in zip(cuts, cuts[1:], strict=False)])  # consecutive pairs
+    chunks = np.concatenate(
+        [est.run(data.slice(a, b))[0] for a, b in zip(cuts, cuts[1:], strict=False)]
+    )  # consecutive pairs
     assert np.abs(chunks - one).max() < 1e-9 and np.abs(est.last - one[-1]).max() < 1e-9

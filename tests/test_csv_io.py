@@ -28,9 +28,16 @@ def written(n=300, ref=True, speed=True):
     q = rot.euler_to_quat(rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-3, 3, n))
     sp = rng.uniform(0, 50, n)
     sp[::7] = np.nan
-    return ImuData(t=t, gyr=rng.normal(size=(n, 3)), acc=rng.normal(size=(n, 3)) * 9.8,
-                   mag=rng.normal(size=(n, 3)) * 40, temp=20 + rng.normal(size=n), ref_q=q if ref else None,
-                   movement=rng.uniform(size=n) > 0.5, speed=sp if speed else None)
+    return ImuData(
+        t=t,
+        gyr=rng.normal(size=(n, 3)),
+        acc=rng.normal(size=(n, 3)) * 9.8,
+        mag=rng.normal(size=(n, 3)) * 40,
+        temp=20 + rng.normal(size=n),
+        ref_q=q if ref else None,
+        movement=rng.uniform(size=n) > 0.5,
+        speed=sp if speed else None,
+    )
 
 
 def gz(b: bytes) -> bytes:
@@ -109,8 +116,10 @@ def outcome(path, fast):
         d = plain_csv.read_csv(path, fast=fast)
     except (FormatError, OSError, EOFError, zlib.error) as e:
         return ("error", type(e).__name__, str(e))
-    arrays = {k: None if getattr(d, k) is None else np.asarray(getattr(d, k))
-              for k in ("t", "gyr", "acc", "mag", "temp", "ref_q", "movement", "speed")}
+    arrays = {
+        k: None if getattr(d, k) is None else np.asarray(getattr(d, k))
+        for k in ("t", "gyr", "acc", "mag", "temp", "ref_q", "movement", "speed")
+    }
     return arrays, d.meta
 
 
@@ -171,7 +180,7 @@ def test_fast_reader_is_the_careful_one_on_mutated_files(tmp_path, monkeypatch):
     base = tmp_path / "base.csv"
     plain_csv.write_csv(base, written(60))
     clean = base.read_bytes()
-    alphabet = list(b",#\n\r.-+e 0123456789nanif\x00\x0c\"(") + [0xC3, 0xFF]
+    alphabet = list(b',#\n\r.-+e 0123456789nanif\x00\x0c"(') + [0xC3, 0xFF]
     taken = arrow_counted(monkeypatch)
     for k in range(300):
         b = bytearray(clean)
@@ -201,12 +210,18 @@ def test_compiled_rows_are_the_text_python_writes():
     cols = []
     for d in (6, 9, 4, 0, 3, 15):
         wide = rng.normal(0, 1, n) * rng.choice([1e-12, 1e-6, 1.0, 1e3, 1e9, 1e17], n)
-        near_ties = (rng.integers(-10 ** 6, 10 ** 6, n) + 0.5) / 10.0 ** d  # halves, as close as doubles get
+        near_ties = (rng.integers(-(10**6), 10**6, n) + 0.5) / 10.0**d  # halves, as close as doubles get
         exact_ties = rng.integers(-1000, 1000, n) / 8.0  # binary-exact halves: ties to even
         pick = rng.uniform(size=n)
         cols.append(np.where(pick < 0.02, near_ties, np.where(pick < 0.04, exact_ties, wide)))
     table = np.column_stack(cols)
-    table[::97, 1], table[::89, 2], table[::83, 3], table[::79, 4], table[::73, 0] = np.nan, np.inf, -np.inf, -0.0, -1e-9
+    table[::97, 1], table[::89, 2], table[::83, 3], table[::79, 4], table[::73, 0] = (
+        np.nan,
+        np.inf,
+        -np.inf,
+        -0.0,
+        -1e-9,
+    )
     row = ",".join(fmts) + "\n"
     expected = "".join(row % tuple(r) for r in table.tolist()).encode()
     assert format_fixed(table, [6, 9, 4, 0, 3, 15], fmts) == expected
@@ -220,7 +235,7 @@ def test_estimates_csv_bytes_are_the_python_ones(tmp_path, monkeypatch):
     q[7] = np.nan
     t = np.arange(n) / 100.0
     batch.write_estimates(tmp_path / "fast.csv", t, q)
-    monkeypatch.setattr(plain_csv, "COMPILED_ROWS", 10 ** 9)
+    monkeypatch.setattr(plain_csv, "COMPILED_ROWS", 10**9)
     batch.write_estimates(tmp_path / "python.csv", t, q)
     euler = np.rad2deg(rot.quat_to_euler(q))
     theirs = io.StringIO()
@@ -257,8 +272,11 @@ def test_process_writes_parquet_and_parquet_reads_back(tmp_path, capsys):
     # columns by name in any order, others ignored
     from ahrs_viz.formats.parquet import write_table
 
-    write_table(tmp_path / "few.parquet", ["extra", "az", "ay", "ax", "gz", "gy", "gx", "t"],
-                [np.ones(3), np.full(3, -9.8), *np.zeros((5, 3)), np.arange(3.0)])
+    write_table(
+        tmp_path / "few.parquet",
+        ["extra", "az", "ay", "ax", "gz", "gy", "gx", "t"],
+        [np.ones(3), np.full(3, -9.8), *np.zeros((5, 3)), np.arange(3.0)],
+    )
     few = formats.load(tmp_path / "few.parquet")
     assert few.mag is None and few.t.tolist() == [0, 1, 2] and few.acc[:, 2].tolist() == [-9.8] * 3
 
@@ -276,7 +294,7 @@ def test_hostile_parquet_is_one_line(tmp_path, capsys):
     pq.write_table(pa.table({**cols, "t": [0.0, float("nan")]}), tmp_path / "nan.parquet")
     cases["nan.parquet"] = "time nan is not a number"
     good = (tmp_path / "text.parquet").read_bytes()
-    (tmp_path / "cut.parquet").write_bytes(good[:4] + good[len(good) // 2:])
+    (tmp_path / "cut.parquet").write_bytes(good[:4] + good[len(good) // 2 :])
     cases["cut.parquet"] = "cannot read it as Parquet"
     for name, why in cases.items():
         status = cli.main(["process", str(tmp_path / name), "-o", str(tmp_path / "o.csv")])

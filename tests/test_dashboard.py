@@ -143,8 +143,9 @@ def test_two_clients_watch_at_once_each_with_its_own_camera():
     from ahrs_viz.formats import load
     from ahrs_viz.resources import data_file
 
-    p = Pipeline(ReplaySource(load(str(data_file("recordings", "broad_02_undisturbed_slow_rotation.csv.gz")))),
-                 "dcm").start()
+    p = Pipeline(
+        ReplaySource(load(str(data_file("recordings", "broad_02_undisturbed_slow_rotation.csv.gz")))), "dcm"
+    ).start()
     dash = Dashboard(p, host="127.0.0.1", port=0).start()
     try:
         with WireClient(dash.url) as a, WireClient(dash.url) as b:
@@ -156,8 +157,9 @@ def test_two_clients_watch_at_once_each_with_its_own_camera():
             time.sleep(0.5)
             assert top not in b.camera_positions  # b has only viser's initial camera
             a.set_gui(dash.tare_bg, "zero heading")  # a shared setting: both see heading 0
-            assert _wait(lambda: dash.last_vm is not None and min(dash.last_vm.heading_deg,
-                                                                  360 - dash.last_vm.heading_deg) < 1.0)
+            assert _wait(
+                lambda: dash.last_vm is not None and min(dash.last_vm.heading_deg, 360 - dash.last_vm.heading_deg) < 1.0
+            )
             # b looks the declination up in the World Magnetic Model: the true heading appears for all.
             b.set_gui(dash.lat, 52.5)
             b.set_gui(dash.lon, 13.4)
@@ -185,8 +187,13 @@ def test_camera_presets():
         camera_pose("sideways")
 
 
-@pytest.mark.parametrize("args,message", [(["--compare", "nope"], "unknown filter 'nope'"),
-                                          (["--declination", "200"], "--declination 200.0: must be between")])
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--compare", "nope"], "unknown filter 'nope'"),
+        (["--declination", "200"], "--declination 200.0: must be between"),
+    ],
+)
 def test_bad_dashboard_options_are_one_line_errors(args, message):
     r = run_cli("demo", "--no-browser", "--port", "0", *args, timeout=60)
     assert message in one_line_error(r, status=1)

@@ -19,10 +19,23 @@ from ahrs_viz.pipeline import Pipeline
 from ahrs_viz.sources.replay import ReplaySource
 
 # What a browser can change through: every viser input control.
-CONTROL_TYPES = {"GuiButtonMessage", "GuiButtonGroupMessage", "GuiButtonHoldMessage", "GuiCheckboxMessage",
-                 "GuiDropdownMessage", "GuiMultiSliderMessage", "GuiNumberMessage", "GuiRgbMessage",
-                 "GuiRgbaMessage", "GuiSliderMessage", "GuiTextMessage", "GuiUploadButtonMessage",
-                 "GuiVector2Message", "GuiVector3Message", "GuiFormMessage"}
+CONTROL_TYPES = {
+    "GuiButtonMessage",
+    "GuiButtonGroupMessage",
+    "GuiButtonHoldMessage",
+    "GuiCheckboxMessage",
+    "GuiDropdownMessage",
+    "GuiMultiSliderMessage",
+    "GuiNumberMessage",
+    "GuiRgbMessage",
+    "GuiRgbaMessage",
+    "GuiSliderMessage",
+    "GuiTextMessage",
+    "GuiUploadButtonMessage",
+    "GuiVector2Message",
+    "GuiVector3Message",
+    "GuiFormMessage",
+}
 
 
 def wait_for(cond, timeout=15.0, what="the condition"):
@@ -56,8 +69,10 @@ def test_audience_page_has_no_control_and_follows_the_presenter(dash):
     assert aud.port != dash.port
     with WireClient(dash.url) as presenter, WireClient(aud.url) as student:
         wait_for(lambda: "°" in _content(student, aud.instruments.instruments_html), what="the audience's instruments")
-        wait_for(lambda: any(el["type"] == "GuiUplotMessage" for el in list(student.gui.values())),
-                 what="the plots on the audience")
+        wait_for(
+            lambda: any(el["type"] == "GuiUplotMessage" for el in list(student.gui.values())),
+            what="the plots on the audience",
+        )
         # nothing a student could change: no control at all on the page
         types = {el["type"] for el in list(student.gui.values())}
         assert types & CONTROL_TYPES == set(), types & CONTROL_TYPES
@@ -86,8 +101,15 @@ def test_audience_page_has_no_control_and_follows_the_presenter(dash):
         wait_for(lambda: "mahony" in _content(student, aud.instruments.status_md), what="the filter on the audience")
 
 
-@pytest.mark.parametrize("text, expected", [("0.0.0.0:8081", ("0.0.0.0", 8081)), (":9000", ("0.0.0.0", 9000)),
-                                            ("[::1]:8082", ("::1", 8082)), ("lab-pc:0", ("lab-pc", 0))])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("0.0.0.0:8081", ("0.0.0.0", 8081)),
+        (":9000", ("0.0.0.0", 9000)),
+        ("[::1]:8082", ("::1", 8082)),
+        ("lab-pc:0", ("lab-pc", 0)),
+    ],
+)
 def test_audience_address_parses(text, expected):
     assert parse_host_port(text) == expected
 
@@ -171,9 +193,14 @@ def test_after_a_drag_the_slider_is_told_the_time_again():
                 time.sleep(0.05)
             wait_for(lambda: player.position() == pytest.approx(8.25, abs=0.01), what="the seek")
             sent = time.monotonic()
-            wait_for(lambda: any(ts > sent and u == slider._impl.uuid and u_.get("value") == pytest.approx(8.25)
-                                 for ts, u, u_ in list(browser.gui_updates)), timeout=10,
-                     what="the slider's value sent again after the drag")
+            wait_for(
+                lambda: any(
+                    ts > sent and u == slider._impl.uuid and u_.get("value") == pytest.approx(8.25)
+                    for ts, u, u_ in list(browser.gui_updates)
+                ),
+                timeout=10,
+                what="the slider's value sent again after the drag",
+            )
             assert browser.gui[slider._impl.uuid]["props"]["value"] == pytest.approx(8.25)
     finally:
         d.stop()

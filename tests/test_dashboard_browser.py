@@ -30,9 +30,11 @@ READ_INSTRUMENTS = """(() => {
           lamps: document.querySelectorAll('[data-flag]').length,
           text: document.body.innerText};
 })()"""
-SCENE_DRAWN = ("(() => { const tp = window.__viserTestpoints; const tree = window.__viserSceneTree;"
-               " return !!(tp && tp.rendererInfo && tp.rendererInfo.render.triangles > 2000 && tree"
-               " && tree.getState()['/ned/body/aircraft']); })()")
+SCENE_DRAWN = (
+    "(() => { const tp = window.__viserTestpoints; const tree = window.__viserSceneTree;"
+    " return !!(tp && tp.rendererInfo && tp.rendererInfo.render.triangles > 2000 && tree"
+    " && tree.getState()['/ned/body/aircraft']); })()"
+)
 
 
 def _rotate(transform: str) -> float:
@@ -90,13 +92,16 @@ def test_the_browser_shows_the_attitude_and_two_can_watch(dashboard, browser, tm
     assert img.shape[:2] == (1000, 1600)
     scene = img[150:850, 450:1150, :3].reshape(-1, 3)
     assert len(np.unique(scene // 16, axis=0)) > 20  # the model, axes and grid, not a blank canvas
-    sky = np.array([0x3b, 0x88, 0xd6])
+    sky = np.array([0x3B, 0x88, 0xD6])
     assert np.any(np.all(np.abs(img[:420, :420, :3].astype(int) - sky) < 12, axis=-1))  # the horizon's sky
 
     # Nothing was fetched from anywhere but the dashboard itself (no CDN, fonts or maps).
     base = dashboard.url.rstrip("/")
-    outside = [u for u in page.requested_urls()
-               if not (u.startswith(base) or u.startswith(("data:", "blob:", base.replace("http", "ws"))))]
+    outside = [
+        u
+        for u in page.requested_urls()
+        if not (u.startswith(base) or u.startswith(("data:", "blob:", base.replace("http", "ws"))))
+    ]
     assert outside == []
 
     # A second browser: same shared state, its own camera.

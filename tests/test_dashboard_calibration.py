@@ -35,7 +35,7 @@ def run_through(model, data, every=25, mode="magnetometer"):
 
 @pytest.fixture(scope="module")
 def turns():
-    return Simulator("calibration-turns", 50.0, seed=7, profile="iron").run(10 ** 7, until_pass_end=True)
+    return Simulator("calibration-turns", 50.0, seed=7, profile="iron").run(10**7, until_pass_end=True)
 
 
 def test_the_cloud_grows_the_missing_directions_shrink_and_the_fit_matches_the_cli(turns, tmp_path):
@@ -94,8 +94,10 @@ def test_a_fit_on_top_of_the_applied_calibration_and_mounting_is_composed_and_ap
     board = np.einsum("nji,j->ni", rot.quat_to_dcm(q), field)
     raw = board @ D.T + h + rng.normal(0, 0.05, (n, 3))
     path = tmp_path / "b.yaml"  # the user's profile: the one the live session was started with
-    path.write_text("name: b\nunits: si\nmounting: +y-x+z\nmagnetometer:\n  hard_iron: [2.0, 0.0, -1.0]\n"
-                    "  soft_iron: [[1.02, 0, 0], [0, 0.98, 0], [0, 0, 1.0]]\n")
+    path.write_text(
+        "name: b\nunits: si\nmounting: +y-x+z\nmagnetometer:\n  hard_iron: [2.0, 0.0, -1.0]\n"
+        "  soft_iron: [[1.02, 0, 0], [0, 0.98, 0], [0, 0, 1.0]]\n"
+    )
     stage = CalibrationStage(load_profile(str(path)))
     seen = np.array([stage.apply(ImuSample(0.0, np.zeros(3), np.zeros(3), m)).mag for m in raw])
     model = cm.CalibrationModel(stage=lambda: stage, folders=(str(tmp_path),))
@@ -118,9 +120,15 @@ def test_a_fit_on_top_of_the_applied_calibration_and_mounting_is_composed_and_ap
 
 
 def test_the_six_position_walkthrough_guides_captures_and_saves_in_board_axes(tmp_path):
-    d = Simulator("six-positions", 50.0, seed=2).run(10 ** 7, until_pass_end=True)
-    p = profile_from_dict({"name": "b", "units": "si", "mounting": "-x-y+z",
-                           "accelerometer": {"bias": [0.1, 0.0, 0.0], "scale": [1.0, 1.0, 1.02]}})
+    d = Simulator("six-positions", 50.0, seed=2).run(10**7, until_pass_end=True)
+    p = profile_from_dict(
+        {
+            "name": "b",
+            "units": "si",
+            "mounting": "-x-y+z",
+            "accelerometer": {"bias": [0.1, 0.0, 0.0], "scale": [1.0, 1.0, 1.02]},
+        }
+    )
     stage = CalibrationStage(p)
     M = stage.mounting
     # the raw board-axis readings that give the simulated body-axis ones after the stage
@@ -132,7 +140,7 @@ def test_the_six_position_walkthrough_guides_captures_and_saves_in_board_axes(tm
     w = model.accel
     states, captured = [], []
     for i in range(0, len(d), 10):
-        st = w.feed(d.t[i:i + 10], d.gyr[i:i + 10], seen[i:i + 10])
+        st = w.feed(d.t[i : i + 10], d.gyr[i : i + 10], seen[i : i + 10])
         states.append(dict((n, s) for n, _, s in w.steps()))
         if st.ready:
             captured.append(w.capture())
@@ -156,15 +164,19 @@ def test_the_pose_ghost_shows_the_pose_asked_for_and_the_gyro_bias_learnt_can_be
         assert cal.classify_pose(f_body) == pose
         if abs(pose.direction[0]) < 0.5:  # the heading is kept where it is defined
             assert rot.quat_to_euler(q)[2] == pytest.approx(0.7, abs=1e-6)
-    stage = CalibrationStage(profile_from_dict({"name": "g", "units": "si", "gyroscope": {"bias": [0.01, 0, 0]}}),
-                             learn_gyro_bias=True)
+    stage = CalibrationStage(
+        profile_from_dict({"name": "g", "units": "si", "gyroscope": {"bias": [0.01, 0, 0]}}), learn_gyro_bias=True
+    )
     model = cm.CalibrationModel(stage=lambda: stage, folders=(str(tmp_path),))
     with pytest.raises(UserError, match="still"):
         model.composed("gyro")
     rng = np.random.default_rng(0)
     for i in range(400):
-        stage.apply(ImuSample(i / 100, np.array([0.01, 0.002, -0.003]) + rng.normal(0, 0.001, 3),
-                              np.array([0.0, 0.0, -GRAVITY])))
+        stage.apply(
+            ImuSample(
+                i / 100, np.array([0.01, 0.002, -0.003]) + rng.normal(0, 0.001, 3), np.array([0.0, 0.0, -GRAVITY])
+            )
+        )
     g = model.composed("gyro")
     assert g.bias == pytest.approx((0.01, 0.002, -0.003), abs=3e-4)
     model.save("gyro", "g.yaml")
@@ -172,8 +184,12 @@ def test_the_pose_ghost_shows_the_pose_asked_for_and_the_gyro_bias_learnt_can_be
 
 
 def test_feeding_reads_only_new_history_rows():
-    data = ImuData(t=np.arange(100) / 50, gyr=np.zeros((100, 3)), acc=np.tile([0, 0, -GRAVITY], (100, 1)),
-                   mag=np.tile([20.0, 0, 40.0], (100, 1)))
+    data = ImuData(
+        t=np.arange(100) / 50,
+        gyr=np.zeros((100, 3)),
+        acc=np.tile([0, 0, -GRAVITY], (100, 1)),
+        mag=np.tile([20.0, 0, 40.0], (100, 1)),
+    )
     p = Pipeline(ReplaySource(data), "default")
     model = cm.CalibrationModel()
     for i in range(40):
@@ -199,8 +215,7 @@ def test_the_demo_simulator_can_be_calibrated_live_and_a_replay_says_to_use_conf
     assert model.save("mag", "demo.yaml").endswith("applied now")
     assert src.status()["calibration"] == "mag ellipsoid"
     replay = ReplaySource(d)
-    model2 = cm.CalibrationModel(stage=replay.calibration_stage, folders=(str(tmp_path),),
-                                 live=replay.calibrates_live)
+    model2 = cm.CalibrationModel(stage=replay.calibration_stage, folders=(str(tmp_path),), live=replay.calibrates_live)
     model2.set_mode("magnetometer")
     model2.mag.feed(d.mag)
     model2.mag.try_fit()

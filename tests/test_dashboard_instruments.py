@@ -114,8 +114,13 @@ def test_dial_scale_labels_follow_the_frame():
 
 
 def test_flags_show_every_lamp_and_light_the_active_ones():
-    out = ins.flags_html([("accel_ignored", "accelerometer ignored", True, "far from 1 g"),
-                          ("mag_disturbed", "magnetic disturbance", False, "")], gimbal="pitch +85°")
+    out = ins.flags_html(
+        [
+            ("accel_ignored", "accelerometer ignored", True, "far from 1 g"),
+            ("mag_disturbed", "magnetic disturbance", False, ""),
+        ],
+        gimbal="pitch +85°",
+    )
     assert 'data-flag="accel_ignored" data-active="1"' in out
     assert 'data-flag="mag_disturbed" data-active="0"' in out
     assert 'title="far from 1 g"' in out and 'id="gimbal-warning"' in out

@@ -42,9 +42,11 @@ UNCOVERED = """((sel, px, py) => {
 SCENE_POINT = """((fx, fy) => { const x = innerWidth * fx, y = innerHeight * fy;
   const top = document.elementFromPoint(x, y);
   return !!top && top.tagName === 'CANVAS' && !top.closest('.uplot'); })"""
-SCENE_DRAWN = ("(() => { const tp = window.__viserTestpoints; const tree = window.__viserSceneTree;"
-               " return !!(tp && tp.rendererInfo && tp.rendererInfo.render.triangles > 2000 && tree"
-               " && tree.getState()['/ned/body/aircraft']); })()")
+SCENE_DRAWN = (
+    "(() => { const tp = window.__viserTestpoints; const tree = window.__viserSceneTree;"
+    " return !!(tp && tp.rendererInfo && tp.rendererInfo.render.triangles > 2000 && tree"
+    " && tree.getState()['/ned/body/aircraft']); })()"
+)
 PANEL_EDGES = """(() => { const svg = document.getElementById('compass-heading').closest('svg').getBoundingClientRect();
   const st = document.getElementById('timeline-status'); const t = st ? st.getBoundingClientRect() : null;
   return [svg.right, t ? t.left : innerWidth]; })()"""
@@ -67,8 +69,11 @@ def shot(page, name, tmp_path):
 
 def console_errors(page) -> list[str]:
     page.evaluate("1")  # collects the events that arrived
-    out = [" ".join(str(a.get("value", a.get("description", ""))) for a in e["params"]["args"])
-           for e in page.events if e.get("method") == "Runtime.consoleAPICalled" and e["params"]["type"] == "error"]
+    out = [
+        " ".join(str(a.get("value", a.get("description", ""))) for a in e["params"]["args"])
+        for e in page.events
+        if e.get("method") == "Runtime.consoleAPICalled" and e["params"]["type"] == "error"
+    ]
     out += [str(e["params"]) for e in page.events if e.get("method") == "Runtime.exceptionThrown"]
     page.events.clear()
     return out
@@ -144,8 +149,9 @@ def test_units_and_frames_change_every_number_without_a_console_error():
                 control.set_gui(dash.frame_dd, frame)
                 u = "rad" if units == "radians" else "deg"
                 want = _expected(u, frame)
-                page.wait_for(f"document.getElementById('dial-yaw').closest('svg').textContent.includes({want[2]!r})",
-                              timeout=20)
+                page.wait_for(
+                    f"document.getElementById('dial-yaw').closest('svg').textContent.includes({want[2]!r})", timeout=20
+                )
                 time.sleep(1.0)  # the plots follow at the slower refresh
                 texts = [t.strip() for t in page.evaluate(TEXTS) if t and t.strip()]
                 adi = page.evaluate("document.getElementById('adi-horizon').closest('svg').textContent")
@@ -161,19 +167,24 @@ def test_units_and_frames_change_every_number_without_a_console_error():
                     # no degree left among the numbers: instruments, legends, the theory panel
                     stray = [t for t in texts if re.search(r"\d\s*°", t)]
                     assert not stray, stray
-                    legends = " ".join(page.evaluate("[...document.querySelectorAll('.u-legend')].map(e => e.textContent)"))
+                    legends = " ".join(
+                        page.evaluate("[...document.querySelectorAll('.u-legend')].map(e => e.textContent)")
+                    )
                     assert "(°)" not in legends.replace("error against the reference (°)", "") and "rad" in legends
                 else:
                     assert f"MAG {heading:05.1f}°" in compass, compass
                     assert not [t for t in texts if re.search(r"\d\s*rad\b", t)]
                 if frame == "ENU":
-                    assert "y left" in " ".join(page.evaluate("[...document.querySelectorAll('.u-legend')].map(e => e.textContent)"))
+                    assert "y left" in " ".join(
+                        page.evaluate("[...document.querySelectorAll('.u-legend')].map(e => e.textContent)")
+                    )
                 errors = console_errors(page)
                 assert not errors, errors
             for name in ("mahony", "dcm"):  # a filter change rebuilds the parameter sliders
                 control.set_gui(dash.filter_dd, name)
-                page.wait_for(f"[...document.querySelectorAll('td')].some(e => e.textContent.trim() === {name!r})",
-                              timeout=20)
+                page.wait_for(
+                    f"[...document.querySelectorAll('td')].some(e => e.textContent.trim() === {name!r})", timeout=20
+                )
                 time.sleep(1.0)
                 errors = console_errors(page)
                 assert not errors, errors

@@ -104,11 +104,27 @@ def test_gimbal_lock_warning_near_90_degrees_pitch():
 
 
 def test_status_shows_what_the_source_reports():
-    s = Snapshot(samples=10, rate_hz=99.0, filter_name="dcm", source={
-        "kind": "serial", "name": "minimu9", "port": "/dev/ttyACM0", "protocol": "raw", "baud": 115200,
-        "state": "connected", "rate_hz": 50.2, "jitter_ms": 1.25, "samples": 1234, "bad_lines": 3,
-        "last_bad_reason": "7 fields, expected 11", "reconnects": 2, "recording": "rec.txt",
-        "recording_bytes": 2_500_000})
+    s = Snapshot(
+        samples=10,
+        rate_hz=99.0,
+        filter_name="dcm",
+        source={
+            "kind": "serial",
+            "name": "minimu9",
+            "port": "/dev/ttyACM0",
+            "protocol": "raw",
+            "baud": 115200,
+            "state": "connected",
+            "rate_hz": 50.2,
+            "jitter_ms": 1.25,
+            "samples": 1234,
+            "bad_lines": 3,
+            "last_bad_reason": "7 fields, expected 11",
+            "reconnects": 2,
+            "recording": "rec.txt",
+            "recording_bytes": 2_500_000,
+        },
+    )
     rows = dict(status_rows(s))
     assert rows["source"] == "serial: minimu9"
     assert rows["device"] == "/dev/ttyACM0 · raw · 115200 baud"
@@ -117,15 +133,26 @@ def test_status_shows_what_the_source_reports():
     assert rows["samples"] == "1234"
     assert rows["bad lines"] == "3 (last: 7 fields, expected 11)"
     assert rows["reconnects"] == "2" and rows["recording"] == "rec.txt (2.5 MB)"
-    replay = dict(status_rows(Snapshot(source={"kind": "replay", "name": "f.csv", "position_s": 3.0,
-                                               "duration_s": 9.5, "loops": 1})))
+    replay = dict(
+        status_rows(
+            Snapshot(source={"kind": "replay", "name": "f.csv", "position_s": 3.0, "duration_s": 9.5, "loops": 1})
+        )
+    )
     assert replay["position"] == "3.0 / 9.5 s" and "device" not in replay and "reconnects" not in replay
 
 
 def test_flags_light_what_the_filter_and_the_source_report():
-    s = Snapshot(flags={"initialising": False, "accel_ignored": True, "mag_ignored": False, "gap": False,
-                        "mag_disturbed": True, "reason": "far from 1 g"},
-                 source={"kind": "serial", "state": "calibrating gyro: hold still"})
+    s = Snapshot(
+        flags={
+            "initialising": False,
+            "accel_ignored": True,
+            "mag_ignored": False,
+            "gap": False,
+            "mag_disturbed": True,
+            "reason": "far from 1 g",
+        },
+        source={"kind": "serial", "state": "calibrating gyro: hold still"},
+    )
     lit = {k for k, _, on, _ in view_model(s).flags if on}
     assert lit == {"accel_ignored", "mag_disturbed", "calibrating"}
     keys = [k for k, *_ in view_model(s).flags]
@@ -180,8 +207,10 @@ def test_set_params_keeps_the_attitude_and_changes_the_filter():
 
 
 def test_plots_are_bounded_whatever_the_history():
-    h = RingBuffer(60 * 300, {"t": 1, "q": 4, "euler": 3, "gyr": 3, "acc": 3, "mag": 3, "ref_q": 4,
-                              "device_q": 4, "cmp_q": 4 * MAX_COMPARE})
+    h = RingBuffer(
+        60 * 300,
+        {"t": 1, "q": 4, "euler": 3, "gyr": 3, "acc": 3, "mag": 3, "ref_q": 4, "device_q": 4, "cmp_q": 4 * MAX_COMPARE},
+    )
     n = 20000  # more than the buffer holds
     t = np.arange(n) / 300.0
     for i in range(n):
@@ -209,8 +238,9 @@ def test_ring_buffer_thins_and_forgets_a_column():
 
 
 def test_attitude_plot_reads_as_the_dials_through_180_degrees():
-    h = RingBuffer(1000, {"t": 1, "q": 4, "gyr": 3, "acc": 3, "mag": 3, "ref_q": 4, "device_q": 4,
-                          "cmp_q": 4 * MAX_COMPARE})
+    h = RingBuffer(
+        1000, {"t": 1, "q": 4, "gyr": 3, "acc": 3, "mag": 3, "ref_q": 4, "device_q": 4, "cmp_q": 4 * MAX_COMPARE}
+    )
     yaw = np.deg2rad(np.linspace(150, 210, 61))  # through south: +180 wraps to −180
     for i, y in enumerate(yaw):
         h.append(t=i * 0.1, q=rot.euler_to_quat(0.0, 0.0, y), gyr=[0, 0, 0.1], acc=[0, 0, -9.81])

@@ -86,8 +86,9 @@ def test_a_location_from_the_command_line_or_the_settings_gives_declination_fiel
     assert loc2.lat_deg == 37.98 and field2.total_uT == pytest.approx(46.5, abs=0.5)
     assert location_arg(argparse.Namespace(location=None), load_settings()) == (None, None)
     # the dashboard lists the expected field beside the source's status
-    vm = view_model(Snapshot(source={"kind": "replay"}), Display(declination_deg=field.declination_deg,
-                                                                 expected_field=field))
+    vm = view_model(
+        Snapshot(source={"kind": "replay"}), Display(declination_deg=field.declination_deg, expected_field=field)
+    )
     row = dict(vm.status_rows)["earth field"]
     assert row.startswith(f"{field.total_uT:.1f} µT, dip {field.inclination_deg:.1f}°, declination +")
     assert vm.true_heading_deg == pytest.approx((vm.heading_deg + field.declination_deg) % 360)

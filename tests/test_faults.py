@@ -52,15 +52,20 @@ def assert_lossless(fake, entries):
     assert len(sessions) == len(sent)
     for i, (got, want) in enumerate(zip(sessions, sent, strict=True)):
         got, want = b"".join(got), re.sub(rb"[\r\n]", b"", want)
-        assert got.endswith(want) and len(got) - len(want) < 200, \
-            f"connection {i + 1}: the recording ({len(got)} bytes) differs from what was sent ({len(want)}): " \
+        assert got.endswith(want) and len(got) - len(want) < 200, (
+            f"connection {i + 1}: the recording ({len(got)} bytes) differs from what was sent ({len(want)}): "
             f"{got[:80]!r}...{got[-80:]!r} vs {want[:80]!r}...{want[-80:]!r}"
+        )
 
 
 def good_lines(fake):
     """The $RAW lines the board sent whole, without garbage run into them."""
-    return [ln for b in fake.sent for ln in re.split(rb"[\r\n]+", bytes(b)) if RAW_LINE.match(ln)
-            and ln.count(b",") in (10, 11) and re.fullmatch(rb"[$RAW0-9,.\-e+na]+", ln)]
+    return [
+        ln
+        for b in fake.sent
+        for ln in re.split(rb"[\r\n]+", bytes(b))
+        if RAW_LINE.match(ln) and ln.count(b",") in (10, 11) and re.fullmatch(rb"[$RAW0-9,.\-e+na]+", ln)
+    ]
 
 
 def test_twenty_unplugs_each_reconnect_within_2_s_into_the_same_recording_with_gap_markers(tmp_path):
@@ -78,8 +83,10 @@ def test_twenty_unplugs_each_reconnect_within_2_s_into_the_same_recording_with_g
             assert md_cell(f"waiting for {link}") in shown and f"| reconnects | {i} |" in shown  # the dashboard
             back = time.monotonic()
             fake.replug()
-            wait_for(lambda i=i: source.status()["reconnects"] == i + 1 and source.status()["state"] == "connected",
-                     what=f"reconnection {i + 1}")
+            wait_for(
+                lambda i=i: source.status()["reconnects"] == i + 1 and source.status()["state"] == "connected",
+                what=f"reconnection {i + 1}",
+            )
             latencies.append(time.monotonic() - back)
             n = source.status()["samples"]
             wait_for(lambda n=n: source.status()["samples"] > n + 2, what="samples after replugging")
@@ -89,8 +96,10 @@ def test_twenty_unplugs_each_reconnect_within_2_s_into_the_same_recording_with_g
     finally:
         pipeline.stop()
         fake.stop()
-    print(f"20 reconnections: latency after the port's return max {max(latencies):.2f} s, "
-          f"median {np.median(latencies):.2f} s")
+    print(
+        f"20 reconnections: latency after the port's return max {max(latencies):.2f} s, "
+        f"median {np.median(latencies):.2f} s"
+    )
     assert max(latencies) < 2.0
     entries = recording.read_recording(rec).entries  # one file for the whole session
     events = [e.payload.decode() for e in entries if e.kind == "E"]
@@ -105,16 +114,21 @@ def test_twenty_unplugs_each_reconnect_within_2_s_into_the_same_recording_with_g
 def test_live_cli_with_garbage_and_unplugs_keeps_running_and_records_every_good_line(tmp_path):
     """The issue's "done when": the real CLI, 5% garbage, an unplug every second or so."""
     link, rec = tmp_path / "tty", tmp_path / "e2e.rec"
-    with FakeDevice(encoder("raw"), motion(), link, garbage=0.05, seed=3, keep_sent=True) as fake, \
-            Cli("live", "--serial", link, "--headless", "--record", rec) as proc:
+    with (
+        FakeDevice(encoder("raw"), motion(), link, garbage=0.05, seed=3, keep_sent=True) as fake,
+        Cli("live", "--serial", link, "--headless", "--record", rec) as proc,
+    ):
         proc.wait_for_text("samples", timeout=60)
         for i in range(3):
             time.sleep(0.6)
             fake.unplug(drain=1.0)
             time.sleep(0.3)
             fake.replug()
-            proc.wait_for(lambda line, i=i: f"reconnects {i + 1}" in line and " connected " in line, timeout=30,
-                          start=len(proc.out))
+            proc.wait_for(
+                lambda line, i=i: f"reconnects {i + 1}" in line and " connected " in line,
+                timeout=30,
+                start=len(proc.out),
+            )
         time.sleep(0.5)
         fake.unplug(drain=1.0)
         proc.wait_for_text("waiting for", timeout=30)
@@ -137,8 +151,10 @@ def _last_t_ms(data: bytes) -> int:
 
 def test_sigkill_while_recording_at_100_hz_loses_at_most_half_a_second(tmp_path):
     link, rec = tmp_path / "tty", tmp_path / "k.rec"
-    with FakeDevice(encoder("raw"), motion(rate=100.0), link, rate=100.0, keep_sent=True) as fake, \
-            Cli("live", "--serial", link, "--headless", "--record", rec, "--protocol", "raw") as proc:
+    with (
+        FakeDevice(encoder("raw"), motion(rate=100.0), link, rate=100.0, keep_sent=True) as fake,
+        Cli("live", "--serial", link, "--headless", "--record", rec, "--protocol", "raw") as proc,
+    ):
         proc.wait_for_text("samples", timeout=60)
         time.sleep(1.0)
         proc.proc.kill()  # SIGKILL: no handler runs, nothing is flushed on the way out
@@ -185,17 +201,21 @@ def test_a_full_disk_stops_the_recording_with_a_message_and_the_view_goes_on(tmp
             assert "the disk is full" in view_model(pipeline.latest()).status_md
         finally:
             pipeline.stop()  # closing a recording that failed must not raise either
-    assert any("the disk is full" in r.getMessage() and "live view goes on" in r.getMessage()
-               for r in caplog.records)
+    assert any("the disk is full" in r.getMessage() and "live view goes on" in r.getMessage() for r in caplog.records)
     assert len(formats.load(rec)) > 10  # what was written before opens
 
 
 def test_disk_full_and_read_only_folders_through_the_cli(tmp_path):
     link = tmp_path / "tty"
-    with tmpfs(tmp_path / "small", "size=12k") as small, tmpfs(tmp_path / "ro", "ro,size=1m") as ro, \
-            FakeDevice(encoder("raw"), motion(), link):
-        with Cli("live", "--serial", link, "--headless", "--record", small / "a.rec") as full, \
-                Cli("live", "--serial", link.with_name("tty-ro"), "--headless", "--record", ro / "b.rec") as rof:
+    with (
+        tmpfs(tmp_path / "small", "size=12k") as small,
+        tmpfs(tmp_path / "ro", "ro,size=1m") as ro,
+        FakeDevice(encoder("raw"), motion(), link),
+    ):
+        with (
+            Cli("live", "--serial", link, "--headless", "--record", small / "a.rec") as full,
+            Cli("live", "--serial", link.with_name("tty-ro"), "--headless", "--record", ro / "b.rec") as rof,
+        ):
             # the second session reads a board of its own
             with FakeDevice(encoder("raw"), motion(), link.with_name("tty-ro")):
                 full.wait_for_text("the disk is full", timeout=60, stream="err")
@@ -228,8 +248,9 @@ def test_a_device_flooding_without_newlines_does_not_grow_memory(tmp_path):
             for _ in range(25):  # 1.5 MB more, no faster than the port takes it (the board holds no more)
                 wait_for(lambda: not fake._out, what="the port taking the flood")
                 fake.inject(chunk)
-            wait_for(lambda: source.status()["bad_lines"] >= 35 * len(chunk) // MAX_LINE, timeout=30,
-                     what="the flood read")
+            wait_for(
+                lambda: source.status()["bad_lines"] >= 35 * len(chunk) // MAX_LINE, timeout=30, what="the flood read"
+            )
             peak = tracemalloc.get_traced_memory()[1] - base
             tracemalloc.stop()
             fake.inject(b"\r\n")
@@ -256,7 +277,10 @@ def test_without_pyserial_the_status_says_so_instead_of_waiting(tmp_path, monkey
         for port in (str(link), "auto"):
             source = SerialSource(port, "raw").start()
             try:
-                wait_for(lambda source=source: "pyserial is not installed" in source.status()["state"], what=f"{port}: the message")
+                wait_for(
+                    lambda source=source: "pyserial is not installed" in source.status()["state"],
+                    what=f"{port}: the message",
+                )
             finally:
                 source.close()
 
@@ -274,13 +298,22 @@ class _Refusing:
         raise e
 
 
-@pytest.mark.parametrize("message, errno_, shown", [
-    ("could not open port {path}: [Errno 13] Permission denied: '{path}'", errno.EACCES, "permission denied on"),
-    ("Could not exclusively lock port {path}: [Errno 11] Resource temporarily unavailable", errno.EAGAIN,
-     "is in use by another program"),
-    ("could not open port {path}: [Errno 16] Device or resource busy: '{path}'", errno.EBUSY,
-     "is in use by another program"),
-])
+@pytest.mark.parametrize(
+    "message, errno_, shown",
+    [
+        ("could not open port {path}: [Errno 13] Permission denied: '{path}'", errno.EACCES, "permission denied on"),
+        (
+            "Could not exclusively lock port {path}: [Errno 11] Resource temporarily unavailable",
+            errno.EAGAIN,
+            "is in use by another program",
+        ),
+        (
+            "could not open port {path}: [Errno 16] Device or resource busy: '{path}'",
+            errno.EBUSY,
+            "is in use by another program",
+        ),
+    ],
+)
 def test_a_port_that_exists_but_will_not_open_says_why(tmp_path, monkeypatch, message, errno_, shown):
     import serial
 
@@ -337,8 +370,10 @@ def test_no_thread_or_file_handle_is_left_after_many_reconnections(tmp_path):
             fake.unplug()
             wait_for(lambda: source.status()["state"].startswith("waiting"), what="waiting")
             fake.replug()
-            wait_for(lambda i=i: source.status()["reconnects"] == i + 1 and source.status()["samples"] > 0,
-                     what="reconnected")
+            wait_for(
+                lambda i=i: source.status()["reconnects"] == i + 1 and source.status()["samples"] > 0,
+                what="reconnected",
+            )
             wait_for(lambda: source.status()["state"] == "connected", what="connected")
             counts.append((threading.active_count(), fds()))
         pipeline.stop()
@@ -346,6 +381,7 @@ def test_no_thread_or_file_handle_is_left_after_many_reconnections(tmp_path):
 
 
 # --------------------------------------------------------------------------- the GPS port (live --gps)
+
 
 def _gps_pty():
     import tty
@@ -361,8 +397,9 @@ def test_a_gps_flooding_without_newlines_is_read_a_line_at_most_at_a_time(tmp_pa
 
     master, slave, port = _gps_pty()
     longest = [0]
-    gps = GpsSource(port, 9600, reconnect_s=0.1,
-                    on_line=lambda t, line, bad: longest.__setitem__(0, max(longest[0], len(line))))
+    gps = GpsSource(
+        port, 9600, reconnect_s=0.1, on_line=lambda t, line, bad: longest.__setitem__(0, max(longest[0], len(line)))
+    )
     stop = threading.Event()
     reader = threading.Thread(target=lambda: [None for _ in gps.fixes(stop)], daemon=True)
     reader.start()

@@ -13,13 +13,14 @@ ARDUINO_MK = Path("/usr/share/arduino/Arduino.mk")
 UNO_FLASH = 32256  # bytes an Uno's bootloader leaves for the sketch
 
 
-@pytest.mark.skipif(not ARDUINO_MK.exists() or shutil.which("make") is None,
-                    reason="needs Debian's arduino-mk and arduino-core-avr (apt-get install arduino-mk)")
+@pytest.mark.skipif(
+    not ARDUINO_MK.exists() or shutil.which("make") is None,
+    reason="needs Debian's arduino-mk and arduino-core-avr (apt-get install arduino-mk)",
+)
 def test_raw_firmware_compiles_for_an_uno(tmp_path):
     work = tmp_path / "ahrs_viz_raw"
     shutil.copytree(SKETCH, work)
-    r = subprocess.run(["make", f"OBJDIR={tmp_path / 'build'}"], cwd=work, capture_output=True, text=True,
-                       timeout=300)
+    r = subprocess.run(["make", f"OBJDIR={tmp_path / 'build'}"], cwd=work, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     assert list((tmp_path / "build").glob("*.hex"))
     assert "ahrs_viz_raw.ino" not in r.stderr, r.stderr  # no warnings in our own code

@@ -27,16 +27,25 @@ from test_live import encoder, live, motion, wait_for
 
 def rest(n=60, euler=(0.2, -0.1, 1.0)):
     R = rot.euler_to_dcm(*euler)
-    return ImuData(t=np.arange(n) * 0.02, gyr=np.tile([0.1, -0.2, 0.3], (n, 1)),
-                   acc=np.tile(R.T @ [0, 0, -GRAVITY], (n, 1)), mag=np.tile(R.T @ [20.0, 0, 40.0], (n, 1)),
-                   device_q=np.tile(rot.euler_to_quat(*euler), (n, 1)))
+    return ImuData(
+        t=np.arange(n) * 0.02,
+        gyr=np.tile([0.1, -0.2, 0.3], (n, 1)),
+        acc=np.tile(R.T @ [0, 0, -GRAVITY], (n, 1)),
+        mag=np.tile(R.T @ [20.0, 0, 40.0], (n, 1)),
+        device_q=np.tile(rot.euler_to_quat(*euler), (n, 1)),
+    )
 
 
 @pytest.mark.parametrize("euler, analogs, dcm", list(itertools.product([True, False], repeat=3)))
 def test_every_pololu_output_option_decodes_with_no_bad_line(euler, analogs, dcm):
     data = rest()
-    enc = PololuEncoder(profiles.default_profile("pololu"), euler=euler, analogs=analogs, dcm=dcm,
-                        field_ut=float(np.linalg.norm([20.0, 0, 40.0])))
+    enc = PololuEncoder(
+        profiles.default_profile("pololu"),
+        euler=euler,
+        analogs=analogs,
+        dcm=dcm,
+        field_ut=float(np.linalg.norm([20.0, 0, 40.0])),
+    )
     lines = enc.boot() + [ln for i in range(len(data)) for ln in enc.frame(data.t[i], data.sample(i))]
     dev = Device("pololu", profiles.default_profile("pololu"))
     results = [dev.feed(ln, 0.02 * i) for i, ln in enumerate(lines)]
@@ -52,17 +61,24 @@ def test_every_pololu_output_option_decodes_with_no_bad_line(euler, analogs, dcm
         assert 0 < read.sum() <= len(got) // 5
     if euler or dcm:
         q = [s.device_q for s in samples if s.device_q is not None]
-        assert q and max(rot.quat_angle(rot.quat_multiply(x, rot.quat_conjugate(data.device_q[0]))) for x in q) \
-            < np.radians(1.0)
+        assert q and max(
+            rot.quat_angle(rot.quat_multiply(x, rot.quat_conjugate(data.device_q[0]))) for x in q
+        ) < np.radians(1.0)
     if not (euler or analogs or dcm):  # '!' alone: a loop with nothing printed
         assert samples == [] and sum(dev.decoder.notes.values()) >= len(data)
 
 
 def test_pololu_lines_as_the_sketch_prints_them():
     dev = Device("pololu", profiles.default_profile("pololu"))
-    lines = [b"!,AN:12,-3,5,4,-2,-250,0.00,0.00,0.00", b"!,DCM:1.00,0.00,0.00,0.00,1.00,0.00,0.00,0.00,1.00",
-             b"!", (b"!ANG:1.25,-0.50,90.00,AN:12,-3,5,4,-2,-250,0.21,-0.10,0.43,DCM:0.00,-1.00,0.02,"
-                    b"1.00,0.00,0.01,-0.01,0.02,1.00")]
+    lines = [
+        b"!,AN:12,-3,5,4,-2,-250,0.00,0.00,0.00",
+        b"!,DCM:1.00,0.00,0.00,0.00,1.00,0.00,0.00,0.00,1.00",
+        b"!",
+        (
+            b"!ANG:1.25,-0.50,90.00,AN:12,-3,5,4,-2,-250,0.21,-0.10,0.43,DCM:0.00,-1.00,0.02,"
+            b"1.00,0.00,0.01,-0.01,0.02,1.00"
+        ),
+    ]
     assert [dev.feed(ln, 0.02 * i).bad for i, ln in enumerate(lines)] == [None] * 4
 
 
@@ -76,15 +92,23 @@ def test_razor_replies_are_not_bad_lines_and_the_shipped_profile_asks_for_sensor
 
 
 def test_a_razor_in_its_start_up_mode_delivers_raw_sensors_with_the_shipped_profile(tmp_path):
-    profile = profiles.profile_from_dict({**profiles.shipped_profile("razor").to_dict(),
-                                          "razor": {**profiles.shipped_profile("razor").to_dict()["razor"],
-                                                    "command_delay_s": 0.2}})
+    profile = profiles.profile_from_dict(
+        {
+            **profiles.shipped_profile("razor").to_dict(),
+            "razor": {**profiles.shipped_profile("razor").to_dict()["razor"], "command_delay_s": 0.2},
+        }
+    )
     enc = encoder("razor")  # the firmware's start-up mode: #YPR= angles only
     assert enc.mode == "ypr"
-    with live(tmp_path / "tty", protocol="razor", enc=enc,
-              source_kw={"protocol": "razor", "profile": profile}) as (fake, source, pipeline):
-        wait_for(lambda: pipeline.latest().estimate_source == "filter" and pipeline.latest().mag is not None,
-                 what="calibrated sensor frames after #osct#o1")
+    with live(tmp_path / "tty", protocol="razor", enc=enc, source_kw={"protocol": "razor", "profile": profile}) as (
+        fake,
+        source,
+        pipeline,
+    ):
+        wait_for(
+            lambda: pipeline.latest().estimate_source == "filter" and pipeline.latest().mag is not None,
+            what="calibrated sensor frames after #osct#o1",
+        )
         assert fake.encoder.mode == "sensors" and source.status()["bad_lines"] == 0
 
 
@@ -110,8 +134,11 @@ def chatty():
 
 def test_every_line_is_recorded_from_the_first_whatever_is_recognised_later(tmp_path, chatty):
     rec = tmp_path / "s.rec"
-    with live(tmp_path / "tty", protocol="pololu", record=rec, enc=chatty, keep_sent=True,
-              reset_on_open=False) as (fake, source, pipeline):
+    with live(tmp_path / "tty", protocol="pololu", record=rec, enc=chatty, keep_sent=True, reset_on_open=False) as (
+        fake,
+        source,
+        pipeline,
+    ):
         wait_for(lambda: source.status()["state"].startswith("connected"), what="the port")
         time.sleep(0.2)
         ChattyBoot.armed = True
@@ -122,7 +149,7 @@ def test_every_line_is_recorded_from_the_first_whatever_is_recognised_later(tmp_
     got = [e.payload for e in r.device_lines()]
     sent = [ln for ln in bytes(fake.sent[0]).split(b"\r\n") if ln]
     assert got[:3000] == [b"boot %04d" % i for i in range(3000)]
-    assert got[:len(sent)] == sent and r.header["protocol"] == "pololu"
+    assert got[: len(sent)] == sent and r.header["protocol"] == "pololu"
 
 
 def test_a_device_never_recognised_still_leaves_its_recording(tmp_path, chatty):
@@ -152,8 +179,11 @@ def test_the_recording_header_names_the_profile_the_device_announced(tmp_path):
 def test_a_stalled_and_bursty_board_records_and_processes_to_the_live_estimates(tmp_path):
     rec, out = tmp_path / "s.rec", tmp_path / "est.csv"
     data = motion(omega=(0.3, -0.2, 0.5), euler0=(0.1, 0.2, 0.3))
-    with live(tmp_path / "tty", data, "pololu", record=rec, rate=50.0, burst=0.016, stall=0.3,
-              stall_every=1.0) as (_, _, pipeline):
+    with live(tmp_path / "tty", data, "pololu", record=rec, rate=50.0, burst=0.016, stall=0.3, stall_every=1.0) as (
+        _,
+        _,
+        pipeline,
+    ):
         wait_for(lambda: pipeline.latest().samples > 150, timeout=20.0, what="samples")
     hist = pipeline.history.snapshot()
     t_host = np.array([e.t for e in recording.read_recording(rec).device_lines() if e.payload.startswith(b"!")])

@@ -54,9 +54,14 @@ def angle_deg(q, q_ref):
     return np.rad2deg(rot.quat_angle(rot.quat_multiply(q, rot.quat_conjugate(q_ref))))
 
 
-@pytest.mark.parametrize("name, kind, fc", [("flight.ulg", "ulog", "PX4 EKF2"),
-                                            ("flight.bin", "dataflash", "ArduPilot EKF"),
-                                            ("flight.log", "dataflash", "ArduPilot EKF")])
+@pytest.mark.parametrize(
+    "name, kind, fc",
+    [
+        ("flight.ulg", "ulog", "PX4 EKF2"),
+        ("flight.bin", "dataflash", "ArduPilot EKF"),
+        ("flight.log", "dataflash", "ArduPilot EKF"),
+    ],
+)
 def test_fc_logs_carry_the_truth_in_frd_ned_si(logs, flight, name, kind, fc):
     data = formats.load(logs / name)
     assert formats.detect_format(logs / name) == kind
@@ -129,8 +134,11 @@ def test_px4_declination_from_the_world_magnetic_model_at_the_gps_fix(tmp_path, 
 
 def test_absurd_parameters_do_not_stop_a_log(tmp_path, flight):
     p = tmp_path / "params.ulg"
-    write_ulog(p, flight, params={"EKF2_DECL_TYPE": float("nan"), "EKF2_MAG_DECL": float("inf"),
-                                  "SYS_MC_EST_GROUP": float("nan")})
+    write_ulog(
+        p,
+        flight,
+        params={"EKF2_DECL_TYPE": float("nan"), "EKF2_MAG_DECL": float("inf"), "SYS_MC_EST_GROUP": float("nan")},
+    )
     data = formats.load(p)
     assert data.ref_name == "PX4 EKF2" and data.meta["reference_declination_deg"] == 0.0
     assert "none known" in data.meta["reference_declination_from"]
@@ -191,15 +199,22 @@ def test_damaged_logs_keep_their_readable_part(logs, tmp_path):
         part = formats.load(cut)
         assert 0.3 * 1600 < len(part) < 0.7 * 1600  # about half of the 1600 samples
         bad = tmp_path / f"bad-{name}"
-        bad.write_bytes(raw[: len(raw) // 2] + bytes(range(256)) * 8 + raw[len(raw) // 2:])
+        bad.write_bytes(raw[: len(raw) // 2] + bytes(range(256)) * 8 + raw[len(raw) // 2 :])
         assert len(formats.load(bad)) > 0.9 * 1600
     with pytest.raises(FormatError, match="cut-head.ulg"):
         (tmp_path / "cut-head.ulg").write_bytes((logs / "flight.ulg").read_bytes()[:12])
         formats.load(tmp_path / "cut-head.ulg")
 
 
-@pytest.mark.parametrize("content", [b"ULog\x01\x12\x35\x01" + b"\xff" * 64, b"\xa3\x95\x80" + b"\x00" * 40,
-                                     b"FMT, nonsense\nIMU, 1, 2\n", b"\x89MCAP0\r\n" + b"\x00" * 50])
+@pytest.mark.parametrize(
+    "content",
+    [
+        b"ULog\x01\x12\x35\x01" + b"\xff" * 64,
+        b"\xa3\x95\x80" + b"\x00" * 40,
+        b"FMT, nonsense\nIMU, 1, 2\n",
+        b"\x89MCAP0\r\n" + b"\x00" * 50,
+    ],
+)
 def test_hostile_logs_are_one_line_naming_the_file(tmp_path, content):
     p = tmp_path / "hostile.bin"
     p.write_bytes(content)
@@ -215,9 +230,12 @@ def test_a_ulog_declaring_absurd_fields_is_refused_in_bounded_memory(tmp_path):
 
     from flightlog_writers import _ulog_msg
 
-    out = [b"ULog\x01\x12\x35\x01" + struct.pack("<Q", 0), _ulog_msg("B", bytes(40)),
-           _ulog_msg("F", b"sensor_combined:uint64_t timestamp;float[1000000000] gyro_rad;float[3] accelerometer_m_s2;"),
-           _ulog_msg("A", struct.pack("<BH", 0, 0) + b"sensor_combined")]
+    out = [
+        b"ULog\x01\x12\x35\x01" + struct.pack("<Q", 0),
+        _ulog_msg("B", bytes(40)),
+        _ulog_msg("F", b"sensor_combined:uint64_t timestamp;float[1000000000] gyro_rad;float[3] accelerometer_m_s2;"),
+        _ulog_msg("A", struct.pack("<BH", 0, 0) + b"sensor_combined"),
+    ]
     out += [_ulog_msg("D", struct.pack("<HQ", 0, i * 1000) + bytes(24)) for i in range(1000)]
     p = tmp_path / "absurd.ulg"
     p.write_bytes(b"".join(out))
@@ -255,8 +273,11 @@ def test_mutated_logs_are_read_or_refused_never_crash(logs, tmp_path):
     import warnings
 
     rng = random.Random(19)
-    sources = {"ulg": (logs / "flight.ulg").read_bytes(), "bin": (logs / "flight.bin").read_bytes(),
-               "mcap": next(logs.joinpath("mcapbag").glob("*.mcap")).read_bytes()}
+    sources = {
+        "ulg": (logs / "flight.ulg").read_bytes(),
+        "bin": (logs / "flight.bin").read_bytes(),
+        "mcap": next(logs.joinpath("mcapbag").glob("*.mcap")).read_bytes(),
+    }
     for k in range(36):
         ext = list(sources)[k % 3]
         raw = bytearray(sources[ext])
@@ -270,7 +291,7 @@ def test_mutated_logs_are_read_or_refused_never_crash(logs, tmp_path):
         elif op == 2:
             raw = raw[:i] + bytes(rng.randrange(256) for _ in range(rng.randrange(1, 2000))) + raw[i:]
         else:
-            raw[i:i + 5000] = bytes(len(raw[i:i + 5000]))
+            raw[i : i + 5000] = bytes(len(raw[i : i + 5000]))
         p = tmp_path / f"m{k}.{ext}"
         p.write_bytes(bytes(raw))
         with warnings.catch_warnings():
@@ -291,8 +312,9 @@ def test_a_bag_folder_with_a_broken_metadata_file(tmp_path):
         formats.load(b)
 
 
-@pytest.mark.parametrize("name, ghost", [("flight.ulg", "PX4 EKF2"), ("flight.bin", "ArduPilot EKF"),
-                                         ("bag", "/imu/data orientation")])
+@pytest.mark.parametrize(
+    "name, ghost", [("flight.ulg", "PX4 EKF2"), ("flight.bin", "ArduPilot EKF"), ("bag", "/imu/data orientation")]
+)
 def test_replay_ghost_is_named_after_the_flight_controller(logs, name, ghost):
     from ahrs_viz.dashboard.plots import TRUTH, ghost_color
     from ahrs_viz.dashboard.timeline import error_charts_svg
@@ -338,7 +360,7 @@ def test_export_a_log_range_to_csv_keeps_its_reference(logs, tmp_path):
     cut, whole = formats.load(out), formats.load(logs / "flight.ulg")
     i0 = int(np.searchsorted(whole.t - whole.t[0], 2.0 - 1e-9))
     assert len(cut) == 801 and cut.ref_q is not None
-    np.testing.assert_allclose(cut.ref_q, whole.ref_q[i0:i0 + 801], atol=1e-6)
+    np.testing.assert_allclose(cut.ref_q, whole.ref_q[i0 : i0 + 801], atol=1e-6)
 
 
 def test_real_px4_log_evaluates_against_ekf2():

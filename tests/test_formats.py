@@ -15,8 +15,14 @@ def small_data(n=50, with_ref=True):
     t = np.arange(n) * 0.01
     q = rot.euler_to_quat(rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-3, 3, n))
     return ImuData(
-        t=t, gyr=rng.normal(size=(n, 3)), acc=rng.normal(size=(n, 3)) * 9.8, mag=rng.normal(size=(n, 3)) * 40,
-        temp=20 + rng.normal(size=n), ref_q=q if with_ref else None, movement=rng.uniform(size=n) > 0.5)
+        t=t,
+        gyr=rng.normal(size=(n, 3)),
+        acc=rng.normal(size=(n, 3)) * 9.8,
+        mag=rng.normal(size=(n, 3)) * 40,
+        temp=20 + rng.normal(size=n),
+        ref_q=q if with_ref else None,
+        movement=rng.uniform(size=n) > 0.5,
+    )
 
 
 def test_broad_at_rest_matches_gravity_in_the_reference(trial02):
@@ -76,11 +82,13 @@ def test_csv_without_magnetometer_is_six_axis(tmp_path):
 
 def test_csv_malformed_rows_are_counted_and_skipped(tmp_path):
     path = tmp_path / "x.csv"
-    path.write_text("t,gx,gy,gz,ax,ay,az,mx,my,mz\n"
-                    "0,0,0,0,0,0,-9.8,20,0,40\n"
-                    "0.01,0,zz,0,0,0,-9.8,20,0,40\n"
-                    "0.02,0,0,0\n"
-                    "0.03,0,0,0,0,0,-9.8,20,0,40\n")
+    path.write_text(
+        "t,gx,gy,gz,ax,ay,az,mx,my,mz\n"
+        "0,0,0,0,0,0,-9.8,20,0,40\n"
+        "0.01,0,zz,0,0,0,-9.8,20,0,40\n"
+        "0.02,0,0,0\n"
+        "0.03,0,0,0,0,0,-9.8,20,0,40\n"
+    )
     d = formats.load(path)
     assert d.t.tolist() == [0.0, 0.03]
     assert d.meta["bad_lines"] == 2
@@ -117,7 +125,9 @@ def test_bulk_csv_rows_are_the_text_savetxt_writes():
     from ahrs_viz.formats.plain_csv import ROWS_PER_BLOCK, write_rows
 
     rng = np.random.default_rng(4)
-    table = rng.normal(0, 1e3, (2 * ROWS_PER_BLOCK + 17, 5)) * rng.choice([1e-9, 1.0, 1e6], (2 * ROWS_PER_BLOCK + 17, 5))
+    table = rng.normal(0, 1e3, (2 * ROWS_PER_BLOCK + 17, 5)) * rng.choice(
+        [1e-9, 1.0, 1e6], (2 * ROWS_PER_BLOCK + 17, 5)
+    )
     table[3, 1], table[4, 2], table[5, 3] = np.nan, np.inf, -np.inf
     table[:, 4] = rng.integers(0, 2, len(table))
     fmts = ["%.6f", "%.7g", "%.9f", "%.3f", "%d"]

@@ -118,8 +118,7 @@ def test_default_filter_handles_a_clipped_gyro(clipped):
     assert err["on"] < 3.0 and err["on"] < 0.6 * err["off"], err
 
 
-@pytest.mark.parametrize("name, kw", [("mahony", {"mag_rejection": True}),
-                                      ("ekf", {"mag_rejection": True})])
+@pytest.mark.parametrize("name, kw", [("mahony", {"mag_rejection": True}), ("ekf", {"mag_rejection": True})])
 def test_the_disturbance_check_is_compiled_the_same(name, kw):
     from test_fusion_compiled import TOL, assert_same_state, compiled, hard, reference
 

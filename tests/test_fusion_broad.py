@@ -14,8 +14,14 @@ from ahrs_viz import formats, fusion, metrics
 # Measured total / heading / inclination RMSE in degrees over each slice's movement samples, at the
 # filters' default parameters; the bounds are about 1.3 times these.
 MEASURED = {
-    "07": {"dcm": (9.35, 7.74, 5.26), "quaternion": (7.43, 6.10, 4.24), "tilt_compass": (58.41, 53.90, 24.82),
-           "mahony": (3.04, 2.48, 1.76), "madgwick": (3.76, 3.14, 2.06), "ekf": (3.33, 2.78, 1.83)},
+    "07": {
+        "dcm": (9.35, 7.74, 5.26),
+        "quaternion": (7.43, 6.10, 4.24),
+        "tilt_compass": (58.41, 53.90, 24.82),
+        "mahony": (3.04, 2.48, 1.76),
+        "madgwick": (3.76, 3.14, 2.06),
+        "ekf": (3.33, 2.78, 1.83),
+    },
     "31": {"mahony": (3.54, 2.18, 2.79), "madgwick": (1.98, 1.01, 1.70), "ekf": (4.15, 3.84, 1.57)},
 }
 STARTS = {"07": 21.5, "31": 25.0}

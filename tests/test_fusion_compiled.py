@@ -129,7 +129,7 @@ def test_the_flags_after_a_run_are_those_of_its_last_sample(name):
         if i in lasts:
             want[i] = ref.flags.as_dict()
     for last in lasts:
-        fast, _ = compiled(name, t[:last + 1], gyr[:last + 1], acc[:last + 1], mag[:last + 1])
+        fast, _ = compiled(name, t[: last + 1], gyr[: last + 1], acc[: last + 1], mag[: last + 1])
         assert fast.flags.as_dict() == want[last], last
 
 
@@ -145,7 +145,10 @@ def test_ekf_gate_timeouts_and_reasons_match():
     for i in range(len(t)):
         f.update(t[i], gyr[i], acc[i], mag[i])
         reasons.add(f.flags.reason)
-    assert {"accelerometer taken again after the gate timeout", "magnetometer heading reset to a changed field"} <= reasons
+    assert {
+        "accelerometer taken again after the gate timeout",
+        "magnetometer heading reset to a changed field",
+    } <= reasons
 
 
 def test_dcm_speed_array_with_gaps_in_it():
@@ -197,8 +200,9 @@ def test_the_kernel_source_runs_as_plain_python_too():
             out = np.empty((len(t), 4))
             info = np.zeros(K.N_INFO)
             info[K.I_T_PREV] = filt.t_prev
-            j, code = getattr(K, "run_" + name)(S, filt._P, t, gyr, acc, mag, np.zeros(1), True, True,
-                                                False, 0.2, 1, out, info)
+            j, code = getattr(K, "run_" + name)(
+                S, filt._P, t, gyr, acc, mag, np.zeros(1), True, True, False, 0.2, 1, out, info
+            )
             assert (j, code) == (len(t), K.DONE)
             outs.append(out[1:])
         assert np.abs(outs[0] - outs[1]).max() < 1e-12, name
@@ -230,5 +234,6 @@ def test_kernel_rotation_helpers_follow_rotation_py():
         assert np.allclose(M.reshape(3, 3), rot.quat_to_dcm(q), atol=1e-14)
         a = rng.uniform(-20, 20)
         assert quat.wrap(a) == pytest.approx(float(rot.wrap_angle(a)), abs=1e-12)
-        assert quat.tilt_compensated_heading(*v, e[0], e[1]) == pytest.approx(rot.heading_from_mag(v, e[0], e[1]),
-                                                                                  abs=1e-12)
+        assert quat.tilt_compensated_heading(*v, e[0], e[1]) == pytest.approx(
+            rot.heading_from_mag(v, e[0], e[1]), abs=1e-12
+        )

@@ -227,8 +227,14 @@ def test_nan_gaps_and_time_going_back_never_give_nan():
     assert g.flags.gap and "not integrated" in g.flags.reason
     g.run(t[601:901], gyr[601:901], acc[601:901], mag[601:901])
     # after time went back the attitude restarts from that sample's tilt compass
-    assert np.rad2deg(rot.quat_angle(rot.quat_multiply(g.quaternion, rot.quat_conjugate(
-        rot.attitude_from_acc_mag(acc[900], mag[900]))))) < 1e-6
+    assert (
+        np.rad2deg(
+            rot.quat_angle(
+                rot.quat_multiply(g.quaternion, rot.quat_conjugate(rot.attitude_from_acc_mag(acc[900], mag[900])))
+            )
+        )
+        < 1e-6
+    )
 
 
 def scenario(seed=0):
@@ -241,8 +247,7 @@ def scenario(seed=0):
     q = rot.euler_to_quat(0.3 * np.sin(0.3 * t) * (t > 8.0), 0.2 * np.sin(0.5 * t) * (t > 8.0), yaw)
     bump = np.exp(-(((t - 25.0) / 1.0) ** 2))[:, None] * np.array([10.0, 25.0, -5.0])
     lin = (t > 12.0)[:, None] * np.column_stack([np.sin(3 * t), np.cos(2 * t), 0.5 * np.sin(5 * t)])
-    t, gyr, acc, mag = synthesize(q, rate, lin_acc=lin, mag_dist=bump, bias=np.deg2rad([0.5, -0.3, 0.2]),
-                                  seed=seed)
+    t, gyr, acc, mag = synthesize(q, rate, lin_acc=lin, mag_dist=bump, bias=np.deg2rad([0.5, -0.3, 0.2]), seed=seed)
     rng = np.random.default_rng(seed + 1)
     t = t + rng.uniform(-2e-4, 2e-4, n)
     gyr[500] = np.nan

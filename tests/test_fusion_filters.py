@@ -21,8 +21,13 @@ BIAS_ESTIMATORS = ["dcm", "mahony", "ekf"]  # at their default parameters
 def noisy(data, seed=1, gyr_std=0.005, acc_std=0.05, mag_std=0.3, gyr_bias=(0.0, 0.0, 0.0)):
     t, gyr, acc, mag, q = data
     rng = np.random.default_rng(seed)
-    return (t, gyr + np.asarray(gyr_bias) + rng.normal(0, gyr_std, gyr.shape), acc + rng.normal(0, acc_std, acc.shape),
-            mag + rng.normal(0, mag_std, mag.shape), q)
+    return (
+        t,
+        gyr + np.asarray(gyr_bias) + rng.normal(0, gyr_std, gyr.shape),
+        acc + rng.normal(0, acc_std, acc.shape),
+        mag + rng.normal(0, mag_std, mag.shape),
+        q,
+    )
 
 
 def test_registry_has_the_issue_filters_and_the_cli_lists_them(capsys):
@@ -340,7 +345,7 @@ def test_ekf_accepts_a_lasting_field_change_after_the_timeout():
     yaw = np.rad2deg(rot.quat_to_euler(q)[:, 2])
     compass = np.mean([rot.quat_to_euler(rot.attitude_from_acc_mag(acc[i], mag[i]))[2] for i in range(3000, 4000)])
     assert abs(yaw[int(17.9 * 100)] - np.rad2deg(compass)) > 50  # until the timeout: the old north
-    assert np.abs(yaw[int(18.1 * 100):] - np.rad2deg(compass)).max() < 3.0  # then the new one at once
+    assert np.abs(yaw[int(18.1 * 100) :] - np.rad2deg(compass)).max() < 3.0  # then the new one at once
     assert np.abs(yaw[3000:] - np.rad2deg(compass)).max() < 0.5
 
 

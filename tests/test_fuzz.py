@@ -46,8 +46,13 @@ def run_stream(config, lines):
 
 
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-@given(config=st.sampled_from(CONFIGS), start=st.integers(0, 10_000), n=st.integers(1, 120),
-       seed=st.integers(0, 2**32 - 1), rate=st.floats(0.0, 1.0))
+@given(
+    config=st.sampled_from(CONFIGS),
+    start=st.integers(0, 10_000),
+    n=st.integers(1, 120),
+    seed=st.integers(0, 2**32 - 1),
+    rate=st.floats(0.0, 1.0),
+)
 def test_mutated_real_lines_are_decoded_or_counted_and_never_leak_nan_into_a_filter(config, start, n, seed, rate):
     lines = real_lines()[config[0]]
     rng = random.Random(seed)

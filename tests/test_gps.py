@@ -46,7 +46,9 @@ def test_speed_course_and_position_in_si_units(track):
     assert track.speed_mps[3] == pytest.approx(22.4 * 1852 / 3600)
     assert track.speed_mps[4] == pytest.approx(41.5 / 3.6)
     assert track.course_deg[3] == pytest.approx(84.4) and track.course_deg[4] == pytest.approx(84.4)
-    assert track.lat_deg[0] == pytest.approx(47 + 17.11437 / 60) and track.lon_deg[0] == pytest.approx(8 + 33.91522 / 60)
+    assert track.lat_deg[0] == pytest.approx(47 + 17.11437 / 60) and track.lon_deg[0] == pytest.approx(
+        8 + 33.91522 / 60
+    )
     assert track.alt_m[2] == pytest.approx(499.6)
     assert track.speed_mps[6] == 0.0 and np.isnan(track.course_deg[6])  # empty course stays unknown
 
@@ -72,7 +74,12 @@ def test_live_lines_take_the_host_time_and_merge_into_the_state():
     s = d.state
     assert s.fix and s.lat_deg == pytest.approx(52.5) and s.speed_mps == pytest.approx(18.52 / 3.6)
     assert s.course_deg == 270.0 and (s.t_position, s.t_velocity) == (11.0, 11.1)
-    for bad in (b"\xff\xfe\x00\x01", "$GPGGA,1*00", "$" + "A" * 300, sentence("GPRMC,120001,A,5230.000,Q,01320.000,E,1,1,010101,,")):
+    for bad in (
+        b"\xff\xfe\x00\x01",
+        "$GPGGA,1*00",
+        "$" + "A" * 300,
+        sentence("GPRMC,120001,A,5230.000,Q,01320.000,E,1,1,010101,,"),
+    ):
         assert d.feed(bad, 12.0) is None
     assert d.bad == 4 and d.fixes == 2 and d.no_fix == 1
     assert "hemisphere" in d.last_reason
@@ -82,9 +89,16 @@ def test_gps_source_reads_a_second_serial_port_and_reconnects():
     import serial
 
     port = serial.serial_for_url("loop://", timeout=0.02)
-    port.write((sentence("GPRMC,120000,A,5230.000,N,01320.000,E,10.0,90.0,010125,,") + "\r\n"
-                + sentence("GPGSV,1,1,00") + "\r\n$GPRMC,broken\r\n"
-                + sentence("GPVTG,90.0,T,,M,10.0,N,18.52,K,A") + "\r\n").encode())
+    port.write(
+        (
+            sentence("GPRMC,120000,A,5230.000,N,01320.000,E,10.0,90.0,010125,,")
+            + "\r\n"
+            + sentence("GPGSV,1,1,00")
+            + "\r\n$GPRMC,broken\r\n"
+            + sentence("GPVTG,90.0,T,,M,10.0,N,18.52,K,A")
+            + "\r\n"
+        ).encode()
+    )
     opened = []
 
     def open_port():

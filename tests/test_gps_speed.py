@@ -32,29 +32,42 @@ def sentence(body):
 def rmc(t_s, speed_mps, course_deg, day="010126", where="3758.800,N,02343.800,E"):
     hh, rem = divmod(t_s, 3600.0)
     mm, ss = divmod(rem, 60.0)
-    return sentence(f"GPRMC,{int(hh):02d}{int(mm):02d}{ss:06.3f},A,{where},"
-                    f"{speed_mps / gps.KNOT:.2f},{course_deg:.1f},{day},,")
+    return sentence(
+        f"GPRMC,{int(hh):02d}{int(mm):02d}{ss:06.3f},A,{where},{speed_mps / gps.KNOT:.2f},{course_deg:.1f},{day},,"
+    )
 
 
 def test_held_values_are_the_latest_fix_and_go_stale():
-    tr = gps.GpsTrack(t=np.array([10.0, 11.0, 12.0]), lat_deg=np.full(3, np.nan), lon_deg=np.full(3, np.nan),
-                      alt_m=np.full(3, np.nan), speed_mps=np.array([5.0, np.nan, 7.0]),
-                      course_deg=np.array([90.0, 91.0, 92.0]), sentence=["RMC"] * 3)
+    tr = gps.GpsTrack(
+        t=np.array([10.0, 11.0, 12.0]),
+        lat_deg=np.full(3, np.nan),
+        lon_deg=np.full(3, np.nan),
+        alt_m=np.full(3, np.nan),
+        speed_mps=np.array([5.0, np.nan, 7.0]),
+        course_deg=np.array([90.0, 91.0, 92.0]),
+        sentence=["RMC"] * 3,
+    )
     got = tr.held("speed_mps", [9.0, 10.0, 10.9, 11.5, 12.0, 13.9, 14.1], max_age_s=2.0)
     assert np.allclose(got, [np.nan, 5.0, 5.0, 5.0, 7.0, 7.0, np.nan], equal_nan=True)
 
 
 def test_an_nmea_log_beside_a_csv_gives_its_speed_and_fixes_the_turn(tmp_path, capsys):
-    d = Simulator("turn", 50.0, seed=5).run(10 ** 7, until_pass_end=True)
+    d = Simulator("turn", 50.0, seed=5).run(10**7, until_pass_end=True)
     csv = tmp_path / "imu.csv"
     write_csv(csv, ImuData(t=d.t, gyr=d.gyr, acc=d.acc, mag=d.mag, ref_q=d.ref_q))  # no speed column
     v = d.meta["truth"]["velocity"]
     lines = ["$GPGSV,1,1,00*79"]  # quirks: another sentence type, a bad checksum
     lat, lon, _ = ned_to_geodetic(d.meta["truth"]["position"], (37.98, 23.73, 0.0))
     for i in range(0, len(d), 10):  # 5 Hz, the position moving with the speed (as a receiver's does)
-        where = (f"{int(lat[i]):02d}{(lat[i] % 1) * 60:09.6f},N,{int(lon[i]):03d}{(lon[i] % 1) * 60:09.6f},E")
-        lines.append(rmc(43200.0 + d.t[i], float(np.hypot(*v[i, :2])), math.degrees(math.atan2(v[i, 1], v[i, 0])) % 360,
-                         where=where))
+        where = f"{int(lat[i]):02d}{(lat[i] % 1) * 60:09.6f},N,{int(lon[i]):03d}{(lon[i] % 1) * 60:09.6f},E"
+        lines.append(
+            rmc(
+                43200.0 + d.t[i],
+                float(np.hypot(*v[i, :2])),
+                math.degrees(math.atan2(v[i, 1], v[i, 0])) % 360,
+                where=where,
+            )
+        )
     lines[5] = lines[5][:-2] + "00"
     nmea = tmp_path / "gps.nmea"
     nmea.write_text("\n".join(lines) + "\n")
@@ -137,7 +150,9 @@ def test_a_recording_replays_with_the_speed_of_its_companion_gps_recording(tmp_p
     d = load(str(rec), gps=None)  # None: the companion beside it
     assert np.all(np.isnan(d.speed[:100])) and d.speed[150] == pytest.approx(20.0, abs=0.01)
     # with positions the speed is the position track's (it extrapolates the speed-up); the receiver's own is kept
-    assert d.meta["gps"]["speed_from"] == "track" and d.meta["gps"]["receiver_speed"][250] == pytest.approx(25.0, abs=0.01)
+    assert d.meta["gps"]["speed_from"] == "track" and d.meta["gps"]["receiver_speed"][250] == pytest.approx(
+        25.0, abs=0.01
+    )
     assert d.speed[200] == pytest.approx(25.0, abs=0.1) and d.speed[250] > 25.0
     assert load(str(rec), gps=False).speed is None
 
@@ -167,14 +182,37 @@ def test_live_with_a_gps_on_a_second_port_shows_its_speed_and_records_it_beside(
     t.start()
     link, rec = tmp_path / "tty", tmp_path / "fly.rec"
     n = 1000
-    imu = ImuData(t=np.arange(n) / 100, gyr=np.zeros((n, 3)), acc=np.tile([0, 0, -9.80665], (n, 1)),
-                  mag=np.tile([20.0, 0, 40.0], (n, 1)))
+    imu = ImuData(
+        t=np.arange(n) / 100,
+        gyr=np.zeros((n, 3)),
+        acc=np.tile([0, 0, -9.80665], (n, 1)),
+        mag=np.tile([20.0, 0, 40.0], (n, 1)),
+    )
     enc = ENCODERS["raw"](profiles.shipped_profile("minimu9-v5"), field_ut=44.7)
     try:
         with FakeDevice(enc, imu, link):
-            out = subprocess.run([sys.executable, "-m", "ahrs_viz", "live", "--serial", str(link), "--gps", gps_port,
-                                  "--gps-baud", "9600", "--headless", "--duration", "3", "--record", str(rec)],
-                                 capture_output=True, text=True, timeout=60)
+            out = subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "ahrs_viz",
+                    "live",
+                    "--serial",
+                    str(link),
+                    "--gps",
+                    gps_port,
+                    "--gps-baud",
+                    "9600",
+                    "--headless",
+                    "--duration",
+                    "3",
+                    "--record",
+                    str(rec),
+                ],
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
     finally:
         stop.set()
         t.join(2)

@@ -41,6 +41,7 @@ def small_data(n=200) -> ImuData:
 
 # --------------------------------------------------------------------------- HDF5 that reads other files
 
+
 def broad_file(path, n=100, **override):
     with h5py.File(path, "w") as f:
         for k in ("imu_gyr", "imu_acc", "imu_mag"):
@@ -72,8 +73,11 @@ def test_hdf5_external_storage_links_and_virtual_datasets_are_refused(tmp_path, 
         layout[:] = h5py.VirtualSource(str(other), "imu_gyr", shape=(100, 3))
         f.create_virtual_dataset(k, layout)
 
-    for make, why in ((external, "stored outside the file"), (ext_link, "a link to another file"),
-                      (virtual, "a virtual dataset")):
+    for make, why in (
+        (external, "stored outside the file"),
+        (ext_link, "a link to another file"),
+        (virtual, "a virtual dataset"),
+    ):
         same_length = {"imu_acc": np.zeros((len(SECRET) // 24, 3)), "imu_mag": np.zeros((len(SECRET) // 24, 3))}
         path = broad_file(tmp_path / f"{make.__name__}.hdf5", imu_gyr=make, **(same_length if make is external else {}))
         line = one_line(["process", path, "-o", tmp_path / "out.csv"], capsys)
@@ -81,21 +85,33 @@ def test_hdf5_external_storage_links_and_virtual_datasets_are_refused(tmp_path, 
         assert not (tmp_path / "out.csv").exists()
 
 
-@pytest.mark.parametrize("case, override, why", [
-    ("group", {"imu_gyr": lambda f, k: f.create_group(k)}, "not a dataset"),
-    ("n-by-2", {"imu_acc": np.zeros((100, 2))}, "shape (100, 2)"),
-    ("1-d", {"imu_acc": np.zeros(100)}, "shape (100,)"),
-    ("3-d", {"imu_mag": np.zeros((100, 3, 2))}, "shape (100, 3, 2)"),
-    ("scalar", {"imu_gyr": np.float64(1.0)}, "shape ()"),
-    ("lengths", {"imu_mag": np.zeros((99, 3))}, "differ in length"),
-    ("text-rate", {"sampling_rate": lambda f, k: f.attrs.__setitem__(k, "fast")}, "sampling_rate"),
-    ("array-rate", {"sampling_rate": lambda f, k: f.attrs.__setitem__(k, [100.0, 200.0])}, "sampling_rate"),
-    ("soft-loop", {"imu_gyr": lambda f, k: f.__setitem__(k, h5py.SoftLink("/loop")),
-                   "loop": lambda f, k: f.__setitem__(k, h5py.SoftLink("/imu_gyr"))}, "SoftLink"),
-    ("2e9-rows", {"imu_gyr": lambda f, k: f.create_dataset(k, shape=(2_000_000_000, 3), dtype="f8",
-                                                           chunks=(4096, 3))}, "2000000000 rows"),
-    ("text-data", {"imu_gyr": lambda f, k: f.create_dataset(k, data=np.array([[b"a"] * 3] * 100))}, "not numbers"),
-])
+@pytest.mark.parametrize(
+    "case, override, why",
+    [
+        ("group", {"imu_gyr": lambda f, k: f.create_group(k)}, "not a dataset"),
+        ("n-by-2", {"imu_acc": np.zeros((100, 2))}, "shape (100, 2)"),
+        ("1-d", {"imu_acc": np.zeros(100)}, "shape (100,)"),
+        ("3-d", {"imu_mag": np.zeros((100, 3, 2))}, "shape (100, 3, 2)"),
+        ("scalar", {"imu_gyr": np.float64(1.0)}, "shape ()"),
+        ("lengths", {"imu_mag": np.zeros((99, 3))}, "differ in length"),
+        ("text-rate", {"sampling_rate": lambda f, k: f.attrs.__setitem__(k, "fast")}, "sampling_rate"),
+        ("array-rate", {"sampling_rate": lambda f, k: f.attrs.__setitem__(k, [100.0, 200.0])}, "sampling_rate"),
+        (
+            "soft-loop",
+            {
+                "imu_gyr": lambda f, k: f.__setitem__(k, h5py.SoftLink("/loop")),
+                "loop": lambda f, k: f.__setitem__(k, h5py.SoftLink("/imu_gyr")),
+            },
+            "SoftLink",
+        ),
+        (
+            "2e9-rows",
+            {"imu_gyr": lambda f, k: f.create_dataset(k, shape=(2_000_000_000, 3), dtype="f8", chunks=(4096, 3))},
+            "2000000000 rows",
+        ),
+        ("text-data", {"imu_gyr": lambda f, k: f.create_dataset(k, data=np.array([[b"a"] * 3] * 100))}, "not numbers"),
+    ],
+)
 def test_malformed_hdf5_is_one_line(tmp_path, capsys, case, override, why):
     path = broad_file(tmp_path / f"{case}.hdf5", **override)
     line = one_line(["process", path, "-o", tmp_path / "out.csv"], capsys)
@@ -103,6 +119,7 @@ def test_malformed_hdf5_is_one_line(tmp_path, capsys, case, override, why):
 
 
 # --------------------------------------------------------------------------- sizes taken from the data
+
 
 def test_a_millisecond_time_among_seconds_is_refused_with_its_reason(tmp_path, capsys):
     rows = ["t,gx,gy,gz,ax,ay,az"] + [f"{i * 0.01:.2f},0,0,0,0,0,-9.81" for i in range(101)]
@@ -137,18 +154,25 @@ def test_a_gzip_bomb_is_refused_as_it_inflates(tmp_path, capsys):
 # --------------------------------------------------------------------------- YAML
 
 BILLION_LAUGHS = 'a: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]\n' + "".join(
-    f"{chr(98 + i)}: &{chr(98 + i)} [" + ",".join(["*" + chr(97 + i)] * 9) + "]\n" for i in range(9))
+    f"{chr(98 + i)}: &{chr(98 + i)} [" + ",".join(["*" + chr(97 + i)] * 9) + "]\n" for i in range(9)
+)
 
 
-@pytest.mark.parametrize("case, text, why", [
-    ("deep-flow", "a: " + "[" * 20000 + "]" * 20000 + "\n", "nested deeper"),
-    ("deep-block", "".join("  " * i + f"k{i}:\n" for i in range(300)), "nested deeper"),
-    ("long-int", "filter: " + "9" * 5000 + "\n", "5000 digits"),
-    ("billion-laughs", BILLION_LAUGHS, "billion laughs"),
-    ("wide-laughs", "a: &a [" + ",".join(["x" * 100] * 300) + "]\nb: [" + ",".join(["*a"] * 400) + "]\n",
-     "billion laughs"),
-    ("huge", "a: " + "x" * (2 << 20) + "\n", "more than"),
-])
+@pytest.mark.parametrize(
+    "case, text, why",
+    [
+        ("deep-flow", "a: " + "[" * 20000 + "]" * 20000 + "\n", "nested deeper"),
+        ("deep-block", "".join("  " * i + f"k{i}:\n" for i in range(300)), "nested deeper"),
+        ("long-int", "filter: " + "9" * 5000 + "\n", "5000 digits"),
+        ("billion-laughs", BILLION_LAUGHS, "billion laughs"),
+        (
+            "wide-laughs",
+            "a: &a [" + ",".join(["x" * 100] * 300) + "]\nb: [" + ",".join(["*a"] * 400) + "]\n",
+            "billion laughs",
+        ),
+        ("huge", "a: " + "x" * (2 << 20) + "\n", "more than"),
+    ],
+)
 def test_hostile_yaml_is_one_bounded_line(tmp_path, capsys, case, text, why):
     path = tmp_path / f"{case}.yaml"
     path.write_text(text)
@@ -162,13 +186,16 @@ def test_hostile_yaml_is_one_bounded_line(tmp_path, capsys, case, text, why):
 def test_a_recording_header_with_a_deep_profile_is_one_line(tmp_path, capsys):
     path = tmp_path / "deep.rec"
     deep = "[" * 100000 + "]" * 100000
-    path.write_text(f"{recording.MAGIC} v{recording.VERSION}\n# protocol: raw\n# profile_data: {deep}\n"
-                    "0.000000 L $RAW,1,0,0,0,0,0,-9.8,20,0,40\n")
+    path.write_text(
+        f"{recording.MAGIC} v{recording.VERSION}\n# protocol: raw\n# profile_data: {deep}\n"
+        "0.000000 L $RAW,1,0,0,0,0,0,-9.8,20,0,40\n"
+    )
     line = one_line(["process", path, "-o", tmp_path / "o.csv"], capsys)
     assert str(path) in line and "profile_data" in line, line
 
 
 # --------------------------------------------------------------------------- recording onto a full disk
+
 
 def test_a_disk_full_at_the_start_of_a_recording_is_one_line_and_leaves_no_file(tmp_path, monkeypatch):
     import errno
@@ -195,6 +222,7 @@ def test_a_disk_full_at_the_start_of_a_recording_is_one_line_and_leaves_no_file(
 
 # --------------------------------------------------------------------------- never over an input, never without --force
 
+
 def test_process_never_writes_over_its_input(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     src = tmp_path / "in.csv"
@@ -216,8 +244,11 @@ def test_process_never_writes_over_its_input(tmp_path, capsys, monkeypatch):
 def test_replacing_an_existing_output_needs_force(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     write_csv(tmp_path / "in.csv", small_data())
-    for cmd in (["process", "in.csv", "-o", "old.csv"], ["simulate", "--seconds", "1", "-o", "old.csv"],
-                ["export", "in.csv", "-o", "old.csv"]):
+    for cmd in (
+        ["process", "in.csv", "-o", "old.csv"],
+        ["simulate", "--seconds", "1", "-o", "old.csv"],
+        ["export", "in.csv", "-o", "old.csv"],
+    ):
         (tmp_path / "old.csv").write_text("mine\n")
         assert "exists already (--force replaces it)" in one_line(cmd, capsys)
         assert (tmp_path / "old.csv").read_text() == "mine\n"
@@ -248,6 +279,7 @@ def test_live_refuses_an_existing_recording_unless_forced(tmp_path):
 
 
 # --------------------------------------------------------------------------- smaller
+
 
 def test_a_csv_with_a_byte_order_mark_reads_as_csv(tmp_path):
     path = tmp_path / "excel.csv"

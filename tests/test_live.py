@@ -74,12 +74,12 @@ def angles(pipeline):
     return vm.roll_deg, vm.pitch_deg, vm.heading_deg
 
 
-@pytest.mark.parametrize("protocol, kw", [("pololu", {}), ("pololu", {"analogs": False}), ("razor", {}),
-                                          ("raw", {})])
+@pytest.mark.parametrize("protocol, kw", [("pololu", {}), ("pololu", {"analogs": False}), ("razor", {}), ("raw", {})])
 def test_a_board_shows_its_attitude(tmp_path, protocol, kw):
     truth = (20.0, -10.0, 60.0)
     data = motion(euler0=np.radians(truth))
     with live(tmp_path / "tty", data, protocol, enc=encoder(protocol, **kw)) as (fake, source, pipeline):
+
         def shown():
             r, p, y = angles(pipeline)
             return pipeline.latest().samples > 5 and np.allclose([r, p, y], truth, atol=1.0)
@@ -146,15 +146,19 @@ def test_unplugging_for_a_second_costs_that_second(tmp_path):
         wait_for(lambda: source.status()["state"].startswith("waiting for"), what="waiting state")
         time.sleep(1.0)
         fake.replug()
-        wait_for(lambda: source.status()["reconnects"] == 1 and source.status()["state"] == "connected",
-                 what="reconnection")
+        wait_for(
+            lambda: source.status()["reconnects"] == 1 and source.status()["state"] == "connected", what="reconnection"
+        )
         n = pipeline.latest().samples
         wait_for(lambda: pipeline.latest().samples > n + 20, what="samples after replugging")
         assert pipeline.running and not pipeline.latest().error
     entries = recording.read_recording(rec).entries
     events = [e.payload.decode() for e in entries if e.kind == "E"]
-    assert [e.split()[0] for e in events if e.startswith(("connected", "disconnected"))] == \
-        ["connected", "disconnected:", "connected"]
+    assert [e.split()[0] for e in events if e.startswith(("connected", "disconnected"))] == [
+        "connected",
+        "disconnected:",
+        "connected",
+    ]
     t = np.array([e.t for e in entries if e.kind == "L"])
     gap = np.max(np.diff(t))
     print(f"unplugged 1.0 s: data gap {gap:.2f} s")
@@ -176,8 +180,9 @@ def test_a_port_that_cannot_be_opened_is_retried_until_it_can(tmp_path):
         pipeline.stop()
 
 
-@pytest.mark.parametrize("protocol, kw", [("pololu", {}), ("pololu", {"analogs": False}), ("raw", {}),
-                                          ("razor", {"mode": "sensors"})])
+@pytest.mark.parametrize(
+    "protocol, kw", [("pololu", {}), ("pololu", {"analogs": False}), ("raw", {}), ("razor", {"mode": "sensors"})]
+)
 def test_a_recording_replays_through_process_to_the_live_estimates(tmp_path, protocol, kw):
     rec, out = tmp_path / "s.rec", tmp_path / "est.csv"
     data = motion(omega=(0.3, -0.2, 0.5), euler0=(0.1, 0.2, 0.3))
@@ -212,12 +217,18 @@ def test_dashboard_page_and_view_model_follow_the_board(tmp_path):
         try:
             with urllib.request.urlopen(dash.url, timeout=10) as r:
                 assert r.status == 200 and b"<html" in r.read(2000).lower()
-            wait_for(lambda: dash.updates > 3 and np.allclose(angles(pipeline), (truth[0], truth[1], truth[2]),
-                                                               atol=0.5), what="the board on the dashboard")
+            wait_for(
+                lambda: dash.updates > 3 and np.allclose(angles(pipeline), (truth[0], truth[1], truth[2]), atol=0.5),
+                what="the board on the dashboard",
+            )
             vm = dash.refresh()
             assert np.allclose(dash.body.wxyz, vm.wxyz) and "serial" in vm.status_md
-            assert rot.quat_angle(rot.quat_multiply(np.array(vm.wxyz),
-                                                    rot.quat_conjugate(rot.euler_to_quat(*np.radians(truth))))) < 0.01
+            assert (
+                rot.quat_angle(
+                    rot.quat_multiply(np.array(vm.wxyz), rot.quat_conjugate(rot.euler_to_quat(*np.radians(truth))))
+                )
+                < 0.01
+            )
         finally:
             dash.stop()
 
@@ -252,14 +263,17 @@ def test_recording_is_flushed_while_no_line_arrives(tmp_path):
         assert source.writer is not None and not source.writer.closed
 
 
-@pytest.mark.parametrize("args, message", [
-    (["live", "--serial", "auto", "--config", "nope-v9", "--headless"], "no device profile 'nope-v9'"),
-    (["live", "--serial", "auto", "--protocol", "mavlink"], "invalid choice"),
-    (["live", "--serial", "auto", "--baud", "7", "--no-record", "--headless"], "--baud 7"),
-    (["fake-device", "--protocol", "pololu", "--source", "/no/such.csv", "--link", "x"], "no such file"),
-    (["fake-device", "--protocol", "pololu", "--source", "sim", "--link", "x", "--stall", "3"], "--stall 3"),
-    (["fake-device", "--protocol", "pololu", "--source", "sim", "--link", "x", "--burst", "-1"], "--burst -1"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["live", "--serial", "auto", "--config", "nope-v9", "--headless"], "no device profile 'nope-v9'"),
+        (["live", "--serial", "auto", "--protocol", "mavlink"], "invalid choice"),
+        (["live", "--serial", "auto", "--baud", "7", "--no-record", "--headless"], "--baud 7"),
+        (["fake-device", "--protocol", "pololu", "--source", "/no/such.csv", "--link", "x"], "no such file"),
+        (["fake-device", "--protocol", "pololu", "--source", "sim", "--link", "x", "--stall", "3"], "--stall 3"),
+        (["fake-device", "--protocol", "pololu", "--source", "sim", "--link", "x", "--burst", "-1"], "--burst -1"),
+    ],
+)
 def test_live_and_fake_device_user_errors_are_one_line(args, message):
     r = subprocess.run([sys.executable, "-m", "ahrs_viz", *args], capture_output=True, text=True, timeout=60)
     assert r.returncode != 0 and "Traceback" not in r.stderr
@@ -269,8 +283,12 @@ def test_live_and_fake_device_user_errors_are_one_line(args, message):
 def test_record_refuses_an_existing_file(tmp_path):
     rec = tmp_path / "x.rec"
     rec.write_text("keep me")
-    r = subprocess.run([sys.executable, "-m", "ahrs_viz", "live", "--serial", "auto", "--record", str(rec),
-                        "--headless"], capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "ahrs_viz", "live", "--serial", "auto", "--record", str(rec), "--headless"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 1 and "exists" in r.stderr and rec.read_text() == "keep me"
 
 
@@ -278,8 +296,23 @@ def test_fake_device_from_the_simulator_or_a_clear_error(tmp_path):
     try:
         import ahrs_viz.sim  # noqa: F401
     except ImportError:
-        r = subprocess.run([sys.executable, "-m", "ahrs_viz", "fake-device", "--protocol", "pololu", "--source", "sim",
-                            "--link", str(tmp_path / "tty")], capture_output=True, text=True, timeout=60)
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "ahrs_viz",
+                "fake-device",
+                "--protocol",
+                "pololu",
+                "--source",
+                "sim",
+                "--link",
+                str(tmp_path / "tty"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert r.returncode == 1 and "simulator" in r.stderr and len(r.stderr.strip().splitlines()) == 1
         return
     with _cli("fake-device", "--protocol", "raw", "--source", "sim", "--link", str(tmp_path / "tty")) as proc:
@@ -324,11 +357,15 @@ def test_live_dashboard_command_serves_the_page_and_stops_on_ctrl_c(tmp_path):
 
 
 def test_razor_output_mode_commands_from_the_profile_are_sent_and_obeyed(tmp_path):
-    profile = profiles.profile_from_dict({**profiles.shipped_profile("razor").to_dict(),
-                                          "razor": {"commands": ["#ox", "#o1"], "command_delay_s": 0.2}})
+    profile = profiles.profile_from_dict(
+        {**profiles.shipped_profile("razor").to_dict(), "razor": {"commands": ["#ox", "#o1"], "command_delay_s": 0.2}}
+    )
     rec = tmp_path / "r.rec"
-    with live(tmp_path / "tty", protocol="razor", record=rec,
-              source_kw={"protocol": "razor", "profile": profile}) as (fake, source, pipeline):
+    with live(tmp_path / "tty", protocol="razor", record=rec, source_kw={"protocol": "razor", "profile": profile}) as (
+        fake,
+        source,
+        pipeline,
+    ):
         wait_for(lambda: pipeline.latest().estimate_source == "device", what="#YPR= lines first")
         wait_for(lambda: pipeline.latest().estimate_source == "filter", what="#YPRAG= lines after #ox")
         assert fake.encoder.mode == "yprag" and pipeline.latest().gyr is not None

@@ -41,9 +41,13 @@ def test_ten_clients_all_get_updates_and_vanished_ones_are_cleaned_up():
             wait_for(lambda: len(dash.server.get_clients()) == 10, what="ten clients")
             start = [c.updates for c in clients]
             pushed = dash.updates
-            wait_for(lambda clients=clients, start=start: all(c.updates - s >= 10 for c, s in zip(clients, start, strict=True)),
-                     timeout=30,
-                     what="updates at every client")
+            wait_for(
+                lambda clients=clients, start=start: all(
+                    c.updates - s >= 10 for c, s in zip(clients, start, strict=True)
+                ),
+                timeout=30,
+                what="updates at every client",
+            )
             got = [c.updates - s for c, s in zip(clients, start, strict=True)]
             pushed = dash.updates - pushed
             assert all(c.error is None for c in clients)
@@ -56,9 +60,11 @@ def test_ten_clients_all_get_updates_and_vanished_ones_are_cleaned_up():
             wait_for(lambda: len(dash.server.get_clients()) == 0, what="every client gone")
             # (the disconnect callbacks run in viser's pool, a moment after)
             wait_for(lambda: not dash._cameras and not dash._chase_heading, what="the dashboard forgetting them")
-            wait_for(lambda: own_threads() <= threads0 and open_fds() <= fds0, timeout=20,
-                     what=f"threads and file handles back to {threads0}, {fds0} "
-                          f"(now {own_threads()}, {open_fds()})")
+            wait_for(
+                lambda: own_threads() <= threads0 and open_fds() <= fds0,
+                timeout=20,
+                what=f"threads and file handles back to {threads0}, {fds0} (now {own_threads()}, {open_fds()})",
+            )
             print(f"round {round_ + 1}: refreshes pushed {pushed}, updates per client {min(got)}..{max(got)}")
         assert pipeline.running and dash._thread.is_alive()
     finally:

@@ -30,8 +30,10 @@ def test_shipped_profiles_load_with_their_sensors_and_the_seed_constants():
 
 def test_a_users_file_overlays_the_profile_it_names(tmp_path):
     f = tmp_path / "mine.yaml"
-    f.write_text("base: minimu9-v3\nname: my-board\nsensor_sign: [1, -1, -1, -1, 1, 1, 1, -1, -1]\n"
-                 "magnetometer:\n  min: [-500, -480, -510]\n  max: [490, 520, 470]\n")
+    f.write_text(
+        "base: minimu9-v3\nname: my-board\nsensor_sign: [1, -1, -1, -1, 1, 1, 1, -1, -1]\n"
+        "magnetometer:\n  min: [-500, -480, -510]\n  max: [490, 520, 470]\n"
+    )
     p = profiles.load_profile(str(f))
     assert p.name == "my-board" and p.base == "minimu9-v3"
     assert p.magnetometer.min == (-500, -480, -510) and p.magnetometer.gain_ut == 0.016  # kept from v3
@@ -39,20 +41,23 @@ def test_a_users_file_overlays_the_profile_it_names(tmp_path):
     assert profiles.load_profile("minimu9-v5").name == "minimu9-v5"
 
 
-@pytest.mark.parametrize("text, key, value", [
-    ("gyroscope:\n  gain: 0.07\n", "gyroscope.gain", "0.07"),  # unknown key
-    ("gyroscope:\n  bias: [1, 2]\n", "gyroscope.bias", "[1, 2]"),  # a calibration key, checked by calibration.py
-    ("baud: fast\n", "baud", "fast"),  # wrong type
-    ("baud: 12\n", "baud", "12"),  # out of range
-    ("protocol: mavlink\n", "protocol", "mavlink"),
-    ("sensor_sign: [1, 1, 0, -1, -1, -1, 1, 1, 1]\n", "sensor_sign[2]", "0"),
-    ("sensor_sign: [1, 1, 1]\n", "sensor_sign", "9 values"),
-    ("mounting: '+x+x+z'\n", "mounting", "+x+x+z"),
-    ("magnetometer:\n  min: [1, 2, 3]\n  max: [4, 1, 6]\n", "magnetometer.max[1]", "1"),
-    ("magnetometer:\n  min: [1, 2, 3]\n", "magnetometer", "both"),
-    ("base: minimu9-v9\n", "base", "minimu9-v9"),
-    ("razor:\n  commands: [ot]\n", "razor.commands", "ot"),
-])
+@pytest.mark.parametrize(
+    "text, key, value",
+    [
+        ("gyroscope:\n  gain: 0.07\n", "gyroscope.gain", "0.07"),  # unknown key
+        ("gyroscope:\n  bias: [1, 2]\n", "gyroscope.bias", "[1, 2]"),  # a calibration key, checked by calibration.py
+        ("baud: fast\n", "baud", "fast"),  # wrong type
+        ("baud: 12\n", "baud", "12"),  # out of range
+        ("protocol: mavlink\n", "protocol", "mavlink"),
+        ("sensor_sign: [1, 1, 0, -1, -1, -1, 1, 1, 1]\n", "sensor_sign[2]", "0"),
+        ("sensor_sign: [1, 1, 1]\n", "sensor_sign", "9 values"),
+        ("mounting: '+x+x+z'\n", "mounting", "+x+x+z"),
+        ("magnetometer:\n  min: [1, 2, 3]\n  max: [4, 1, 6]\n", "magnetometer.max[1]", "1"),
+        ("magnetometer:\n  min: [1, 2, 3]\n", "magnetometer", "both"),
+        ("base: minimu9-v9\n", "base", "minimu9-v9"),
+        ("razor:\n  commands: [ot]\n", "razor.commands", "ot"),
+    ],
+)
 def test_a_bad_profile_names_the_file_key_and_value(tmp_path, text, key, value):
     f = tmp_path / "bad.yaml"
     f.write_text(text)
@@ -68,12 +73,22 @@ def test_unknown_profile_name_lists_the_shipped_ones():
 
 
 def test_calibration_stage_applies_min_max_or_the_fit_then_the_mounting():
-    p = profiles.profile_from_dict({"magnetometer": {"min": [-100, -200, -300], "max": [300, 200, 100]},
-                                    "gyroscope": {"bias": [0.01, 0.02, 0.03]}, "mounting": "+x-y-z"})
+    p = profiles.profile_from_dict(
+        {
+            "magnetometer": {"min": [-100, -200, -300], "max": [300, 200, 100]},
+            "gyroscope": {"bias": [0.01, 0.02, 0.03]},
+            "mounting": "+x-y-z",
+        }
+    )
     stage = CalibrationStage(p, mag_gain=0.5)
     assert stage.active() == ["mag minmax (profile)", "gyro bias", "mounting"]
-    s = ImuSample(0.0, np.array([1.01, 2.02, 3.03]), np.array([0, 0, 9.81]), np.array([300.0, 0.0, -100.0]) * 0.5,
-                  device_q=rot.IDENTITY)
+    s = ImuSample(
+        0.0,
+        np.array([1.01, 2.02, 3.03]),
+        np.array([0, 0, 9.81]),
+        np.array([300.0, 0.0, -100.0]) * 0.5,
+        device_q=rot.IDENTITY,
+    )
     out = stage.apply(s)
     # min/max: centre (100, 0, -100), half-ranges (200, 200, 200) counts: x at its max reads +half-range;
     # then the board turned over (y and z flipped)
@@ -81,8 +96,12 @@ def test_calibration_stage_applies_min_max_or_the_fit_then_the_mounting():
     assert out.gyr == pytest.approx([1, -2, -3]) and out.acc == pytest.approx([0, 0, -9.81])
     assert rot.quat_angle(out.device_q) == pytest.approx(np.pi)
     assert CalibrationStage(p, mag_on_device=True).apply(s).mag == pytest.approx(s.mag * [1, -1, -1])
-    fitted = profiles.profile_from_dict({**p.to_dict(), "magnetometer": {"min": [-100, -200, -300],
-                                         "max": [300, 200, 100], "hard_iron": [1.0, 2.0, 3.0]}})
+    fitted = profiles.profile_from_dict(
+        {
+            **p.to_dict(),
+            "magnetometer": {"min": [-100, -200, -300], "max": [300, 200, 100], "hard_iron": [1.0, 2.0, 3.0]},
+        }
+    )
     assert CalibrationStage(fitted).apply(s).mag == pytest.approx((s.mag - [1, 2, 3]) * [1, -1, -1])
     assert CalibrationStage(None).apply(s) is s
 
@@ -99,8 +118,9 @@ def test_calibrate_fits_from_a_recording_and_the_profile_then_calibrates_its_rep
     q = rot.quat_normalize(np.random.default_rng(3).normal(size=(n, 4)))  # orientations all over the sphere
     R = rot.quat_to_dcm(q)
     field = np.array([20.0, 0.0, 40.0])
-    data = ImuData(t=t, gyr=np.zeros((n, 3)), acc=np.einsum("nji,j->ni", R, [0, 0, -9.81]),
-                   mag=np.einsum("nji,j->ni", R, field))
+    data = ImuData(
+        t=t, gyr=np.zeros((n, 3)), acc=np.einsum("nji,j->ni", R, [0, 0, -9.81]), mag=np.einsum("nji,j->ni", R, field)
+    )
     v2 = profiles.shipped_profile("minimu9-v2")
     enc = ENCODERS["raw"](v2, field_ut=float(np.linalg.norm(field)))
     rec = tmp_path / "turns.rec"

@@ -30,8 +30,12 @@ def banner_lines(offsets=OFFSETS):
 
 
 def ang_an(ang=(0.0, 0.0, 0.0), gyro=GYRO_BIAS, accel=LEVEL_ACCEL, mag=(0.45, 0.0, 0.2)):
-    return (b"!ANG:%.2f,%.2f,%.2f,AN:" % ang + b",".join(b"%d" % v for v in (*gyro, *accel))
-            + b"," + b",".join(b"%.2f" % v for v in mag))
+    return (
+        b"!ANG:%.2f,%.2f,%.2f,AN:" % ang
+        + b",".join(b"%d" % v for v in (*gyro, *accel))
+        + b","
+        + b",".join(b"%.2f" % v for v in mag)
+    )
 
 
 def feed_all(decoder, lines, t0=0.0, dt=0.02):
@@ -107,8 +111,15 @@ def test_pololu_nan_reset_mid_stream_and_bad_lines():
     assert d.resets == 2 and d.counters()["offsets"] == [0] * 6
     s = d.feed(ang_an(gyro=(100, 0, 0)), 1.0).sample
     assert s.gyr[0] == pytest.approx(math.radians(7.0))
-    bad = [b"!ANG:1.0,2.0", b"!ANG:1,2,3,AN:1,2,3", b"\xff\xfe\x00garbage", b"!ANG:1,2,3,AN:a,b,c,d,e,f,g,h,i",
-           b"!AN", b"!ANG:1,2,3,AN:1,2,3,4,5,6,7,8,9,AN:1,2,3,4,5,6,7,8,9", b"!ANG:1 ,2,3"]
+    bad = [
+        b"!ANG:1.0,2.0",
+        b"!ANG:1,2,3,AN:1,2,3",
+        b"\xff\xfe\x00garbage",
+        b"!ANG:1,2,3,AN:a,b,c,d,e,f,g,h,i",
+        b"!AN",
+        b"!ANG:1,2,3,AN:1,2,3,4,5,6,7,8,9,AN:1,2,3,4,5,6,7,8,9",
+        b"!ANG:1 ,2,3",
+    ]
     before = d.bad
     for line in bad:
         assert d.feed(line, 2.0).bad
@@ -208,8 +219,9 @@ def test_encoders_round_trip_through_their_decoders(protocol):
         read = np.all(np.isfinite(got.mag), axis=1)
         if protocol == "pololu":  # the sketch reads its magnetometer every 6th loop (zeros before)
             assert np.flatnonzero(read).tolist() == list(range(0, n - 5, 6))
-        assert np.allclose(got.mag[read] / np.linalg.norm(got.mag[read], axis=1, keepdims=True),
-                           mag[read] / field, atol=0.02)
+        assert np.allclose(
+            got.mag[read] / np.linalg.norm(got.mag[read], axis=1, keepdims=True), mag[read] / field, atol=0.02
+        )
     if got.device_q is not None:
         err = rot.quat_angle(rot.quat_multiply(got.device_q, rot.quat_conjugate(q)))
         assert np.degrees(err).max() < 0.02
@@ -241,8 +253,9 @@ def test_device_only_samples_estimate_the_device_attitude_live_and_in_batch():
     q1, q2 = rot.euler_to_quat(0.2, 0.1, 1.0), rot.euler_to_quat(-0.3, 0.0, 2.0)
     nan3, nan4 = np.full(3, np.nan), np.full(4, np.nan)
     rows = [(np.zeros(3), [0, 0, -9.81], q1), (nan3, nan3, q2), (nan3, nan3, nan4), (np.zeros(3), [0, 0, -9.81], q1)]
-    data = ImuData(t=np.arange(4) * 0.02, gyr=[r[0] for r in rows], acc=[r[1] for r in rows],
-                   device_q=[r[2] for r in rows])
+    data = ImuData(
+        t=np.arange(4) * 0.02, gyr=[r[0] for r in rows], acc=[r[1] for r in rows], device_q=[r[2] for r in rows]
+    )
     batch, from_device = Estimator(fusion.create("dcm")).run(data)
     live = Estimator(fusion.create("dcm"))
     out = [live.update(data.t[i], data.gyr[i], data.acc[i], None, data.device_q[i]) for i in range(4)]

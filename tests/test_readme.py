@@ -43,8 +43,19 @@ README = ROOT / "README.md"
 LIVE_DWELL_S = 8.0  # a live session records this long: the README's cuts of its recording fit in it
 SERVE_TIMEOUT_S = 240.0  # a replay decodes and filters its whole file before it serves
 OUTPUT_OPTIONS = ("--output", "-o", "--record", "--link")
-NOT_LINKED = {".git", ".venv", "venv", "ahrs_viz", "recordings", "build", "dist", ".pytest_cache",
-              "__pycache__", ".mypy_cache", ".ruff_cache"}
+NOT_LINKED = {
+    ".git",
+    ".venv",
+    "venv",
+    "ahrs_viz",
+    "recordings",
+    "build",
+    "dist",
+    ".pytest_cache",
+    "__pycache__",
+    ".mypy_cache",
+    ".ruff_cache",
+}
 
 
 @dataclass
@@ -186,8 +197,15 @@ def start_background(cmd: Command, cwd: Path, env: dict) -> subprocess.Popen:
     """As ``cmd &`` in a shell script: SIGINT ignored, stdout and stderr to a file."""
     log = open(cwd.parent / f"background-{cmd.line}.log", "w+")  # noqa: SIM115 (closed in stop_background)
     # what sh does to `cmd &` without job control: the job inherits SIGINT ignored
-    proc = subprocess.Popen(["sh", "-c", 'trap "" INT; exec ahrs-viz "$@"', "sh", *cmd.argv], cwd=cwd, env=env,
-                            stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        ["sh", "-c", 'trap "" INT; exec ahrs-viz "$@"', "sh", *cmd.argv],
+        cwd=cwd,
+        env=env,
+        stdin=subprocess.DEVNULL,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     proc.log = log  # type: ignore[attr-defined]
     links = [cmd.argv[i + 1] for i, a in enumerate(cmd.argv[:-1]) if a == "--link"]
     if links:  # a fake board: ready once its link is there
@@ -225,9 +243,20 @@ def stop_background(cmd: Command, proc: subprocess.Popen) -> None:
 
 
 def test_readme_parser_finds_commands_blocks_and_background_jobs():
-    lines = ["```sh", "python3 -m venv .venv && ahrs-viz  # the demo", "```", "```",
-             "ahrs-viz not-a-shell-block", "```", "```sh", "ahrs-viz fake-device --link b &   # bg",
-             "ahrs-viz eval 'a b.csv' \\", "  --json", "git clone x", "```"]
+    lines = [
+        "```sh",
+        "python3 -m venv .venv && ahrs-viz  # the demo",
+        "```",
+        "```",
+        "ahrs-viz not-a-shell-block",
+        "```",
+        "```sh",
+        "ahrs-viz fake-device --link b &   # bg",
+        "ahrs-viz eval 'a b.csv' \\",
+        "  --json",
+        "git clone x",
+        "```",
+    ]
     text = "\n".join(lines)
     got = [(c.line, c.argv, c.background) for c in readme_commands(text)]
     assert got == [(2, [], False), (8, ["fake-device", "--link", "b"], True), (9, ["eval", "a b.csv", "--json"], False)]
@@ -252,8 +281,11 @@ def test_every_readme_command_runs_as_written_in_order(tmp_path):
                 continue
             if cmd.background:
                 background.append((cmd, start_background(cmd, cwd, env)))
-            elif (subcommand(cmd.argv) in dashboards and "--headless" not in cmd.argv
-                  and not {"-h", "--help", "--list"} & set(cmd.argv)):
+            elif (
+                subcommand(cmd.argv) in dashboards
+                and "--headless" not in cmd.argv
+                and not {"-h", "--help", "--list"} & set(cmd.argv)
+            ):
                 serve(cmd, cwd, env)
             else:
                 rc, err = run_in_process(cmd, cwd)
@@ -262,8 +294,9 @@ def test_every_readme_command_runs_as_written_in_order(tmp_path):
         while background:
             stop_background(*background.pop())
     if skipped:
-        pytest.skip(f"ran {len(commands) - len(skipped)} README commands; skipped {len(skipped)}:\n"
-                    + "\n".join(skipped))
+        pytest.skip(
+            f"ran {len(commands) - len(skipped)} README commands; skipped {len(skipped)}:\n" + "\n".join(skipped)
+        )
 
 
 def test_readme_says_where_the_test_data_comes_from():

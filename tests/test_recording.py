@@ -31,8 +31,9 @@ def test_round_trip_keeps_every_line_and_decodes_the_same(tmp_path):
         w.write_event(clock.now, "connected")
         for i in range(200):
             clock.now += 0.01
-            line = raw.encode(i * 0.01, rng.normal(size=3), [0, 0, -9.81] + rng.normal(size=3) * 0.01,
-                              [20, 0, 40], 25.0)
+            line = raw.encode(
+                i * 0.01, rng.normal(size=3), [0, 0, -9.81] + rng.normal(size=3) * 0.01, [20, 0, 40], 25.0
+            )
             lines.append(line)
             w.write_line(clock.now, line)
         clock.now += 0.01

@@ -96,10 +96,13 @@ def calibrated_v5(mounting="-y+x+z"):
     """minimu9-v5 with every calibration the stage applies (gyro with a temperature model,
     accelerometer, magnetometer hard and soft iron) and a mounting that turns the board."""
     base = profiles.shipped_profile("minimu9-v5").to_dict()
-    cal = Calibration(mag=MagCalibration((3.0, -2.5, 1.25), ((1.02, 0.01, -0.02), (0.01, 0.98, 0.015), (-0.02, 0.015, 1.0)),
-                                         field=50.0),
-                      gyro=GyroCalibration((0.001, -0.002, 0.0015), temp_coeff=(1e-4, -2e-4, 5e-5), temp_ref_c=25.0),
-                      accel=AccelCalibration((0.05, -0.03, 0.02), (1.01, 0.99, 1.005)))
+    cal = Calibration(
+        mag=MagCalibration(
+            (3.0, -2.5, 1.25), ((1.02, 0.01, -0.02), (0.01, 0.98, 0.015), (-0.02, 0.015, 1.0)), field=50.0
+        ),
+        gyro=GyroCalibration((0.001, -0.002, 0.0015), temp_coeff=(1e-4, -2e-4, 5e-5), temp_ref_c=25.0),
+        accel=AccelCalibration((0.05, -0.03, 0.02), (1.01, 0.99, 1.005)),
+    )
     data = merge_sections(base, cal.to_profile())
     data.update(name="v5-calibrated", mounting=mounting)
     return profiles.profile_from_dict(data, "test")
@@ -118,7 +121,9 @@ def still_then_turning(seconds=30.0, seed=0):
 
 @pytest.mark.parametrize("profile", [None, "minimu9-v5", "minimu9-v2", "calibrated"])
 def test_clean_recordings_with_still_periods_decode_the_same(tmp_path, profile):
-    prof = calibrated_v5() if profile == "calibrated" else None if profile is None else profiles.shipped_profile(profile)
+    prof = (
+        calibrated_v5() if profile == "calibrated" else None if profile is None else profiles.shipped_profile(profile)
+    )
     data = biased(still_then_turning(), temp=np.linspace(20.0, 31.0, 3000))
     path = write(tmp_path / "a.rec", frames(RawEncoder(prof, field_ut=50.0), data), prof)
     out = load_both(path)
@@ -168,9 +173,12 @@ def test_identification_lines_switch_the_profile_mid_file(tmp_path):
     data = biased(still_then_turning(18.0, seed=1), temp=24.0)
     v5, v2 = profiles.shipped_profile("minimu9-v5"), profiles.shipped_profile("minimu9-v2")
     thirds = [data.slice(i * 600, (i + 1) * 600) for i in range(3)]
-    lines = (frames(RawEncoder(None), thirds[0]) + frames(RawEncoder(v5, field_ut=50.0), thirds[1], 6.0)
-             + [b"$RAW,1e13,0,0,0,0,0,0,0,0,0", b"$RAW,12000,1e13,0,0,0,0,-256,0,0,0,30", b"$RAW,12001,0,0,0"]
-             + frames(RawEncoder(v2, field_ut=50.0), thirds[2], 12.0))
+    lines = (
+        frames(RawEncoder(None), thirds[0])
+        + frames(RawEncoder(v5, field_ut=50.0), thirds[1], 6.0)
+        + [b"$RAW,1e13,0,0,0,0,0,0,0,0,0", b"$RAW,12000,1e13,0,0,0,0,-256,0,0,0,30", b"$RAW,12001,0,0,0"]
+        + frames(RawEncoder(v2, field_ut=50.0), thirds[2], 12.0)
+    )
     out = load_both(write(tmp_path / "s.rec", lines))
     assert out.meta["calibration_stage"].learner.periods >= 1
     assert out.meta["bad_lines"] == 2  # the infinite time and the short line; the huge value is a nan line
@@ -190,8 +198,14 @@ def test_canonical_lines_are_exactly_what_the_decoder_reads_without_fuss():
     mut = Mutator(random.Random(11))
     base = streams(4.0, seed=5)["raw-v5"]
     lines = [mut.mutate(x, base[i - 1]) for i, x in enumerate(base)] + base[:200]
-    lines += [b"$RAW,1,2,3,4,5,6,7,8,9,1e12", b"$RAW,1,2,3,4,5,6,7,8,9,1.000001e12", b"$RAW,+1,-.5,5.,1E+3,0,0,0,0,0,0,1e999",
-              b"$RAW,1,2,3,4,5,6,7,8,9,0" + b"0" * 600, b"$RAW,1,2,3,4,5,6,7,8,9", b"$RAW,1,2,3,4,5,6,7,8,9,10,11,12"]
+    lines += [
+        b"$RAW,1,2,3,4,5,6,7,8,9,1e12",
+        b"$RAW,1,2,3,4,5,6,7,8,9,1.000001e12",
+        b"$RAW,+1,-.5,5.,1E+3,0,0,0,0,0,0,1e999",
+        b"$RAW,1,2,3,4,5,6,7,8,9,0" + b"0" * 600,
+        b"$RAW,1,2,3,4,5,6,7,8,9",
+        b"$RAW,1,2,3,4,5,6,7,8,9,10,11,12",
+    ]
     d = raw.RawDecoder(profiles.shipped_profile("minimu9-v5"))
     ok, values = d.bulk_values(lines)
     assert 200 < ok.sum() < len(lines)
@@ -200,10 +214,9 @@ def test_canonical_lines_are_exactly_what_the_decoder_reads_without_fuss():
         r = raw.RawDecoder(d.profile).feed(lines[i], 0.0)
         s = r.sample
         assert s is not None and r.bad is None
-        assert same_bits(np.array([s.t]), t[j:j + 1]) and same_bits(s.gyr, gyr[j]) and same_bits(s.acc, acc[j])
+        assert same_bits(np.array([s.t]), t[j : j + 1]) and same_bits(s.gyr, gyr[j]) and same_bits(s.acc, acc[j])
         assert same_bits(s.mag, mag[j]) and (s.temp is None) == math.isnan(temp[j])
         assert s.temp is None or s.temp == temp[j]
-
 
 
 def test_the_compiled_line_check_is_the_regular_expression():
@@ -215,14 +228,19 @@ def test_the_compiled_line_check_is_the_regular_expression():
     lines = [mut.mutate(x, base[i - 1]) for i, x in enumerate(base)] + base
     alphabet = b"0123456789+-.eE,x "
     for _ in range(20000):
-        fields = [bytes(rng.choice(alphabet[:15]) for _ in range(rng.choice([0, 1, 1, 2, 3, 5])))
-                  for _ in range(rng.choice([9, 10, 10, 11, 11, 12]))]
-        lines.append(b"$RAW," + b",".join(fields) if rng.random() < 0.95 else bytes(rng.choice(alphabet) for _ in range(12)))
+        fields = [
+            bytes(rng.choice(alphabet[:15]) for _ in range(rng.choice([0, 1, 1, 2, 3, 5])))
+            for _ in range(rng.choice([9, 10, 10, 11, 11, 12]))
+        ]
+        lines.append(
+            b"$RAW," + b",".join(fields) if rng.random() < 0.95 else bytes(rng.choice(alphabet) for _ in range(12))
+        )
     lines += [b"", b"$RAW,", b"$RAW,1,2,3,4,5,6,7,8,9,1" + b"0" * 500, b"$RAW,1,2,3,4,5,6,7,8,9,1" + b"0" * 486]
     want = np.array([len(x) <= 512 and raw._CANONICAL.fullmatch(x) is not None for x in lines])
     got = raw.RawDecoder().canonical(lines)
     assert 1000 < want.sum() < len(lines) - 1000
     assert np.array_equal(got, want), [lines[i] for i in np.flatnonzero(got != want)[:5]]
+
 
 def test_learner_run_is_feed_to_the_bit_across_chunks_resets_and_backwards_time():
     rng = np.random.default_rng(4)
@@ -240,8 +258,12 @@ def test_learner_run_is_feed_to_the_bit_across_chunks_resets_and_backwards_time(
     for i in range(n):
         ref.feed(t[i], gyr[i], acc[i])
         want[i] = gyr[i] - ref.bias if ref.bias is not None else gyr[i]
-    got = np.concatenate([run.feed_run(t[a:b], gyr[a:b], acc[a:b]) for a, b in
-                          [(0, 1), (1, 333), (333, 1400), (1400, 1400), (1400, 2950), (2950, n)]])
+    got = np.concatenate(
+        [
+            run.feed_run(t[a:b], gyr[a:b], acc[a:b])
+            for a, b in [(0, 1), (1, 333), (333, 1400), (1400, 1400), (1400, 2950), (2950, n)]
+        ]
+    )
     assert same_bits(got, want)
     assert_same_learner(run, ref)
     assert ref.periods >= 2
@@ -257,12 +279,14 @@ def test_a_new_still_periods_sums_are_pythons_sum_on_this_interpreter():
     rng = random.Random(5)
     for i in range(600):
         n = rng.randrange(1, 120)
-        pick = [lambda: rng.gauss(0, 1) * 10 ** rng.randrange(-5, 5),
-                lambda: rng.choice([1e16, -1e16, 1.0, -1.0, 3.3, 1e-300]) * rng.random(),
-                lambda: 0.01 + rng.gauss(0, 0.003),
-                lambda: rng.choice([1e308, -1e308, 1e300, 0.5, -0.0, 0.0])][i % 4]
+        pick = [
+            lambda: rng.gauss(0, 1) * 10 ** rng.randrange(-5, 5),
+            lambda: rng.choice([1e16, -1e16, 1.0, -1.0, 3.3, 1e-300]) * rng.random(),
+            lambda: 0.01 + rng.gauss(0, 0.003),
+            lambda: rng.choice([1e308, -1e308, 1e300, 0.5, -0.0, 0.0]),
+        ][i % 4]
         xs = [pick() for _ in range(n)]
         win = np.zeros((n + 2, 12))
-        win[1:n + 1, 4] = xs
+        win[1 : n + 1, 4] = xs
         got = learner_kernel._py_sum(win, 1, n + 1, 4, sys.version_info >= (3, 12))
         assert same_bits(np.array([got]), np.array([sum(xs)])), xs

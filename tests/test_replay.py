@@ -149,7 +149,8 @@ def test_compare_switch_params_and_reset_recompute_the_whole_file(data):
     p.seek(7.0)
     assert set(p.latest().compare) == {"mahony", "dcm"}
     assert p.history.snapshot(last=10)["cmp_q"][:, :8] == pytest.approx(
-        np.hstack([p.session.tracks["mahony"].q, p.session.tracks["dcm"].q])[p.index() - 9:p.index() + 1])
+        np.hstack([p.session.tracks["mahony"].q, p.session.tracks["dcm"].q])[p.index() - 9 : p.index() + 1]
+    )
     p.set_filter("mahony", wait=True)  # a compared filter becomes the main one; the old main one goes
     assert p.filter_name == "mahony" and p.compare_names == ["dcm"]
     before = p.session.tracks["mahony"].q.copy()

@@ -102,8 +102,10 @@ def test_the_background_computation_of_a_short_or_hostile_file_raises_nothing(n,
 
 def test_a_damaged_csv_computes_in_the_background(tmp_path, monkeypatch):
     path = tmp_path / "bad.csv"
-    path.write_text("t,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,-9.81\nnot,a,row\n0.01,1e308,0,0,0,0,-9.81\n"
-                    "0.02,nan,0,0,0,0,-9.81\n0.03,0,0,0,0,0,\n")
+    path.write_text(
+        "t,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,-9.81\nnot,a,row\n0.01,1e308,0,0,0,0,-9.81\n"
+        "0.02,nan,0,0,0,0,-9.81\n0.03,0,0,0,0,0,\n"
+    )
     raised = []
     monkeypatch.setattr(threading, "excepthook", lambda a: raised.append(a.exc_value))
     p = Player(session_from_data(formats.load(path), ["default"], compute=False), playing=False)

@@ -51,9 +51,24 @@ def test_resolve_in_refuses_every_way_out_and_logs_it(folders, caplog):
     os.symlink(allowed / "a.csv", allowed / "link_in.csv")
     os.symlink(root, allowed / "dir_out")
     assert resolve_in(allowed, "link_in.csv") == (allowed / "a.csv").resolve()
-    bad = ["../secret.csv", "sub/../../secret.csv", str(root / "secret.csv"), "/etc/passwd", "link_out.csv",
-           "dir_out/secret.csv", "~/secret.csv", "..\\secret.csv", "a.csv\x00.txt", "", "  ", "C:/secret.csv",
-           "sub", "nonexistent.csv", None, 42]
+    bad = [
+        "../secret.csv",
+        "sub/../../secret.csv",
+        str(root / "secret.csv"),
+        "/etc/passwd",
+        "link_out.csv",
+        "dir_out/secret.csv",
+        "~/secret.csv",
+        "..\\secret.csv",
+        "a.csv\x00.txt",
+        "",
+        "  ",
+        "C:/secret.csv",
+        "sub",
+        "nonexistent.csv",
+        None,
+        42,
+    ]
     with caplog.at_level(logging.WARNING, logger="ahrs_viz.replay.folders"):
         for name in bad:
             with pytest.raises(UnsafePath):
@@ -167,8 +182,10 @@ def test_timeline_drawing_functions():
     assert strip.count("<rect") == 2 + len(s.markers) and "magnetic disturbance" in strip
     svg = error_charts_svg(s, 0.0, s.duration, now=3.0)
     assert svg.count("<path") == 3 and 'id="charts-now"' in svg
-    nodata = session_from_data(events_data().__class__(t=np.arange(10) / 10, gyr=np.zeros((10, 3)),
-                                                       acc=np.tile([0, 0, -9.81], (10, 1))), ["default"])
+    nodata = session_from_data(
+        events_data().__class__(t=np.arange(10) / 10, gyr=np.zeros((10, 3)), acc=np.tile([0, 0, -9.81], (10, 1))),
+        ["default"],
+    )
     assert error_charts_svg(nodata, 0, 1) == "" and "No reference" in metrics_html(nodata, 0, 1)
 
 
@@ -203,9 +220,13 @@ def test_replay_command_serves_the_timeline(tmp_path):
     src = tmp_path / "e.csv"
     write_csv(src, events_data())
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, "-m", "ahrs_viz", "replay", str(src), "--no-browser", "--port", "0",
-                             "--compare", "mahony"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ahrs_viz", "replay", str(src), "--no-browser", "--port", "0", "--compare", "mahony"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     err: list[str] = []
     reader = threading.Thread(target=lambda: err.extend(proc.stderr), daemon=True)
     reader.start()

@@ -17,8 +17,26 @@ from ahrs_viz.fusion.base import _usable
 ALL = sorted(fusion.FILTERS)
 LEVEL = np.array([0.0, 0.0, -9.81])
 FIELD = np.array([20.0, 1.0, 40.0])
-ODD = [np.nan, np.inf, -np.inf, 0.0, -0.0, 5e-324, 1e-200, 1e30, -1e30, 1e100, 1e150, 1e155, 1e300, -1e300,
-       34.9, -34.9, 156.9, -156.9]  # 34.9 rad/s = 2000 °/s, 156.9 m/s² = 16 g: full scale
+ODD = [
+    np.nan,
+    np.inf,
+    -np.inf,
+    0.0,
+    -0.0,
+    5e-324,
+    1e-200,
+    1e30,
+    -1e30,
+    1e100,
+    1e150,
+    1e155,
+    1e300,
+    -1e300,
+    34.9,
+    -34.9,
+    156.9,
+    -156.9,
+]  # 34.9 rad/s = 2000 °/s, 156.9 m/s² = 16 g: full scale
 # dt choices: normal, zero, negative, over max_dt, huge, not a number
 DTS = [0.01, 0.01, 0.01, 0.0, -0.3, 0.5, 1e9, np.nan, np.inf]
 
@@ -52,8 +70,13 @@ def check(name, samples, use_mag=True):
     real_step = f._step
 
     def watched(dt, gyr, acc, mag):  # what reaches the filter's own arithmetic
-        ok = np.isfinite(dt) and 0.0 <= dt <= f.params.max_dt and np.all(np.isfinite(gyr)) and \
-            (acc is None or _usable(acc)) and (mag is None or _usable(mag))
+        ok = (
+            np.isfinite(dt)
+            and 0.0 <= dt <= f.params.max_dt
+            and np.all(np.isfinite(gyr))
+            and (acc is None or _usable(acc))
+            and (mag is None or _usable(mag))
+        )
         if not ok:
             seen_bad.append((dt, gyr, acc, mag))
         return real_step(dt, gyr, acc, mag)

@@ -6,8 +6,11 @@ from hypothesis import strategies as st
 from ahrs_viz import rotation as rot
 
 angles = st.floats(-np.pi, np.pi, allow_nan=False)
-unit_quats = st.tuples(*[st.floats(-1, 1, allow_nan=False)] * 4).filter(
-    lambda q: np.linalg.norm(q) > 1e-3).map(lambda q: np.asarray(q) / np.linalg.norm(q))
+unit_quats = (
+    st.tuples(*[st.floats(-1, 1, allow_nan=False)] * 4)
+    .filter(lambda q: np.linalg.norm(q) > 1e-3)
+    .map(lambda q: np.asarray(q) / np.linalg.norm(q))
+)
 
 
 def same_rotation(p, q, tol=1e-9):

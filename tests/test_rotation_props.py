@@ -9,8 +9,11 @@ from hypothesis import strategies as st
 from ahrs_viz import rotation as rot
 
 finite = st.floats(-1.0, 1.0, allow_nan=False, allow_infinity=False)
-unit_quats = st.tuples(finite, finite, finite, finite).filter(lambda q: np.linalg.norm(q) > 1e-3).map(
-    lambda q: np.asarray(q) / np.linalg.norm(q))
+unit_quats = (
+    st.tuples(finite, finite, finite, finite)
+    .filter(lambda q: np.linalg.norm(q) > 1e-3)
+    .map(lambda q: np.asarray(q) / np.linalg.norm(q))
+)
 vectors = st.tuples(*[st.floats(-10, 10, allow_nan=False)] * 3).map(np.asarray)
 rates = st.tuples(*[st.floats(-5, 5, allow_nan=False)] * 3).map(np.asarray)
 roll = st.floats(-np.pi + 1e-6, np.pi - 1e-6)
@@ -42,8 +45,7 @@ def test_product_is_associative(p, q, r):
 
 @given(unit_quats, unit_quats)
 def test_dcm_of_a_product_is_the_matrix_product(p, q):
-    assert np.allclose(rot.quat_to_dcm(rot.quat_multiply(p, q)), rot.quat_to_dcm(p) @ rot.quat_to_dcm(q),
-                       atol=1e-12)
+    assert np.allclose(rot.quat_to_dcm(rot.quat_multiply(p, q)), rot.quat_to_dcm(p) @ rot.quat_to_dcm(q), atol=1e-12)
 
 
 @given(unit_quats)
@@ -140,7 +142,10 @@ def test_nwu_to_ned_flips_west_to_east():
 
 
 signed_axes = st.permutations(["x", "y", "z"]).flatmap(
-    lambda axes: st.tuples(*[st.sampled_from("+-")] * 3).map(lambda s: "".join(a + b for a, b in zip(s, axes, strict=True))))
+    lambda axes: st.tuples(*[st.sampled_from("+-")] * 3).map(
+        lambda s: "".join(a + b for a, b in zip(s, axes, strict=True))
+    )
+)
 
 
 @given(signed_axes, unit_quats, vectors)
@@ -173,10 +178,12 @@ def test_per_sample_tilt_and_heading_match_the_vectorised_functions(r, p, y, fie
     assume(np.linalg.norm(field) > 1.0)
     acc = rot.euler_to_dcm(r, p, y).T @ [0, 0, -9.81]
     assert np.allclose(rot.tilt_from_acc(acc), rot.roll_pitch_from_specific_force(acc), atol=1e-9)
-    assert rot.heading_from_mag(field, r, p) == pytest.approx(float(rot.tilt_compensated_heading(field, r, p)),
-                                                               abs=1e-12)
+    assert rot.heading_from_mag(field, r, p) == pytest.approx(
+        float(rot.tilt_compensated_heading(field, r, p)), abs=1e-12
+    )
     assert np.allclose(rot.q_from_euler(r, p, y), rot.euler_to_quat(r, p, y), atol=1e-12) or np.allclose(
-        rot.q_from_euler(r, p, y), -rot.euler_to_quat(r, p, y), atol=1e-12)
+        rot.q_from_euler(r, p, y), -rot.euler_to_quat(r, p, y), atol=1e-12
+    )
 
 
 @given(st.floats(-100, 100))

@@ -25,8 +25,24 @@ from ahrs_viz.sensors.device import Device
 from ahrs_viz.sources.replay import ReplaySource
 
 ROOT = Path(__file__).resolve().parent.parent
-HOSTILE = [None, True, -1, 1e308, -1e308, float("nan"), float("inf"), "x" * 5000, "../../../../etc/passwd",
-           "/etc/passwd", "a\x00b", [1, 2, 3], {"a": 1}, "default", "board", 0.5]
+HOSTILE = [
+    None,
+    True,
+    -1,
+    1e308,
+    -1e308,
+    float("nan"),
+    float("inf"),
+    "x" * 5000,
+    "../../../../etc/passwd",
+    "/etc/passwd",
+    "a\x00b",
+    [1, 2, 3],
+    {"a": 1},
+    "default",
+    "board",
+    0.5,
+]
 
 
 @pytest.fixture
@@ -95,9 +111,12 @@ def test_no_share_button_and_no_tunnel_for_a_client_that_asks(dash, monkeypatch,
 
 
 def test_no_code_path_asks_for_a_share_url():
-    hits = [f"{p.relative_to(ROOT)}:{i}" for p in (ROOT / "ahrs_viz").rglob("*.py")
-            for i, line in enumerate(p.read_text().splitlines(), 1)
-            if re.search(r"request_share_url\(|share\s*=\s*True|ViserTunnel|show_share_button\s*=\s*True", line)]
+    hits = [
+        f"{p.relative_to(ROOT)}:{i}"
+        for p in (ROOT / "ahrs_viz").rglob("*.py")
+        for i, line in enumerate(p.read_text().splitlines(), 1)
+        if re.search(r"request_share_url\(|share\s*=\s*True|ViserTunnel|show_share_button\s*=\s*True", line)
+    ]
     assert all(h.startswith("ahrs_viz/dashboard/security.py:") for h in hits), hits  # (where it is refused)
 
 
@@ -115,9 +134,16 @@ def test_hostile_control_updates_are_refused_logged_and_change_nothing(dash, cap
                 c.set_gui(h, v)
             c.send(_messages.GuiUpdateMessage(uuid=h._impl.uuid, updates={"disabled": True}))
             c.send(_messages.GuiUpdateMessage(uuid=h._impl.uuid, updates={"value": 1, "label": "hacked"}))
-        c.send(_messages.FileTransferStartUpload(source_component_uuid=dash.filter_dd._impl.uuid,
-                                                 transfer_uuid="t1", filename="../../x", mime_type="x",
-                                                 part_count=1000, size_bytes=10 ** 9))
+        c.send(
+            _messages.FileTransferStartUpload(
+                source_component_uuid=dash.filter_dd._impl.uuid,
+                transfer_uuid="t1",
+                filename="../../x",
+                mime_type="x",
+                part_count=1000,
+                size_bytes=10**9,
+            )
+        )
         n = 2 * len(handles) + 1
         wait_for(lambda: dash.guard.refused[min(dash.guard.refused)] >= n, timeout=30, what="every refusal")
         updates = dash.updates
@@ -154,10 +180,17 @@ def http_get(port: int, path: bytes) -> bytes:
             data += chunk
 
 
-TRAVERSALS = [b"/../../../../etc/passwd", b"/%2e%2e/%2e%2e/%2e%2e/etc/passwd",
-                                  b"/..%2f..%2f..%2fetc%2fpasswd", b"//etc/passwd", b"/static/../../../etc/passwd",
-                                  b"/..\\..\\..\\etc\\passwd", b"/index.html%00.png", b"/" + b"a" * 5000,
-                                  b"/assets/%2e%2e/%2e%2e/pyproject.toml"]
+TRAVERSALS = [
+    b"/../../../../etc/passwd",
+    b"/%2e%2e/%2e%2e/%2e%2e/etc/passwd",
+    b"/..%2f..%2f..%2fetc%2fpasswd",
+    b"//etc/passwd",
+    b"/static/../../../etc/passwd",
+    b"/..\\..\\..\\etc\\passwd",
+    b"/index.html%00.png",
+    b"/" + b"a" * 5000,
+    b"/assets/%2e%2e/%2e%2e/pyproject.toml",
+]
 
 
 @pytest.mark.parametrize("path", TRAVERSALS)
@@ -201,9 +234,22 @@ def test_refusals_from_a_flooding_client_are_counted_not_logged_without_end(dash
 
 # --------------------------------------------------------------------------- paths (the replay's browser)
 
-PATH_ATTEMPTS = ["../secret.csv", "mine: ../secret.csv", "mine: ../../../../etc/passwd", "mine: /etc/passwd",
-                 "/etc/passwd", "mine: link_out.csv", "mine: dir_out/secret.csv", "mine: a.csv\x00.txt",
-                 "mine: ..\\secret.csv", "mine: ~/secret.csv", "mine: " + "x" * 5000 + ".csv", "", None, 7]
+PATH_ATTEMPTS = [
+    "../secret.csv",
+    "mine: ../secret.csv",
+    "mine: ../../../../etc/passwd",
+    "mine: /etc/passwd",
+    "/etc/passwd",
+    "mine: link_out.csv",
+    "mine: dir_out/secret.csv",
+    "mine: a.csv\x00.txt",
+    "mine: ..\\secret.csv",
+    "mine: ~/secret.csv",
+    "mine: " + "x" * 5000 + ".csv",
+    "",
+    None,
+    7,
+]
 
 
 def test_a_browser_cannot_open_or_write_a_file_outside_the_recordings_folders(tmp_path, caplog):
@@ -256,8 +302,10 @@ def test_a_browser_cannot_open_or_write_a_file_outside_the_recordings_folders(tm
 
 # --------------------------------------------------------------------------- paths (the calibration's save)
 
-def test_the_save_calibration_button_writes_only_device_profiles_inside_the_allowed_folders(tmp_path, monkeypatch,
-                                                                                            caplog):
+
+def test_the_save_calibration_button_writes_only_device_profiles_inside_the_allowed_folders(
+    tmp_path, monkeypatch, caplog
+):
     work, outside = tmp_path / "work", tmp_path / "outside"
     (work / ".ci").mkdir(parents=True)
     outside.mkdir()
@@ -275,8 +323,18 @@ def test_the_save_calibration_button_writes_only_device_profiles_inside_the_allo
     panel.model.mag.feed(40.0 * u / np.linalg.norm(u, axis=1, keepdims=True) + [5.0, -3.0, 2.0])
     assert panel.model.mag.try_fit(now=1e9) is not None
     panel.save_mag_btn.disabled = False
-    attempts = ["../outside/x.yaml", str(outside / "x.yaml"), "/etc/ahrs.yaml", "link/x.yaml", "settings.yaml",
-                ".ci/build.yaml", "sub/../../outside/x.yaml", "a\x00b.yaml", "board.txt", "x" * 5000 + ".yaml"]
+    attempts = [
+        "../outside/x.yaml",
+        str(outside / "x.yaml"),
+        "/etc/ahrs.yaml",
+        "link/x.yaml",
+        "settings.yaml",
+        ".ci/build.yaml",
+        "sub/../../outside/x.yaml",
+        "a\x00b.yaml",
+        "board.txt",
+        "x" * 5000 + ".yaml",
+    ]
     try:
         with caplog.at_level(logging.WARNING), WireClient(dash.url) as c:
             wait_for(lambda: len(dash.server.get_clients()) == 1, what="the client")
@@ -306,6 +364,7 @@ def test_the_save_calibration_button_writes_only_device_profiles_inside_the_allo
 
 # --------------------------------------------------------------------------- who may connect: Host and Origin
 
+
 def raw_request(port: int, head: bytes) -> bytes:
     with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
         s.sendall(head)
@@ -321,18 +380,26 @@ def raw_request(port: int, head: bytes) -> bytes:
 def upgrade(port: int, host: bytes, origin: bytes | None) -> bytes:
     import viser
 
-    return raw_request(port, b"GET / HTTP/1.1\r\nHost: " + host + b"\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
-                       b"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
-                       b"Sec-WebSocket-Protocol: viser-v" + viser.__version__.encode() + b"\r\n"
-                       + (b"" if origin is None else b"Origin: " + origin + b"\r\n") + b"\r\n")
+    return raw_request(
+        port,
+        b"GET / HTTP/1.1\r\nHost: " + host + b"\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+        b"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
+        b"Sec-WebSocket-Protocol: viser-v"
+        + viser.__version__.encode()
+        + b"\r\n"
+        + (b"" if origin is None else b"Origin: " + origin + b"\r\n")
+        + b"\r\n",
+    )
 
 
 def status(reply: bytes) -> int:
     return int(reply.split(b" ", 2)[1])
 
 
-@pytest.mark.parametrize("host", [b"evil.example", b"evil.example:8080", b"127.0.0.1.evil.example", b"localhost.evil",
-                                  b"10.0.0.1", b"", b"x" * 400])
+@pytest.mark.parametrize(
+    "host",
+    [b"evil.example", b"evil.example:8080", b"127.0.0.1.evil.example", b"localhost.evil", b"10.0.0.1", b"", b"x" * 400],
+)
 def test_a_request_for_another_host_name_gets_no_page(dash, host):
     reply = raw_request(dash.port, b"GET / HTTP/1.1\r\nHost: " + host + b"\r\nConnection: close\r\n\r\n")
     assert status(reply) == 403 and b"<html" not in reply.lower()
@@ -347,8 +414,17 @@ def test_the_page_is_served_for_the_names_of_this_machine(dash, host):
     assert status(upgrade(dash.port, host, b"http://" + host)) == 101
 
 
-@pytest.mark.parametrize("origin", [b"http://evil.example", b"https://127.0.0.1.evil.example", b"null",
-                                    b"http://127.0.0.1:1", b"file://", b"http://localhost:%d"])
+@pytest.mark.parametrize(
+    "origin",
+    [
+        b"http://evil.example",
+        b"https://127.0.0.1.evil.example",
+        b"null",
+        b"http://127.0.0.1:1",
+        b"file://",
+        b"http://localhost:%d",
+    ],
+)
 def test_a_websocket_from_another_sites_page_is_refused(dash, origin):
     if b"%d" in origin:
         origin = origin % dash.port  # localhost is this machine, but not the page's own origin (127.0.0.1)

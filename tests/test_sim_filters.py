@@ -45,10 +45,16 @@ BOUNDS = {
 # mahony 4.1° climb-descent. About twice those, as above.
 # The board turned by hand through every pose fools madgwick (5.0° calibration-turns, 5.6°
 # six-positions) and mahony (2.8°, 3.7°) for a while too.
-WHOLE_RUN_OVERRIDES = {("tilt_compass", "aileron-roll"): 25.0, ("tilt_compass", "climb-descent"): 35.0,
-                       ("madgwick", "climb-descent"): 18.0, ("mahony", "climb-descent"): 8.0,
-                       ("madgwick", "calibration-turns"): 10.0, ("mahony", "calibration-turns"): 6.0,
-                       ("madgwick", "six-positions"): 12.0, ("mahony", "six-positions"): 8.0}
+WHOLE_RUN_OVERRIDES = {
+    ("tilt_compass", "aileron-roll"): 25.0,
+    ("tilt_compass", "climb-descent"): 35.0,
+    ("madgwick", "climb-descent"): 18.0,
+    ("mahony", "climb-descent"): 8.0,
+    ("madgwick", "calibration-turns"): 10.0,
+    ("mahony", "calibration-turns"): 6.0,
+    ("madgwick", "six-positions"): 12.0,
+    ("mahony", "six-positions"): 8.0,
+}
 
 
 def test_every_shipped_maneuver_has_bounds():
@@ -65,8 +71,10 @@ def flights(tmp_path_factory):
         rest = "level" if m.vehicle.kind == "aircraft" else "still"
         path = folder / f"{name}-then-rest.yaml"
         start = {k: v for k, v in dataclasses.asdict(m.start).items() if v is not None}
-        path.write_text(f"vehicle: {m.vehicle.kind}\nstart: {json.dumps(start)}\n"
-                        f"segments:\n  - include: {name}\n  - {rest}: {{duration_s: {REST_S}}}\n")
+        path.write_text(
+            f"vehicle: {m.vehicle.kind}\nstart: {json.dumps(start)}\n"
+            f"segments:\n  - include: {name}\n  - {rest}: {{duration_s: {REST_S}}}\n"
+        )
         out[name] = Simulator(str(path), RATE, seed=SEED).run(10**7, until_pass_end=True)
     return out
 

@@ -43,13 +43,16 @@ def test_moments_are_the_seeds_equations_2_15_to_2_18():
         dp, dq, dr = rng.normal(size=3)
         L, M, N = dynamics.moments_for(body, (p, q, r), (dp, dq, dr))
         # eq. 2.15 as printed in the seed, every product of inertia kept
-        assert L == pytest.approx(Ix * dp - (Iy - Iz) * q * r + Ixy * (p * r - dq) - Ixz * (p * q + dr)
-                                  + Iyz * (r * r - q * q))
+        assert L == pytest.approx(
+            Ix * dp - (Iy - Iz) * q * r + Ixy * (p * r - dq) - Ixz * (p * q + dr) + Iyz * (r * r - q * q)
+        )
         # eqs. 2.17 and 2.18, the same terms cycled through the axes
-        assert M == pytest.approx(Iy * dq - (Iz - Ix) * r * p + Iyz * (p * q - dr) - Ixy * (q * r + dp)
-                                  + Ixz * (p * p - r * r))
-        assert N == pytest.approx(Iz * dr - (Ix - Iy) * p * q + Ixz * (q * r - dp) - Iyz * (r * p + dq)
-                                  + Ixy * (q * q - p * p))
+        assert M == pytest.approx(
+            Iy * dq - (Iz - Ix) * r * p + Iyz * (p * q - dr) - Ixy * (q * r + dp) + Ixz * (p * p - r * r)
+        )
+        assert N == pytest.approx(
+            Iz * dr - (Ix - Iy) * p * q + Ixz * (q * r - dp) - Iyz * (r * p + dq) + Ixy * (q * q - p * p)
+        )
         # and the derivative inverts them
         x = [0, 0, 0, 50, 1, 2, *rot.euler_to_quat(0.1, 0.2, 0.3), p, q, r]
         d = dynamics.derivative(x, (0.0, 0.0, 0.0), (L, M, N), body, body.tensor_inverse)
@@ -149,8 +152,9 @@ def test_the_desk_moves_a_little_and_follows_the_seed():
 
 def test_an_imu_off_the_centre_of_gravity_feels_the_centripetal_acceleration(tmp_path):
     p = tmp_path / "spin.yaml"
-    p.write_text("vehicle: {kind: board, imu_position_m: [0.1, 0, 0]}\n"
-                 "segments:\n  - rates: {r_dps: 180, duration_s: 10}\n")
+    p.write_text(
+        "vehicle: {kind: board, imu_position_m: [0.1, 0, 0]}\nsegments:\n  - rates: {r_dps: 180, duration_s: 10}\n"
+    )
     d = simulate(str(p), 10, 100, ideal=True, seed=1)
     w = math.pi
     steady = d.t > 5
@@ -176,18 +180,21 @@ def test_chunks_do_not_change_the_run():
         assert np.array_equal(np.concatenate([getattr(p, key) for p in parts]), getattr(whole, key)), key
 
 
-@pytest.mark.parametrize("text, message", [
-    ("segments: []\n", "segments: expected a list"),
-    ("segments:\n  - hover: {}\n", "unknown segment 'hover'"),
-    ("segments:\n  - level: {duration_s: -1}\n", "segments[0].level.duration_s: -1"),
-    ("segments:\n  - level: {duraton_s: 3}\n", "segments[0].level.duraton_s: unknown key"),
-    ("vehicle: board\nsegments:\n  - loop: {}\n", "a 'loop' segment is for aircraft"),
-    ("segments:\n  - include: desk\n", "is for a board"),
-    ("segments:\n  - include: self.yaml\n", "includes itself"),
-    ("segments:\n  - roll: {rate_dps: 0.1}\n", "at least 1"),
-    ("wings: 2\nsegments:\n  - level: {}\n", "wings: unknown key"),
-    ("segments:\n  - level: {}\nenvironment: {north: south}\n", "environment.north: 'south' is not one of"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("segments: []\n", "segments: expected a list"),
+        ("segments:\n  - hover: {}\n", "unknown segment 'hover'"),
+        ("segments:\n  - level: {duration_s: -1}\n", "segments[0].level.duration_s: -1"),
+        ("segments:\n  - level: {duraton_s: 3}\n", "segments[0].level.duraton_s: unknown key"),
+        ("vehicle: board\nsegments:\n  - loop: {}\n", "a 'loop' segment is for aircraft"),
+        ("segments:\n  - include: desk\n", "is for a board"),
+        ("segments:\n  - include: self.yaml\n", "includes itself"),
+        ("segments:\n  - roll: {rate_dps: 0.1}\n", "at least 1"),
+        ("wings: 2\nsegments:\n  - level: {}\n", "wings: unknown key"),
+        ("segments:\n  - level: {}\nenvironment: {north: south}\n", "environment.north: 'south' is not one of"),
+    ],
+)
 def test_bad_maneuver_files_name_the_file_key_and_value(tmp_path, text, message):
     p = tmp_path / "self.yaml"
     p.write_text(text)
@@ -218,14 +225,17 @@ def test_the_default_field_is_the_world_magnetic_models_at_athens():
 
 def test_a_maneuver_can_take_its_field_from_the_wmm(tmp_path):
     p = tmp_path / "berlin.yaml"
-    p.write_text("environment:\n  north: geographic\n  wmm: {lat_deg: 52.51, lon_deg: 13.33, date: 2026-01-01}\n"
-                 "segments:\n  - level: {duration_s: 1}\n")
+    p.write_text(
+        "environment:\n  north: geographic\n  wmm: {lat_deg: 52.51, lon_deg: 13.33, date: 2026-01-01}\n"
+        "segments:\n  - level: {duration_s: 1}\n"
+    )
     d = simulate(str(p), 1, 10, ideal=True, seed=1)
     from ahrs_viz.earth import magnetic_field
 
     assert d.meta["earth_field_ut"] == pytest.approx(magnetic_field(52.51, 13.33, 0.0, "2026-01-01").ned)
     assert "52.51 N" in d.meta["location"]
-    p.write_text("environment: {wmm: {lat_deg: 52.5, lon_deg: 13.3, date: 1990-01-01}}\n"
-                 "segments:\n  - level: {duration_s: 1}\n")
+    p.write_text(
+        "environment: {wmm: {lat_deg: 52.5, lon_deg: 13.3, date: 1990-01-01}}\nsegments:\n  - level: {duration_s: 1}\n"
+    )
     with pytest.raises(UserError, match=r"berlin.yaml: environment.wmm: .*outside"):
         load_maneuver(str(p))

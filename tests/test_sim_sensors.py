@@ -36,7 +36,8 @@ def test_the_default_profile_is_the_seeds_table_1():
     assert g.g_sensitivity == pytest.approx(3 / 3600 * deg / GRAVITY)
     assert g.g2_sensitivity == pytest.approx(0.6 / 3600 * deg / GRAVITY**2)
     assert (g.misalignment, a.misalignment, m.misalignment) == pytest.approx(
-        (50e-6 / math.sqrt(2), 100e-6 / math.sqrt(2), 12000e-6 / math.sqrt(2)))
+        (50e-6 / math.sqrt(2), 100e-6 / math.sqrt(2), 12000e-6 / math.sqrt(2))
+    )
     assert (g.range, a.range, m.range) == pytest.approx((1000 * deg, 70 * GRAVITY, 200.0))
 
 
@@ -49,8 +50,7 @@ def static_run():
     return p, simulate("static", 6 * 3600, 10, seed=11, profile=steady)
 
 
-@pytest.mark.parametrize("sensor, column", [("gyroscope", "gyr"), ("accelerometer", "acc"),
-                                            ("magnetometer", "mag")])
+@pytest.mark.parametrize("sensor, column", [("gyroscope", "gyr"), ("accelerometer", "acc"), ("magnetometer", "mag")])
 def test_allan_deviation_gives_back_the_noise_density_and_bias_instability(static_run, sensor, column):
     profile, d = static_run
     spec = getattr(profile, sensor).spec()
@@ -101,8 +101,10 @@ def test_constant_errors_are_the_drawn_ones():
 
 
 def test_temperature_shift_follows_the_boards_warm_up():
-    prof = only(gyroscope=Gyroscope(temperature_shift_dps_per_c=0.01),
-                thermometer=Thermometer(warmup_c=10.0, warmup_time_s=20.0))
+    prof = only(
+        gyroscope=Gyroscope(temperature_shift_dps_per_c=0.01),
+        thermometer=Thermometer(warmup_c=10.0, warmup_time_s=20.0),
+    )
     d = simulate("static", 60, 10, seed=1, profile=prof)
     temp = d.meta["truth"]["temperature"]
     assert temp[-1] - temp[0] == pytest.approx(10.0 * (1 - math.exp(-3)), rel=0.01)
@@ -120,8 +122,10 @@ def test_gyro_g_sensitivity_responds_to_the_specific_force():
 
 
 def test_saturation_and_quantisation():
-    prof = only(gyroscope=Gyroscope(range_dps=60.0, resolution_dps=0.5),
-                accelerometer=Accelerometer(range_g=2.0, resolution_mps2=0.01))
+    prof = only(
+        gyroscope=Gyroscope(range_dps=60.0, resolution_dps=0.5),
+        accelerometer=Accelerometer(range_g=2.0, resolution_mps2=0.01),
+    )
     d = simulate("aileron-roll", 14, 50, seed=1, profile=prof)
     roll = np.rad2deg(d.gyr[:, 0])
     assert roll.max() == pytest.approx(60.0)  # the 90 °/s roll is clipped at full scale

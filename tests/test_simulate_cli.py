@@ -20,8 +20,12 @@ def run_cli(*args):
 
 def test_done_when_the_loop_file_integrates_to_its_own_reference(tmp_path):
     out = tmp_path / "loop.csv"
-    assert cli.main(["simulate", "--maneuver", "loop", "--seconds", "60", "--rate", "100", "--ideal",
-                     "--output", str(out)]) == 0
+    assert (
+        cli.main(
+            ["simulate", "--maneuver", "loop", "--seconds", "60", "--rate", "100", "--ideal", "--output", str(out)]
+        )
+        == 0
+    )
     d = formats.load(out)
     assert len(d) == 6000 and d.ref_q is not None and d.temp is not None and d.mag is not None
     header = [line for line in out.read_text().splitlines()[:10] if not line.startswith("#")][0]
@@ -64,19 +68,22 @@ def test_list_names_every_maneuver():
     assert "seed-table1" in r.stdout
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--maneuver", "hover"], "unknown maneuver 'hover' (known: aileron-roll, airshow,"),
-    (["--seconds", "0"], "--seconds 0: the duration must be more than 0"),
-    (["--seconds", "nan"], "--seconds nan"),
-    (["--seconds", "ten"], "invalid float value: 'ten'"),
-    (["--rate", "0"], "--rate 0: the sample rate must be between 1 and 10000 Hz"),
-    (["--rate", "1e9"], "--rate 1e+09"),
-    (["--seed", "-3"], "--seed -3: must be 0 or more"),
-    (["--seed", "1.5"], "invalid int value"),
-    (["--profile", "nope"], "unknown sensor profile 'nope'"),
-    (["--output", "/no/such/dir/x.csv"], "cannot write"),
-    ([], "--output FILE.csv is required"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--maneuver", "hover"], "unknown maneuver 'hover' (known: aileron-roll, airshow,"),
+        (["--seconds", "0"], "--seconds 0: the duration must be more than 0"),
+        (["--seconds", "nan"], "--seconds nan"),
+        (["--seconds", "ten"], "invalid float value: 'ten'"),
+        (["--rate", "0"], "--rate 0: the sample rate must be between 1 and 10000 Hz"),
+        (["--rate", "1e9"], "--rate 1e+09"),
+        (["--seed", "-3"], "--seed -3: must be 0 or more"),
+        (["--seed", "1.5"], "invalid int value"),
+        (["--profile", "nope"], "unknown sensor profile 'nope'"),
+        (["--output", "/no/such/dir/x.csv"], "cannot write"),
+        ([], "--output FILE.csv is required"),
+    ],
+)
 def test_bad_simulate_arguments_are_one_clear_line(args, message, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     if "--output" not in args and args:

@@ -52,8 +52,9 @@ def test_yaw_through_the_wrap_point_does_not_swing_the_long_way():
 
 def test_angle_smoother_and_the_batch_function_agree_and_skip_non_finite():
     rng = np.random.default_rng(2)
-    euler = np.column_stack([rng.normal(0.1, 0.01, 300), rng.normal(-0.2, 0.01, 300),
-                             rng.normal(math.pi - 0.01, 0.02, 300)])
+    euler = np.column_stack(
+        [rng.normal(0.1, 0.01, 300), rng.normal(-0.2, 0.01, 300), rng.normal(math.pi - 0.01, 0.02, 300)]
+    )
     euler[100] = np.nan
     s = AngleSmoother()
     a = np.array([s.update(e) for e in euler])

@@ -35,8 +35,9 @@ def test_an_accelerated_live_session_keeps_threads_files_and_memory_flat(tmp_pat
         return t0 + SPEEDUP * (time.monotonic() - t0)
 
     link, rec = tmp_path / "tty", tmp_path / "soak.rec"
-    fake = FakeDevice(encoder("raw"), motion(seconds=60.0, omega=(0.2, 0.1, 0.3)), link, clock=fast,
-                      garbage=0.02).start()
+    fake = FakeDevice(
+        encoder("raw"), motion(seconds=60.0, omega=(0.2, 0.1, 0.3)), link, clock=fast, garbage=0.02
+    ).start()
     source = SerialSource(str(link), "raw", record=rec)
     pipeline = Pipeline(source, "default").start()
     dash = Dashboard(pipeline, host="127.0.0.1", port=0).start()

@@ -23,7 +23,7 @@ def total_deg(q, ref):
 
 @pytest.fixture(scope="module")
 def turn():
-    return Simulator("turn", 50.0, seed=4).run(10 ** 7, until_pass_end=True)
+    return Simulator("turn", 50.0, seed=4).run(10**7, until_pass_end=True)
 
 
 def test_the_simulators_speed_is_a_gps_like_5_hz_signal(turn):
@@ -77,18 +77,22 @@ def test_the_simulator_source_carries_the_speed():
 
 
 def test_the_demo_airshow_tracks_the_truth_with_the_speed_and_not_without():
-    d = Simulator("airshow", 50.0, seed=3).run(10 ** 7, until_pass_end=True)
+    d = Simulator("airshow", 50.0, seed=3).run(10**7, until_pass_end=True)
     with_speed, _ = run_filter("default", d)
     without = fusion.create("default").run(d.t, d.gyr, d.acc, d.mag)
     assert total_deg(without, d.ref_q).max() > 60  # the load factor fools it in the loop and the turns
     e = total_deg(with_speed, d.ref_q)
-    assert e.max() < 2.0 and np.sqrt(np.mean(e ** 2)) < 1.0
+    assert e.max() < 2.0 and np.sqrt(np.mean(e**2)) < 1.0
 
 
 def test_simulate_writes_the_speed_and_process_uses_it(tmp_path):
     sim = tmp_path / "turn.csv"
-    assert cli.main(["simulate", "--maneuver", "turn", "--seconds", "30", "--rate", "50", "--seed", "1",
-                     "--output", str(sim)]) == 0
+    assert (
+        cli.main(
+            ["simulate", "--maneuver", "turn", "--seconds", "30", "--rate", "50", "--seed", "1", "--output", str(sim)]
+        )
+        == 0
+    )
     text = sim.read_text()
     assert "speed_mps: forward speed as a GPS gives it (5 Hz" in text
     out = tmp_path / "est.csv"

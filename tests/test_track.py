@@ -99,8 +99,8 @@ def test_a_still_receivers_smoothed_track_stays_within_the_fix_noise_over_root_n
     tr = trk.track(t, fixes, t, still, smoothed=True)
     err = np.hypot(tr.pos[:, 0], tr.pos[:, 1]) / np.sqrt(2)  # per axis
     # A least-squares quadratic over n fixes: per-axis error at most 3σ/√n (at the ends), σ·1.5/√n mid-way.
-    assert np.sqrt(np.mean(err ** 2)) <= 3 * sigma / np.sqrt(n)
-    assert np.abs(fixes[:, 0]).mean() > 5 * np.sqrt(np.mean(err ** 2))  # and it is far better than the raw fixes
+    assert np.sqrt(np.mean(err**2)) <= 3 * sigma / np.sqrt(n)
+    assert np.abs(fixes[:, 0]).mean() > 5 * np.sqrt(np.mean(err**2))  # and it is far better than the raw fixes
     # The causal filter's covariance shrinks as fixes arrive.
     run = trk.run_filter(t, fixes, still)
     p = run.P_post[:, 0, 0, 0]
@@ -127,10 +127,13 @@ def test_the_live_filter_fed_sentence_by_sentence_gives_the_offline_causal_speed
 
     sim = Simulator("loop", 50, seed=3)
     d = sim.run(1500)
-    lines = simgps.receiver_lines(d.t, simgps.geographic_ne(d.meta["truth"]["position"], "geographic", 0.0),
-                                  d.meta["truth"]["position"][:, 2],
-                                  simgps.geographic_ne(d.meta["truth"]["velocity"], "geographic", 0.0),
-                                  np.random.default_rng(1))
+    lines = simgps.receiver_lines(
+        d.t,
+        simgps.geographic_ne(d.meta["truth"]["position"], "geographic", 0.0),
+        d.meta["truth"]["position"][:, 2],
+        simgps.geographic_ne(d.meta["truth"]["velocity"], "geographic", 0.0),
+        np.random.default_rng(1),
+    )
     gps = decode_lines(lines)
     t0 = gps.t[0]
     gps.t = np.round(gps.t - t0, 6)  # UTC seconds: on the samples' clock to the microsecond
@@ -178,12 +181,19 @@ def test_speed_dot_comes_off_the_accelerometers_x_for_speed_filters_only():
     n = 200
     rng = np.random.default_rng(2)
     acc = np.tile([2.0, 0.0, -9.80665], (n, 1)) + rng.normal(0, 0.01, (n, 3))  # speeding up at 2 m/s² along x
-    data = ImuData(t=np.arange(n) * 0.01, gyr=np.zeros((n, 3)), acc=acc, mag=np.tile([20.0, 0, 40.0], (n, 1)),
-                   speed=np.full(n, 30.0), speed_dot=np.full(n, 2.0))
+    data = ImuData(
+        t=np.arange(n) * 0.01,
+        gyr=np.zeros((n, 3)),
+        acc=acc,
+        mag=np.tile([20.0, 0, 40.0], (n, 1)),
+        speed=np.full(n, 30.0),
+        speed_dot=np.full(n, 2.0),
+    )
     np.testing.assert_allclose(without_speed_dot(acc, data.speed_dot)[:, 0], acc[:, 0] - 2.0)
     with_dot, _ = Estimator(fusion.create("dcm")).run(data)
-    by_hand = fusion.create("dcm").run(data.t, data.gyr, without_speed_dot(acc, data.speed_dot), data.mag,
-                                       speed=data.speed)
+    by_hand = fusion.create("dcm").run(
+        data.t, data.gyr, without_speed_dot(acc, data.speed_dot), data.mag, speed=data.speed
+    )
     np.testing.assert_allclose(with_dot, by_hand)
     plain, _ = Estimator(fusion.create("madgwick")).run(data)
     np.testing.assert_allclose(plain, fusion.create("madgwick").run(data.t, data.gyr, acc, data.mag))
@@ -197,8 +207,22 @@ def _columns(path) -> dict:
 
 def test_track_command_on_the_simulated_airshow_meets_the_issue(tmp_path):
     csv, nmea, out = tmp_path / "air.csv", tmp_path / "air.nmea", tmp_path / "track.csv"
-    r = run_cli("simulate", "-m", "airshow", "-s", "133", "--rate", "50", "--seed", "3", "-o", csv,
-                "--gps-output", nmea, timeout=300)
+    r = run_cli(
+        "simulate",
+        "-m",
+        "airshow",
+        "-s",
+        "133",
+        "--rate",
+        "50",
+        "--seed",
+        "3",
+        "-o",
+        csv,
+        "--gps-output",
+        nmea,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
     r = run_cli("track", csv, "--gps", nmea, "-o", out, "--origin", "37.98,23.73", timeout=300)
     assert r.returncode == 0, r.stderr
@@ -209,10 +233,10 @@ def test_track_command_on_the_simulated_airshow_meets_the_issue(tmp_path):
     ok = np.isfinite(tr["north_m"])
     assert ok.mean() > 0.99
     e = np.hypot(tr["north_m"] - sim["north_m"], tr["east_m"] - sim["east_m"])[ok]
-    assert np.sqrt(np.mean(e ** 2)) <= 3.0
+    assert np.sqrt(np.mean(e**2)) <= 3.0
     vn, ve = np.gradient(sim["north_m"], sim["t"]), np.gradient(sim["east_m"], sim["t"])
     s = (tr["speed_mps"] - np.hypot(vn, ve))[ok]
-    assert np.sqrt(np.mean(s ** 2)) <= 0.3
+    assert np.sqrt(np.mean(s**2)) <= 0.3
     # A broken GPS file is one line, not a traceback.
     bad = tmp_path / "bad.nmea"
     bad.write_text("$GPRMC,garbage*00\nnot nmea\n")
@@ -237,12 +261,14 @@ def test_the_tracks_v_dot_corrects_a_flight_whose_speed_changes(tmp_path):
     from ahrs_viz.sim.simulator import Simulator
 
     yaml = tmp_path / "throttle.yaml"
-    yaml.write_text("description: throttle changes\nvehicle: aircraft\n"
-                    "start: {speed_mps: 50, altitude_m: 300, heading_deg: 0}\nsegments:\n"
-                    "  - level: {duration_s: 5}\n  - level: {duration_s: 15, speed_mps: 80}\n"
-                    "  - level: {duration_s: 20, speed_mps: 40}\n")
+    yaml.write_text(
+        "description: throttle changes\nvehicle: aircraft\n"
+        "start: {speed_mps: 50, altitude_m: 300, heading_deg: 0}\nsegments:\n"
+        "  - level: {duration_s: 5}\n  - level: {duration_s: 15, speed_mps: 80}\n"
+        "  - level: {duration_s: 20, speed_mps: 40}\n"
+    )
     sim = Simulator(str(yaml), 50, seed=3)
-    d = sim.run(10 ** 6, until_pass_end=True)
+    d = sim.run(10**6, until_pass_end=True)
     tracked = attach_gps(d, decode_lines(simgps.simulated_receiver(d, sim.maneuver.environment, sim.gps_rng)))
 
     def rms(data):

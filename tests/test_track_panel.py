@@ -56,8 +56,13 @@ def test_a_live_gps_sources_filter_shows_its_last_fixes():
     from ahrs_viz.sim import gps as simgps
 
     t = np.arange(0, 20, 0.01)
-    lines = simgps.receiver_lines(t, np.column_stack([50 * t, 0 * t]), -300 + 0 * t,
-                                  np.column_stack([50 + 0 * t, 0 * t]), np.random.default_rng(0))
+    lines = simgps.receiver_lines(
+        t,
+        np.column_stack([50 * t, 0 * t]),
+        -300 + 0 * t,
+        np.column_stack([50 + 0 * t, 0 * t]),
+        np.random.default_rng(0),
+    )
     dec, live = NmeaDecoder(), trk.LiveTrack(history=50)
     for line in lines:
         f = dec.feed(line)

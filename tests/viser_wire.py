@@ -18,7 +18,7 @@ from viser._messages import GuiUpdateMessage, ViewerCameraMessage
 
 def decode(frame: bytes) -> list[dict]:
     n = int.from_bytes(frame[8:16], "little")
-    inner = zstandard.ZstdDecompressor().decompress(frame[16:16 + n], max_output_size=1 << 28)
+    inner = zstandard.ZstdDecompressor().decompress(frame[16 : 16 + n], max_output_size=1 << 28)
     return msgspec.msgpack.decode(inner)["messages"]
 
 
@@ -79,12 +79,19 @@ class WireClient:
         from websockets.sync.client import connect
 
         try:
-            with connect(self.url, subprotocols=[f"viser-v{viser.__version__}"], max_size=None,
-                         compression=None) as ws:
+            with connect(self.url, subprotocols=[f"viser-v{viser.__version__}"], max_size=None, compression=None) as ws:
                 # A browser reports its camera first; viser counts it as a client from then on.
-                hello = ViewerCameraMessage(wxyz=(1.0, 0.0, 0.0, 0.0), position=(-2.0, -2.0, 1.0), fov=1.0,
-                                            near=0.01, far=100.0, image_height=600, image_width=800,
-                                            look_at=(0.0, 0.0, 0.0), up_direction=(0.0, 0.0, 1.0))
+                hello = ViewerCameraMessage(
+                    wxyz=(1.0, 0.0, 0.0, 0.0),
+                    position=(-2.0, -2.0, 1.0),
+                    fov=1.0,
+                    near=0.01,
+                    far=100.0,
+                    image_height=600,
+                    image_width=800,
+                    look_at=(0.0, 0.0, 0.0),
+                    up_direction=(0.0, 0.0, 1.0),
+                )
                 ws.send(msgspec.msgpack.encode(hello.as_serializable_dict()))  # client -> server: plain msgpack
                 self.ws = ws
                 self._ready.set()

@@ -80,7 +80,10 @@ def aircraft() -> trimesh.Scene:
     tail.apply_translation((-0.4, 0.0, 0.0))
     spinner = sphere(0.03, (0.62, 0, 0), DARK)
     parts = [
-        _paint(fuselage, WHITE), _paint(nose, WHITE), _paint(tail, WHITE), spinner,
+        _paint(fuselage, WHITE),
+        _paint(nose, WHITE),
+        _paint(tail, WHITE),
+        spinner,
         box((0.012, 0.36, 0.04), (0.64, 0.0, 0.0), DARK),  # propeller blade
         sphere(0.08, (0.16, 0, -0.07), GLASS, scale=(1.8, 0.9, 0.6)),  # canopy on top (−z)
         box((0.26, 1.40, 0.03), (0.08, 0.0, -0.08), WHITE),  # wing on top of the fuselage

@@ -20,8 +20,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 from headless import Chromium  # noqa: E402  (tests/headless.py: the DevTools client the tests use)
 
-SCENE_DRAWN = ("(() => { const tp = window.__viserTestpoints;"
-               " return !!(tp && tp.rendererInfo && tp.rendererInfo.render.triangles > 0); })()")
+SCENE_DRAWN = (
+    "(() => { const tp = window.__viserTestpoints;"
+    " return !!(tp && tp.rendererInfo && tp.rendererInfo.render.triangles > 0); })()"
+)
 
 
 def main() -> int:
@@ -47,8 +49,9 @@ def main() -> int:
         time.sleep(args.after)
         page.screenshot(args.output)
         base = args.url.rstrip("/")
-        outside = [u for u in page.requested_urls()
-                   if not u.startswith((base, base.replace("http", "ws"), "data:", "blob:"))]
+        outside = [
+            u for u in page.requested_urls() if not u.startswith((base, base.replace("http", "ws"), "data:", "blob:"))
+        ]
     print(f"wrote {args.output}; requests outside the dashboard: {outside or 'none'}")
     return 0
 

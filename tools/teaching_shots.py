@@ -32,8 +32,20 @@ SIZE = (1280, 720)
 RECORDING = Path(__file__).resolve().parent.parent / "recordings" / "broad_02_undisturbed_slow_rotation.csv.gz"
 
 
-def lesson(out: Path, name: str, maneuver: str, steps, *, wait: float = 3.0, profile=None, clicks=(),
-           filter_name: str = "default", compare=(), at_sample: int = 0, later=()) -> None:
+def lesson(
+    out: Path,
+    name: str,
+    maneuver: str,
+    steps,
+    *,
+    wait: float = 3.0,
+    profile=None,
+    clicks=(),
+    filter_name: str = "default",
+    compare=(),
+    at_sample: int = 0,
+    later=(),
+) -> None:
     """``maneuver``: a simulated one, or "recording" (the shipped BROAD trial); ``later``: control
     changes made once the feed reaches ``at_sample``, then ``wait`` seconds before the shot."""
     with contextlib.redirect_stdout(io.StringIO()):
@@ -74,16 +86,37 @@ def main() -> int:
     only = set(sys.argv[2:])
     lessons = {
         "frames": lambda: lesson(out, "frames", "turn", lambda d: [(d.frame_dd, "ENU")]),
-        "gimbal": lambda: lesson(out, "gimbal", "level", lambda d: [(d.rig_show, True), (d.rig_roll_s, 30),
-                                                                   (d.rig_yaw_s, 40), (d.rig_pitch_s, 90)],
-                                 clicks=("Theory",)),
+        "gimbal": lambda: lesson(
+            out,
+            "gimbal",
+            "level",
+            lambda d: [(d.rig_show, True), (d.rig_roll_s, 30), (d.rig_yaw_s, 40), (d.rig_pitch_s, 90)],
+            clicks=("Theory",),
+        ),
         "theory": lambda: lesson(out, "theory", "aileron-roll", lambda d: [], clicks=("Theory",), wait=6.0),
         # 9-axis off after 10 s of the recording; the shot at 100 s: the heading has drifted
-        "drift": lambda: lesson(out, "drift", "recording", lambda d: [], filter_name="dcm", at_sample=1000,
-                                later=lambda d: [(d.use_mag, False)], wait=90.0),
+        "drift": lambda: lesson(
+            out,
+            "drift",
+            "recording",
+            lambda d: [],
+            filter_name="dcm",
+            at_sample=1000,
+            later=lambda d: [(d.use_mag, False)],
+            wait=90.0,
+        ),
         # the magnet passes at 20 s: the shot at 20.3 s, the tilt-compass ghost swinging
-        "magnet": lambda: lesson(out, "magnet", "desk", lambda d: [(d.model_dd, "board")], profile="disturbed",
-                                 compare=("tilt_compass",), clicks=("Theory",), at_sample=2000, wait=0.3),
+        "magnet": lambda: lesson(
+            out,
+            "magnet",
+            "desk",
+            lambda d: [(d.model_dd, "board")],
+            profile="disturbed",
+            compare=("tilt_compass",),
+            clicks=("Theory",),
+            at_sample=2000,
+            wait=0.3,
+        ),
     }
     for key, run in lessons.items():
         if not only or key in only:

@@ -71,8 +71,15 @@ def stop_on_sigterm() -> None:
             signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
-def load(path: str, config=None, calibrated: bool = True, gps=False, gps_offset: float | None = None,
-         imu: int | None = None, notes: list | None = None):
+def load(
+    path: str,
+    config=None,
+    calibrated: bool = True,
+    gps=False,
+    gps_offset: float | None = None,
+    imu: int | None = None,
+    notes: list | None = None,
+):
     """Read any supported file, printing its warnings. ``imu``: which IMU of a flight log (``--imu``);
     ``notes``: a list that receives ("warning" | "info", text) instead of printing (a worker process).
 
@@ -98,19 +105,29 @@ def load(path: str, config=None, calibrated: bool = True, gps=False, gps_offset:
         data = attach_gps(data, read_gps(gps), gps_offset)
         g = data.meta["gps"]
         src = "the position track's (and its v̇)" if g.get("speed_from") == "track" else "the receiver's"
-        say_info(f"GPS from {gps}: {g['fixes']} fixes ({g['bad_lines']} bad lines), aligned by {g['aligned']}; "
-                 f"{g['with_speed']} of {len(data)} samples have a speed, {src}")
+        say_info(
+            f"GPS from {gps}: {g['fixes']} fixes ({g['bad_lines']} bad lines), aligned by {g['aligned']}; "
+            f"{g['with_speed']} of {len(data)} samples have a speed, {src}"
+        )
     return data
 
 
 def add_gps_flags(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("GPS")
-    g.add_argument("--gps", metavar="FILE",
-                   help="a GPS file: an NMEA log, or the X.gps.rec 'live --gps' records (used by itself for a "
-                        "recording X.rec beside it); its ground speed feeds the centripetal correction")
-    g.add_argument("--gps-offset", type=float, default=None, metavar="S",
-                   help="an NMEA log's first fix is S seconds after the file's first sample (default 0; "
-                        "NMEA's UTC times share no clock with the IMU's)")
+    g.add_argument(
+        "--gps",
+        metavar="FILE",
+        help="a GPS file: an NMEA log, or the X.gps.rec 'live --gps' records (used by itself for a "
+        "recording X.rec beside it); its ground speed feeds the centripetal correction",
+    )
+    g.add_argument(
+        "--gps-offset",
+        type=float,
+        default=None,
+        metavar="S",
+        help="an NMEA log's first fix is S seconds after the file's first sample (default 0; "
+        "NMEA's UTC times share no clock with the IMU's)",
+    )
     g.add_argument("--no-gps", action="store_true", help="ignore a recording's companion X.gps.rec")
 
 
@@ -122,15 +139,23 @@ def gps_arg(args):
 
 
 def add_imu_flag(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--imu", type=int, default=None, metavar="N",
-                   help="a flight log's IMU N (ULog: sensor_gyro/sensor_accel instance; DataFlash: IMU instance; "
-                        "ROS 2 bag: the N-th Imu topic, sorted); default: the one the flight controller selected")
+    p.add_argument(
+        "--imu",
+        type=int,
+        default=None,
+        metavar="N",
+        help="a flight log's IMU N (ULog: sensor_gyro/sensor_accel instance; DataFlash: IMU instance; "
+        "ROS 2 bag: the N-th Imu topic, sorted); default: the one the flight controller selected",
+    )
 
 
 def add_config_flag(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", metavar="NAME|FILE",
-                   help="device profile whose calibrations apply (a shipped one or a YAML file, e.g. what "
-                        "'ahrs-viz calibrate' wrote); a recording is decoded with it")
+    p.add_argument(
+        "--config",
+        metavar="NAME|FILE",
+        help="device profile whose calibrations apply (a shipped one or a YAML file, e.g. what "
+        "'ahrs-viz calibrate' wrote); a recording is decoded with it",
+    )
 
 
 def profile_arg(args):
@@ -151,34 +176,66 @@ def check_filter(name: str) -> str:
 
 def add_server_flags(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("dashboard server")
-    g.add_argument("--host", default="127.0.0.1",
-                   help="address to bind (default 127.0.0.1: this machine only; 0.0.0.0 opens it to the network)")
+    g.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to bind (default 127.0.0.1: this machine only; 0.0.0.0 opens it to the network)",
+    )
     g.add_argument("--port", type=int, default=8080, help="port to serve on (default 8080; the next free one if taken)")
     g.add_argument("--no-browser", action="store_true", help="do not open a browser")
-    g.add_argument("--allow-host", action="append", default=None, metavar="NAME",
-                   help="also answer requests for this host name (repeatable; e.g. a classroom's DNS name): "
-                        "pages are served only for the bound address, localhost and this machine's names")
-    g.add_argument("--audience", default=None, metavar="HOST:PORT",
-                   help="also serve a watch-only page for a class there (e.g. 0.0.0.0:8081): it mirrors this "
-                        "page and has no control; this page keeps the controls (and may stay on 127.0.0.1)")
-    g.add_argument("--compare", action="append", default=None, metavar="NAME",
-                   help="also run this filter, shown as a translucent ghost (repeatable; see 'ahrs-viz filters')")
-    g.add_argument("--declination", type=float, default=None, metavar="DEG",
-                   help="magnetic declination in degrees east: the compass adds the true heading "
-                        "(default: the World Magnetic Model's at --location)")
-    g.add_argument("--settings", default=None, metavar="FILE.yaml",
-                   help="a YAML file overlaying the shipped configs/default.yaml (filter, dashboard keys)")
+    g.add_argument(
+        "--allow-host",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help="also answer requests for this host name (repeatable; e.g. a classroom's DNS name): "
+        "pages are served only for the bound address, localhost and this machine's names",
+    )
+    g.add_argument(
+        "--audience",
+        default=None,
+        metavar="HOST:PORT",
+        help="also serve a watch-only page for a class there (e.g. 0.0.0.0:8081): it mirrors this "
+        "page and has no control; this page keeps the controls (and may stay on 127.0.0.1)",
+    )
+    g.add_argument(
+        "--compare",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help="also run this filter, shown as a translucent ghost (repeatable; see 'ahrs-viz filters')",
+    )
+    g.add_argument(
+        "--declination",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="magnetic declination in degrees east: the compass adds the true heading "
+        "(default: the World Magnetic Model's at --location)",
+    )
+    g.add_argument(
+        "--settings",
+        default=None,
+        metavar="FILE.yaml",
+        help="a YAML file overlaying the shipped configs/default.yaml (filter, dashboard keys)",
+    )
     add_location_flags(p)
 
 
 def add_location_flags(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("where the device is (World Magnetic Model)")
-    g.add_argument("--location", metavar="LAT,LON[,ALT_M[,DATE]]",
-                   help="degrees (east positive), metres above the WGS-84 ellipsoid, YYYY-MM-DD (default today): "
-                        "the declination and the expected field (default: the settings' location)")
-    g.add_argument("--wmm-prior", action="store_true",
-                   help="give the default filter the expected field as its magnetic reference from the start "
-                        "(needs a magnetometer calibrated in µT; see docs/default-filter.md)")
+    g.add_argument(
+        "--location",
+        metavar="LAT,LON[,ALT_M[,DATE]]",
+        help="degrees (east positive), metres above the WGS-84 ellipsoid, YYYY-MM-DD (default today): "
+        "the declination and the expected field (default: the settings' location)",
+    )
+    g.add_argument(
+        "--wmm-prior",
+        action="store_true",
+        help="give the default filter the expected field as its magnetic reference from the start "
+        "(needs a magnetometer calibrated in µT; see docs/default-filter.md)",
+    )
 
 
 def location_arg(args, settings=None):
@@ -191,8 +248,10 @@ def location_arg(args, settings=None):
         return None, None
     field = loc.magnetic_field()
     if not field.declination_reliable:
-        warn(f"{loc.text}: the horizontal field is {field.horizontal_uT:.1f} µT (near a magnetic pole): "
-             "the compass and the declination cannot be trusted there")
+        warn(
+            f"{loc.text}: the horizontal field is {field.horizontal_uT:.1f} µT (near a magnetic pole): "
+            "the compass and the declination cannot be trusted there"
+        )
     return loc, field
 
 
@@ -215,11 +274,20 @@ def filter_params(args, name: str, field):
 
 def add_filter_flag(p: argparse.ArgumentParser, many: bool = False) -> None:
     if many:
-        p.add_argument("--filter", action="append", dest="filters", metavar="NAME",
-                       help="filter to run (repeatable; default: default); see 'ahrs-viz filters'")
+        p.add_argument(
+            "--filter",
+            action="append",
+            dest="filters",
+            metavar="NAME",
+            help="filter to run (repeatable; default: default); see 'ahrs-viz filters'",
+        )
     else:
-        p.add_argument("--filter", default=None, metavar="NAME",
-                       help="filter to run (default: the config's, normally 'default'); see 'ahrs-viz filters'")
+        p.add_argument(
+            "--filter",
+            default=None,
+            metavar="NAME",
+            help="filter to run (default: the config's, normally 'default'); see 'ahrs-viz filters'",
+        )
 
 
 # --------------------------------------------------------------------------- the rules for every file a command writes

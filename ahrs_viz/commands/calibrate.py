@@ -29,40 +29,85 @@ def add_parser(sub) -> None:
 
     def common(q: argparse.ArgumentParser) -> None:
         q.add_argument("file", metavar="FILE", help="a recording, plain CSV or BROAD HDF5 file")
-        q.add_argument("--output", "-o", metavar="PROFILE.yaml",
-                       help="device profile to write the section into (created if missing; other keys are kept); "
-                            "default: print the section")
-        q.add_argument("--start", type=float, default=None, metavar="S", help="use samples from S seconds into the file")
+        q.add_argument(
+            "--output",
+            "-o",
+            metavar="PROFILE.yaml",
+            help="device profile to write the section into (created if missing; other keys are kept); "
+            "default: print the section",
+        )
+        q.add_argument(
+            "--start", type=float, default=None, metavar="S", help="use samples from S seconds into the file"
+        )
         q.add_argument("--end", type=float, default=None, metavar="S", help="use samples up to S seconds into the file")
 
     def rest_flags(q: argparse.ArgumentParser) -> None:
         g = q.add_argument_group("still-period detection")
-        g.add_argument("--window", type=float, default=rest.REST_WINDOW_S, metavar="S",
-                       help=f"window over which the sensors must be still (default {rest.REST_WINDOW_S:g} s)")
-        g.add_argument("--gyr-std", type=float, default=rest.REST_GYR_STD, metavar="RAD/S",
-                       help=f"largest gyro standard deviation at rest (default {rest.REST_GYR_STD:g} rad/s)")
-        g.add_argument("--acc-std", type=float, default=rest.REST_ACC_STD, metavar="M/S2",
-                       help=f"largest accelerometer standard deviation at rest (default {rest.REST_ACC_STD:g} m/s²)")
-        g.add_argument("--min-rest", type=float, default=rest.MIN_REST_S, metavar="S",
-                       help=f"shortest still period used (default {rest.MIN_REST_S:g} s)")
+        g.add_argument(
+            "--window",
+            type=float,
+            default=rest.REST_WINDOW_S,
+            metavar="S",
+            help=f"window over which the sensors must be still (default {rest.REST_WINDOW_S:g} s)",
+        )
+        g.add_argument(
+            "--gyr-std",
+            type=float,
+            default=rest.REST_GYR_STD,
+            metavar="RAD/S",
+            help=f"largest gyro standard deviation at rest (default {rest.REST_GYR_STD:g} rad/s)",
+        )
+        g.add_argument(
+            "--acc-std",
+            type=float,
+            default=rest.REST_ACC_STD,
+            metavar="M/S2",
+            help=f"largest accelerometer standard deviation at rest (default {rest.REST_ACC_STD:g} m/s²)",
+        )
+        g.add_argument(
+            "--min-rest",
+            type=float,
+            default=rest.MIN_REST_S,
+            metavar="S",
+            help=f"shortest still period used (default {rest.MIN_REST_S:g} s)",
+        )
 
     q = kinds.add_parser("mag", help="hard and soft iron (ellipsoid fit) from samples over many orientations")
     common(q)
-    q.add_argument("--method", choices=sorted(cal.MAG_METHODS), default="ellipsoid",
-                   help="ellipsoid: least-squares ellipsoid fit (Li & Griffiths 2004, default); "
-                        "minmax: the MinIMU-9 sketch's per-axis min/max")
-    q.add_argument("--min-coverage", type=float, default=cal.MIN_COVERAGE, metavar="F",
-                   help=f"refuse when the samples cover less of the sphere than this fraction (default {cal.MIN_COVERAGE:g})")
-    q.add_argument("--max-residual", type=float, default=cal.MAX_RESIDUAL, metavar="F",
-                   help="refuse when the calibrated samples scatter by more than this fraction of the field "
-                        f"(default {cal.MAX_RESIDUAL:g})")
+    q.add_argument(
+        "--method",
+        choices=sorted(cal.MAG_METHODS),
+        default="ellipsoid",
+        help="ellipsoid: least-squares ellipsoid fit (Li & Griffiths 2004, default); "
+        "minmax: the MinIMU-9 sketch's per-axis min/max",
+    )
+    q.add_argument(
+        "--min-coverage",
+        type=float,
+        default=cal.MIN_COVERAGE,
+        metavar="F",
+        help=f"refuse when the samples cover less of the sphere than this fraction (default {cal.MIN_COVERAGE:g})",
+    )
+    q.add_argument(
+        "--max-residual",
+        type=float,
+        default=cal.MAX_RESIDUAL,
+        metavar="F",
+        help="refuse when the calibrated samples scatter by more than this fraction of the field "
+        f"(default {cal.MAX_RESIDUAL:g})",
+    )
     q.set_defaults(func=run_mag)
 
     q = kinds.add_parser("gyro", help="gyro bias (and its temperature slope) from still periods")
     common(q)
     rest_flags(q)
-    q.add_argument("--temp-ref", type=float, default=None, metavar="°C",
-                   help="reference temperature of the bias (default: the mean temperature at rest)")
+    q.add_argument(
+        "--temp-ref",
+        type=float,
+        default=None,
+        metavar="°C",
+        help="reference temperature of the bias (default: the mean temperature at rest)",
+    )
     q.set_defaults(func=run_gyro)
 
     q = kinds.add_parser("accel", help="accelerometer bias and scale from six still poses")
@@ -141,18 +186,23 @@ def run_mag(args) -> int:
         raise UserError(f"--max-residual {args.max_residual}: must be greater than 0")
     c = cal.MAG_METHODS[args.method](data.mag, min_coverage=args.min_coverage, max_residual=args.max_residual)
     # ImuData holds µT whatever the file's units; the residual's share of the field to 2 figures (0.0% said nothing)
-    info(f"magnetometer ({c.method}, {c.samples} samples): hard iron {_fmt(c.hard_iron)} µT, field {c.field:.4g} µT, "
-         f"residual {c.residual:.3g} µT RMS ({100 * c.residual / c.field:.2g} % of the field), "
-         f"coverage {c.coverage:.0%}")
+    info(
+        f"magnetometer ({c.method}, {c.samples} samples): hard iron {_fmt(c.hard_iron)} µT, field {c.field:.4g} µT, "
+        f"residual {c.residual:.3g} µT RMS ({100 * c.residual / c.field:.2g} % of the field), "
+        f"coverage {c.coverage:.0%}"
+    )
     info("soft iron " + ", ".join(_fmt(row) for row in c.soft_iron))
     if data.ref_q is not None:
         ok = np.all(np.isfinite(data.ref_q), axis=1) & np.all(np.isfinite(data.mag), axis=1)
         if np.any(ok):
+
             def rms(m):
                 return math.degrees(float(np.sqrt(np.mean(cal.heading_errors(m, data.ref_q[ok], True) ** 2))))
 
-            info(f"compass heading against the file's reference (roll/pitch from the reference, constant "
-                 f"offset removed): RMS {rms(data.mag[ok]):.2f}° raw, {rms(c.apply(data.mag[ok])):.2f}° calibrated")
+            info(
+                f"compass heading against the file's reference (roll/pitch from the reference, constant "
+                f"offset removed): RMS {rms(data.mag[ok]):.2f}° raw, {rms(c.apply(data.mag[ok])):.2f}° calibrated"
+            )
     return _emit(args, "magnetometer", cal.mag_to_profile(c))
 
 
@@ -176,6 +226,8 @@ def run_accel(args) -> int:
 
     data = _data(args)
     c = cal.fit_accel_from_rest(data.t, data.gyr, data.acc, **_rest_options(args))
-    info(f"accelerometer ({c.poses} poses): bias {_fmt(c.bias)} m/s², scale {_fmt(c.scale, 5)}, "
-         f"residual {c.residual:.3g} m/s²")
+    info(
+        f"accelerometer ({c.poses} poses): bias {_fmt(c.bias)} m/s², scale {_fmt(c.scale, 5)}, "
+        f"residual {c.residual:.3g} m/s²"
+    )
     return _emit(args, "accelerometer", cal.accel_to_profile(c))

@@ -18,14 +18,21 @@ def add_parser(sub) -> None:
     p = sub.add_parser("demo", help="the dashboard on the built-in demo: a simulated flight (the default command)")
     add_filter_flag(p)
     g = p.add_argument_group("what to show")
-    g.add_argument("--maneuver", default=DEMO_MANEUVER, metavar="NAME",
-                   help=f"the simulated maneuver (default {DEMO_MANEUVER}; see 'ahrs-viz simulate --list')")
+    g.add_argument(
+        "--maneuver",
+        default=DEMO_MANEUVER,
+        metavar="NAME",
+        help=f"the simulated maneuver (default {DEMO_MANEUVER}; see 'ahrs-viz simulate --list')",
+    )
     g.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="simulated sample rate (default 100)")
     g.add_argument("--ideal", action="store_true", help="ideal simulated sensors: every error off")
     g.add_argument("--seed", type=int, default=None, metavar="N", help="random seed of the simulated sensors")
     g.add_argument("--profile", default=None, metavar="NAME", help="sensor profile name or YAML file")
-    g.add_argument("--recording", action="store_true",
-                   help=f"play the shipped BROAD recording ({DEMO_RECORDING}) instead of the simulator")
+    g.add_argument(
+        "--recording",
+        action="store_true",
+        help=f"play the shipped BROAD recording ({DEMO_RECORDING}) instead of the simulator",
+    )
     add_server_flags(p)
     p.set_defaults(func=run)
 

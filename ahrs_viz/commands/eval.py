@@ -46,18 +46,29 @@ def add_parser(sub) -> None:
     p.add_argument("files", nargs="+", metavar="FILE")
     add_filter_flag(p, many=True)
     p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.add_argument("--offline", action="store_true",
-                   help="score the forward-backward (acausal) estimate instead of the causal one")
+    p.add_argument(
+        "--offline", action="store_true", help="score the forward-backward (acausal) estimate instead of the causal one"
+    )
     add_config_flag(p)
     add_imu_flag(p)
     add_gps_flags(p)
     add_location_flags(p)
     g = p.add_argument_group("parallel")
-    g.add_argument("--jobs", "-j", type=int, default=None, metavar="N",
-                   help="evaluate N files at once in worker processes (default: all cores; 1: one after another)")
-    g.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run the files on a Dask cluster (e.g. tcp://host:8786; pip install 'ahrs-viz[cluster]'); "
-                        "its workers read the files at the same paths")
+    g.add_argument(
+        "--jobs",
+        "-j",
+        type=int,
+        default=None,
+        metavar="N",
+        help="evaluate N files at once in worker processes (default: all cores; 1: one after another)",
+    )
+    g.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run the files on a Dask cluster (e.g. tcp://host:8786; pip install 'ahrs-viz[cluster]'); "
+        "its workers read the files at the same paths",
+    )
     p.set_defaults(func=run)
 
 
@@ -111,8 +122,13 @@ def run(args) -> int:
         if len(rows) == 1 and not skipped:
             print(json.dumps(json_safe({k: rows[0][k] for k in METRIC_KEYS}), allow_nan=False))
         else:
-            print(json.dumps(json_safe({"results": rows, "means": means(rows, names), "skipped": skipped}),
-                             indent=2, allow_nan=False))
+            print(
+                json.dumps(
+                    json_safe({"results": rows, "means": means(rows, names), "skipped": skipped}),
+                    indent=2,
+                    allow_nan=False,
+                )
+            )
         return 1 if skipped else 0
     print_table(rows, names, len(args.files) - len(skipped) > 1)
     return 1 if skipped else 0
@@ -161,8 +177,12 @@ def _warm(names) -> None:
     from ..samples import ImuData
 
     n = 4
-    data = ImuData(t=np.arange(n) * 0.01, gyr=np.zeros((n, 3)), acc=np.tile([0.0, 0.0, -9.8], (n, 1)),
-                   mag=np.tile([20.0, 0.0, 40.0], (n, 1)))
+    data = ImuData(
+        t=np.arange(n) * 0.01,
+        gyr=np.zeros((n, 3)),
+        acc=np.tile([0.0, 0.0, -9.8], (n, 1)),
+        mag=np.tile([20.0, 0.0, 40.0], (n, 1)),
+    )
     for name in names:
         run_filter(name, data)
 
@@ -177,8 +197,10 @@ def _on_dask(files, task, scheduler: str, out: list, bar) -> None:
     except (OSError, TimeoutError, ValueError) as e:
         raise UserError(f"--scheduler {scheduler}: cannot connect ({e})") from None
     with client:
-        futures = [client.submit(evaluate_file, path, *task, key=f"ahrs-viz-eval-{k}-{Path(path).name}", pure=False)
-                   for k, path in enumerate(files)]
+        futures = [
+            client.submit(evaluate_file, path, *task, key=f"ahrs-viz-eval-{k}-{Path(path).name}", pure=False)
+            for k, path in enumerate(files)
+        ]
         index = {f.key: k for k, f in enumerate(futures)}
         for done, f in enumerate(as_completed(futures), start=1):
             k = index[f.key]
@@ -207,22 +229,30 @@ def means(rows, names) -> dict:
     out = {}
     for name in names:
         rs = [r for r in rows if r["filter"] == name]
-        out[name] = {k: float(np.mean([r[k] for r in rs]))
-                     for k in ("total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg")}
+        out[name] = {
+            k: float(np.mean([r[k] for r in rs]))
+            for k in ("total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg")
+        }
     return out
 
 
 def print_table(rows, names, with_means: bool) -> None:
-    header = (f"{'file':<40} {'filter':<14} {'total°':>8} {'heading°':>9} {'incl.°':>8} {'samples':>8} "
-              f"{'samples/s':>11} {'start-up s':>10}")
+    header = (
+        f"{'file':<40} {'filter':<14} {'total°':>8} {'heading°':>9} {'incl.°':>8} {'samples':>8} "
+        f"{'samples/s':>11} {'start-up s':>10}"
+    )
     print(header)
     print("-" * len(header))
     for r in rows:
-        print(f"{Path(r['file']).name[:40]:<40} {r['filter']:<14} {r['total_rmse_deg']:>8.2f} "
-              f"{r['heading_rmse_deg']:>9.2f} {r['inclination_rmse_deg']:>8.2f} {r['samples']:>8d} "
-              f"{r['filter_samples_per_s']:>11.0f} {r['filter_startup_s']:>10.3f}")
+        print(
+            f"{Path(r['file']).name[:40]:<40} {r['filter']:<14} {r['total_rmse_deg']:>8.2f} "
+            f"{r['heading_rmse_deg']:>9.2f} {r['inclination_rmse_deg']:>8.2f} {r['samples']:>8d} "
+            f"{r['filter_samples_per_s']:>11.0f} {r['filter_startup_s']:>10.3f}"
+        )
     if with_means:
         print("-" * len(header))
         for name, m in means(rows, names).items():
-            print(f"{'mean':<40} {name:<14} {m['total_rmse_deg']:>8.2f} {m['heading_rmse_deg']:>9.2f} "
-                  f"{m['inclination_rmse_deg']:>8.2f}")
+            print(
+                f"{'mean':<40} {name:<14} {m['total_rmse_deg']:>8.2f} {m['heading_rmse_deg']:>9.2f} "
+                f"{m['inclination_rmse_deg']:>8.2f}"
+            )

@@ -18,12 +18,29 @@ from . import TerminalProgress, add_force_flag, add_imu_flag, check_filter, chec
 def add_parser(sub) -> None:
     p = sub.add_parser("export", help="a time range of a file to a new recording, plain CSV or 3D HTML page")
     p.add_argument("file", metavar="FILE", help="a recording, plain CSV, BROAD HDF5 file or flight log")
-    p.add_argument("--from", dest="t_from", type=float, default=None, metavar="S",
-                   help="start, seconds after the first sample (default: the start)")
-    p.add_argument("--to", dest="t_to", type=float, default=None, metavar="S",
-                   help="end, seconds after the first sample (default: the end)")
-    p.add_argument("--output", "-o", required=True, metavar="OUT.csv|OUT.parquet|OUT.rec|OUT.html",
-                   help="what to write, by its name: .csv or .csv.gz, .parquet, .rec (from a recording), .html")
+    p.add_argument(
+        "--from",
+        dest="t_from",
+        type=float,
+        default=None,
+        metavar="S",
+        help="start, seconds after the first sample (default: the start)",
+    )
+    p.add_argument(
+        "--to",
+        dest="t_to",
+        type=float,
+        default=None,
+        metavar="S",
+        help="end, seconds after the first sample (default: the end)",
+    )
+    p.add_argument(
+        "--output",
+        "-o",
+        required=True,
+        metavar="OUT.csv|OUT.parquet|OUT.rec|OUT.html",
+        help="what to write, by its name: .csv or .csv.gz, .parquet, .rec (from a recording), .html",
+    )
     add_force_flag(p)
     add_imu_flag(p)
     g = p.add_argument_group("3D HTML")

@@ -14,30 +14,58 @@ SIM_RATE = 100.0
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("fake-device", help="a fake serial device (a pseudo-terminal) for trying 'live' without hardware")
+    p = sub.add_parser(
+        "fake-device", help="a fake serial device (a pseudo-terminal) for trying 'live' without hardware"
+    )
     p.add_argument("--protocol", required=True, choices=("pololu", "razor", "raw"))
-    p.add_argument("--source", required=True, metavar="sim|FILE",
-                   help="'sim': the flight simulator; or a file in any format ahrs-viz reads")
+    p.add_argument(
+        "--source",
+        required=True,
+        metavar="sim|FILE",
+        help="'sim': the flight simulator; or a file in any format ahrs-viz reads",
+    )
     p.add_argument("--link", required=True, metavar="PATH", help="where to put the symlink to the pseudo-terminal")
     p.add_argument("--rate", type=float, default=None, help="lines per second (default: the profile's rate)")
-    p.add_argument("--config", metavar="NAME|FILE",
-                   help="device profile to encode with (default: minimu9-v2, razor; raw: minimu9-v5 counts)")
+    p.add_argument(
+        "--config",
+        metavar="NAME|FILE",
+        help="device profile to encode with (default: minimu9-v2, razor; raw: minimu9-v5 counts)",
+    )
     p.add_argument("--si", action="store_true", help="raw: send SI values (no profile) instead of a board's counts")
     p.add_argument("--maneuver", default="loop", help="with --source sim: the maneuver (default loop)")
     p.add_argument("--seed", type=int, default=None, help="with --source sim: the random seed")
     p.add_argument("--no-analogs", action="store_true", help="pololu: print !ANG: only (PRINT_ANALOGS=0)")
     p.add_argument("--dcm", action="store_true", help="pololu: append ,DCM: (PRINT_DCM=1)")
     p.add_argument("--no-euler", action="store_true", help="pololu: no ANG: (PRINT_EULER=0: lines '!,AN:...')")
-    p.add_argument("--burst", type=float, default=0.0, metavar="MS",
-                   help="deliver the lines in chunks every MS milliseconds (an FTDI adapter: 16)")
-    p.add_argument("--stall", type=float, default=0.0, metavar="S",
-                   help="hold the lines back for S seconds every --stall-every, then deliver them at once")
+    p.add_argument(
+        "--burst",
+        type=float,
+        default=0.0,
+        metavar="MS",
+        help="deliver the lines in chunks every MS milliseconds (an FTDI adapter: 16)",
+    )
+    p.add_argument(
+        "--stall",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="hold the lines back for S seconds every --stall-every, then deliver them at once",
+    )
     p.add_argument("--stall-every", type=float, default=2.0, metavar="S", help="with --stall (default 2)")
-    p.add_argument("--razor-mode", default="ypr", choices=("ypr", "yprag", "sensors"),
-                   help="razor: the output mode it starts in (default ypr, as firmware v1.4.2; #ot, #ox, #osct); "
-                        "commands switch it")
-    p.add_argument("--garbage", type=float, default=0.0, metavar="P",
-                   help="the fraction of lines followed by random bytes (0 to 1)")
+    p.add_argument(
+        "--razor-mode",
+        default="ypr",
+        choices=("ypr", "yprag", "sensors"),
+        help="razor: the output mode it starts in (default ypr, as firmware v1.4.2; #ot, #ox, #osct); "
+        "commands switch it",
+    )
+    p.add_argument(
+        "--garbage",
+        type=float,
+        default=0.0,
+        metavar="P",
+        help="the fraction of lines followed by random bytes (0 to 1)",
+    )
     p.add_argument("--unplug-every", type=float, default=None, metavar="S", help="unplug every S seconds")
     p.add_argument("--unplug-for", type=float, default=1.0, metavar="S", help="stay unplugged S seconds (default 1)")
     p.set_defaults(func=run)
@@ -49,8 +77,10 @@ def source_data(spec: str, maneuver: str = "loop", seed: int | None = None):
     try:
         from ..sim import simulate
     except ImportError:
-        raise UserError("--source sim needs the flight simulator (ahrs_viz.sim), which this installation "
-                        "does not have; give a FILE (plain CSV, recording, BROAD HDF5) instead") from None
+        raise UserError(
+            "--source sim needs the flight simulator (ahrs_viz.sim), which this installation "
+            "does not have; give a FILE (plain CSV, recording, BROAD HDF5) instead"
+        ) from None
     return simulate(maneuver, seconds=SIM_SECONDS, rate=SIM_RATE, seed=seed)
 
 
@@ -97,16 +127,27 @@ def run(args) -> int:
 
         rate = DECODERS[args.protocol].nominal_rate_hz
     encoder = make_encoder(args.protocol, profile, data, args)
-    fake = FakeDevice(encoder, data, args.link, rate=rate, garbage=args.garbage, burst=args.burst / 1000.0,
-                      stall=args.stall, stall_every=args.stall_every)
+    fake = FakeDevice(
+        encoder,
+        data,
+        args.link,
+        rate=rate,
+        garbage=args.garbage,
+        burst=args.burst / 1000.0,
+        stall=args.stall,
+        stall_every=args.stall_every,
+    )
     stop_on_sigterm()  # before the link appears: whoever sees it may stop us at once
     try:
         try:
             fake.start()
         except OSError as e:
             raise UserError(f"{args.link}: cannot make the fake device there ({e.strerror or e})") from None
-        info(f"fake {args.protocol} device at {args.link} ({rate:g} lines/s"
-             + (f", profile {profile.name}" if profile is not None else "") + "); Ctrl-C stops")
+        info(
+            f"fake {args.protocol} device at {args.link} ({rate:g} lines/s"
+            + (f", profile {profile.name}" if profile is not None else "")
+            + "); Ctrl-C stops"
+        )
         next_unplug = time.monotonic() + args.unplug_every if args.unplug_every else None
         while True:
             time.sleep(0.1)

@@ -16,26 +16,46 @@ RECORDINGS = "recordings"  # under the current folder
 
 def add_parser(sub) -> None:
     p = sub.add_parser("live", help="a serial device (MinIMU-9 sketch, Razor AHRS, raw) live, recording every line")
-    p.add_argument("--serial", required=True, metavar="PORT|auto",
-                   help="the port (/dev/ttyACM0, COM3, a symlink) or 'auto' (see 'ahrs-viz devices')")
-    p.add_argument("--protocol", default="auto", choices=PROTOCOL_CHOICES,
-                   help="the device's line protocol (default auto: recognised from the first lines)")
-    p.add_argument("--baud", type=int, default=None,
-                   help="baud rate (default: the profile's, else the protocol's: 115200; Razor 57600)")
-    p.add_argument("--config", metavar="NAME|FILE",
-                   help="device profile: a shipped one (minimu9-v2, minimu9-v3, minimu9-v5, razor) or a YAML "
-                        "file overlaying the one its 'base:' names (see docs/devices.md)")
-    p.add_argument("--record", metavar="FILE",
-                   help=f"where to record every line (default {RECORDINGS}/<date>_<time>.rec in the current folder)")
+    p.add_argument(
+        "--serial",
+        required=True,
+        metavar="PORT|auto",
+        help="the port (/dev/ttyACM0, COM3, a symlink) or 'auto' (see 'ahrs-viz devices')",
+    )
+    p.add_argument(
+        "--protocol",
+        default="auto",
+        choices=PROTOCOL_CHOICES,
+        help="the device's line protocol (default auto: recognised from the first lines)",
+    )
+    p.add_argument(
+        "--baud",
+        type=int,
+        default=None,
+        help="baud rate (default: the profile's, else the protocol's: 115200; Razor 57600)",
+    )
+    p.add_argument(
+        "--config",
+        metavar="NAME|FILE",
+        help="device profile: a shipped one (minimu9-v2, minimu9-v3, minimu9-v5, razor) or a YAML "
+        "file overlaying the one its 'base:' names (see docs/devices.md)",
+    )
+    p.add_argument(
+        "--record",
+        metavar="FILE",
+        help=f"where to record every line (default {RECORDINGS}/<date>_<time>.rec in the current folder)",
+    )
     p.add_argument("--no-record", action="store_true", help="do not record")
     p.add_argument("--force", action="store_true", help="replace an existing --record file (and its .gps.rec)")
-    p.add_argument("--gps", metavar="PORT",
-                   help="a GPS receiver (NMEA 0183) on a second serial port: its ground speed feeds the "
-                        "centripetal correction, its course the compass; recorded beside the IMU as <name>.gps.rec")
+    p.add_argument(
+        "--gps",
+        metavar="PORT",
+        help="a GPS receiver (NMEA 0183) on a second serial port: its ground speed feeds the "
+        "centripetal correction, its course the compass; recorded beside the IMU as <name>.gps.rec",
+    )
     p.add_argument("--gps-baud", type=int, default=9600, help="the GPS port's baud rate (default 9600)")
     add_filter_flag(p)
-    p.add_argument("--headless", action="store_true",
-                   help="no dashboard: record and print a status line every second")
+    p.add_argument("--headless", action="store_true", help="no dashboard: record and print a status line every second")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="with --headless: stop after S seconds")
     add_server_flags(p)
     p.set_defaults(func=run)
@@ -86,8 +106,7 @@ def run(args) -> int:
     profile = load_profile(args.config) if args.config else None
     record, not_recording = None, ""
     if not args.no_record:
-        record, not_recording = check_recording(Path(args.record) if args.record else default_recording(),
-                                                args.force)
+        record, not_recording = check_recording(Path(args.record) if args.record else default_recording(), args.force)
     gps_record = None
     if args.gps and record is not None:
         from ..formats.gps import companion_path
@@ -124,9 +143,14 @@ def status_line(snapshot, elapsed: float) -> str:
 
     src = snapshot.source or {}
     roll, pitch, yaw = np.rad2deg(snapshot.euler)
-    parts = [f"{elapsed:6.1f} s", str(src.get("state", "")), f"{src.get('protocol', '?')} {src.get('baud', '')}",
-             f"{src.get('rate_hz', 0.0):.1f} Hz ±{src.get('jitter_ms', 0.0):.1f} ms",
-             f"samples {src.get('samples', 0)}", f"bad {src.get('bad_lines', 0)}"]
+    parts = [
+        f"{elapsed:6.1f} s",
+        str(src.get("state", "")),
+        f"{src.get('protocol', '?')} {src.get('baud', '')}",
+        f"{src.get('rate_hz', 0.0):.1f} Hz ±{src.get('jitter_ms', 0.0):.1f} ms",
+        f"samples {src.get('samples', 0)}",
+        f"bad {src.get('bad_lines', 0)}",
+    ]
     if src.get("device_rate_hz"):  # the device's own rate (its clock) and how much the host's times jitter
         parts.insert(4, f"device {src['device_rate_hz']:.2f} Hz, host ±{src.get('host_jitter_ms', 0.0):.1f} ms")
     if src.get("reconnects"):
@@ -158,6 +182,8 @@ def headless(source, args) -> int:
     finally:
         pipeline.stop()
     s = source.status()
-    info(f"{s.get('samples', 0)} samples, {s.get('bad_lines', 0)} bad lines"
-         + (f"; recorded to {s['recording']}" if s.get("recording") else ""))
+    info(
+        f"{s.get('samples', 0)} samples, {s.get('bad_lines', 0)} bad lines"
+        + (f"; recorded to {s['recording']}" if s.get("recording") else "")
+    )
     return 0

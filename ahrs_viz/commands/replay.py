@@ -32,20 +32,34 @@ from . import (
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("replay", help="the dashboard over a file (plain CSV, recording, BROAD HDF5, flight log) with a timeline")
-    p.add_argument("file", metavar="FILE", nargs="?",
-                   help="a recording, plain CSV, BROAD HDF5, PX4 ULog, ArduPilot DataFlash or ROS 2 bag "
-                        "(default: the first in the browser's folders)")
+    p = sub.add_parser(
+        "replay", help="the dashboard over a file (plain CSV, recording, BROAD HDF5, flight log) with a timeline"
+    )
+    p.add_argument(
+        "file",
+        metavar="FILE",
+        nargs="?",
+        help="a recording, plain CSV, BROAD HDF5, PX4 ULog, ArduPilot DataFlash or ROS 2 bag "
+        "(default: the first in the browser's folders)",
+    )
     add_filter_flag(p)
     p.add_argument("--no-compare", action="store_true", help="compare no filter (not even replay.compare's)")
-    p.add_argument("--offline", action="store_true",
-                   help="the main filter's track is its forward-backward (acausal) estimate of the file; "
-                        "a parameter change or restart in the dashboard recomputes it causally")
+    p.add_argument(
+        "--offline",
+        action="store_true",
+        help="the main filter's track is its forward-backward (acausal) estimate of the file; "
+        "a parameter change or restart in the dashboard recomputes it causally",
+    )
     p.add_argument("--speed", type=float, default=None, help="playback speed, 0.1 to 10 (default 1)")
     p.add_argument("--once", action="store_true", help="stop at the end instead of looping")
     p.add_argument("--paused", action="store_true", help="start paused at the beginning")
-    p.add_argument("--folder", action="append", default=[], metavar="DIR",
-                   help="a folder for the recordings browser (repeatable; besides replay.folders in the config)")
+    p.add_argument(
+        "--folder",
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="a folder for the recordings browser (repeatable; besides replay.folders in the config)",
+    )
     add_config_flag(p)
     add_imu_flag(p)
     add_gps_flags(p)
@@ -106,10 +120,21 @@ def run(args) -> int:
         t = time.perf_counter()
         progress(0.0, f"reading {Path(file).name}")
         given = Path(file).resolve() == Path(path).resolve()
-        data = load(file, config=profile, gps=gps_arg(args) if given else (False if args.no_gps else None),
-                    gps_offset=args.gps_offset if given else None, imu=args.imu if given else None)
-        return session_from_data(data, filters, progress, timings={"read": time.perf_counter() - t},
-                                 compute=compute, finish=offline_track if args.offline else None)
+        data = load(
+            file,
+            config=profile,
+            gps=gps_arg(args) if given else (False if args.no_gps else None),
+            gps_offset=args.gps_offset if given else None,
+            imu=args.imu if given else None,
+        )
+        return session_from_data(
+            data,
+            filters,
+            progress,
+            timings={"read": time.perf_counter() - t},
+            compute=compute,
+            finish=offline_track if args.offline else None,
+        )
 
     bar = TerminalProgress()
     t0 = time.perf_counter()
@@ -127,8 +152,10 @@ def run(args) -> int:
             ebar.done()
             s = player.session
             if s is session and s.ready:
-                info(f"{s.main}: estimates ready {time.perf_counter() - t0:.2f} s after the start; "
-                     f"{len(s.markers)} markers")
+                info(
+                    f"{s.main}: estimates ready {time.perf_counter() - t0:.2f} s after the start; "
+                    f"{len(s.markers)} markers"
+                )
             if not compare:
                 return
             cbar = TerminalProgress()

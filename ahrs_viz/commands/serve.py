@@ -29,8 +29,9 @@ def serve(source, args) -> int:
     check_port(args)
     place = location_arg(args, settings)
     name = getattr(args, "filter", None) or settings.filter
-    pipeline = Pipeline(source, name, filter_params(args, name, place[1]),
-                        history_seconds=settings.dashboard.history_seconds)
+    pipeline = Pipeline(
+        source, name, filter_params(args, name, place[1]), history_seconds=settings.dashboard.history_seconds
+    )
     pipeline.set_compare(getattr(args, "compare", None) or settings.dashboard.compare)
     return serve_feed(pipeline, args, settings, start=pipeline.start, stop=pipeline.stop, place=place)
 
@@ -62,19 +63,34 @@ def serve_feed(feed, args, settings, start=None, stop=None, folders=(), started=
 
         audience = parse_host_port(args.audience)
     try:
-        dash = Dashboard(feed, host=args.host, port=args.port, refresh_hz=ds.refresh_hz, plot_hz=ds.plot_hz,
-                         model=ds.model, declination_deg=declination, plot_window_s=ds.plot_window_s,
-                         folders=folders, location=location, profile_path=_profile_file(args),
-                         profile_folders=ds.profile_folders, pose_hz=ds.pose_hz, audience=audience,
-                         allow_hosts=getattr(args, "allow_host", None) or ())
+        dash = Dashboard(
+            feed,
+            host=args.host,
+            port=args.port,
+            refresh_hz=ds.refresh_hz,
+            plot_hz=ds.plot_hz,
+            model=ds.model,
+            declination_deg=declination,
+            plot_window_s=ds.plot_window_s,
+            folders=folders,
+            location=location,
+            profile_path=_profile_file(args),
+            profile_folders=ds.profile_folders,
+            pose_hz=ds.pose_hz,
+            audience=audience,
+            allow_hosts=getattr(args, "allow_host", None) or (),
+        )
     except OSError as e:
-        where = f"{args.host}:{args.port}" if audience is None else f"{args.host}:{args.port} or --audience {args.audience}"
+        where = (
+            f"{args.host}:{args.port}" if audience is None else f"{args.host}:{args.port} or --audience {args.audience}"
+        )
         raise UserError(f"cannot serve on {where}: {e.strerror or e}") from None
     if dash.port != args.port and args.port != 0:
         info(f"port {args.port} is taken; using {dash.port}")
     if args.host not in LOCAL_HOSTS:  # the port really bound (--port 0 or a taken one: not the one asked)
-        warn(f"binding {args.host}: anyone who can reach this machine on port {dash.port} can watch "
-             "and use the controls")
+        warn(
+            f"binding {args.host}: anyone who can reach this machine on port {dash.port} can watch and use the controls"
+        )
     freeze_startup_objects()
     try:  # Ctrl-C (or SIGTERM) at any moment from here stops cleanly: port closed, recording flushed
         if start is not None:
@@ -83,8 +99,11 @@ def serve_feed(feed, args, settings, start=None, stop=None, folders=(), started=
         print(f"ahrs-viz: dashboard at {dash.url}  (Ctrl-C stops)", flush=True)
         if dash.audience is not None:
             a = dash.audience
-            where = "" if a.host in LOCAL_HOSTS else (
-                f"; bound to {a.host}: the class opens http://<this machine's address>:{a.port}/")
+            where = (
+                ""
+                if a.host in LOCAL_HOSTS
+                else (f"; bound to {a.host}: the class opens http://<this machine's address>:{a.port}/")
+            )
             print(f"ahrs-viz: audience page (watch only, no controls) at {a.url}{where}", flush=True)
         if started is not None:
             started(dash)

@@ -10,25 +10,47 @@ ASCII = str.maketrans({"°": " deg", "±": "+/-", "µ": "u", "—": "-", "–": 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("simulate", help="simulate a maneuver and write the sensors and the truth as plain CSV")
-    p.add_argument("--maneuver", "-m", default="loop", metavar="NAME",
-                   help="a maneuver name (see --list) or a maneuver YAML file (default: loop)")
+    p.add_argument(
+        "--maneuver",
+        "-m",
+        default="loop",
+        metavar="NAME",
+        help="a maneuver name (see --list) or a maneuver YAML file (default: loop)",
+    )
     p.add_argument("--seconds", "-s", type=float, default=60.0, metavar="S", help="how long (default 60)")
     p.add_argument("--rate", "-r", type=float, default=100.0, metavar="HZ", help="sample rate (default 100)")
     p.add_argument("--output", "-o", metavar="FILE.csv", help="where to write (.csv or .csv.gz)")
     add_force_flag(p)
     p.add_argument("--ideal", action="store_true", help="ideal sensors: every error off")
-    p.add_argument("--seed", type=int, default=None, metavar="N",
-                   help="random seed (default: a fresh one, printed so the run can be repeated)")
-    p.add_argument("--profile", default=None, metavar="NAME",
-                   help="sensor profile name or YAML file (default: seed-table1, the thesis's Table 1)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        metavar="N",
+        help="random seed (default: a fresh one, printed so the run can be repeated)",
+    )
+    p.add_argument(
+        "--profile",
+        default=None,
+        metavar="NAME",
+        help="sensor profile name or YAML file (default: seed-table1, the thesis's Table 1)",
+    )
     p.add_argument("--list", action="store_true", help="list the maneuvers and sensor profiles, then stop")
     g = p.add_argument_group("GPS receiver")
-    g.add_argument("--gps-output", metavar="FILE.nmea",
-                   help="also write what a GPS receiver would say: NMEA RMC and GGA sentences (read them back "
-                        "with --gps FILE.nmea)")
-    g.add_argument("--gps-noise", type=float, default=10.0, metavar="M",
-                   help="position noise, 1 sigma on each horizontal axis, 1.5x vertically (default 10: the "
-                        "seed's GPS 'with 10 m accuracy')")
+    g.add_argument(
+        "--gps-output",
+        metavar="FILE.nmea",
+        help="also write what a GPS receiver would say: NMEA RMC and GGA sentences (read them back "
+        "with --gps FILE.nmea)",
+    )
+    g.add_argument(
+        "--gps-noise",
+        type=float,
+        default=10.0,
+        metavar="M",
+        help="position noise, 1 sigma on each horizontal axis, 1.5x vertically (default 10: the "
+        "seed's GPS 'with 10 m accuracy')",
+    )
     g.add_argument("--gps-rate", type=float, default=5.0, metavar="HZ", help="fixes a second (default 5)")
     p.set_defaults(func=run)
 
@@ -66,7 +88,8 @@ def run(args) -> int:
     sensors = "ideal sensors" if args.ideal else f"sensor profile {sim.profile.name}"
     comments = [
         f"ahrs-viz simulate --maneuver {m.name} --seconds {seconds:g} --rate {sim.rate:g} --seed {sim.seed}"
-        + (" --ideal" if args.ideal else "") + ("" if args.profile is None else f" --profile {args.profile}"),
+        + (" --ideal" if args.ideal else "")
+        + ("" if args.profile is None else f" --profile {args.profile}"),
         f"maneuver {m.name}: {m.description}; {sensors}",
         f"qw,qx,qy,qz: the true attitude, body FRD -> NED ({env.north} north); temp_c: the thermometer",
         "gx,gy,gz at row i: the constant rate that turns the attitude of row i-1 into that of row i",
@@ -74,14 +97,22 @@ def run(args) -> int:
     ]
     if data.speed is not None:
         sp = sim.profile.speed
-        comments.append("speed_mps: forward speed as a GPS gives it (" + (
-            f"{sp.rate_hz:g} Hz updates held in between, noise {sp.noise_mps:g} m/s" if sp.rate_hz > 0
-            else f"every sample, noise {sp.noise_mps:g} m/s") + "), for the centripetal correction")
+        comments.append(
+            "speed_mps: forward speed as a GPS gives it ("
+            + (
+                f"{sp.rate_hz:g} Hz updates held in between, noise {sp.noise_mps:g} m/s"
+                if sp.rate_hz > 0
+                else f"every sample, noise {sp.noise_mps:g} m/s"
+            )
+            + "), for the centripetal correction"
+        )
     from ..sim import gps
 
     _, _, origin = gps._frame(env)
-    comments.append(f"north_m,east_m: the true position, metres north and east (true north) of {origin[0]:g} N "
-                    f"{origin[1]:g} E (compare a track with 'ahrs-viz track --origin {origin[0]:g},{origin[1]:g}')")
+    comments.append(
+        f"north_m,east_m: the true position, metres north and east (true north) of {origin[0]:g} N "
+        f"{origin[1]:g} E (compare a track with 'ahrs-viz track --origin {origin[0]:g},{origin[1]:g}')"
+    )
     comments = [c.translate(ASCII) for c in comments]  # the file stays ASCII whatever the descriptions hold
     ne = gps.true_ne(data, env)
     try:
@@ -96,6 +127,8 @@ def run(args) -> int:
                 f.write("\n".join(lines) + "\n")
         except OSError as e:
             raise UserError(f"{args.gps_output}: cannot write ({e.strerror or e})") from None
-        info(f"{len(lines) // 2} GPS fixes ({args.gps_rate:g} Hz, {args.gps_noise:g} m noise) written to "
-             f"{args.gps_output}")
+        info(
+            f"{len(lines) // 2} GPS fixes ({args.gps_rate:g} Hz, {args.gps_noise:g} m noise) written to "
+            f"{args.gps_output}"
+        )
     return 0

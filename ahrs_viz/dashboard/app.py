@@ -48,11 +48,25 @@ class Dashboard:
     its controls; with ``audience=(host, port)`` a second, watch-only server mirrors it
     (:mod:`.audience`)."""
 
-    def __init__(self, pipeline: Feed, host: str = "127.0.0.1", port: int = 8080,
-                 refresh_hz: float = REFRESH_HZ, plot_hz: float = PLOT_HZ, *, model: str = "aircraft",
-                 declination_deg: float | None = None, plot_window_s: float = 20.0, folders=(), location=None,
-                 profile_path: str | None = None, profile_folders=(), pose_hz: float = POSE_HZ,
-                 audience: tuple[str, int] | None = None, allow_hosts=()) -> None:
+    def __init__(
+        self,
+        pipeline: Feed,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        refresh_hz: float = REFRESH_HZ,
+        plot_hz: float = PLOT_HZ,
+        *,
+        model: str = "aircraft",
+        declination_deg: float | None = None,
+        plot_window_s: float = 20.0,
+        folders=(),
+        location=None,
+        profile_path: str | None = None,
+        profile_folders=(),
+        pose_hz: float = POSE_HZ,
+        audience: tuple[str, int] | None = None,
+        allow_hosts=(),
+    ) -> None:
         import viser
 
         self.pipeline = pipeline
@@ -67,8 +81,9 @@ class Dashboard:
         self.updates = 0  # refreshes pushed (3D pose + instruments)
         self.plot_updates = 0
         self.location = location  # ahrs_viz.earth.Location, when configured (--location)
-        self.display = Display(declination_deg=declination_deg,
-                               expected_field=None if location is None else location.magnetic_field())
+        self.display = Display(
+            declination_deg=declination_deg, expected_field=None if location is None else location.magnetic_field()
+        )
         self.model = model if model in MODELS else MODELS[0]
         self.plot_window_s = float(plot_window_s)
         self.last_vm: ViewModel | None = None
@@ -82,15 +97,21 @@ class Dashboard:
         self.audience = None  # the watch-only page (audience.py), made after this page
         # the calibration tab saves into profiles only inside these folders (calibration_mode.py)
         self._profile_folders = calibration_mode.profile_folders(
-            tuple(profile_folders) + (() if profile_path is None else (str(Path(profile_path).parent),)))
+            tuple(profile_folders) + (() if profile_path is None else (str(Path(profile_path).parent),))
+        )
         self._profile_path = profile_path or "my-board.yaml"
         self._build()
         self.pose = PoseFeed(self.server, self.body, self.display, pose_hz)
         if audience is not None:
             from .audience import Audience
 
-            self.audience = Audience(audience[0], audience[1], model=self.model,
-                                     seekable=bool(getattr(pipeline, "seekable", False)), allow_hosts=allow_hosts)
+            self.audience = Audience(
+                audience[0],
+                audience[1],
+                model=self.model,
+                seekable=bool(getattr(pipeline, "seekable", False)),
+                allow_hosts=allow_hosts,
+            )
             self.audience_pose = PoseFeed(self.audience.server, self.audience.scene.body, self.display, pose_hz)
             self._update_rig()
         self.timeline = None
@@ -116,8 +137,9 @@ class Dashboard:
 
     def _build(self) -> None:
         server = self.server
-        server.gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False,
-                                   brand_color=(40, 90, 200))
+        server.gui.configure_theme(
+            show_share_button=False, control_width="large", dark_mode=False, brand_color=(40, 90, 200)
+        )
         server.gui.set_panel_label("ahrs-viz")
         self.scene = Scene(server, self.model)
         self._build_instruments()
@@ -146,9 +168,14 @@ class Dashboard:
         tabs = gui.add_tab_group()
         self.plot_container = tabs.add_tab("Plots")
         with self.plot_container:
-            self.window_slider = gui.add_slider("window (s)", 2, max(5, int(self._history_seconds())), 1,
-                                                int(min(self.plot_window_s, self._history_seconds())),
-                                                hint="how far back the plots reach")
+            self.window_slider = gui.add_slider(
+                "window (s)",
+                2,
+                max(5, int(self._history_seconds())),
+                1,
+                int(min(self.plot_window_s, self._history_seconds())),
+                hint="how far back the plots reach",
+            )
             self.window_slider.on_update(lambda _: setattr(self, "plot_window_s", float(self.window_slider.value)))
         self.plots = PlotPanel(gui, self.plot_container)
         self.plot_handles = self.plots.handles
@@ -169,20 +196,27 @@ class Dashboard:
         gui = self.server.gui
         with gui.add_folder("Filter"):
             names = list(fusion.FILTERS)
-            self.filter_dd = gui.add_dropdown("filter", names, initial_value=self.pipeline.filter_name,
-                                              hint="switch the fusion filter live; it starts from the current attitude")
+            self.filter_dd = gui.add_dropdown(
+                "filter",
+                names,
+                initial_value=self.pipeline.filter_name,
+                hint="switch the fusion filter live; it starts from the current attitude",
+            )
             self.filter_dd.on_update(self._on_filter)
             self.filter_desc = gui.add_markdown("")
-            self.use_mag = gui.add_checkbox("9-axis (magnetometer)", True,
-                                            hint="off: 6-axis, gyro and accelerometer only; the heading drifts")
+            self.use_mag = gui.add_checkbox(
+                "9-axis (magnetometer)", True, hint="off: 6-axis, gyro and accelerometer only; the heading drifts"
+            )
             self.use_mag.on_update(self._on_use_mag)
             self.reset_btn = gui.add_button("reset filter", hint="forget the state; start from the next sample")
             self.reset_btn.on_click(lambda _: self.pipeline.reset())
             self.params_folder = gui.add_folder("parameters")
         with gui.add_folder("Compare (ghosts)"):
-            gui.add_markdown(f"Run other filters beside the main one (up to {MAX_COMPARE}); each is a "
-                             "translucent ghost in its own colour. The truth and the device's own "
-                             "attitude are ghosts whenever the source has them.")
+            gui.add_markdown(
+                f"Run other filters beside the main one (up to {MAX_COMPARE}); each is a "
+                "translucent ghost in its own colour. The truth and the device's own "
+                "attitude are ghosts whenever the source has them."
+            )
             self.compare_boxes = {}
             for name in fusion.FILTERS:
                 cb = gui.add_checkbox(name, name in self.pipeline.compare_names)
@@ -190,35 +224,49 @@ class Dashboard:
                 self.compare_boxes[name] = cb
             self.show_ghosts = gui.add_checkbox("show ghosts", True)
         with gui.add_folder("Display"):
-            self.camera_bg = gui.add_button_group("camera", CAMERA_PRESETS,
-                                                  hint="for this browser only: chase follows the heading")
+            self.camera_bg = gui.add_button_group(
+                "camera", CAMERA_PRESETS, hint="for this browser only: chase follows the heading"
+            )
             self.camera_bg.on_click(self._on_camera)
             self.model_dd = gui.add_dropdown("model", MODELS, initial_value=self.model)
             self.model_dd.on_update(lambda _: self._set_model(self.model_dd.value))
             self.units_dd = gui.add_dropdown("angles", ("degrees", "radians"), initial_value="degrees")
-            self.units_dd.on_update(lambda _: self._set_display(units="rad" if self.units_dd.value == "radians"
-                                                                else "deg"))
-            self.frame_dd = gui.add_dropdown("frame", ("NED", "ENU"), initial_value="NED",
-                                             hint="NED earth with FRD body axes, or ENU earth with FLU body axes")
+            self.units_dd.on_update(
+                lambda _: self._set_display(units="rad" if self.units_dd.value == "radians" else "deg")
+            )
+            self.frame_dd = gui.add_dropdown(
+                "frame",
+                ("NED", "ENU"),
+                initial_value="NED",
+                hint="NED earth with FRD body axes, or ENU earth with FLU body axes",
+            )
             self.frame_dd.on_update(lambda _: self._set_display(frame=self.frame_dd.value))
-            self.tare_bg = gui.add_button_group("tare", ("level", "zero heading", "clear"),
-                                                hint="display only: level takes the current tilt as level; zero "
-                                                     "heading makes the current heading read 0")
+            self.tare_bg = gui.add_button_group(
+                "tare",
+                ("level", "zero heading", "clear"),
+                hint="display only: level takes the current tilt as level; zero "
+                "heading makes the current heading read 0",
+            )
             self.tare_bg.on_click(lambda e: self._tare(e.target.value))
             decl = self.display.declination_deg
-            self.decl_known = gui.add_checkbox("declination known", decl is not None,
-                                               hint="show the true heading beside the magnetic one")
-            self.decl = gui.add_number("declination (° east)", 0.0 if decl is None else float(decl), min=-180.0,
-                                       max=180.0, step=0.1)
+            self.decl_known = gui.add_checkbox(
+                "declination known", decl is not None, hint="show the true heading beside the magnetic one"
+            )
+            self.decl = gui.add_number(
+                "declination (° east)", 0.0 if decl is None else float(decl), min=-180.0, max=180.0, step=0.1
+            )
             self.decl_known.on_update(self._on_declination)
             self.decl.on_update(self._on_declination)
             loc = self.location
-            self.lat = gui.add_number("latitude (°)", 0.0 if loc is None else loc.lat_deg, min=-90.0, max=90.0,
-                                      step=0.01)
-            self.lon = gui.add_number("longitude (° east)", 0.0 if loc is None else loc.lon_deg, min=-180.0,
-                                      max=360.0, step=0.01)
-            self.wmm_btn = gui.add_button("declination from the World Magnetic Model",
-                                          hint="the WMM's declination at that place today")
+            self.lat = gui.add_number(
+                "latitude (°)", 0.0 if loc is None else loc.lat_deg, min=-90.0, max=90.0, step=0.01
+            )
+            self.lon = gui.add_number(
+                "longitude (° east)", 0.0 if loc is None else loc.lon_deg, min=-180.0, max=360.0, step=0.01
+            )
+            self.wmm_btn = gui.add_button(
+                "declination from the World Magnetic Model", hint="the WMM's declination at that place today"
+            )
             self.wmm_btn.on_click(self._on_wmm)
         self._rebuild_params()
 
@@ -251,6 +299,7 @@ class Dashboard:
                         continue
                     self._param_handles.append(self._param_widget(gui, p, getattr(current, p["name"])))
                 reset = gui.add_button("defaults", hint="this filter's default parameters")
+
                 def defaults(_) -> None:
                     self.pipeline.set_filter(self.pipeline.filter_name)
                     self._rebuild_params()
@@ -277,6 +326,7 @@ class Dashboard:
                 self.pipeline.set_params(**{name: type(value)(h.value)})
             except (TypeError, ValueError, UserError) as e:
                 log.warning("parameter %s: %s", name, e)
+
         h.on_update(changed)
         return h
 
@@ -356,8 +406,12 @@ class Dashboard:
 
         try:
             loc = self.location
-            field = magnetic_field(float(self.lat.value), float(self.lon.value), 0.0 if loc is None else loc.alt_m,
-                                   None if loc is None else loc.date)
+            field = magnetic_field(
+                float(self.lat.value),
+                float(self.lon.value),
+                0.0 if loc is None else loc.alt_m,
+                None if loc is None else loc.date,
+            )
         except UserError as e:
             if event.client is not None:
                 event.client.add_notification("declination", str(e), color="red")
@@ -366,24 +420,31 @@ class Dashboard:
         self.decl_known.value = True  # type: ignore[misc]  # viser 1.1: the setter is apart from the getter, so mypy sees it read-only
         self._on_declination(None)
         if event.client is not None and not field.declination_reliable:
-            event.client.add_notification("declination", "near a magnetic pole: the compass and the "
-                                          "declination cannot be trusted here", color="yellow")
+            event.client.add_notification(
+                "declination",
+                "near a magnetic pole: the compass and the declination cannot be trusted here",
+                color="yellow",
+            )
 
     # ------------------------------------------------------------------ theory
 
     def _build_theory(self) -> None:
         gui = self.server.gui
-        gui.add_markdown("The estimate three ways: the **DCM**, the **quaternion** and the **Euler angles** "
-                         "(seed §2.4, eq. 3.26–3.28), live.")
+        gui.add_markdown(
+            "The estimate three ways: the **DCM**, the **quaternion** and the **Euler angles** "
+            "(seed §2.4, eq. 3.26–3.28), live."
+        )
         self.repr_html = gui.add_html("")
         with gui.add_folder("Drift correction (the main filter)"):
             self.drift_html = gui.add_html("")
         with gui.add_folder("GPS track: position Kalman filter"):
             self.track_panel = track_panel.TrackPanel(gui)
         with gui.add_folder("Gimbal lock"):
-            gui.add_markdown("Euler angles as three nested rings (shown in the model's place): yaw turns the "
-                             "blue ring about *down*, pitch the green ring, roll the red ring. At pitch ±90° the "
-                             "red and blue axes line up: gimbal lock.")
+            gui.add_markdown(
+                "Euler angles as three nested rings (shown in the model's place): yaw turns the "
+                "blue ring about *down*, pitch the green ring, roll the red ring. At pitch ±90° the "
+                "red and blue axes line up: gimbal lock."
+            )
             self.rig_show = gui.add_checkbox("show the rig", False)
             self.rig_roll_s = gui.add_slider("rig roll φ (°)", -180, 180, 1, 30)
             self.rig_pitch_s = gui.add_slider("rig pitch θ (°)", -90, 90, 1, 60)
@@ -463,8 +524,9 @@ class Dashboard:
             self.timeline.refresh()
             if self.audience is not None:
                 tl = self.timeline
-                self.audience.show_timeline(tl.status_html.content, tl.player.position(),
-                                            tl.player.session.duration, tl.strip_html.content)
+                self.audience.show_timeline(
+                    tl.status_html.content, tl.player.position(), tl.player.session.duration, tl.strip_html.content
+                )
         for panel in self.panels:
             if hasattr(panel, "refresh"):
                 panel.refresh()
@@ -494,8 +556,12 @@ class Dashboard:
         """Push the plots and the theory panel (the slower refresh)."""
         p = self.pipeline
         with self._lock:
-            display = Display(units=self.display.units, frame=self.display.frame,
-                              tare_body=self.display.tare_body.copy(), tare_earth=self.display.tare_earth.copy())
+            display = Display(
+                units=self.display.units,
+                frame=self.display.frame,
+                tare_body=self.display.tare_body.copy(),
+                tare_earth=self.display.tare_earth.copy(),
+            )
         s = p.latest()
         h = plots.window_rows(p.history, self.plot_window_s, s.rate_hz or 100.0)
         names = p.compare_names
@@ -552,6 +618,6 @@ def _nice_step(x: float) -> float:
         return 0.01
     e = math.floor(math.log10(x))
     for m in (5, 2, 1):
-        if m * 10 ** e <= x:
-            return m * 10 ** e
-    return 10 ** e
+        if m * 10**e <= x:
+            return m * 10**e
+    return 10**e

@@ -48,18 +48,21 @@ def parse_host_port(text: str) -> tuple[str, int]:
 def progress_html(t: float, duration: float) -> str:
     """Where the replay is: a bar and the time (read-only; the presenter moves it)."""
     frac = 0.0 if not duration > 0 else min(max(t / duration, 0.0), 1.0)
-    return (f'<div id="audience-timeline" style="font:15px system-ui,sans-serif;'
-            f'font-variant-numeric:tabular-nums">'
-            f'<div style="height:12px;background:#e3e6ea;border-radius:6px;overflow:hidden;margin:4px 0">'
-            f'<div style="height:100%;width:{frac * 100:.2f}%;background:#2855c8"></div></div>'
-            f'<b>{fmt_time(t)}</b> / {fmt_time(duration)}</div>')
+    return (
+        f'<div id="audience-timeline" style="font:15px system-ui,sans-serif;'
+        f'font-variant-numeric:tabular-nums">'
+        f'<div style="height:12px;background:#e3e6ea;border-radius:6px;overflow:hidden;margin:4px 0">'
+        f'<div style="height:100%;width:{frac * 100:.2f}%;background:#2855c8"></div></div>'
+        f"<b>{fmt_time(t)}</b> / {fmt_time(duration)}</div>"
+    )
 
 
 class Audience:
     """The watch-only page on its own server."""
 
-    def __init__(self, host: str, port: int, *, model: str = "aircraft", seekable: bool = False,
-                 allow_hosts=()) -> None:
+    def __init__(
+        self, host: str, port: int, *, model: str = "aircraft", seekable: bool = False, allow_hosts=()
+    ) -> None:
         import viser
 
         with contextlib.redirect_stdout(io.StringIO()):  # the dashboard prints both addresses itself
@@ -70,8 +73,7 @@ class Audience:
         self.port = self.server.get_port()
         server = self.server
         gui = server.gui
-        gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False,
-                            brand_color=(40, 90, 200))
+        gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False, brand_color=(40, 90, 200))
         gui.set_panel_label("ahrs-viz: watching")
         self.scene = Scene(server, model)
         self.instruments = InstrumentsPanel(server)
@@ -105,8 +107,9 @@ class Audience:
             self.scene.update_ghosts(vm, names, show_ghosts)
             self.instruments.show(html, legend, vm.status_md)
 
-    def show_plots(self, data: dict, display: Display, filter_name: str, names, window_s: float,
-                   representations: str, drift: str) -> None:
+    def show_plots(
+        self, data: dict, display: Display, filter_name: str, names, window_s: float, representations: str, drift: str
+    ) -> None:
         with self.server.atomic():
             self.plots.push(data, display, filter_name, names, window_s)
             _put(self.repr_html, representations)

@@ -79,8 +79,9 @@ _WIRE = sphere_wire()
 class MagCollector:
     """Magnetometer samples for a calibration: kept while they move, fitted when they cover enough."""
 
-    def __init__(self, max_points: int = MAX_POINTS, min_step: float = MIN_STEP,
-                 min_coverage: float = cal.MIN_COVERAGE) -> None:
+    def __init__(
+        self, max_points: int = MAX_POINTS, min_step: float = MIN_STEP, min_coverage: float = cal.MIN_COVERAGE
+    ) -> None:
         self.max_points, self.min_step, self.min_coverage = max_points, min_step, min_coverage
         self.reset()
 
@@ -94,7 +95,7 @@ class MagCollector:
 
     @property
     def points(self) -> np.ndarray:
-        return self._pts[:self.n]
+        return self._pts[: self.n]
 
     @property
     def full(self) -> bool:
@@ -190,32 +191,46 @@ def mag_scene(c: MagCollector) -> MagScene:
 
 def _bar(fraction: float, color: str = "#2b6cd8") -> str:
     pct = max(0.0, min(1.0, fraction)) * 100
-    return (f'<div style="height:9px;background:#e3e7ec;border-radius:5px;overflow:hidden;margin:3px 0 6px">'
-            f'<div data-coverage="{pct:.0f}" style="width:{pct:.0f}%;height:100%;background:{color}"></div></div>')
+    return (
+        f'<div style="height:9px;background:#e3e7ec;border-radius:5px;overflow:hidden;margin:3px 0 6px">'
+        f'<div data-coverage="{pct:.0f}" style="width:{pct:.0f}%;height:100%;background:{color}"></div></div>'
+    )
 
 
 def mag_status_html(c: MagCollector) -> str:
     """What the panel says: how many samples, how much of the sphere, what to do, the fit."""
     cov = c.coverage().score if c.n else 0.0
-    rows = [f"<b>{c.n}</b> samples kept ({c.seen} seen); the sphere is <b>{cov:.0%}</b> covered "
-            f"(fit from {c.min_coverage:.0%})", _bar(cov, "#2f9e44" if cov >= c.min_coverage else "#2b6cd8")]
+    rows = [
+        f"<b>{c.n}</b> samples kept ({c.seen} seen); the sphere is <b>{cov:.0%}</b> covered "
+        f"(fit from {c.min_coverage:.0%})",
+        _bar(cov, "#2f9e44" if cov >= c.min_coverage else "#2b6cd8"),
+    ]
     if c.n == 0:
-        rows.append("Turn the device slowly through every orientation: nose up and down, each side down, "
-                    "upside down, away from steel, magnets and motors.")
+        rows.append(
+            "Turn the device slowly through every orientation: nose up and down, each side down, "
+            "upside down, away from steel, magnets and motors."
+        )
     elif c.fit is None:
-        rows.append("Keep turning: the <span style='color:#777'>grey dots</span> on the left sphere are the "
-                    "directions no sample has reached yet.")
+        rows.append(
+            "Keep turning: the <span style='color:#777'>grey dots</span> on the left sphere are the "
+            "directions no sample has reached yet."
+        )
     if c.full:
         rows.append(f"{c.max_points} samples: enough (start again to collect anew).")
     if c.error:
         rows.append(f'<span style="color:#c92a2a">{html.escape(c.error)}</span>')
     if c.fit is not None:
         f = c.fit
-        rows.append(f"<b>Fitted</b> (ellipsoid, orange): hard iron [{', '.join(f'{v:.2f}' for v in f.hard_iron)}], "
-                    f"field {f.field:.2f}, residual {f.residual:.3g} ({f.residual / f.field:.1%}). "
-                    "Corrected samples (green) should lie on the sphere on the right.")
-    return '<div style="font-size:12.5px;line-height:1.45;font-family:system-ui,sans-serif">' + \
-        "".join(f"<div>{r}</div>" for r in rows) + "</div>"
+        rows.append(
+            f"<b>Fitted</b> (ellipsoid, orange): hard iron [{', '.join(f'{v:.2f}' for v in f.hard_iron)}], "
+            f"field {f.field:.2f}, residual {f.residual:.3g} ({f.residual / f.field:.1%}). "
+            "Corrected samples (green) should lie on the sphere on the right."
+        )
+    return (
+        '<div style="font-size:12.5px;line-height:1.45;font-family:system-ui,sans-serif">'
+        + "".join(f"<div>{r}</div>" for r in rows)
+        + "</div>"
+    )
 
 
 # --------------------------------------------------------------------------- accelerometer
@@ -299,17 +314,24 @@ def accel_status_html(w: AccelWalkthrough) -> str:
     rows = "".join(
         f'<tr data-pose="{html.escape(n)}" data-state="{s}"><td style="color:{marks[s][1]};padding-right:6px">'
         f'{marks[s][0]}</td><td style="padding-right:8px"><b>{html.escape(n)}</b></td>'
-        f'<td style="color:#555">{html.escape(instr)}</td></tr>' for n, instr, s in w.steps())
-    still = ('<span style="color:#2f9e44">still</span>' if st.still else '<span style="color:#c92a2a">moving</span>')
-    head = (f'<div id="accel-message" style="font-size:14px;font-weight:600;margin:2px 0 5px">'
-            f'{html.escape(st.message)}</div><div style="margin-bottom:4px">{still}'
-            + (f" · in <b>{html.escape(st.pose.name)}</b>" if st.pose is not None else " · between poses")
-            + (" · <b>ready to capture</b>" if st.ready else "") + "</div>")
+        f'<td style="color:#555">{html.escape(instr)}</td></tr>'
+        for n, instr, s in w.steps()
+    )
+    still = '<span style="color:#2f9e44">still</span>' if st.still else '<span style="color:#c92a2a">moving</span>'
+    head = (
+        f'<div id="accel-message" style="font-size:14px;font-weight:600;margin:2px 0 5px">'
+        f'{html.escape(st.message)}</div><div style="margin-bottom:4px">{still}'
+        + (f" · in <b>{html.escape(st.pose.name)}</b>" if st.pose is not None else " · between poses")
+        + (" · <b>ready to capture</b>" if st.ready else "")
+        + "</div>"
+    )
     out = head + f'<table style="border-collapse:collapse">{rows}</table>'
     if w.result is not None:
         r = w.result
-        out += (f'<div style="margin-top:6px"><b>Fitted</b>: bias [{", ".join(f"{v:.3f}" for v in r.bias)}] m/s², '
-                f'scale [{", ".join(f"{v:.4f}" for v in r.scale)}], residual {r.residual:.3g} m/s²</div>')
+        out += (
+            f'<div style="margin-top:6px"><b>Fitted</b>: bias [{", ".join(f"{v:.3f}" for v in r.bias)}] m/s², '
+            f"scale [{', '.join(f'{v:.4f}' for v in r.scale)}], residual {r.residual:.3g} m/s²</div>"
+        )
     if w.error:
         out += f'<div style="color:#c92a2a;margin-top:6px">{html.escape(w.error)}</div>'
     return f'<div style="font-size:12.5px;line-height:1.45;font-family:system-ui,sans-serif">{out}</div>'
@@ -326,8 +348,9 @@ class CalibrationModel:
     be saved (the first is where a relative name goes).
     """
 
-    def __init__(self, stage=lambda: None, folders=(".",), default_path: str = "my-board.yaml",
-                 live: bool = True) -> None:
+    def __init__(
+        self, stage=lambda: None, folders=(".",), default_path: str = "my-board.yaml", live: bool = True
+    ) -> None:
         self.stage = stage
         self.live = live  # a calibration set on the stage applies to the samples from then on
         self.folders = tuple(str(f) for f in folders)
@@ -402,8 +425,11 @@ class CalibrationModel:
         path = safe_profile_path(path_text, self.folders)
         part = self.composed(kind)
         to_profile: dict[str, tuple[str, Callable[[Any], dict]]]
-        to_profile = {"mag": ("magnetometer", cal.mag_to_profile), "accel": ("accelerometer", cal.accel_to_profile),
-                      "gyro": ("gyroscope", cal.gyro_to_profile)}
+        to_profile = {
+            "mag": ("magnetometer", cal.mag_to_profile),
+            "accel": ("accelerometer", cal.accel_to_profile),
+            "gyro": ("gyroscope", cal.gyro_to_profile),
+        }
         section, values = to_profile[kind]
         backup = update_profile(path, {section: values(part)})
         st = self.stage()
@@ -436,26 +462,33 @@ class CalibrationPanel:
         feed = dash.pipeline
         self.model = CalibrationModel(lambda: feed_stage(feed)[0], folders, default_path, live=feed_stage(feed)[1])
         gui, scene = dash.server.gui, dash.server.scene
-        gui.add_markdown("Calibrate the magnetometer (hard and soft iron) or the accelerometer (six still poses) "
-                         "from the live samples, then save into a device profile (docs/calibration.md).")
+        gui.add_markdown(
+            "Calibrate the magnetometer (hard and soft iron) or the accelerometer (six still poses) "
+            "from the live samples, then save into a device profile (docs/calibration.md)."
+        )
         self.mode_bg = gui.add_button_group("mode", MODES, hint="off: the normal view")
         self.mode_bg.on_click(lambda e: self._set_mode(e.target.value, e.client))
         self.mode_md = gui.add_markdown("**off**")
         self.status_html = gui.add_html("")
         # Both hands are on the device: each new pose is taken once it has been still for a second.
         self.model.accel.auto = True
-        self.auto_cb = gui.add_checkbox("capture each pose when still", True, visible=False,
-                                        hint="take each new pose as soon as it has been still for a second; "
-                                             "off: press capture")
+        self.auto_cb = gui.add_checkbox(
+            "capture each pose when still",
+            True,
+            visible=False,
+            hint="take each new pose as soon as it has been still for a second; off: press capture",
+        )
         self.auto_cb.on_update(lambda _: setattr(self.model.accel, "auto", bool(self.auto_cb.value)))
         self.capture_btn = gui.add_button("capture this pose", visible=False, disabled=True)
         self.capture_btn.on_click(self._on_capture)
         self.restart_btn = gui.add_button("start again", visible=False)
         self.restart_btn.on_click(lambda _: self.model.restart())
         with gui.add_folder("save to a profile"):
-            self.path_txt = gui.add_text("profile file", default_path,
-                                         hint="a .yaml file in the current folder (or a configured one); other "
-                                              "keys in it are kept")
+            self.path_txt = gui.add_text(
+                "profile file",
+                default_path,
+                hint="a .yaml file in the current folder (or a configured one); other keys in it are kept",
+            )
             self.save_mag_btn = gui.add_button("save magnetometer calibration", disabled=True)
             self.save_mag_btn.on_click(lambda e: self._save("mag", e.client))
             self.save_acc_btn = gui.add_button("save accelerometer calibration", disabled=True)
@@ -465,10 +498,22 @@ class CalibrationPanel:
             self.save_md = gui.add_markdown("")
         root = scene.add_frame("/calib", show_axes=False, visible=False)
         self.root = root
-        self.raw_frame = scene.add_frame("/calib/raw", show_axes=True, axes_length=0.25, axes_radius=0.006,
-                                         position=RAW_ANCHOR, wxyz=tuple(rot.ENU_TO_NED))
-        self.cor_frame = scene.add_frame("/calib/corrected", show_axes=True, axes_length=0.25, axes_radius=0.006,
-                                         position=CORRECTED_ANCHOR, wxyz=tuple(rot.ENU_TO_NED))
+        self.raw_frame = scene.add_frame(
+            "/calib/raw",
+            show_axes=True,
+            axes_length=0.25,
+            axes_radius=0.006,
+            position=RAW_ANCHOR,
+            wxyz=tuple(rot.ENU_TO_NED),
+        )
+        self.cor_frame = scene.add_frame(
+            "/calib/corrected",
+            show_axes=True,
+            axes_length=0.25,
+            axes_radius=0.006,
+            position=CORRECTED_ANCHOR,
+            wxyz=tuple(rot.ENU_TO_NED),
+        )
         scene.add_label("/calib/raw/label", "raw samples", position=(0, 0, -1.5), anchor="center-center")
         scene.add_label("/calib/corrected/label", "corrected", position=(0, 0, -1.5), anchor="center-center")
         self._nodes: dict[str, viser.SceneNodeHandle] = {}
@@ -485,9 +530,11 @@ class CalibrationPanel:
         self.auto_cb.visible = acc
         self.capture_btn.visible = acc
         self.restart_btn.visible = mode != "off"
-        self.mode_md.content = {"off": "**off**", "magnetometer": "**magnetometer**: turn the device through every "
-                                "orientation", "accelerometer": "**accelerometer**: six still poses, one after the "
-                                "other"}[mode]
+        self.mode_md.content = {
+            "off": "**off**",
+            "magnetometer": "**magnetometer**: turn the device through every orientation",
+            "accelerometer": "**accelerometer**: six still poses, one after the other",
+        }[mode]
         if self.pose_ghost is not None:
             self.pose_ghost.visible = acc
         if mag:  # a camera that sees both spheres and the model between them
@@ -554,22 +601,76 @@ class CalibrationPanel:
         fit = self.model.mag.fit
         fit_key = None if fit is None else (fit.hard_iron, fit.soft_iron)
         with self.dash.server.atomic():
-            self._put("raw", (len(s.raw), fit_key), lambda: scene.add_point_cloud(
-                "/calib/raw/points", s.raw.astype(np.float32), RAW_COLOR, point_size=0.025, point_shape="circle")
-                if len(s.raw) else None)
-            self._put("missing", (len(s.missing), len(s.raw) // 50, fit_key), lambda: scene.add_point_cloud(
-                "/calib/raw/missing", s.missing.astype(np.float32), MISSING_COLOR, point_size=0.06,
-                point_shape="circle") if len(s.missing) else None)
-            self._put("sphere", (len(s.raw) // 50, fit_key), lambda: scene.add_line_segments(
-                "/calib/raw/sphere", s.sphere, WIRE_COLOR, thickness=1.0, thickness_units="screen")
-                if fit is None and len(s.raw) else None)
-            self._put("ellipsoid", (fit_key,), lambda: None if s.ellipsoid is None else scene.add_line_segments(
-                "/calib/raw/ellipsoid", s.ellipsoid, FIT_COLOR, thickness=1.5, thickness_units="screen"))
-            self._put("unit", (), lambda: scene.add_line_segments(
-                "/calib/corrected/unit", s.unit, WIRE_COLOR, thickness=1.0, thickness_units="screen"))
-            self._put("corrected", (len(s.raw), fit_key), lambda: None if s.corrected is None else
-                      scene.add_point_cloud("/calib/corrected/points", s.corrected.astype(np.float32), CORRECTED_COLOR,
-                                            point_size=0.025, point_shape="circle"))
+            self._put(
+                "raw",
+                (len(s.raw), fit_key),
+                lambda: (
+                    scene.add_point_cloud(
+                        "/calib/raw/points", s.raw.astype(np.float32), RAW_COLOR, point_size=0.025, point_shape="circle"
+                    )
+                    if len(s.raw)
+                    else None
+                ),
+            )
+            self._put(
+                "missing",
+                (len(s.missing), len(s.raw) // 50, fit_key),
+                lambda: (
+                    scene.add_point_cloud(
+                        "/calib/raw/missing",
+                        s.missing.astype(np.float32),
+                        MISSING_COLOR,
+                        point_size=0.06,
+                        point_shape="circle",
+                    )
+                    if len(s.missing)
+                    else None
+                ),
+            )
+            self._put(
+                "sphere",
+                (len(s.raw) // 50, fit_key),
+                lambda: (
+                    scene.add_line_segments(
+                        "/calib/raw/sphere", s.sphere, WIRE_COLOR, thickness=1.0, thickness_units="screen"
+                    )
+                    if fit is None and len(s.raw)
+                    else None
+                ),
+            )
+            self._put(
+                "ellipsoid",
+                (fit_key,),
+                lambda: (
+                    None
+                    if s.ellipsoid is None
+                    else scene.add_line_segments(
+                        "/calib/raw/ellipsoid", s.ellipsoid, FIT_COLOR, thickness=1.5, thickness_units="screen"
+                    )
+                ),
+            )
+            self._put(
+                "unit",
+                (),
+                lambda: scene.add_line_segments(
+                    "/calib/corrected/unit", s.unit, WIRE_COLOR, thickness=1.0, thickness_units="screen"
+                ),
+            )
+            self._put(
+                "corrected",
+                (len(s.raw), fit_key),
+                lambda: (
+                    None
+                    if s.corrected is None
+                    else scene.add_point_cloud(
+                        "/calib/corrected/points",
+                        s.corrected.astype(np.float32),
+                        CORRECTED_COLOR,
+                        point_size=0.025,
+                        point_shape="circle",
+                    )
+                ),
+            )
 
     def _draw_pose(self) -> None:
         nxt = self.model.accel.session.status.next
@@ -580,9 +681,16 @@ class CalibrationPanel:
         dash = self.dash
         if self.pose_ghost is None:
             v, f = model_mesh(dash.model)
-            self.pose_ghost = dash.server.scene.add_mesh_simple("/ned/calib_pose", v, f, color=POSE_GHOST_COLOR,
-                                                                opacity=0.35, scale=1.04, cast_shadow=False,
-                                                                receive_shadow=False)
+            self.pose_ghost = dash.server.scene.add_mesh_simple(
+                "/ned/calib_pose",
+                v,
+                f,
+                color=POSE_GHOST_COLOR,
+                opacity=0.35,
+                scale=1.04,
+                cast_shadow=False,
+                receive_shadow=False,
+            )
         yaw = float(rot.quat_to_euler(dash.pipeline.latest().q)[2])
         self.pose_ghost.wxyz = tuple(float(x) for x in pose_attitude(nxt, yaw))
         self.pose_ghost.visible = True

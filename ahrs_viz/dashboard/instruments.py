@@ -54,14 +54,18 @@ def polar(cx: float, cy: float, r: float, angle_deg: float) -> tuple[float, floa
 
 
 def _svg(body: str, w: float, h: float, label: str) -> str:
-    return (f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {_f(w)} {_f(h)}" width="100%" '
-            f'role="img" aria-label="{html.escape(label)}" style="display:block" {FONT}>'
-            f'<rect width="{_f(w)}" height="{_f(h)}" rx="8" fill="{BG}"/>{body}</svg>')
+    return (
+        f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {_f(w)} {_f(h)}" width="100%" '
+        f'role="img" aria-label="{html.escape(label)}" style="display:block" {FONT}>'
+        f'<rect width="{_f(w)}" height="{_f(h)}" rx="8" fill="{BG}"/>{body}</svg>'
+    )
 
 
 def _text(x, y, s, size, fill=MARK, weight="normal", anchor="middle", extra="") -> str:
-    return (f'<text x="{_f(x)}" y="{_f(y)}" font-size="{_f(size)}" fill="{fill}" font-weight="{weight}" '
-            f'text-anchor="{anchor}" dominant-baseline="central"{extra}>{html.escape(s)}</text>')
+    return (
+        f'<text x="{_f(x)}" y="{_f(y)}" font-size="{_f(size)}" fill="{fill}" font-weight="{weight}" '
+        f'text-anchor="{anchor}" dominant-baseline="central"{extra}>{html.escape(s)}</text>'
+    )
 
 
 def _ticks(cx, cy, r, step, long_every, short=4.0, long=9.0, width=1.0, color=MARK) -> str:
@@ -71,8 +75,10 @@ def _ticks(cx, cy, r, step, long_every, short=4.0, long=9.0, width=1.0, color=MA
         ln = long if round(a) % long_every == 0 else short
         x1, y1 = polar(cx, cy, r, a)
         x2, y2 = polar(cx, cy, r - ln, a)
-        out.append(f'<line x1="{_f(x1)}" y1="{_f(y1)}" x2="{_f(x2)}" y2="{_f(y2)}" stroke="{color}" '
-                   f'stroke-width="{_f(width if ln == long else width * 0.7)}"/>')
+        out.append(
+            f'<line x1="{_f(x1)}" y1="{_f(y1)}" x2="{_f(x2)}" y2="{_f(y2)}" stroke="{color}" '
+            f'stroke-width="{_f(width if ln == long else width * 0.7)}"/>'
+        )
     return "".join(out)
 
 
@@ -80,27 +86,49 @@ def _ticks(cx, cy, r, step, long_every, short=4.0, long=9.0, width=1.0, color=MA
 def _top_view(scale: float = 1.0, fill=ACCENT) -> str:
     """An aircraft seen from above, nose up (north), centred on the origin."""
     s = scale
-    pts = [(0, -30), (4, -22), (4, -6), (30, 4), (30, 9), (4, 5), (3, 20), (11, 26), (11, 29), (0, 27),
-           (-11, 29), (-11, 26), (-3, 20), (-4, 5), (-30, 9), (-30, 4), (-4, -6), (-4, -22)]
+    pts = [
+        (0, -30),
+        (4, -22),
+        (4, -6),
+        (30, 4),
+        (30, 9),
+        (4, 5),
+        (3, 20),
+        (11, 26),
+        (11, 29),
+        (0, 27),
+        (-11, 29),
+        (-11, 26),
+        (-3, 20),
+        (-4, 5),
+        (-30, 9),
+        (-30, 4),
+        (-4, -6),
+        (-4, -22),
+    ]
     d = " ".join(f"{_f(x * s)},{_f(y * s)}" for x, y in pts)
-    return (f'<polygon points="{d}" fill="{fill}" stroke="#000" stroke-width="0.8"/>'
-            f'<circle cx="{_f(-29 * s)}" cy="{_f(6.5 * s)}" r="{_f(2.2 * s)}" fill="{PORT}"/>'
-            f'<circle cx="{_f(29 * s)}" cy="{_f(6.5 * s)}" r="{_f(2.2 * s)}" fill="{STARBOARD}"/>')
+    return (
+        f'<polygon points="{d}" fill="{fill}" stroke="#000" stroke-width="0.8"/>'
+        f'<circle cx="{_f(-29 * s)}" cy="{_f(6.5 * s)}" r="{_f(2.2 * s)}" fill="{PORT}"/>'
+        f'<circle cx="{_f(29 * s)}" cy="{_f(6.5 * s)}" r="{_f(2.2 * s)}" fill="{STARBOARD}"/>'
+    )
 
 
 @functools.cache
 def _rear_view(scale: float = 1.0) -> str:
     """An aircraft seen from behind (looking forward): its right wing on the right of the screen."""
     s = scale
-    return (f'<line x1="{_f(-36 * s)}" y1="0" x2="{_f(36 * s)}" y2="0" stroke="{ACCENT}" '
-            f'stroke-width="{_f(4 * s)}" stroke-linecap="round"/>'
-            f'<line x1="{_f(-12 * s)}" y1="{_f(-9 * s)}" x2="{_f(12 * s)}" y2="{_f(-9 * s)}" stroke="{ACCENT}" '
-            f'stroke-width="{_f(2.5 * s)}" stroke-linecap="round"/>'
-            f'<line x1="0" y1="0" x2="0" y2="{_f(-19 * s)}" stroke="{ACCENT}" stroke-width="{_f(3 * s)}" '
-            f'stroke-linecap="round"/>'
-            f'<circle cx="0" cy="0" r="{_f(6 * s)}" fill="{ACCENT}" stroke="#000" stroke-width="0.8"/>'
-            f'<circle cx="{_f(-36 * s)}" cy="0" r="{_f(2.6 * s)}" fill="{PORT}"/>'
-            f'<circle cx="{_f(36 * s)}" cy="0" r="{_f(2.6 * s)}" fill="{STARBOARD}"/>')
+    return (
+        f'<line x1="{_f(-36 * s)}" y1="0" x2="{_f(36 * s)}" y2="0" stroke="{ACCENT}" '
+        f'stroke-width="{_f(4 * s)}" stroke-linecap="round"/>'
+        f'<line x1="{_f(-12 * s)}" y1="{_f(-9 * s)}" x2="{_f(12 * s)}" y2="{_f(-9 * s)}" stroke="{ACCENT}" '
+        f'stroke-width="{_f(2.5 * s)}" stroke-linecap="round"/>'
+        f'<line x1="0" y1="0" x2="0" y2="{_f(-19 * s)}" stroke="{ACCENT}" stroke-width="{_f(3 * s)}" '
+        f'stroke-linecap="round"/>'
+        f'<circle cx="0" cy="0" r="{_f(6 * s)}" fill="{ACCENT}" stroke="#000" stroke-width="0.8"/>'
+        f'<circle cx="{_f(-36 * s)}" cy="0" r="{_f(2.6 * s)}" fill="{PORT}"/>'
+        f'<circle cx="{_f(36 * s)}" cy="0" r="{_f(2.6 * s)}" fill="{STARBOARD}"/>'
+    )
 
 
 @functools.cache
@@ -109,10 +137,12 @@ def _side_view(scale: float = 1.0) -> str:
     s = scale
     body = [(38, 0), (30, -4), (-28, -3), (-36, -16), (-40, -16), (-38, 2), (30, 4)]
     d = " ".join(f"{_f(x * s)},{_f(y * s)}" for x, y in body)
-    return (f'<polygon points="{d}" fill="{ACCENT}" stroke="#000" stroke-width="0.8"/>'
-            f'<rect x="{_f(-6 * s)}" y="{_f(-1.5 * s)}" width="{_f(16 * s)}" height="{_f(3 * s)}" fill="#000" '
-            f'opacity="0.45"/>'
-            f'<circle cx="{_f(24 * s)}" cy="{_f(-1.5 * s)}" r="{_f(2 * s)}" fill="#cfe8ff"/>')
+    return (
+        f'<polygon points="{d}" fill="{ACCENT}" stroke="#000" stroke-width="0.8"/>'
+        f'<rect x="{_f(-6 * s)}" y="{_f(-1.5 * s)}" width="{_f(16 * s)}" height="{_f(3 * s)}" fill="#000" '
+        f'opacity="0.45"/>'
+        f'<circle cx="{_f(24 * s)}" cy="{_f(-1.5 * s)}" r="{_f(2 * s)}" fill="#cfe8ff"/>'
+    )
 
 
 # --------------------------------------------------------------------------- compass
@@ -125,8 +155,15 @@ def bearing_text(deg: float, units: str = "deg") -> str:
     return f"{deg % 360:05.1f}°"
 
 
-def compass_svg(heading_deg: float, *, true_heading_deg: float | None = None, course_deg: float | None = None,
-                declination_deg: float | None = None, title: str = "heading", units: str = "deg") -> str:
+def compass_svg(
+    heading_deg: float,
+    *,
+    true_heading_deg: float | None = None,
+    course_deg: float | None = None,
+    declination_deg: float | None = None,
+    title: str = "heading",
+    units: str = "deg",
+) -> str:
     """A north-up compass rose with the aircraft turned to ``heading_deg`` (clockwise from north).
 
     ``true_heading_deg`` adds a bug at the true heading (magnetic + declination) and a second
@@ -138,24 +175,37 @@ def compass_svg(heading_deg: float, *, true_heading_deg: float | None = None, co
     parts = [_compass_card(cx, cy, r)]
     if true_heading_deg is not None:
         tx, ty = polar(cx, cy, r - 2, 0)
-        parts.append(f'<g id="compass-true" transform="rotate({_f(true_heading_deg % 360)} {_f(cx)} {_f(cy)})">'
-                     f'<polygon points="{_f(tx - 7)},{_f(ty - 4)} {_f(tx + 7)},{_f(ty - 4)} {_f(tx)},{_f(ty + 9)}" '
-                     f'fill="{TRUE_BUG}" stroke="#000" stroke-width="0.6"/></g>')
+        parts.append(
+            f'<g id="compass-true" transform="rotate({_f(true_heading_deg % 360)} {_f(cx)} {_f(cy)})">'
+            f'<polygon points="{_f(tx - 7)},{_f(ty - 4)} {_f(tx + 7)},{_f(ty - 4)} {_f(tx)},{_f(ty + 9)}" '
+            f'fill="{TRUE_BUG}" stroke="#000" stroke-width="0.6"/></g>'
+        )
     if course_deg is not None:
         tx, ty = polar(cx, cy, r - 2, 0)
-        parts.append(f'<g id="compass-course" transform="rotate({_f(course_deg % 360)} {_f(cx)} {_f(cy)})">'
-                     f'<polygon points="{_f(tx)},{_f(ty - 5)} {_f(tx + 5)},{_f(ty + 3)} {_f(tx)},{_f(ty + 11)} '
-                     f'{_f(tx - 5)},{_f(ty + 3)}" fill="{COURSE_BUG}" stroke="#000" stroke-width="0.6"/></g>')
+        parts.append(
+            f'<g id="compass-course" transform="rotate({_f(course_deg % 360)} {_f(cx)} {_f(cy)})">'
+            f'<polygon points="{_f(tx)},{_f(ty - 5)} {_f(tx + 5)},{_f(ty + 3)} {_f(tx)},{_f(ty + 11)} '
+            f'{_f(tx - 5)},{_f(ty + 3)}" fill="{COURSE_BUG}" stroke="#000" stroke-width="0.6"/></g>'
+        )
     # The pointer: a lubber line from the centre to the rim, and the aircraft seen from above.
-    parts.append(f'<g id="compass-heading" transform="rotate({_f(heading_deg % 360)} {_f(cx)} {_f(cy)})">'
-                 f'<line x1="{_f(cx)}" y1="{_f(cy - 30)}" x2="{_f(cx)}" y2="{_f(cy - r + 6)}" stroke="{ACCENT}" '
-                 f'stroke-width="3" stroke-linecap="round"/>'
-                 f'<g transform="translate({_f(cx)} {_f(cy)})">{_top_view(0.95)}</g></g>')
+    parts.append(
+        f'<g id="compass-heading" transform="rotate({_f(heading_deg % 360)} {_f(cx)} {_f(cy)})">'
+        f'<line x1="{_f(cx)}" y1="{_f(cy - 30)}" x2="{_f(cx)}" y2="{_f(cy - r + 6)}" stroke="{ACCENT}" '
+        f'stroke-width="3" stroke-linecap="round"/>'
+        f'<g transform="translate({_f(cx)} {_f(cy)})">{_top_view(0.95)}</g></g>'
+    )
     parts.append(f'<polygon points="{_f(cx - 6)},2 {_f(cx + 6)},2 {_f(cx)},12" fill="{MARK}"/>')  # fixed index
     lines = [(f"MAG {bearing_text(heading_deg, units)}", ACCENT)]
     if true_heading_deg is not None:
-        d = "" if declination_deg is None else (
-            f"  (decl {math.radians(declination_deg):+.3f} rad)" if units == "rad" else f"  (decl {declination_deg:+.1f}°)")
+        d = (
+            ""
+            if declination_deg is None
+            else (
+                f"  (decl {math.radians(declination_deg):+.3f} rad)"
+                if units == "rad"
+                else f"  (decl {declination_deg:+.1f}°)"
+            )
+        )
         lines.append((f"TRUE {bearing_text(true_heading_deg, units)}{d}", TRUE_BUG))
     if course_deg is not None:
         lines.append((f"GPS course {bearing_text(course_deg, units)}", COURSE_BUG))
@@ -169,8 +219,10 @@ def compass_svg(heading_deg: float, *, true_heading_deg: float | None = None, co
 @functools.cache
 def _compass_card(cx: float, cy: float, r: float) -> str:
     """The fixed card: face, ticks every 5°, N NE E ... and the tens of degrees every 30°."""
-    parts = [f'<circle cx="{_f(cx)}" cy="{_f(cy)}" r="{_f(r)}" fill="{FACE}" stroke="{RIM}" stroke-width="3"/>',
-             _ticks(cx, cy, r - 3, 5, 30, short=4, long=10, width=1.4)]
+    parts = [
+        f'<circle cx="{_f(cx)}" cy="{_f(cy)}" r="{_f(r)}" fill="{FACE}" stroke="{RIM}" stroke-width="3"/>',
+        _ticks(cx, cy, r - 3, 5, 30, short=4, long=10, width=1.4),
+    ]
     for name, (x, y) in compass_label_positions(cx, cy).items():
         big = len(name) == 1
         parts.append(_text(x, y, name, 17 if big else 11, NORTH if name == "N" else MARK, "bold" if big else "normal"))
@@ -202,11 +254,11 @@ def attitude_indicator_svg(roll_deg: float, pitch_deg: float, *, warn: bool = Fa
         f'<defs><clipPath id="adi-clip"><circle cx="{_f(cx)}" cy="{_f(cy)}" r="{_f(r)}"/></clipPath></defs>'
         f'<g clip-path="url(#adi-clip)">'
         f'<g id="adi-horizon" transform="{rot} translate(0 {_f(pitch_deg * k)})">{horizon}'
-        f'{_ladder_numbers(cx, cy, r, pitch_deg)}</g>'
-        f'{bank}'
+        f"{_ladder_numbers(cx, cy, r, pitch_deg)}</g>"
+        f"{bank}"
         f'<g id="adi-bank" transform="{rot}"><polygon points="{_f(px)},{_f(py)} {_f(px - 7)},{_f(py + 11)} '
         f'{_f(px + 7)},{_f(py + 11)}" fill="{ACCENT}" stroke="#000" stroke-width="0.8"/></g>'
-        f'</g>'
+        f"</g>"
         f'<circle cx="{_f(cx)}" cy="{_f(cy)}" r="{_f(r)}" fill="none" stroke="{RIM}" stroke-width="4"/>'
         # the fixed aircraft symbol: two wing bars and a centre dot
         f'<path d="M{_f(cx - 52)},{_f(cy)} h28 l8,9 M{_f(cx + 52)},{_f(cy)} h-28 l-8,9" fill="none" '
@@ -216,8 +268,9 @@ def attitude_indicator_svg(roll_deg: float, pitch_deg: float, *, warn: bool = Fa
         f'fill="#fff"/>'
     )
     if warn:
-        body += (f'<rect x="{_f(cx - 58)}" y="{_f(cy + 50)}" width="116" height="18" rx="4" fill="{WARN}"/>'
-                 + _text(cx, cy + 59, "NEAR ±90° PITCH", 11, "#fff", "bold"))
+        body += f'<rect x="{_f(cx - 58)}" y="{_f(cy + 50)}" width="116" height="18" rx="4" fill="{WARN}"/>' + _text(
+            cx, cy + 59, "NEAR ±90° PITCH", 11, "#fff", "bold"
+        )
     if caption is None:
         caption = f"bank {roll_deg:+.1f}°   pitch {pitch_deg:+.1f}°"
     body += _text(cx, 210, caption, 13, MARK, "bold")
@@ -252,12 +305,15 @@ def _adi_static(cx: float, cy: float, r: float) -> tuple[str, str]:
             continue
         y = cy - p * k
         half = 26 if p % 10 == 0 else 12
-        ladder.append(f'<line x1="{_f(cx - half)}" y1="{_f(y)}" x2="{_f(cx + half)}" y2="{_f(y)}" stroke="#fff" '
-                      f'stroke-width="{1.6 if p % 10 == 0 else 1}"/>')
-    horizon = (f'<rect x="-400" y="-1000" width="1000" height="{_f(1000 + cy)}" fill="{SKY}"/>'
-               f'<rect x="-400" y="{_f(cy)}" width="1000" height="1000" fill="{GROUND}"/>'
-               f'<line x1="-400" y1="{_f(cy)}" x2="600" y2="{_f(cy)}" stroke="#fff" stroke-width="2"/>'
-               + "".join(ladder))
+        ladder.append(
+            f'<line x1="{_f(cx - half)}" y1="{_f(y)}" x2="{_f(cx + half)}" y2="{_f(y)}" stroke="#fff" '
+            f'stroke-width="{1.6 if p % 10 == 0 else 1}"/>'
+        )
+    horizon = (
+        f'<rect x="-400" y="-1000" width="1000" height="{_f(1000 + cy)}" fill="{SKY}"/>'
+        f'<rect x="-400" y="{_f(cy)}" width="1000" height="1000" fill="{GROUND}"/>'
+        f'<line x1="-400" y1="{_f(cy)}" x2="600" y2="{_f(cy)}" stroke="#fff" stroke-width="2"/>' + "".join(ladder)
+    )
     bank = []
     for a in (-60, -45, -30, -20, -10, 0, 10, 20, 30, 45, 60):
         ln = 10 if a % 30 == 0 else 6
@@ -301,8 +357,9 @@ def _dial_zero(kind: str) -> float:
     return 0.0 if kind == "yaw" else 90.0  # yaw: the nose, up; roll: the right wingtip; pitch: the nose, right
 
 
-def dial_label_position(kind: str, value_deg: float, frame: str = "NED", cx: float = 60.0, cy: float = 58.0,
-                        r: float | None = None) -> tuple[float, float]:
+def dial_label_position(
+    kind: str, value_deg: float, frame: str = "NED", cx: float = 60.0, cy: float = 58.0, r: float | None = None
+) -> tuple[float, float]:
     """Where the dial writes the scale value ``value_deg`` (the tip points there at that angle)."""
     if r is None:
         r = 37.0 if kind == "yaw" else 32.0  # numbers sit further in than the long ticks
@@ -315,11 +372,15 @@ RAD_LABELS = {0: "0", 90: "+π/2", 180: "π", -90: "−π/2"}
 @functools.cache
 def _dial_face(kind: str, frame: str, units: str, cx: float, cy: float, r: float) -> str:
     """A dial's fixed face: ticks every 15°, the reference horizon and the scale labels."""
-    parts = [f'<circle cx="{_f(cx)}" cy="{_f(cy)}" r="{_f(r)}" fill="{FACE}" stroke="{RIM}" stroke-width="2.5"/>',
-             _ticks(cx, cy, r - 2, 15, 45, short=3, long=7, width=1.2, color=DIM)]
+    parts = [
+        f'<circle cx="{_f(cx)}" cy="{_f(cy)}" r="{_f(r)}" fill="{FACE}" stroke="{RIM}" stroke-width="2.5"/>',
+        _ticks(cx, cy, r - 2, 15, 45, short=3, long=7, width=1.2, color=DIM),
+    ]
     if kind in ("roll", "pitch"):  # the horizon the angle is measured from
-        parts.append(f'<line x1="{_f(cx - r + 10)}" y1="{_f(cy)}" x2="{_f(cx + r - 10)}" y2="{_f(cy)}" stroke="{DIM}" '
-                     f'stroke-width="0.8" stroke-dasharray="3 3"/>')
+        parts.append(
+            f'<line x1="{_f(cx - r + 10)}" y1="{_f(cy)}" x2="{_f(cx + r - 10)}" y2="{_f(cy)}" stroke="{DIM}" '
+            f'stroke-width="0.8" stroke-dasharray="3 3"/>'
+        )
     names = {"NED": {0: "N", 90: "E", 180: "S", -90: "W"}, "ENU": {0: "E", 90: "N", 180: "W", -90: "S"}}
     for v in (0, 90, 180, -90):
         x, y = dial_label_position(kind, v, frame, cx, cy)
@@ -334,17 +395,24 @@ def _dial_face(kind: str, frame: str, units: str, cx: float, cy: float, r: float
     return "".join(parts)
 
 
-
-
-def dial_svg(kind: str, angle_deg: float, *, frame: str = "NED", value_text: str | None = None,
-             warn: bool = False, units: str = "deg") -> str:
+def dial_svg(
+    kind: str,
+    angle_deg: float,
+    *,
+    frame: str = "NED",
+    value_text: str | None = None,
+    warn: bool = False,
+    units: str = "deg",
+) -> str:
     """One of the seed viewer's three dials: the aircraft seen from behind (roll), from its right
     side (pitch) or from above (yaw), turned by the angle, with a scale and the value below."""
     cx, cy, r = 60.0, 58.0, 52.0
     parts = [_dial_face(kind, frame.upper(), units, cx, cy, r)]
     shape = {"roll": _rear_view(1.05), "pitch": _side_view(1.0), "yaw": _top_view(1.05)}[kind]
-    parts.append(f'<g id="dial-{kind}" transform="translate({_f(cx)} {_f(cy)}) '
-                 f'rotate({_f(dial_screen_angle(kind, angle_deg, frame))})">{shape}</g>')
+    parts.append(
+        f'<g id="dial-{kind}" transform="translate({_f(cx)} {_f(cy)}) '
+        f'rotate({_f(dial_screen_angle(kind, angle_deg, frame))})">{shape}</g>'
+    )
     title = kind.upper()
     if kind == "yaw":
         title += " ↺ from E" if frame.upper() == "ENU" else " ↻ from N"
@@ -355,6 +423,7 @@ def dial_svg(kind: str, angle_deg: float, *, frame: str = "NED", value_text: str
 
 # --------------------------------------------------------------------------- flags
 
+
 def flags_html(flags: list[tuple[str, str, bool, str]], gimbal: str = "") -> str:
     """Status lamps: every known flag is shown, lit when active (key, label, active, detail).
 
@@ -362,15 +431,24 @@ def flags_html(flags: list[tuple[str, str, bool, str]], gimbal: str = "") -> str
     """
     lamps = []
     for key, label, active, detail in flags:
-        style = ("background:#ffb000;color:#1b1b1b;border-color:#ffb000" if active
-                 else "background:transparent;color:#8a949e;border-color:#c8ced4")
+        style = (
+            "background:#ffb000;color:#1b1b1b;border-color:#ffb000"
+            if active
+            else "background:transparent;color:#8a949e;border-color:#c8ced4"
+        )
         tip = html.escape(detail or label, quote=True)
-        lamps.append(f'<span data-flag="{key}" data-active="{int(active)}" title="{tip}" '
-                     f'style="display:inline-block;margin:2px 3px 2px 0;padding:1px 7px;border:1px solid;'
-                     f'border-radius:9px;font-size:13px;font-weight:600;{style}">{html.escape(label)}</span>')
-    out = (f'<div style="line-height:1.5;font-family:system-ui,sans-serif"><span style="font-size:13px;'
-           f'color:#666;margin-right:4px">status</span>{"".join(lamps)}</div>')
+        lamps.append(
+            f'<span data-flag="{key}" data-active="{int(active)}" title="{tip}" '
+            f'style="display:inline-block;margin:2px 3px 2px 0;padding:1px 7px;border:1px solid;'
+            f'border-radius:9px;font-size:13px;font-weight:600;{style}">{html.escape(label)}</span>'
+        )
+    out = (
+        f'<div style="line-height:1.5;font-family:system-ui,sans-serif"><span style="font-size:13px;'
+        f'color:#666;margin-right:4px">status</span>{"".join(lamps)}</div>'
+    )
     if gimbal:
-        out += (f'<div id="gimbal-warning" style="margin-top:5px;padding:5px 8px;border-radius:6px;'
-                f'background:{WARN};color:#fff;font-size:12px;font-weight:600">{html.escape(gimbal)}</div>')
+        out += (
+            f'<div id="gimbal-warning" style="margin-top:5px;padding:5px 8px;border-radius:6px;'
+            f'background:{WARN};color:#fff;font-size:12px;font-weight:600">{html.escape(gimbal)}</div>'
+        )
     return out

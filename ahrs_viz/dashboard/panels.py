@@ -19,21 +19,30 @@ INSTRUMENTS_WIDTH = 400  # px, the left panel
 # after it, collapsed. A phone gets the instruments at the top of that sheet instead (its own copy,
 # in that client's GUI), right under the 3D view.
 PLOT_HEIGHT = 150
-PLOT_TITLES = {"attitude": "attitude", "gyro": "gyroscope", "accel": "accelerometer (specific force)",
-               "mag": "magnetometer", "error": "error against the reference (°)"}
+PLOT_TITLES = {
+    "attitude": "attitude",
+    "gyro": "gyroscope",
+    "accel": "accelerometer (specific force)",
+    "mag": "magnetometer",
+    "error": "error against the reference (°)",
+}
 # Sizes for a projector: read from the back of a room at 1280×720 (the browser tests check them)
-PLOT_CSS = ("<style>.uplot .u-legend{font-size:14px!important}.uplot .u-title{font-size:15px!important}"
-            ".uplot .u-legend th{font-weight:600}</style>")
+PLOT_CSS = (
+    "<style>.uplot .u-legend{font-size:14px!important}.uplot .u-title{font-size:15px!important}"
+    ".uplot .u-legend th{font-weight:600}</style>"
+)
 
 
 def instruments_page(html: dict) -> str:
     """The instruments' grid: the attitude indicator and the compass, then the three dials."""
     if not html:
         return '<div style="height:360px"></div>'
-    return ('<div style="display:grid;grid-template-columns:1fr 1fr;gap:6px">'
-            f'<div>{html["adi"]}</div><div>{html["compass"]}</div></div>'
-            '<div style="display:grid;grid-template-columns:1fr 1fr 1fr;gap:6px;margin-top:6px">'
-            f'<div>{html["roll"]}</div><div>{html["pitch"]}</div><div>{html["yaw"]}</div></div>')
+    return (
+        '<div style="display:grid;grid-template-columns:1fr 1fr;gap:6px">'
+        f"<div>{html['adi']}</div><div>{html['compass']}</div></div>"
+        '<div style="display:grid;grid-template-columns:1fr 1fr 1fr;gap:6px;margin-top:6px">'
+        f"<div>{html['roll']}</div><div>{html['pitch']}</div><div>{html['yaw']}</div></div>"
+    )
 
 
 def _put(handle, content: str) -> None:
@@ -109,20 +118,29 @@ class PlotPanel:
                 handle.remove()
                 handle = None
             if handle is None:
-                series = (up.Series(label="t (s)"),
-                          *[up.Series(label=lab, stroke=col, width=1.5) for lab, col in labels[key]])
+                series = (
+                    up.Series(label="t (s)"),
+                    *[up.Series(label=lab, stroke=col, width=1.5) for lab, col in labels[key]],
+                )
                 with self.container:
                     handle = self.gui.add_uplot(
-                        data[key], series, title=PLOT_TITLES[key], height=PLOT_HEIGHT, order=1e6 + order,
+                        data[key],
+                        series,
+                        title=PLOT_TITLES[key],
+                        height=PLOT_HEIGHT,
+                        order=1e6 + order,
                         # A fixed x range: the window slides under it (the client's own x auto-scaling
                         # is meant for zooming into growing data, not for a rolling window).
-                        scales={"x": up.Scale(time=False, auto=False, range=(-window_s, 0.0)),
-                                **({} if y_range is None else {"y": up.Scale(auto=False, range=y_range)})},
+                        scales={
+                            "x": up.Scale(time=False, auto=False, range=(-window_s, 0.0)),
+                            **({} if y_range is None else {"y": up.Scale(auto=False, range=y_range)}),
+                        },
                         axes=plots.uplot_axes(y_range, display),
                         padding=(10, 24, 0, 0) if y_range is not None else None,
                         # the legend names the series; with the cursor off its values would read "--"
                         legend=up.Legend(show=True, live=False),
-                        cursor=up.Cursor(show=False))
+                        cursor=up.Cursor(show=False),
+                    )
                 self.handles[key] = handle
                 self.keys[key] = series_key
             else:

@@ -96,7 +96,7 @@ def plot_data(h: dict, display: Display, compare_names=()) -> dict[str, tuple]:
         err = metrics.error_angles(h["q"], ref)
         ys = [np.rad2deg(err["total"]), np.rad2deg(err["heading"]), np.rad2deg(err["inclination"])]
         for i, _ in enumerate(compare_names):
-            qc = h["cmp_q"][:, 4 * i: 4 * i + 4]
+            qc = h["cmp_q"][:, 4 * i : 4 * i + 4]
             ys.append(np.rad2deg(metrics.error_angles(qc, ref)["total"]))
         dev = h["device_q"]
         if np.any(np.all(np.isfinite(dev), axis=1)):
@@ -107,8 +107,11 @@ def plot_data(h: dict, display: Display, compare_names=()) -> dict[str, tuple]:
 
 def error_series_labels(filter_name: str, compare_names, has_device: bool) -> list[tuple[str, str]]:
     """(label, colour) of the error chart's series after x, matching :func:`plot_data`."""
-    out = [(f"{filter_name} total", MAIN), (f"{filter_name} heading", "#c0392b"),
-           (f"{filter_name} inclination", "#2471a3")]
+    out = [
+        (f"{filter_name} total", MAIN),
+        (f"{filter_name} heading", "#c0392b"),
+        (f"{filter_name} inclination", "#2471a3"),
+    ]
     out += [(f"{n} total", hex_color(ghost_color(n, compare_names))) for n in compare_names]
     if has_device:
         out.append(("device total", hex_color(DEVICE)))

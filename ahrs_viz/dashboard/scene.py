@@ -43,9 +43,11 @@ PHONE_DROP = 1.3
 # about the vertical axle, the pitch ring lies level about the yaw ring's y axle, the roll ring
 # stands upright along the pitch ring's x axle. At pitch ±90° the pitch ring swings into the yaw
 # ring's plane: two rings coplanar, the gimbal lock.
-RIG_RINGS = (("/gimbal/yaw", 0.95, "z", "x", (40, 80, 230)),
-             ("/gimbal/yaw/pitch", 0.8, "y", "z", (30, 170, 60)),
-             ("/gimbal/yaw/pitch/roll", 0.65, "x", "y", (220, 40, 40)))
+RIG_RINGS = (
+    ("/gimbal/yaw", 0.95, "z", "x", (40, 80, 230)),
+    ("/gimbal/yaw/pitch", 0.8, "y", "z", (30, 170, 60)),
+    ("/gimbal/yaw/pitch/roll", 0.65, "x", "y", (220, 40, 40)),
+)
 
 
 def camera_pose(preset: str, heading_deg: float = 0.0):
@@ -91,8 +93,11 @@ def circle(radius: float, normal: str, n: int = 64) -> np.ndarray:
 
 def rig_quats(roll: float, pitch: float, yaw: float) -> tuple[tuple, tuple, tuple]:
     """The three ring frames' orientations (each relative to its parent), radians: ZYX nesting."""
-    return (tuple(rot.euler_to_quat(0.0, 0.0, yaw)), tuple(rot.euler_to_quat(0.0, pitch, 0.0)),
-            tuple(rot.euler_to_quat(roll, 0.0, 0.0)))
+    return (
+        tuple(rot.euler_to_quat(0.0, 0.0, yaw)),
+        tuple(rot.euler_to_quat(0.0, pitch, 0.0)),
+        tuple(rot.euler_to_quat(roll, 0.0, 0.0)),
+    )
 
 
 class Scene:
@@ -114,24 +119,31 @@ class Scene:
         # Earth axes: NED (x north red, y east green, z down blue) or, in the ENU display, E/N/U.
         self.ned = scene.add_frame("/ned", show_axes=True, axes_length=1.6, axes_radius=0.008, wxyz=NED_IN_WORLD)
         self.earth_labels = {
-            "NED": [scene.add_label(f"/ned/label_{t}", t, position=p, anchor="center-center")
-                    for t, p in (("N", (1.72, 0, 0)), ("E", (0, 1.72, 0)), ("D", (0, 0, 1.72)))],
+            "NED": [
+                scene.add_label(f"/ned/label_{t}", t, position=p, anchor="center-center")
+                for t, p in (("N", (1.72, 0, 0)), ("E", (0, 1.72, 0)), ("D", (0, 0, 1.72)))
+            ],
         }
         self.enu = scene.add_frame("/enu", show_axes=True, axes_length=1.6, axes_radius=0.008, visible=False)
-        self.earth_labels["ENU"] = [scene.add_label(f"/enu/label_{t}", t, position=p, anchor="center-center")
-                                    for t, p in (("E", (1.72, 0, 0)), ("N", (0, 1.72, 0)), ("U", (0, 0, 1.72)))]
+        self.earth_labels["ENU"] = [
+            scene.add_label(f"/enu/label_{t}", t, position=p, anchor="center-center")
+            for t, p in (("E", (1.72, 0, 0)), ("N", (0, 1.72, 0)), ("U", (0, 0, 1.72)))
+        ]
         # The body: FRD axes (x red, y green, z blue), or FLU in the ENU display; the two models.
         self.body = scene.add_frame("/ned/body", show_axes=True, axes_length=1.0, axes_radius=0.018)
-        self.body_labels = {"NED": [scene.add_label(f"/ned/body/label_{t.split()[0]}", t, position=p,
-                                                    anchor="center-left")
-                                    for t, p in (("x fwd", (1.05, 0, 0)), ("y right", (0, 1.05, 0)),
-                                                 ("z down", (0, 0, 1.05)))]}
-        self.flu = scene.add_frame("/ned/body/flu", show_axes=True, axes_length=1.0, axes_radius=0.018,
-                                   wxyz=tuple(FRD_TO_FLU), visible=False)
-        self.body_labels["ENU"] = [scene.add_label(f"/ned/body/flu/label_{t.split()[0]}", t, position=p,
-                                                   anchor="center-left")
-                                   for t, p in (("x fwd", (1.05, 0, 0)), ("y left", (0, 1.05, 0)),
-                                                ("z up", (0, 0, 1.05)))]
+        self.body_labels = {
+            "NED": [
+                scene.add_label(f"/ned/body/label_{t.split()[0]}", t, position=p, anchor="center-left")
+                for t, p in (("x fwd", (1.05, 0, 0)), ("y right", (0, 1.05, 0)), ("z down", (0, 0, 1.05)))
+            ]
+        }
+        self.flu = scene.add_frame(
+            "/ned/body/flu", show_axes=True, axes_length=1.0, axes_radius=0.018, wxyz=tuple(FRD_TO_FLU), visible=False
+        )
+        self.body_labels["ENU"] = [
+            scene.add_label(f"/ned/body/flu/label_{t.split()[0]}", t, position=p, anchor="center-left")
+            for t, p in (("x fwd", (1.05, 0, 0)), ("y left", (0, 1.05, 0)), ("z up", (0, 0, 1.05)))
+        ]
         for lab in self.body_labels["ENU"] + self.earth_labels["ENU"]:
             lab.visible = False
         self.models = {}
@@ -160,8 +172,9 @@ class Scene:
         self.rig_pitch = scene.add_frame("/gimbal/yaw/pitch", show_axes=False)
         self.rig_roll = scene.add_frame("/gimbal/yaw/pitch/roll", show_axes=False)
         for node, radius, axle, normal, color in RIG_RINGS:
-            scene.add_line_segments(f"{node}/ring", circle(radius, normal), color, thickness=5.0,
-                                    thickness_units="screen")
+            scene.add_line_segments(
+                f"{node}/ring", circle(radius, normal), color, thickness=5.0, thickness_units="screen"
+            )
             i = "xyz".index(axle)
             ax = np.zeros((1, 2, 3))
             ax[0, 0, i], ax[0, 1, i] = -radius - 0.12, radius + 0.12
@@ -213,10 +226,16 @@ class Scene:
             h = self.ghosts.get(name)
             if h is None:
                 v, f = model_mesh(self.model)
-                h = self.server.scene.add_mesh_simple(f"/ned/ghost_{name}", v, f,
-                                                      color=plots.ghost_color(name, names),
-                                                      opacity=GHOST_OPACITY, scale=GHOST_SCALE, cast_shadow=False,
-                                                      receive_shadow=False)
+                h = self.server.scene.add_mesh_simple(
+                    f"/ned/ghost_{name}",
+                    v,
+                    f,
+                    color=plots.ghost_color(name, names),
+                    opacity=GHOST_OPACITY,
+                    scale=GHOST_SCALE,
+                    cast_shadow=False,
+                    receive_shadow=False,
+                )
                 self.ghosts[name] = h
             h.wxyz = tuple(float(x) for x in q)
             h.visible = show

@@ -60,8 +60,9 @@ def scene_html(session, t_from: float, t_to: float, *, fps: float = FPS, model: 
             server.stop()
 
 
-def write_scene_html(session, t_from: float, t_to: float, output: str | Path, *, fps: float = FPS,
-                     model: str = "aircraft") -> int:
+def write_scene_html(
+    session, t_from: float, t_to: float, output: str | Path, *, fps: float = FPS, model: str = "aircraft"
+) -> int:
     """Write :func:`scene_html` to ``output``; returns the samples the range covers."""
     page, _ = scene_html(session, t_from, t_to, fps=fps, model=model)
     try:

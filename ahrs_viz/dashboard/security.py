@@ -140,14 +140,17 @@ def _number_problem(v, lo, hi) -> str:
 def _checked(original, check):
     """``original`` (viser calls it plain or awaits it) run only when ``check(client_id, message)``."""
     if inspect.iscoroutinefunction(original):
+
         async def async_handler(client_id, message):
             if check(client_id, message):
                 await original(client_id, message)
+
         return async_handler
 
     def handler(client_id, message):
         if check(client_id, message):
             original(client_id, message)
+
     return handler
 
 
@@ -201,7 +204,7 @@ def _split_host(value: str) -> str:
     """``Host``/``Origin`` authority without its port, lower case, no trailing dot."""
     value = value.strip().lower()
     if value.startswith("["):
-        return value[1:value.find("]")] if "]" in value else value
+        return value[1 : value.find("]")] if "]" in value else value
     if value.count(":") == 1:
         value = value.rsplit(":", 1)[0]
     return value.rstrip(".")
@@ -290,9 +293,18 @@ class HandshakeGuard:
                 if self.refused <= LOG_FIRST or self.refused % 1000 == 0:
                     log.warning("refused a request (%d so far): %s", self.refused, why)
                 body = b"refused: " + why.encode("ascii", "replace") + b"\n"
-                return Response(http.HTTPStatus.FORBIDDEN, "Forbidden",
-                                Headers({"Content-Type": "text/plain; charset=utf-8",
-                                         "Content-Length": str(len(body)), "Connection": "close"}), body)
+                return Response(
+                    http.HTTPStatus.FORBIDDEN,
+                    "Forbidden",
+                    Headers(
+                        {
+                            "Content-Type": "text/plain; charset=utf-8",
+                            "Content-Length": str(len(body)),
+                            "Connection": "close",
+                        }
+                    ),
+                    body,
+                )
             return None if inner is None else inner(connection, request)
 
         return process

@@ -60,8 +60,12 @@ USER_HOLD_S = 0.6  # after a user's drag the server leaves the slider alone for 
 
 TRANSPORT = ("« marker", "−1 s", "−1", "play", "+1", "+1 s", "marker »")
 # The Timeline tab's elements in order (the slider and the range are re-made for each file in place).
-ORDER = {k: float(i) for i, k in enumerate(("status", "progress", "slider", "transport", "speed", "loop", "range",
-                                             "strip", "charts", "metrics"))}
+ORDER = {
+    k: float(i)
+    for i, k in enumerate(
+        ("status", "progress", "slider", "transport", "speed", "loop", "range", "strip", "charts", "metrics")
+    )
+}
 
 
 # ---------------------------------------------------------------------------------------------- text
@@ -113,11 +117,14 @@ def strip_svg(markers, duration: float, now: float, rng: tuple[float, float]) ->
     t0, t1 = 0.0, max(duration, 1e-9)
     lanes = {k: i for i, k in enumerate(("rest", "mag", "gap", "bad"))}
     lane_h = 4.0
-    parts = [f'<rect x="{_n(PAD_L)}" y="1" width="{_n(W - PAD_L - PAD_R)}" height="{_n(lane_h * 4 + 2)}" '
-             f'fill="#f1f3f5"/>']
+    parts = [
+        f'<rect x="{_n(PAD_L)}" y="1" width="{_n(W - PAD_L - PAD_R)}" height="{_n(lane_h * 4 + 2)}" fill="#f1f3f5"/>'
+    ]
     a, b = (_x(min(max(v, t0), t1), t0, t1) for v in rng)
-    parts.append(f'<rect x="{_n(a)}" y="0" width="{_n(max(b - a, 1))}" height="{_n(lane_h * 4 + 4)}" '
-                 f'fill="#2f5fe0" fill-opacity="0.13"/>')
+    parts.append(
+        f'<rect x="{_n(a)}" y="0" width="{_n(max(b - a, 1))}" height="{_n(lane_h * 4 + 4)}" '
+        f'fill="#2f5fe0" fill-opacity="0.13"/>'
+    )
     last: dict[str, float] = {}
     for m in markers:
         x0, x1 = _x(m.start, t0, t1), _x(m.end, t0, t1)
@@ -127,26 +134,37 @@ def strip_svg(markers, duration: float, now: float, rng: tuple[float, float]) ->
             x1 = x0 + 1.0
         last[m.kind] = x1
         y = 2 + lanes[m.kind] * lane_h
-        parts.append(f'<rect x="{_n(x0)}" y="{_n(y)}" width="{_n(x1 - x0)}" height="{_n(lane_h - 0.6)}" '
-                     f'fill="{MARKER_COLORS[m.kind]}"><title>{html.escape(m.label)}</title></rect>')
+        parts.append(
+            f'<rect x="{_n(x0)}" y="{_n(y)}" width="{_n(x1 - x0)}" height="{_n(lane_h - 0.6)}" '
+            f'fill="{MARKER_COLORS[m.kind]}"><title>{html.escape(m.label)}</title></rect>'
+        )
     for t in nice_ticks(t0, t1, 8):
         x = _x(t, t0, t1)
-        parts.append(f'<line x1="{_n(x)}" y1="{_n(lane_h * 4 + 3)}" x2="{_n(x)}" y2="{_n(lane_h * 4 + 6)}" '
-                     f'stroke="#888"/><text x="{_n(x)}" y="{_n(STRIP_H - 2)}" font-size="9" fill="#555" '
-                     f'text-anchor="middle">{fmt_time(t, 0)}</text>')
+        parts.append(
+            f'<line x1="{_n(x)}" y1="{_n(lane_h * 4 + 3)}" x2="{_n(x)}" y2="{_n(lane_h * 4 + 6)}" '
+            f'stroke="#888"/><text x="{_n(x)}" y="{_n(STRIP_H - 2)}" font-size="9" fill="#555" '
+            f'text-anchor="middle">{fmt_time(t, 0)}</text>'
+        )
     xn = _x(min(max(now, t0), t1), t0, t1)
-    parts.append(f'<line id="timeline-now" data-t="{now:.3f}" x1="{_n(xn)}" y1="0" x2="{_n(xn)}" '
-                 f'y2="{_n(lane_h * 4 + 6)}" stroke="{NOW_COLOR}" stroke-width="2"/>')
+    parts.append(
+        f'<line id="timeline-now" data-t="{now:.3f}" x1="{_n(xn)}" y1="0" x2="{_n(xn)}" '
+        f'y2="{_n(lane_h * 4 + 6)}" stroke="{NOW_COLOR}" stroke-width="2"/>'
+    )
     parts.append('<text x="2" y="11" font-size="9" fill="#555">markers</text>')
-    return (f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {_n(W)} {_n(STRIP_H)}" width="100%" '
-            f'style="display:block" {FONT} id="timeline-strip">{"".join(parts)}</svg>'
-            f'<div style="font-size:10px;color:#555;font-family:system-ui,sans-serif;margin:1px 0 0 {PAD_L / W:.1%}">'
-            f'{_legend_html()}</div>')
+    return (
+        f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {_n(W)} {_n(STRIP_H)}" width="100%" '
+        f'style="display:block" {FONT} id="timeline-strip">{"".join(parts)}</svg>'
+        f'<div style="font-size:10px;color:#555;font-family:system-ui,sans-serif;margin:1px 0 0 {PAD_L / W:.1%}">'
+        f"{_legend_html()}</div>"
+    )
 
 
 def _legend_html() -> str:
-    return " ".join(f'<span style="white-space:nowrap;margin-right:8px"><span style="color:{MARKER_COLORS[k]}">'
-                    f'■</span> {mk.LABELS[k]}</span>' for k in MARKER_COLORS)
+    return " ".join(
+        f'<span style="white-space:nowrap;margin-right:8px"><span style="color:{MARKER_COLORS[k]}">'
+        f"■</span> {mk.LABELS[k]}</span>"
+        for k in MARKER_COLORS
+    )
 
 
 def _binned(t: np.ndarray, y: np.ndarray, t0: float, t1: float, bins: int) -> tuple[np.ndarray, np.ndarray]:
@@ -204,12 +222,16 @@ def error_charts_svg(session, t0: float, t1: float, now: float | None = None) ->
         top = k * (CHART_H + CHART_GAP) + 2
         vals = np.concatenate([v[np.isfinite(v)] for v in series.values()]) if series else np.zeros(0)
         ymax = _nice_ceiling(float(np.percentile(vals, 99)) * 1.05) if len(vals) else 1.0
-        parts.append(f'<rect x="{_n(PAD_L)}" y="{_n(top)}" width="{_n(W - PAD_L - PAD_R)}" height="{_n(CHART_H)}" '
-                     f'fill="#fafbfc" stroke="#d6dbe0"/>')
-        parts.append(f'<text x="{_n(PAD_L - 3)}" y="{_n(top + 7)}" font-size="8" fill="#333" text-anchor="end">'
-                     f'{_n(ymax)}°</text><text x="{_n(PAD_L - 3)}" y="{_n(top + CHART_H)}" font-size="8" '
-                     f'fill="#333" text-anchor="end">0</text><text x="2" y="{_n(top + CHART_H / 2 + 3)}" '
-                     f'font-size="9" fill="#333" font-weight="600">{label}</text>')
+        parts.append(
+            f'<rect x="{_n(PAD_L)}" y="{_n(top)}" width="{_n(W - PAD_L - PAD_R)}" height="{_n(CHART_H)}" '
+            f'fill="#fafbfc" stroke="#d6dbe0"/>'
+        )
+        parts.append(
+            f'<text x="{_n(PAD_L - 3)}" y="{_n(top + 7)}" font-size="8" fill="#333" text-anchor="end">'
+            f'{_n(ymax)}°</text><text x="{_n(PAD_L - 3)}" y="{_n(top + CHART_H)}" font-size="8" '
+            f'fill="#333" text-anchor="end">0</text><text x="2" y="{_n(top + CHART_H / 2 + 3)}" '
+            f'font-size="9" fill="#333" font-weight="600">{label}</text>'
+        )
         for name in reversed(names):  # the main filter drawn last, on top
             y = series.get(name)
             if y is None:
@@ -223,48 +245,67 @@ def error_charts_svg(session, t0: float, t1: float, now: float | None = None) ->
                 if not math.isfinite(yy):
                     pen = False
                     continue
-                path.append(f'{"L" if pen else "M"}{xx:.0f} {yy:.1f}')
+                path.append(f"{'L' if pen else 'M'}{xx:.0f} {yy:.1f}")
                 pen = True
-            parts.append(f'<path d="{"".join(path)}" fill="none" stroke="{color}" stroke-width="1.2" '
-                         f'stroke-linejoin="round"><title>{html.escape(name)} {key} error</title></path>')
+            parts.append(
+                f'<path d="{"".join(path)}" fill="none" stroke="{color}" stroke-width="1.2" '
+                f'stroke-linejoin="round"><title>{html.escape(name)} {key} error</title></path>'
+            )
     for t in nice_ticks(t0, t1, 8):
         x = _x(t, t0, t1)
-        parts.append(f'<text x="{_n(x)}" y="{_n(h_total - 1)}" font-size="9" fill="#555" text-anchor="middle">'
-                     f'{fmt_time(t, 0 if t1 - t0 > 20 else 1)}</text>')
+        parts.append(
+            f'<text x="{_n(x)}" y="{_n(h_total - 1)}" font-size="9" fill="#555" text-anchor="middle">'
+            f"{fmt_time(t, 0 if t1 - t0 > 20 else 1)}</text>"
+        )
     if now is not None and t0 <= now <= t1:
         xn = _x(now, t0, t1)
-        parts.append(f'<line id="charts-now" x1="{_n(xn)}" y1="0" x2="{_n(xn)}" y2="{_n(h_total - 11)}" '
-                     f'stroke="{NOW_COLOR}" stroke-width="1.5" stroke-opacity="0.8"/>')
+        parts.append(
+            f'<line id="charts-now" x1="{_n(xn)}" y1="0" x2="{_n(xn)}" y2="{_n(h_total - 11)}" '
+            f'stroke="{NOW_COLOR}" stroke-width="1.5" stroke-opacity="0.8"/>'
+        )
     legend = " ".join(
         f'<span style="white-space:nowrap;margin-right:8px"><span style="display:inline-block;width:14px;height:2px;'
         f'vertical-align:3px;background:{plots.MAIN if n == names[0] else plots.hex_color(plots.ghost_color(n, compare))}">'
-        f'</span> {html.escape(n)}</span>' for n in names)
+        f"</span> {html.escape(n)}</span>"
+        for n in names
+    )
     ref = html.escape(session.data.ref_name or "the reference")  # a flight log's: the FC's own estimate
-    return (f'<div style="font-size:11px;font-family:system-ui,sans-serif;color:#333;margin:2px 0">error against '
-            f'{ref}, {fmt_time(t0, 1)} to {fmt_time(t1, 1)} (largest in each pixel): {legend}</div>'
-            f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {_n(W)} {_n(h_total)}" width="100%" '
-            f'style="display:block" {FONT} id="timeline-errors">{"".join(parts)}</svg>')
+    return (
+        f'<div style="font-size:11px;font-family:system-ui,sans-serif;color:#333;margin:2px 0">error against '
+        f"{ref}, {fmt_time(t0, 1)} to {fmt_time(t1, 1)} (largest in each pixel): {legend}</div>"
+        f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {_n(W)} {_n(h_total)}" width="100%" '
+        f'style="display:block" {FONT} id="timeline-errors">{"".join(parts)}</svg>'
+    )
 
 
 def metrics_html(session, t0: float, t1: float) -> str:
     """BROAD's RMSE per filter, for the whole file and for the range (the table under the charts)."""
     rows = session.metrics_table(t0, t1)
     if not rows and session.has_reference and session.computing:
-        return ('<div style="font-size:12px;color:#666;font-family:system-ui,sans-serif">The metrics show once '
-                'the filters\' estimates are computed.</div>')
+        return (
+            '<div style="font-size:12px;color:#666;font-family:system-ui,sans-serif">The metrics show once '
+            "the filters' estimates are computed.</div>"
+        )
     if not rows:
-        return ('<div style="font-size:12px;color:#666;font-family:system-ui,sans-serif">No reference in this '
-                'file: no errors or metrics (plain CSV needs qw,qx,qy,qz; BROAD has opt_quat; a flight log '
-                'its attitude estimate).</div>')
+        return (
+            '<div style="font-size:12px;color:#666;font-family:system-ui,sans-serif">No reference in this '
+            "file: no errors or metrics (plain CSV needs qw,qx,qy,qz; BROAD has opt_quat; a flight log "
+            "its attitude estimate).</div>"
+        )
     compare = session.filters[1:]
     th = 'style="padding:1px 6px;text-align:right;font-weight:600;color:#555"'
-    head = (f'<tr><th></th><th colspan="3" {th}>whole file (RMSE °)</th><th colspan="3" {th}>range '
-            f'{fmt_time(t0, 1)}–{fmt_time(t1, 1)}</th></tr>'
-            f'<tr><th style="text-align:left;color:#555">filter</th>'
-            + "".join(f'<th {th}>{h}</th>' for h in ("total", "heading", "incl.") * 2) + "</tr>")
+    head = (
+        f'<tr><th></th><th colspan="3" {th}>whole file (RMSE °)</th><th colspan="3" {th}>range '
+        f"{fmt_time(t0, 1)}–{fmt_time(t1, 1)}</th></tr>"
+        f'<tr><th style="text-align:left;color:#555">filter</th>'
+        + "".join(f"<th {th}>{h}</th>" for h in ("total", "heading", "incl.") * 2)
+        + "</tr>"
+    )
     body = []
-    best = {c: min((r[c]["total_rmse_deg"] for r in rows if math.isfinite(r[c]["total_rmse_deg"])), default=None)
-            for c in ("file", "range")}
+    best = {
+        c: min((r[c]["total_rmse_deg"] for r in rows if math.isfinite(r[c]["total_rmse_deg"])), default=None)
+        for c in ("file", "range")
+    }
     for r in rows:
         name = r["filter"]
         color = plots.MAIN if name == session.main else plots.hex_color(plots.ghost_color(name, compare))
@@ -275,18 +316,24 @@ def metrics_html(session, t0: float, t1: float) -> str:
                 v = m[f"{k}_rmse_deg"]
                 bold = k == "total" and len(rows) > 1 and v == best[c]  # the best total error in bold
                 txt = f"{v:.2f}" if math.isfinite(v) else "—"
-                cells.append(f'<td style="padding:1px 6px;text-align:right;font-variant-numeric:tabular-nums;'
-                             f'{"font-weight:700" if bold else ""}">{txt}</td>')
-        body.append(f'<tr data-filter="{html.escape(name)}"><td style="padding:1px 6px 1px 0;white-space:nowrap">'
-                    f'<span style="display:inline-block;width:10px;height:10px;border-radius:2px;background:{color};'
-                    f'vertical-align:-1px"></span> {html.escape(name)}{" (main)" if name == session.main else ""}</td>'
-                    f'{"".join(cells)}</tr>')
+                cells.append(
+                    f'<td style="padding:1px 6px;text-align:right;font-variant-numeric:tabular-nums;'
+                    f'{"font-weight:700" if bold else ""}">{txt}</td>'
+                )
+        body.append(
+            f'<tr data-filter="{html.escape(name)}"><td style="padding:1px 6px 1px 0;white-space:nowrap">'
+            f'<span style="display:inline-block;width:10px;height:10px;border-radius:2px;background:{color};'
+            f'vertical-align:-1px"></span> {html.escape(name)}{" (main)" if name == session.main else ""}</td>'
+            f"{''.join(cells)}</tr>"
+        )
     counted = rows[0]["range"]["samples"]
-    return (f'<table id="timeline-metrics" style="border-collapse:collapse;font-size:12px;'
-            f'font-family:system-ui,sans-serif">{head}{"".join(body)}</table>'
-            f'<div style="font-size:10px;color:#666;font-family:system-ui,sans-serif">BROAD\'s metrics '
-            f'(ahrs-viz eval): over the movement samples with a reference; {counted} in the range. The main '
-            f'filter: Controls → Filter; more filters: Controls → Compare or --compare.</div>')
+    return (
+        f'<table id="timeline-metrics" style="border-collapse:collapse;font-size:12px;'
+        f'font-family:system-ui,sans-serif">{head}{"".join(body)}</table>'
+        f'<div style="font-size:10px;color:#666;font-family:system-ui,sans-serif">BROAD\'s metrics '
+        f"(ahrs-viz eval): over the movement samples with a reference; {counted} in the range. The main "
+        f"filter: Controls → Filter; more filters: Controls → Compare or --compare.</div>"
+    )
 
 
 def markers_html(markers, limit: int = 300) -> str:
@@ -297,20 +344,25 @@ def markers_html(markers, limit: int = 300) -> str:
         f'{mk.LABELS[m.kind]}</td><td style="padding:0 6px;text-align:right;white-space:nowrap">'
         f'{fmt_time(m.start, 1)}</td><td style="padding:0 6px;text-align:right;white-space:nowrap">'
         f'{fmt_time(m.end, 1)}</td><td style="padding:0 0 0 6px">{html.escape(m.detail)}</td></tr>'
-        for m in markers[:limit])
+        for m in markers[:limit]
+    )
     more = f'<div style="color:#666">… and {len(markers) - limit} more</div>' if len(markers) > limit else ""
-    return (f'<div style="font-size:11px;font-family:system-ui,sans-serif;max-height:260px;overflow:auto">'
-            f'<table style="border-collapse:collapse">{rows}</table>{more}</div>')
+    return (
+        f'<div style="font-size:11px;font-family:system-ui,sans-serif;max-height:260px;overflow:auto">'
+        f'<table style="border-collapse:collapse">{rows}</table>{more}</div>'
+    )
 
 
 def status_line(player: Player) -> str:
     s = player.session
     i = player.index()
     state = player.status(i)["state"]
-    return (f'<div id="timeline-status" style="font-size:13px;font-family:system-ui,sans-serif;'
-            f'font-variant-numeric:tabular-nums"><b>{fmt_time(s.time_of(i))}</b> / {fmt_time(s.duration)} '
-            f'&nbsp;·&nbsp; sample {i + 1} / {len(s)} &nbsp;·&nbsp; {html.escape(state)} &nbsp;·&nbsp; '
-            f'<span style="color:#555">{html.escape(s.name)}</span></div>')
+    return (
+        f'<div id="timeline-status" style="font-size:13px;font-family:system-ui,sans-serif;'
+        f'font-variant-numeric:tabular-nums"><b>{fmt_time(s.time_of(i))}</b> / {fmt_time(s.duration)} '
+        f"&nbsp;·&nbsp; sample {i + 1} / {len(s)} &nbsp;·&nbsp; {html.escape(state)} &nbsp;·&nbsp; "
+        f'<span style="color:#555">{html.escape(s.name)}</span></div>'
+    )
 
 
 def marker_options(markers, limit: int = 500) -> tuple[str, ...]:
@@ -359,11 +411,16 @@ class Timeline:
             self.status_html = gui.add_html("", order=o["status"])
             self.progress = gui.add_progress_bar(0.0, visible=False, animated=True, order=o["progress"])
             self.slider: viser.GuiSliderHandle[float] | None = None  # (made per file by rebuild)
-            self.transport = gui.add_button_group("", TRANSPORT, order=o["transport"],
-                                                  hint="jump between markers, step a second or a sample, play/pause")
+            self.transport = gui.add_button_group(
+                "", TRANSPORT, order=o["transport"], hint="jump between markers, step a second or a sample, play/pause"
+            )
             self.transport.on_click(lambda e: self.press(e.target.value))
-            self.speed = gui.add_button_group("speed", tuple(f"{s:g}×" for s in SPEEDS), order=o["speed"],
-                                              hint="playback speed (the file's own time × this)")
+            self.speed = gui.add_button_group(
+                "speed",
+                tuple(f"{s:g}×" for s in SPEEDS),
+                order=o["speed"],
+                hint="playback speed (the file's own time × this)",
+            )
             self.speed.on_click(lambda e: self.set_speed(float(e.target.value.rstrip("×"))))
             self.loop = gui.add_checkbox("loop", self.player.loop, hint="start again at the end", order=o["loop"])
             self.loop.on_update(lambda e: self.player.set_loop(bool(self.loop.value)))
@@ -376,15 +433,20 @@ class Timeline:
             self.marker_dd.on_update(self._on_marker)
             self.markers_table = gui.add_html("")
         with self.panel.add_tab("Files"):
-            gui.add_markdown("Recordings in the allowed folders (the shipped `recordings/`, `./recordings` and "
-                             "`replay.folders` in the config; `--folder DIR` adds one).")
+            gui.add_markdown(
+                "Recordings in the allowed folders (the shipped `recordings/`, `./recordings` and "
+                "`replay.folders` in the config; `--folder DIR` adds one)."
+            )
             self.files_dd = gui.add_dropdown("file", ("(none found)",))
             self.open_btn = gui.add_button("open", hint="decode it and run the filters shown now")
             self.open_btn.on_click(lambda e: self._in_thread(self.open_entry, self.files_dd.value))
             self.rescan_btn = gui.add_button("rescan the folders")
             self.rescan_btn.on_click(lambda e: self.rescan())
-            self.export_bg = gui.add_button_group("export the range as", ("CSV", "recording", "3D HTML"),
-                                                  hint="written into the first configured folder (else ./recordings)")
+            self.export_bg = gui.add_button_group(
+                "export the range as",
+                ("CSV", "recording", "3D HTML"),
+                hint="written into the first configured folder (else ./recordings)",
+            )
             self.export_bg.on_click(lambda e: self._in_thread(self.export, e.target.value))
             self.files_progress = gui.add_progress_bar(0.0, visible=False, animated=True)
             self.files_msg = gui.add_markdown("")
@@ -413,8 +475,12 @@ class Timeline:
         main = s.tracks[s.main]
         shown = (main.name, main.params)
         old = self._params_for
-        if old is not None and shown != old and hasattr(self.dash, "_rebuild_params") and (
-                main.name != old[0] or main.params == fusion.filter_class(main.name).Params()):
+        if (
+            old is not None
+            and shown != old
+            and hasattr(self.dash, "_rebuild_params")
+            and (main.name != old[0] or main.params == fusion.filter_class(main.name).Params())
+        ):
             self.dash._rebuild_params()
         self._params_for = shown
 
@@ -440,13 +506,27 @@ class Timeline:
         if self.range_slider is not None:
             self.range_slider.remove()
         with self.tab:
-            self.slider = gui.add_slider("time", 0.0, round(dur, 2), step, 0.0, marks=marks, order=ORDER["slider"],
-                                         hint="drag to move every view to that instant")
+            self.slider = gui.add_slider(
+                "time",
+                0.0,
+                round(dur, 2),
+                step,
+                0.0,
+                marks=marks,
+                order=ORDER["slider"],
+                hint="drag to move every view to that instant",
+            )
             self.slider.on_update(self._on_slider)
-            self.range_slider = gui.add_multi_slider("range", 0.0, round(dur, 2), step, (0.0, round(dur, 2)),
-                                                     min_range=step, order=ORDER["range"],
-                                                     hint="what the error charts show, the metrics' range column "
-                                                          "and what export writes")
+            self.range_slider = gui.add_multi_slider(
+                "range",
+                0.0,
+                round(dur, 2),
+                step,
+                (0.0, round(dur, 2)),
+                min_range=step,
+                order=ORDER["range"],
+                hint="what the error charts show, the metrics' range column and what export writes",
+            )
             self.range_slider.on_update(self._on_range)
         self.range = (0.0, s.duration)
         self._session = s
@@ -534,7 +614,8 @@ class Timeline:
         if session is not None:
             warn = "".join(f"\n- {md_cell(w)}" for w in session.warnings[:5])
             self.message = f"opened **{md_cell(entry.name)}** ({len(session)} samples)" + (
-                f"; warnings:{warn}" if warn else "")
+                f"; warnings:{warn}" if warn else ""
+            )
             self.files_msg.content = self.message
         return session is not None
 
@@ -547,8 +628,10 @@ class Timeline:
         stem = f"{Path(s.name).name.split('.')[0]}_{t0:.0f}-{t1:.0f}s"
         try:
             if kind == "recording" and s.format != "recording":
-                raise UserError(f"{s.name} is {s.format or 'not a recording'}: only a recording can be cut to a "
-                                "recording; export CSV instead")
+                raise UserError(
+                    f"{s.name} is {s.format or 'not a recording'}: only a recording can be cut to a "
+                    "recording; export CSV instead"
+                )
             suffix = {"CSV": ".csv", "recording": ".rec", "3D HTML": ".html"}[kind]
             out = new_file(export_folder(self.folders), stem, suffix)
             if kind == "CSV":

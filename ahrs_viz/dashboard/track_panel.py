@@ -48,10 +48,16 @@ def track_svg(fixes_ne, track_ne, smoothed_ne=None, width: int = 320, height: in
         y = (height - pad) / 2 - (a[:, 0] - mid[0]) * scale
         return x, y, ok
 
-    parts = [(f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
-              f'viewBox="0 0 {width} {height}" style="background:#fafbfc;border:1px solid #d0d5da;border-radius:6px">')]
+    parts = [
+        (
+            f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
+            f'viewBox="0 0 {width} {height}" style="background:#fafbfc;border:1px solid #d0d5da;border-radius:6px">'
+        )
+    ]
     x, y, ok = xy(np.asarray(fixes_ne, dtype=float)[-MAX_DOTS:])
-    parts += [f'<circle cx="{a:.1f}" cy="{b:.1f}" r="1.6" fill="#9aa3ab"/>' for a, b, g in zip(x, y, ok, strict=True) if g]
+    parts += [
+        f'<circle cx="{a:.1f}" cy="{b:.1f}" r="1.6" fill="#9aa3ab"/>' for a, b, g in zip(x, y, ok, strict=True) if g
+    ]
 
     def line(a, color, w):
         if a is None:
@@ -69,13 +75,17 @@ def track_svg(fixes_ne, track_ne, smoothed_ne=None, width: int = 320, height: in
     bar = _nice(span / 5)
     px = bar * scale
     yb = height - 5
-    parts.append(f'<line x1="8" y1="{yb}" x2="{8 + px:.1f}" y2="{yb}" stroke="#333" stroke-width="2"/>'
-                 f'<text x="{12 + px:.1f}" y="{yb + 1}" font-size="10" fill="#333">{bar:g} m</text>'
-                 f'<text x="{width - 12}" y="14" font-size="11" fill="#333" text-anchor="middle">N↑</text>')
+    parts.append(
+        f'<line x1="8" y1="{yb}" x2="{8 + px:.1f}" y2="{yb}" stroke="#333" stroke-width="2"/>'
+        f'<text x="{12 + px:.1f}" y="{yb + 1}" font-size="10" fill="#333">{bar:g} m</text>'
+        f'<text x="{width - 12}" y="14" font-size="11" fill="#333" text-anchor="middle">N↑</text>'
+    )
     parts.append("</svg>")
-    legend = (f'<div style="{FONT};color:#555;margin-top:2px"><span style="color:#9aa3ab">●</span> fixes '
-              f'<span style="color:#2f5fe0">━</span> filtered (live) '
-              f'<span style="color:#f08c1e">━</span> smoothed (whole file)</div>')
+    legend = (
+        f'<div style="{FONT};color:#555;margin-top:2px"><span style="color:#9aa3ab">●</span> fixes '
+        f'<span style="color:#2f5fe0">━</span> filtered (live) '
+        f'<span style="color:#f08c1e">━</span> smoothed (whole file)</div>'
+    )
     return "<div>" + "".join(parts) + legend + "</div>"
 
 
@@ -90,9 +100,11 @@ def _sparkline(values, width: int = 300, height: int = 46) -> str:
     x = np.linspace(2, width - 2, len(v))
     y = 2 + (hi - lv) / rng * (height - 4)
     p = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(x, y, strict=True))
-    return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
-            f'style="background:#fafbfc;border:1px solid #d0d5da;border-radius:4px">'
-            f'<polyline points="{p}" fill="none" stroke="#2e86de" stroke-width="1.5"/></svg>')
+    return (
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
+        f'style="background:#fafbfc;border:1px solid #d0d5da;border-radius:4px">'
+        f'<polyline points="{p}" fill="none" stroke="#2e86de" stroke-width="1.5"/></svg>'
+    )
 
 
 def kalman_step_html(run, k: int, history: int = 100) -> str:
@@ -110,27 +122,48 @@ def kalman_step_html(run, k: int, history: int = 100) -> str:
     innov = z - run.x_prior[k, 0, 0] if math.isfinite(z) else math.nan
     K = run.gain[k, 0]
     m = run.model
-    head = ("the seed's model (Q = I, R = 1000, no ½a·dt²)" if m.model == "seed"
-            else f"constant acceleration, accuracy {m.accuracy_m:g} m, jerk {m.jerk:g} m/s²/√s")
+    head = (
+        "the seed's model (Q = I, R = 1000, no ½a·dt²)"
+        if m.model == "seed"
+        else f"constant acceleration, accuracy {m.accuracy_m:g} m, jerk {m.jerk:g} m/s²/√s"
+    )
 
     def s(x):
         return "—" if not (x >= 0) else f"{math.sqrt(x):.2f}"
 
-    rows = [("predict (7.5, 7.6)", f"x⁻ = A x⁺, P⁻ = A P A<sup>T</sup> + Q over dt = {dt:.2f} s" if math.isfinite(dt)
-             else "first fix: the filter starts here"),
-            ("prior σ", f"position {s(Pp[0, 0])} m, velocity {s(Pp[1, 1])} m/s"),
-            ("innovation", "—" if not math.isfinite(innov) else f"z − H x⁻ = {innov:+.2f} m"),
-            ("gain (7.7)", "K = P⁻H<sup>T</sup>(HP⁻H<sup>T</sup> + R)<sup>−1</sup> = ("
-             + ", ".join(f"{g:.3f}" for g in K) + ")"),
-            ("correct (7.8, 7.9)", f"posterior σ: position {s(Pc[0, 0])} m, velocity {s(Pc[1, 1])} m/s")]
-    table = "".join(f'<tr><td style="padding:1px 6px 1px 0;color:#555;white-space:nowrap;vertical-align:top">{a}</td>'
-                    f'<td>{b}</td></tr>' for a, b in rows)
+    rows = [
+        (
+            "predict (7.5, 7.6)",
+            f"x⁻ = A x⁺, P⁻ = A P A<sup>T</sup> + Q over dt = {dt:.2f} s"
+            if math.isfinite(dt)
+            else "first fix: the filter starts here",
+        ),
+        ("prior σ", f"position {s(Pp[0, 0])} m, velocity {s(Pp[1, 1])} m/s"),
+        ("innovation", "—" if not math.isfinite(innov) else f"z − H x⁻ = {innov:+.2f} m"),
+        (
+            "gain (7.7)",
+            "K = P⁻H<sup>T</sup>(HP⁻H<sup>T</sup> + R)<sup>−1</sup> = (" + ", ".join(f"{g:.3f}" for g in K) + ")",
+        ),
+        ("correct (7.8, 7.9)", f"posterior σ: position {s(Pc[0, 0])} m, velocity {s(Pc[1, 1])} m/s"),
+    ]
+    table = "".join(
+        f'<tr><td style="padding:1px 6px 1px 0;color:#555;white-space:nowrap;vertical-align:top">{a}</td>'
+        f"<td>{b}</td></tr>"
+        for a, b in rows
+    )
     lo = max(0, k + 1 - history)
-    spark = _sparkline(run.P_post[lo:k + 1, 0, 0, 0] ** 0.5)
-    return (f'<div style="{FONT}"><div>fix {k + 1} of {n} (north axis), {html.escape(head)}</div>'
-            f'<table style="{FONT};border-collapse:collapse;margin-top:3px">{table}</table>'
-            + (f'<div style="margin-top:4px;color:#555">σ of the position over the last {k + 1 - lo} fixes '
-               f'(log scale)</div>{spark}' if spark else "") + "</div>")
+    spark = _sparkline(run.P_post[lo : k + 1, 0, 0, 0] ** 0.5)
+    return (
+        f'<div style="{FONT}"><div>fix {k + 1} of {n} (north axis), {html.escape(head)}</div>'
+        f'<table style="{FONT};border-collapse:collapse;margin-top:3px">{table}</table>'
+        + (
+            f'<div style="margin-top:4px;color:#555">σ of the position over the last {k + 1 - lo} fixes '
+            f"(log scale)</div>{spark}"
+            if spark
+            else ""
+        )
+        + "</div>"
+    )
 
 
 def gps_track_of(source) -> dict | None:
@@ -157,27 +190,30 @@ def gps_track_of(source) -> dict | None:
 def panel_html(gt: dict | None, t_now: float | None) -> tuple[str, str]:
     """(track plot, Kalman step) HTML at file time ``t_now`` (None: the end) of a ``gps_track``."""
     if gt is None:
-        msg = (f'<div style="{FONT};color:#666">No GPS track: give a GPS file with positions '
-               f'(<code>--gps FILE.nmea</code>) to see its fixes filtered here.</div>')
+        msg = (
+            f'<div style="{FONT};color:#666">No GPS track: give a GPS file with positions '
+            f"(<code>--gps FILE.nmea</code>) to see its fixes filtered here.</div>"
+        )
         return msg, msg
     run, t = gt["run"], np.asarray(gt["t"], dtype=float)
     latest = t_now is None or not math.isfinite(t_now) or gt.get("live")  # live: the fixes' host clock
     k = len(t) - 1 if latest or t_now is None else int(np.searchsorted(t, t_now, side="right")) - 1
     if k < 0:
         return track_svg(np.zeros((0, 2)), None), kalman_step_html(run, -1)
-    fixes = run.z[:k + 1, :2]
-    causal = run.x_post[:k + 1, :2, 0]
+    fixes = run.z[: k + 1, :2]
+    causal = run.x_post[: k + 1, :2, 0]
     smoothed = gt.get("smoothed")
-    return (track_svg(fixes, causal, None if smoothed is None else smoothed[:, :2, 0]),
-            kalman_step_html(run, k))
+    return (track_svg(fixes, causal, None if smoothed is None else smoothed[:, :2, 0]), kalman_step_html(run, k))
 
 
 class TrackPanel:
     """The panel in the dashboard: ``TrackPanel(gui)`` inside a folder, ``refresh(source, t)``."""
 
     def __init__(self, gui) -> None:
-        gui.add_markdown("The seed's position Kalman filter (chapter 7): GPS fixes with 10 m noise, "
-                         "filtered. Predict, then correct with each fix; the gain falls as the covariance shrinks.")
+        gui.add_markdown(
+            "The seed's position Kalman filter (chapter 7): GPS fixes with 10 m noise, "
+            "filtered. Predict, then correct with each fix; the gain falls as the covariance shrinks."
+        )
         self.plot = gui.add_html("")
         self.step = gui.add_html("")
 

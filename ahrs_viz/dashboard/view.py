@@ -64,8 +64,9 @@ class Display:
     def apply(self, q):
         """The tared attitude (body -> NED) of a raw one: ``tare_earth* ⊗ q ⊗ tare_body*``."""
         q = np.asarray(q, dtype=float)
-        return rot.quat_multiply(rot.quat_multiply(rot.quat_conjugate(self.tare_earth), q),
-                                 rot.quat_conjugate(self.tare_body))
+        return rot.quat_multiply(
+            rot.quat_multiply(rot.quat_conjugate(self.tare_earth), q), rot.quat_conjugate(self.tare_body)
+        )
 
     def level(self, q) -> None:
         """Take the current tilt of ``q`` (raw) as level; the heading is kept."""
@@ -240,9 +241,13 @@ def view_model(s: Snapshot, display: Display | None = None) -> ViewModel:
     dr, dp, dy = (float(x) for x in rot.quat_to_euler(d.in_frame(q)))
     disp = (dr, dp, dy)
     gimbal = bool(rot.gimbal_lock_near(pitch))
-    gimbal_text = (f"Pitch {math.degrees(pitch):+.0f}°: near ±90° the Euler angles lose a degree of freedom "
-                   "(gimbal lock): roll and yaw turn about the same axis and cannot be told apart. "
-                   "The quaternion and the DCM are unaffected." if gimbal else "")
+    gimbal_text = (
+        f"Pitch {math.degrees(pitch):+.0f}°: near ±90° the Euler angles lose a degree of freedom "
+        "(gimbal lock): roll and yaw turn about the same axis and cannot be told apart. "
+        "The quaternion and the DCM are unaffected."
+        if gimbal
+        else ""
+    )
     ghosts = {}
     for name, qc in (s.compare or {}).items():
         if name != s.filter_name:
@@ -255,8 +260,11 @@ def view_model(s: Snapshot, display: Display | None = None) -> ViewModel:
     errors = {}
     if s.ref_q is not None and np.all(np.isfinite(s.ref_q)):
         computing = bool((s.flags or {}).get("computing"))  # a replay's placeholder: no estimate to judge
-        for name, qe in ((s.filter_name, None if computing else s.q), *(s.compare or {}).items(),
-                         ("device", s.device_q)):
+        for name, qe in (
+            (s.filter_name, None if computing else s.q),
+            *(s.compare or {}).items(),
+            ("device", s.device_q),
+        ):
             if qe is not None and np.all(np.isfinite(qe)) and name not in errors:
                 e = metrics.error_angles(qe, s.ref_q)  # untared, as the error plot
                 errors[name] = tuple(math.degrees(float(e[k])) for k in ("total", "heading", "inclination"))
@@ -269,8 +277,14 @@ def view_model(s: Snapshot, display: Display | None = None) -> ViewModel:
     rows = status_rows(s)
     ef = d.expected_field
     if ef is not None:
-        rows.insert(-1, ("earth field", f"{ef.total_uT:.1f} µT, dip {d.angle(math.radians(ef.inclination_deg)).lstrip('+')}, "
-                                        f"declination {d.angle(math.radians(ef.declination_deg))} ({ef.model})"))
+        rows.insert(
+            -1,
+            (
+                "earth field",
+                f"{ef.total_uT:.1f} µT, dip {d.angle(math.radians(ef.inclination_deg)).lstrip('+')}, "
+                f"declination {d.angle(math.radians(ef.declination_deg))} ({ef.model})",
+            ),
+        )
     flags = _flags(s)
     md = "\n".join(["| | |", "|---|---|"] + [f"| {md_cell(k)} | {md_cell(v)} |" for k, v in rows])  # flags: lamps
     return ViewModel(
@@ -299,18 +313,31 @@ def render_instruments(vm: ViewModel) -> dict[str, str]:
     """The SVG/HTML of every instrument for a view model (what the browser receives)."""
     disp_deg = [math.degrees(a) for a in vm.display_euler]
     out = {
-        "compass": instruments.compass_svg(vm.heading_deg, true_heading_deg=vm.true_heading_deg,
-                                           course_deg=vm.course_deg,
-                                           declination_deg=None if vm.true_heading_deg is None
-                                           else _wrap180(vm.true_heading_deg - vm.heading_deg), units=vm.units),
+        "compass": instruments.compass_svg(
+            vm.heading_deg,
+            true_heading_deg=vm.true_heading_deg,
+            course_deg=vm.course_deg,
+            declination_deg=None if vm.true_heading_deg is None else _wrap180(vm.true_heading_deg - vm.heading_deg),
+            units=vm.units,
+        ),
         # the caption: the roll and pitch of the dials (the display's frame and unit)
-        "adi": instruments.attitude_indicator_svg(vm.roll_deg, vm.pitch_deg, warn=vm.gimbal_warning,
-                                                  caption=f"roll {vm.display_text[0]}   pitch {vm.display_text[1]}"),
+        "adi": instruments.attitude_indicator_svg(
+            vm.roll_deg,
+            vm.pitch_deg,
+            warn=vm.gimbal_warning,
+            caption=f"roll {vm.display_text[0]}   pitch {vm.display_text[1]}",
+        ),
         "flags": instruments.flags_html(vm.flags, vm.gimbal_text),
     }
     for i, kind in enumerate(instruments.DIAL_KINDS):
-        out[kind] = instruments.dial_svg(kind, disp_deg[i], frame=vm.frame, value_text=vm.display_text[i],
-                                         warn=vm.gimbal_warning and kind != "pitch", units=vm.units)
+        out[kind] = instruments.dial_svg(
+            kind,
+            disp_deg[i],
+            frame=vm.frame,
+            value_text=vm.display_text[i],
+            warn=vm.gimbal_warning and kind != "pitch",
+            units=vm.units,
+        )
     return out
 
 
@@ -323,15 +350,24 @@ def legend_html(vm: ViewModel, colors: dict[str, str]) -> str:
     chips = "".join(
         f'<span style="display:inline-block;margin-right:10px"><span style="display:inline-block;width:11px;'
         f'height:11px;border-radius:2px;vertical-align:-1px;background:{colors.get(n, "#888")};opacity:0.8">'
-        f'</span> {html.escape(n)}</span>' for n in vm.ghosts)
-    out = f'<div>ghosts: {chips}</div>' if chips else ""
+        f"</span> {html.escape(n)}</span>"
+        for n in vm.ghosts
+    )
+    out = f"<div>ghosts: {chips}</div>" if chips else ""
     if vm.errors:
-        rows = "".join(f'<tr><td style="padding:0 8px 0 0">{html.escape(n)}</td>'
-                       + "".join(f'<td style="padding:0 6px;text-align:right">'
-                                 f'{(f"{math.radians(v):.3f} rad" if vm.units == "rad" else f"{v:.1f}°")}</td>'
-                                 for v in e) + "</tr>"
-                       for n, e in vm.errors.items())
-        out += ('<table style="margin-top:3px;border-collapse:collapse"><tr style="color:#666">'
-                '<td>error now</td><td style="padding:0 6px">total</td><td style="padding:0 6px">heading</td>'
-                f'<td style="padding:0 6px">inclination</td></tr>{rows}</table>')
+        rows = "".join(
+            f'<tr><td style="padding:0 8px 0 0">{html.escape(n)}</td>'
+            + "".join(
+                f'<td style="padding:0 6px;text-align:right">'
+                f"{(f'{math.radians(v):.3f} rad' if vm.units == 'rad' else f'{v:.1f}°')}</td>"
+                for v in e
+            )
+            + "</tr>"
+            for n, e in vm.errors.items()
+        )
+        out += (
+            '<table style="margin-top:3px;border-collapse:collapse"><tr style="color:#666">'
+            '<td>error now</td><td style="padding:0 6px">total</td><td style="padding:0 6px">heading</td>'
+            f'<td style="padding:0 6px">inclination</td></tr>{rows}</table>'
+        )
     return f'<div style="font-size:14px;font-family:system-ui,sans-serif">{out}</div>' if out else ""

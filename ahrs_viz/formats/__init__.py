@@ -65,7 +65,9 @@ def detect_format(path: str | Path) -> str:
     )
 
 
-def load(path: str | Path, config: DeviceProfile | None = None, calibrated: bool = True, imu: int | None = None) -> ImuData:
+def load(
+    path: str | Path, config: DeviceProfile | None = None, calibrated: bool = True, imu: int | None = None
+) -> ImuData:
     """Read any supported file. ``config`` (a device profile) decodes a recording through its
     calibration stage (as live), and calibrates any other file with the profile's calibration keys;
     ``calibrated=False`` reads a recording without its calibration stage. ``imu``: which IMU of a
@@ -73,7 +75,9 @@ def load(path: str | Path, config: DeviceProfile | None = None, calibrated: bool
     Imu topic of a bag; None: the one the flight controller selected, or the bag's busiest)."""
     kind = detect_format(path)
     if imu is not None and kind not in FLIGHT_LOGS:
-        raise UserError(f"{path}: --imu picks a sensor of a flight log (ULog, DataFlash, ROS 2 bag), not of a {kind} file")
+        raise UserError(
+            f"{path}: --imu picks a sensor of a flight log (ULog, DataFlash, ROS 2 bag), not of a {kind} file"
+        )
     try:
         if kind == "recording":
             from . import recording
@@ -117,5 +121,6 @@ def apply_profile(data: ImuData, profile: DeviceProfile) -> ImuData:
     if not np.allclose(axis_remap_matrix(profile.mounting), np.eye(3)):
         out.meta["warnings"] = list(out.meta.get("warnings", [])) + [
             f"{data.meta.get('path', 'input')}: the profile's mounting {profile.mounting} is not applied "
-            "(plain CSV, BROAD and flight logs are in body axes already)"]
+            "(plain CSV, BROAD and flight logs are in body axes already)"
+        ]
     return out

@@ -52,7 +52,9 @@ def read_broad(path: str | Path) -> ImuData:
     try:
         import h5py
     except ImportError:
-        raise UserError(f"{path}: reading HDF5 needs h5py, a dependency missing from this install: pip install h5py") from None
+        raise UserError(
+            f"{path}: reading HDF5 needs h5py, a dependency missing from this install: pip install h5py"
+        ) from None
     try:
         f = h5py.File(path, "r")
     except OSError as e:
@@ -68,8 +70,11 @@ def read_broad(path: str | Path) -> ImuData:
             movement = _dataset(f, path, "movement", None) if "movement" in _names(f) else None
     except (OSError, KeyError, RuntimeError, TypeError, ValueError) as e:  # h5py's for a damaged file
         raise FormatError(f"{path}: damaged HDF5 file ({type(e).__name__}: {str(e)[:200]})") from None
-    lengths = {k: len(a) for k, a in (("imu_gyr", gyr), ("imu_acc", acc), ("imu_mag", mag), ("opt_quat", ref),
-                                      ("movement", movement)) if a is not None}
+    lengths = {
+        k: len(a)
+        for k, a in (("imu_gyr", gyr), ("imu_acc", acc), ("imu_mag", mag), ("opt_quat", ref), ("movement", movement))
+        if a is not None
+    }
     if len(set(lengths.values())) != 1:
         raise FormatError(f"{path}: datasets differ in length ({', '.join(f'{k} {n}' for k, n in lengths.items())})")
     movement = None if movement is None else movement.astype(bool)
@@ -87,8 +92,14 @@ def read_broad(path: str | Path) -> ImuData:
         mag=mag @ M.T,
         ref_q=ref,
         movement=movement,
-        meta={"format": "broad", "path": str(path), "sample_rate": rate, "warnings": [], "bad_lines": 0,
-              "credit": CREDIT},
+        meta={
+            "format": "broad",
+            "path": str(path),
+            "sample_rate": rate,
+            "warnings": [],
+            "bad_lines": 0,
+            "credit": CREDIT,
+        },
     )
 
 
@@ -103,19 +114,25 @@ def _dataset(f: h5py.File, path: Path, name: str, width: int | None) -> np.ndarr
 
     link = f.get(name, getlink=True)
     if isinstance(link, h5py.ExternalLink):
-        raise FormatError(f"{path}: {name} is a link to another file ({link.filename}): refused, "
-                          "ahrs-viz reads only what a trial holds itself")
+        raise FormatError(
+            f"{path}: {name} is a link to another file ({link.filename}): refused, "
+            "ahrs-viz reads only what a trial holds itself"
+        )
     if not isinstance(link, h5py.HardLink):
         raise FormatError(f"{path}: {name} is a {type(link).__name__}, not a dataset: refused")
     d = f[name]
     if not isinstance(d, h5py.Dataset):
         raise FormatError(f"{path}: {name} is a {type(d).__name__.lower()}, not a dataset")
     if d.is_virtual:
-        raise FormatError(f"{path}: {name} is a virtual dataset (made of other files): refused, "
-                          "ahrs-viz reads only what a trial holds itself")
+        raise FormatError(
+            f"{path}: {name} is a virtual dataset (made of other files): refused, "
+            "ahrs-viz reads only what a trial holds itself"
+        )
     if d.external:
-        raise FormatError(f"{path}: {name} is stored outside the file (in {d.external[0][0]!r:.100}): refused, "
-                          "ahrs-viz reads only what a trial holds itself")
+        raise FormatError(
+            f"{path}: {name} is stored outside the file (in {d.external[0][0]!r:.100}): refused, "
+            "ahrs-viz reads only what a trial holds itself"
+        )
     want = "(N,)" if width is None else f"(N, {width})"
     if d.shape is None or len(d.shape) != (1 if width is None else 2) or (width is not None and d.shape[1] != width):
         raise FormatError(f"{path}: {name} has shape {d.shape}, expected {want}")

@@ -46,7 +46,7 @@ TYPES = ["IMU", "IMU2", "IMU3", "MAG", "MAG2", "GPS", "ATT", "PARM"]
 
 
 def looks_like_dataflash(path: Path) -> str | None:
-    """"bin", "text" or None."""
+    """ "bin", "text" or None."""
     with open(path, "rb") as f:
         head = f.read(256)
     if head.startswith(HEAD):
@@ -56,10 +56,25 @@ def looks_like_dataflash(path: Path) -> str | None:
     return None
 
 
-FIELDS = {"IMU": ("GyrX", "GyrY", "GyrZ", "AccX", "AccY", "AccZ"), "MAG": ("MagX", "MagY", "MagZ"),
-          "GPS": ("Status", "Spd", "Lat", "Lng", "Alt"), "ATT": ("Roll", "Pitch", "Yaw")}
-NUMPY = {"b": "i1", "B": "u1", "h": "<i2", "H": "<u2", "i": "<i4", "I": "<u4", "f": "<f4", "d": "<f8",
-         "q": "<i8", "Q": "<u8", "e": "<f2"}
+FIELDS = {
+    "IMU": ("GyrX", "GyrY", "GyrZ", "AccX", "AccY", "AccZ"),
+    "MAG": ("MagX", "MagY", "MagZ"),
+    "GPS": ("Status", "Spd", "Lat", "Lng", "Alt"),
+    "ATT": ("Roll", "Pitch", "Yaw"),
+}
+NUMPY = {
+    "b": "i1",
+    "B": "u1",
+    "h": "<i2",
+    "H": "<u2",
+    "i": "<i4",
+    "I": "<u4",
+    "f": "<f4",
+    "d": "<f8",
+    "q": "<i8",
+    "Q": "<u8",
+    "e": "<f2",
+}
 
 
 def _columns_bin(reader: DFReader_binary, name: str) -> dict | None:
@@ -81,7 +96,9 @@ def _columns_bin(reader: DFReader_binary, name: str) -> dict | None:
     start = start[start + size <= len(buf)]  # a message cut by the end of the file
     rows = buf[start[:, None] + np.arange(size)].copy().view(dtype).reshape(-1)
     out = {}
-    for k, (col, mul) in enumerate(zip(fmt.columns, fmt.msg_mults, strict=False)):  # (a hostile FMT: its shorter list rules)
+    for k, (col, mul) in enumerate(
+        zip(fmt.columns, fmt.msg_mults, strict=False)
+    ):  # (a hostile FMT: its shorter list rules)
         v = rows[f"f{k}"]
         out[col] = v if v.dtype.kind == "S" else v.astype(float) * (1.0 if mul is None else mul)
     return out
@@ -105,8 +122,10 @@ def _columns_text(reader: DFReader_text, warnings: list[str], path: Path) -> dic
         if n_imu > streams.MAX_ROWS:
             warnings.append(f"{path}: more than {streams.MAX_ROWS} IMU samples; the first are read")
             break
-    return {name: {c: (np.array(v, dtype=object) if c == "Name" else np.array(v, dtype=float)) for c, v in cols.items()}
-            for name, cols in got.items()}
+    return {
+        name: {c: (np.array(v, dtype=object) if c == "Name" else np.array(v, dtype=float)) for c, v in cols.items()}
+        for name, cols in got.items()
+    }
 
 
 def read_dataflash(path: str | Path, imu: int | None = None) -> ImuData:
@@ -137,7 +156,11 @@ def read_dataflash(path: str | Path, imu: int | None = None) -> ImuData:
             c = msgs.get(name)
             if c is None or not all(f in c for f in FIELDS[base]):
                 continue
-            t = c["TimeUS"] * 1e-6 if "TimeUS" in c else c.get("TimeMS", np.full(len(c[FIELDS[base][0]]), np.nan)) * 1e-3
+            t = (
+                c["TimeUS"] * 1e-6
+                if "TimeUS" in c
+                else c.get("TimeMS", np.full(len(c[FIELDS[base][0]]), np.nan)) * 1e-3
+            )
             if "I" in c:
                 keep = c["I"] == instance
             elif name == base:
@@ -150,8 +173,14 @@ def read_dataflash(path: str | Path, imu: int | None = None) -> ImuData:
                 return ts, v
         return None
 
-    imus = sorted({int(i) for n in ("IMU", "IMU2", "IMU3") if n in msgs
-                   for i in (np.unique(msgs[n]["I"]) if "I" in msgs[n] else [int(n[-1]) - 1 if n[-1].isdigit() else 0])})
+    imus = sorted(
+        {
+            int(i)
+            for n in ("IMU", "IMU2", "IMU3")
+            if n in msgs
+            for i in (np.unique(msgs[n]["I"]) if "I" in msgs[n] else [int(n[-1]) - 1 if n[-1].isdigit() else 0])
+        }
+    )
     got = stream("IMU", want)
     if got is None:
         if imus:
@@ -183,10 +212,16 @@ def read_dataflash(path: str | Path, imu: int | None = None) -> ImuData:
         decl, decl_from = _declination(params, fix)
         ref = streams.true_to_magnetic(ref, decl)
         ref_name = "ArduPilot EKF"
-    meta = {"imu": f"IMU instance {want}", "imu_instances": imus, "reference_declination_deg": decl,
-            "reference_declination_from": decl_from, "dataflash": kind}
-    data = streams.assemble(path, "dataflash", t, gyr, acc, mag=mag, ref=ref, speed=speed, ref_name=ref_name,
-                            warnings=warnings, meta=meta)
+    meta = {
+        "imu": f"IMU instance {want}",
+        "imu_instances": imus,
+        "reference_declination_deg": decl,
+        "reference_declination_from": decl_from,
+        "dataflash": kind,
+    }
+    data = streams.assemble(
+        path, "dataflash", t, gyr, acc, mag=mag, ref=ref, speed=speed, ref_name=ref_name, warnings=warnings, meta=meta
+    )
     data.meta["sample_rate"] = data.sample_rate
     return data
 

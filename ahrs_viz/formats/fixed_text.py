@@ -19,9 +19,9 @@ try:
 except ImportError:  # pragma: no cover - numba is a dependency; write_rows formats in Python then
     numba = None  # type: ignore[assignment]
 
-BIG = 2.0 ** 52  # a product at or beyond it has no fractional bits left: the row goes to Python
+BIG = 2.0**52  # a product at or beyond it has no fractional bits left: the row goes to Python
 PAIRS = np.frombuffer("".join(f"{k:02d}" for k in range(100)).encode(), np.uint8).copy()  # "00".."99"
-ULP = 2.0 ** -51  # above an ulp of y (at most y * 2**-52) relative to y: the margin of a near-tie
+ULP = 2.0**-51  # above an ulp of y (at most y * 2**-52) relative to y: the margin of a near-tie
 
 
 def _format_rows(table: np.ndarray, decimals: np.ndarray, out: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
@@ -129,8 +129,8 @@ def format_fixed(table: np.ndarray, decimals: list[int], fmts: list[str]) -> byt
     pieces = []
     last = 0
     for i in np.flatnonzero(python):
-        pieces.append(out[starts[last]:starts[i]].tobytes())
+        pieces.append(out[starts[last] : starts[i]].tobytes())
         pieces.append((row % tuple(table[i].tolist())).encode())
         last = i + 1
-    pieces.append(out[starts[last]:pos].tobytes())
+    pieces.append(out[starts[last] : pos].tobytes())
     return b"".join(pieces)

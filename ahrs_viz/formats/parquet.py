@@ -57,8 +57,7 @@ def read_parquet(path: str | Path) -> ImuData:
         if not (pa.types.is_floating(typ) or pa.types.is_integer(typ) or pa.types.is_boolean(typ)):
             raise FormatError(f"{path}: column {c} is {typ}, not numbers")
     at = [names.index(c) for c in wanted]
-    size = sum(meta.row_group(g).column(k).total_uncompressed_size
-               for g in range(meta.num_row_groups) for k in at)
+    size = sum(meta.row_group(g).column(k).total_uncompressed_size for g in range(meta.num_row_groups) for k in at)
     if size > MAX_BYTES:
         raise FormatError(f"{path}: its columns inflate to {size} bytes, more than the {MAX_BYTES} ahrs-viz reads")
     try:
@@ -72,8 +71,7 @@ def read_parquet(path: str | Path) -> ImuData:
         a = table.column(orig).cast(pa.float64()).fill_null(np.nan)
         col[c] = np.ascontiguousarray(a.to_numpy(), dtype=float)
     check_times(path, col["t"], 0, "row")
-    return columns_to_data(col, {"format": "parquet", "path": str(path), "warnings": [], "bad_lines": 0,
-                                 "bad_at": []})
+    return columns_to_data(col, {"format": "parquet", "path": str(path), "warnings": [], "bad_lines": 0, "bad_at": []})
 
 
 def write_table(path: str | Path, names: list[str], columns: list[np.ndarray], note: str | None = None) -> None:

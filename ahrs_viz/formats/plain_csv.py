@@ -99,8 +99,9 @@ def read_csv(path: str | Path, *, fast: bool = True) -> ImuData:
     check_times(path, table[:, wanted.index("t")], 1, "data row")
     col = {name: table[:, k] for k, name in enumerate(wanted)}
     # bad_at: (index of the next good row, "line N: why") of each row skipped (a replay marks them)
-    return columns_to_data(col, {"format": "csv", "path": str(path), "warnings": warnings, "bad_lines": bad,
-                                 "bad_at": bad_at})
+    return columns_to_data(
+        col, {"format": "csv", "path": str(path), "warnings": warnings, "bad_lines": bad, "bad_at": bad_at}
+    )
 
 
 def columns_to_data(col: dict, meta: dict) -> ImuData:
@@ -160,13 +161,14 @@ def _read_bytes(path: Path) -> tuple[bytes, str | None, int]:
         i, step = 0, 1 << 16
         try:
             while i < len(raw) and not d.eof:  # in pieces: damage loses at most the piece it is in
-                piece = d.decompress(raw[i:i + step], 1 << 20)
+                piece = d.decompress(raw[i : i + step], 1 << 20)
                 i += step
                 while True:
                     total += len(piece)
                     if total > MAX_TEXT_BYTES:
-                        raise FormatError(f"{path}: inflates to more than {MAX_TEXT_BYTES} bytes of text "
-                                          "(a compression bomb?)")
+                        raise FormatError(
+                            f"{path}: inflates to more than {MAX_TEXT_BYTES} bytes of text (a compression bomb?)"
+                        )
                     lines.feed(piece)
                     out.append(piece)
                     if not d.unconsumed_tail:
@@ -211,8 +213,9 @@ class _LineCheck:
             raise FormatError(f"{self.path}: more than {MAX_CSV_ROWS} lines, more than ahrs-viz reads from one file")
 
 
-def _parse_rows(path: Path, header_line: int, ncols: int, idx: list[int], bad_at: list | None = None,
-                fast: bool = True) -> tuple[np.ndarray, list[str], int]:
+def _parse_rows(
+    path: Path, header_line: int, ncols: int, idx: list[int], bad_at: list | None = None, fast: bool = True
+) -> tuple[np.ndarray, list[str], int]:
     """All data rows as a float array: pyarrow's CSV reader where the file is clean (no comment
     row after the header, every field a number, every row as wide as the header), else NumPy's
     parser, and a line-by-line pass where that fails. ``fast=False`` skips pyarrow (the tests
@@ -288,13 +291,24 @@ def _end_warning(path: Path, total: int, problem: str | None, cut: bool) -> str 
     """The warning about the file's end (``total``: its lines): the last line cut off, the
     compressed data damaged or cut."""
     if cut:
-        return f"{path}:{total}: " + (f"{problem}: read up to line {total - 1}" if problem else
-                                      "dropped the last line: the file ends mid-line (cut off)")
+        return f"{path}:{total}: " + (
+            f"{problem}: read up to line {total - 1}"
+            if problem
+            else "dropped the last line: the file ends mid-line (cut off)"
+        )
     return f"{path}:{total}: {problem}: read up to line {total}" if problem else None
 
 
-def _parse_arrow(path: Path, raw: bytes, problem: str | None, newlines: int, header_line: int, ncols: int,
-                 idx: list[int], bad_at: list | None) -> tuple[np.ndarray, list[str], int] | None:
+def _parse_arrow(
+    path: Path,
+    raw: bytes,
+    problem: str | None,
+    newlines: int,
+    header_line: int,
+    ncols: int,
+    idx: list[int],
+    bad_at: list | None,
+) -> tuple[np.ndarray, list[str], int] | None:
     """:func:`_parse_rows`'s result through pyarrow, or None where the file needs the careful
     path. It takes only text whose lines the careful path splits the same way (``\\n`` or
     ``\\r\\n`` endings) with no comment after the header and no ``nan(...)`` (which pyarrow
@@ -319,7 +333,7 @@ def _parse_arrow(path: Path, raw: bytes, problem: str | None, newlines: int, hea
     if len(body) and raw[-1:] != b"\n":
         n_lines += 1
         bad += 1
-        body = body[:raw.rfind(b"\n") + 1 - off]
+        body = body[: raw.rfind(b"\n") + 1 - off]
         cut = header_line + n_lines
     end = _end_warning(path, header_line + n_lines, problem, cut is not None)
     if end:
@@ -337,8 +351,13 @@ def _parse_arrow(path: Path, raw: bytes, problem: str | None, newlines: int, hea
             read_options=pacsv.ReadOptions(column_names=names, block_size=1 << 22),
             parse_options=pacsv.ParseOptions(quote_char=False, escape_char=False, double_quote=False),
             convert_options=pacsv.ConvertOptions(
-                include_columns=names, column_types={c: pa.float64() for c in names}, null_values=[],
-                strings_can_be_null=False, quoted_strings_can_be_null=False))
+                include_columns=names,
+                column_types={c: pa.float64() for c in names},
+                null_values=[],
+                strings_can_be_null=False,
+                quoted_strings_can_be_null=False,
+            ),
+        )
     except (pa.ArrowException, ValueError):
         return None
     if table.num_rows == 0:
@@ -413,11 +432,11 @@ def write_rows(f: typing.IO[str], table: np.ndarray, fmts: list[str]) -> None:
 
         f.flush()
         for i in range(0, len(table), COMPILED_BLOCK):
-            binary.write(format_fixed(table[i:i + COMPILED_BLOCK], decimals, fmts))
+            binary.write(format_fixed(table[i : i + COMPILED_BLOCK], decimals, fmts))
         return
     row = ",".join(fmts) + "\n"
     for i in range(0, len(table), ROWS_PER_BLOCK):
-        block = table[i:i + ROWS_PER_BLOCK]
+        block = table[i : i + ROWS_PER_BLOCK]
         f.write((row * len(block)) % tuple(block.ravel().tolist()))
 
 

@@ -204,9 +204,13 @@ class RecordingWriter:
 def _why(e: OSError) -> str:
     import errno
 
-    return {errno.ENOSPC: "the disk is full", errno.EROFS: "the file system is read-only",
-            errno.EDQUOT: "the disk quota is used up", errno.EACCES: "permission denied",
-            errno.EIO: "an I/O error (the disk or stick went away?)"}.get(e.errno or 0, e.strerror or str(e))
+    return {
+        errno.ENOSPC: "the disk is full",
+        errno.EROFS: "the file system is read-only",
+        errno.EDQUOT: "the disk quota is used up",
+        errno.EACCES: "permission denied",
+        errno.EIO: "an I/O error (the disk or stick went away?)",
+    }.get(e.errno or 0, e.strerror or str(e))
 
 
 def recording_stopped(path: str | Path, e: OSError) -> str:
@@ -226,8 +230,10 @@ def read_recording(path: str | Path) -> Recording:
     path = Path(path)
     try:
         if path.stat().st_size > MAX_RECORDING_BYTES:
-            raise FormatError(f"{path}: {path.stat().st_size} bytes, more than the {MAX_RECORDING_BYTES} ahrs-viz "
-                              "reads as one recording")
+            raise FormatError(
+                f"{path}: {path.stat().st_size} bytes, more than the {MAX_RECORDING_BYTES} ahrs-viz "
+                "reads as one recording"
+            )
         data = path.read_bytes()
     except FileNotFoundError:
         raise UserError(f"{path}: no such file") from None
@@ -237,9 +243,11 @@ def read_recording(path: str | Path) -> Recording:
     first = lines[0].decode("ascii", "replace").strip() if lines else ""
     if not first.startswith(MAGIC):
         raise FormatError(f"{path}:1: not an ahrs-viz recording (first line {first[:40]!r})")
-    version = first[len(MAGIC):].strip()
+    version = first[len(MAGIC) :].strip()
     if version != f"v{VERSION}":
-        raise FormatError(f"{path}:1: recording format {version or '?'} is not supported (this ahrs-viz reads v{VERSION})")
+        raise FormatError(
+            f"{path}:1: recording format {version or '?'} is not supported (this ahrs-viz reads v{VERSION})"
+        )
     warnings: list[str] = []
     # The split leaves an empty last element when the file ends with a newline; anything else
     # there is a line the writer never finished.
@@ -271,9 +279,7 @@ def read_recording(path: str | Path) -> Recording:
         entries.append(_entry((t, kind, unescape(payload) if b"\\" in payload else payload)))  # no escape: as is
     if tail:
         last = len(lines) + 1
-        warnings.append(
-            f"{path}:{last}: the file ends mid-line (cut off); read up to line {last - 1}"
-        )
+        warnings.append(f"{path}:{last}: the file ends mid-line (cut off); read up to line {last - 1}")
     if bad > 20:
         warnings.append(f"{path}: {bad} damaged entries skipped in all")
     return Recording(path, header, entries, warnings)
@@ -288,8 +294,9 @@ def recording_device(rec: Recording, config: DeviceProfile | None = None, calibr
     if not rec.protocol:
         raise FormatError(f"{rec.path}: the header names no protocol")
     if rec.protocol not in DECODERS:
-        raise FormatError(f"{rec.path}: protocol {rec.protocol!r} is not one this ahrs-viz reads "
-                          f"({', '.join(DECODERS)})")
+        raise FormatError(
+            f"{rec.path}: protocol {rec.protocol!r} is not one this ahrs-viz reads ({', '.join(DECODERS)})"
+        )
     profile = config
     if profile is None and rec.header.get("profile_data"):
         from ..config import MAX_DEPTH, MAX_YAML_BYTES, nesting
@@ -297,8 +304,9 @@ def recording_device(rec: Recording, config: DeviceProfile | None = None, calibr
 
         text = rec.header["profile_data"]
         if len(text) > MAX_YAML_BYTES:
-            raise FormatError(f"{rec.path}: profile_data in the header is {len(text)} characters (at most "
-                              f"{MAX_YAML_BYTES})")
+            raise FormatError(
+                f"{rec.path}: profile_data in the header is {len(text)} characters (at most {MAX_YAML_BYTES})"
+            )
         try:
             data = json.loads(text)
         except (ValueError, RecursionError) as e:
@@ -322,8 +330,9 @@ def _reconnections(rec: Recording) -> set[int]:
     return out
 
 
-def load_recording(path: str | Path, config: DeviceProfile | None = None, calibrated: bool = True,
-                   bulk: bool = True) -> ImuData:
+def load_recording(
+    path: str | Path, config: DeviceProfile | None = None, calibrated: bool = True, bulk: bool = True
+) -> ImuData:
     """Decode a recording into :class:`ImuData` with the decoder its header names.
 
     ``config`` is a device profile that overrides the one stored in the recording. The lines go
@@ -354,9 +363,18 @@ def load_recording(path: str | Path, config: DeviceProfile | None = None, calibr
         if samples:
             d = ImuData.from_samples(samples)
             nan3 = np.full((len(d), 3), np.nan)
-            parts.append((d.t, d.gyr, d.acc, nan3 if d.mag is None else d.mag,
-                          np.full(len(d), np.nan) if d.temp is None else d.temp, d.mag is not None, d.temp is not None,
-                          np.zeros(len(d), dtype=bool) if d.gap is None else d.gap))
+            parts.append(
+                (
+                    d.t,
+                    d.gyr,
+                    d.acc,
+                    nan3 if d.mag is None else d.mag,
+                    np.full(len(d), np.nan) if d.temp is None else d.temp,
+                    d.mag is not None,
+                    d.temp is not None,
+                    np.zeros(len(d), dtype=bool) if d.gap is None else d.gap,
+                )
+            )
             samples.clear()
 
     def feed(i: int, e: Entry) -> None:
@@ -382,7 +400,7 @@ def load_recording(path: str | Path, config: DeviceProfile | None = None, calibr
             for j in range(i, start):
                 feed(j, lines[j])
             stack()
-            t, gyr, acc, mag, temp, gap = device.feed_rows(values[row:row + end - start])
+            t, gyr, acc, mag, temp, gap = device.feed_rows(values[row : row + end - start])
             parts.append((t, gyr, acc, mag, temp, True, bool(np.isfinite(temp).any()), gap))
             t_host.extend(e.t for e in lines[start:end])
             n += end - start
@@ -398,9 +416,14 @@ def load_recording(path: str | Path, config: DeviceProfile | None = None, calibr
         stack()
         t, gyr, acc, mag, temp, has_mag, has_temp, gap = zip(*parts, strict=True)
         gap = np.concatenate(gap)
-        data = ImuData(t=np.concatenate(t), gyr=np.concatenate(gyr), acc=np.concatenate(acc),
-                       mag=np.concatenate(mag) if any(has_mag) else None,
-                       temp=np.concatenate(temp) if any(has_temp) else None, gap=gap if gap.any() else None)
+        data = ImuData(
+            t=np.concatenate(t),
+            gyr=np.concatenate(gyr),
+            acc=np.concatenate(acc),
+            mag=np.concatenate(mag) if any(has_mag) else None,
+            temp=np.concatenate(temp) if any(has_temp) else None,
+            gap=gap if gap.any() else None,
+        )
     data.meta.update(
         format="recording",
         path=str(rec.path),

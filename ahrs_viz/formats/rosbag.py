@@ -55,7 +55,7 @@ def _cdr(raw: bytes | memoryview, count: int) -> tuple[float, str, tuple[float, 
     off += -off % 8  # float64 aligned to 8 from the start of the body (after the 4-byte encapsulation)
     if n > len(raw) or 4 + off + 8 * count != len(raw):
         return None
-    frame = bytes(raw[16:16 + n]).rstrip(b"\0").decode("utf-8", "replace")
+    frame = bytes(raw[16 : 16 + n]).rstrip(b"\0").decode("utf-8", "replace")
     return sec + nsec * 1e-9, frame, struct.unpack_from(f"{e}{count}d", raw, 4 + off)
 
 
@@ -65,8 +65,21 @@ def _fields(msg: Any, is_imu: bool) -> tuple[float, str, tuple[float, ...]]:
     t = float(s.sec) + float(s.nanosec) * 1e-9
     if is_imu:
         o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
-        v = (o.x, o.y, o.z, o.w, *msg.orientation_covariance, w.x, w.y, w.z, *msg.angular_velocity_covariance,
-             a.x, a.y, a.z, *msg.linear_acceleration_covariance)
+        v = (
+            o.x,
+            o.y,
+            o.z,
+            o.w,
+            *msg.orientation_covariance,
+            w.x,
+            w.y,
+            w.z,
+            *msg.angular_velocity_covariance,
+            a.x,
+            a.y,
+            a.z,
+            *msg.linear_acceleration_covariance,
+        )
     else:
         f = msg.magnetic_field
         v = (f.x, f.y, f.z, *msg.magnetic_field_covariance)
@@ -97,8 +110,10 @@ def read_bag(path: str | Path, imu: int | None = None) -> ImuData:
             elif 0 <= imu < len(imu_topics):
                 topic = imu_topics[imu]
             else:
-                raise UserError(f"{path}: no IMU {imu}: the bag's Imu topics are "
-                                + ", ".join(f"{k}: {t}" for k, t in enumerate(imu_topics)))
+                raise UserError(
+                    f"{path}: no IMU {imu}: the bag's Imu topics are "
+                    + ", ".join(f"{k}: {t}" for k, t in enumerate(imu_topics))
+                )
             mag_topics = sorted((t for (k, t) in counts if k == MAG), key=lambda t: -counts[(MAG, t)])
             wanted = {topic} | set(mag_topics[:1])
             conns = [c for c in reader.connections if c.topic in wanted and c.msgtype in (IMU, MAG)]
@@ -150,9 +165,14 @@ def read_bag(path: str | Path, imu: int | None = None) -> ImuData:
         m = np.array(mag_rows, dtype=float)
         tm, mv, _ = streams.ordered(m[:, 0], m[:, 1:])
         mag = streams.hold(tm, mv * 1e6 @ M.T, t, max_age=1.0)
-    meta = {"imu": topic, "imu_topics": imu_topics, "magnetometer": mag_topics[0] if mag_topics else None,
-            "frames": "FRD/NED (frame_id *_ned)" if ned else "FLU/ENU (REP-103), turned into FRD/NED"}
-    data = streams.assemble(path, "rosbag", t, gyr, acc, mag=mag, ref=ref, ref_name=f"{topic} orientation",
-                            warnings=warnings, meta=meta)
+    meta = {
+        "imu": topic,
+        "imu_topics": imu_topics,
+        "magnetometer": mag_topics[0] if mag_topics else None,
+        "frames": "FRD/NED (frame_id *_ned)" if ned else "FLU/ENU (REP-103), turned into FRD/NED",
+    }
+    data = streams.assemble(
+        path, "rosbag", t, gyr, acc, mag=mag, ref=ref, ref_name=f"{topic} orientation", warnings=warnings, meta=meta
+    )
     data.meta["sample_rate"] = data.sample_rate
     return data

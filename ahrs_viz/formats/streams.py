@@ -51,7 +51,7 @@ def hold(t_src: np.ndarray, values: ArrayLike, t: np.ndarray, max_age: float = 1
     if len(t_src) == 0:
         return out
     i = np.searchsorted(t_src, t, side="right") - 1
-    ok = (i >= 0)
+    ok = i >= 0
     ok[ok] &= (t[ok] - t_src[i[ok]]) <= max_age
     out[ok] = values[i[ok]]
     return out
@@ -89,7 +89,9 @@ def true_to_magnetic(q: ArrayLike, declination_deg: float) -> np.ndarray:
     return rot.quat_multiply(np.array([math.cos(half), 0.0, 0.0, math.sin(half)]), q)
 
 
-def wmm_declination(lat: Iterable[float], lon: Iterable[float], alt: Iterable[float], when: _dt.date | str | float | None = None) -> float | None:
+def wmm_declination(
+    lat: Iterable[float], lon: Iterable[float], alt: Iterable[float], when: _dt.date | str | float | None = None
+) -> float | None:
     """The World Magnetic Model's declination (degrees east) at the first good fix, or None."""
     from ..earth import EarthFieldError, magnetic_field
 
@@ -102,9 +104,20 @@ def wmm_declination(lat: Iterable[float], lon: Iterable[float], alt: Iterable[fl
     return None
 
 
-def assemble(path: str | os.PathLike, kind: str, t: np.ndarray, gyr: np.ndarray, acc: np.ndarray, *,
-             mag: np.ndarray | None = None, ref: np.ndarray | None = None, speed: np.ndarray | None = None,
-             ref_name: str | None = None, warnings: list[str] | None = None, meta: dict | None = None) -> ImuData:
+def assemble(
+    path: str | os.PathLike,
+    kind: str,
+    t: np.ndarray,
+    gyr: np.ndarray,
+    acc: np.ndarray,
+    *,
+    mag: np.ndarray | None = None,
+    ref: np.ndarray | None = None,
+    speed: np.ndarray | None = None,
+    ref_name: str | None = None,
+    warnings: list[str] | None = None,
+    meta: dict | None = None,
+) -> ImuData:
     """The ImuData of a log whose streams are already on the IMU's rows, with the 6-axis and
     no-reference cases said in a warning (the user should know why there is no heading or error)."""
     warnings = list(warnings or [])
@@ -115,15 +128,18 @@ def assemble(path: str | os.PathLike, kind: str, t: np.ndarray, gyr: np.ndarray,
         warnings.append(f"{path}: no magnetometer in the log: the filters run 6-axis (no heading reference)")
     if ref is None or not np.any(np.all(np.isfinite(ref), axis=1)):
         ref, ref_name = None, None
-        warnings.append(f"{path}: no attitude estimate of the flight controller in the log: no reference to "
-                        "compare with")
+        warnings.append(
+            f"{path}: no attitude estimate of the flight controller in the log: no reference to compare with"
+        )
     if speed is not None and not np.any(np.isfinite(speed)):
         speed = None
     dt = np.diff(t)
     rate = 1.0 / float(np.median(dt[dt > 0])) if np.any(dt > 0) else 0.0
     if 0 < rate < MIN_RATE_HZ:
-        warnings.append(f"{path}: the IMU is logged at {rate:.1f} Hz only: too slow to follow an attitude "
-                        "(a flight controller logs single sensors slowly unless told otherwise)")
+        warnings.append(
+            f"{path}: the IMU is logged at {rate:.1f} Hz only: too slow to follow an attitude "
+            "(a flight controller logs single sensors slowly unless told otherwise)"
+        )
     m = {"format": kind, "path": str(path), "warnings": warnings, "bad_lines": 0}
     m.update(meta or {})
     return ImuData(t=t, gyr=gyr, acc=acc, mag=mag, ref_q=ref, speed=speed, ref_name=ref_name, meta=m)

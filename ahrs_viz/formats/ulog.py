@@ -41,8 +41,17 @@ from . import streams
 
 MAGIC = b"ULog\x01\x12\x35"
 GAUSS_TO_UT = 100.0
-TOPICS = ("sensor_combined", "sensor_gyro", "sensor_accel", "sensor_selection", "vehicle_magnetometer",
-          "sensor_mag", "vehicle_gps_position", "sensor_gps", "vehicle_attitude")
+TOPICS = (
+    "sensor_combined",
+    "sensor_gyro",
+    "sensor_accel",
+    "sensor_selection",
+    "vehicle_magnetometer",
+    "sensor_mag",
+    "vehicle_gps_position",
+    "sensor_gps",
+    "vehicle_attitude",
+)
 _Fix = tuple[float, float, float, "_dt.date | None"]  # latitude, longitude (degrees), altitude (m), UTC date
 RELATIVE_INVALID = 0x7FFFFFFF  # sensor_combined's "no accelerometer sample" relative timestamp
 
@@ -113,10 +122,12 @@ def read_ulog(path: str | Path, imu: int | None = None) -> ImuData:
             imu = _selected(topics, gyros)
         if imu not in gyros or imu not in accels:
             have = sorted(set(gyros) & set(accels))
-            raise UserError(f"{path}: no IMU instance {imu} (sensor_gyro and sensor_accel instances in the log: "
-                            f"{', '.join(map(str, have)) or 'none'}" +
-                            ("; without --imu sensor_combined is read" if ("sensor_combined", 0) in topics else "")
-                            + ")")
+            raise UserError(
+                f"{path}: no IMU instance {imu} (sensor_gyro and sensor_accel instances in the log: "
+                f"{', '.join(map(str, have)) or 'none'}"
+                + ("; without --imu sensor_combined is read" if ("sensor_combined", 0) in topics else "")
+                + ")"
+            )
         g, a = topics[("sensor_gyro", imu)], topics[("sensor_accel", imu)]
         gv, av = _vec(g, "xyz"), _vec(a, "xyz")
         if gv is None or av is None:
@@ -169,14 +180,19 @@ def read_ulog(path: str | Path, imu: int | None = None) -> ImuData:
             decl, decl_from = _declination(params, fix)
             ref = streams.true_to_magnetic(ref, decl)
             ref_name = "PX4 attitude_estimator_q" if _int_param(params, "SYS_MC_EST_GROUP", 2) == 3 else "PX4 EKF2"
-    meta = {"imu": imu_used, "magnetometer": mag_used, "sample_rate": None,
-            "reference_declination_deg": decl, "reference_declination_from": decl_from,
-            "imu_instances": instances("sensor_gyro")}
-    data = streams.assemble(path, "ulog", t, gyr, acc, mag=mag, ref=ref, speed=speed, ref_name=ref_name,
-                            warnings=warnings, meta=meta)
+    meta = {
+        "imu": imu_used,
+        "magnetometer": mag_used,
+        "sample_rate": None,
+        "reference_declination_deg": decl,
+        "reference_declination_from": decl_from,
+        "imu_instances": instances("sensor_gyro"),
+    }
+    data = streams.assemble(
+        path, "ulog", t, gyr, acc, mag=mag, ref=ref, speed=speed, ref_name=ref_name, warnings=warnings, meta=meta
+    )
     data.meta["sample_rate"] = data.sample_rate
     return data
-
 
 
 class ReadBudgetExceeded(Exception):

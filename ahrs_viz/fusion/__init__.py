@@ -61,5 +61,15 @@ def listing() -> list[tuple[str, str]]:
     return rows
 
 
-__all__ = ["DEFAULT_FILTER", "FILTERS", "Filter", "Flags", "create", "describe_params", "filter_class",
-           "listing", "register", "resolve"]
+__all__ = [
+    "DEFAULT_FILTER",
+    "FILTERS",
+    "Filter",
+    "Flags",
+    "create",
+    "describe_params",
+    "filter_class",
+    "listing",
+    "register",
+    "resolve",
+]

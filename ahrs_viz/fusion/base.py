@@ -231,8 +231,9 @@ class Filter:
         speed = None if speed is None else np.asarray(speed, dtype=float)
         out = np.empty((len(t), 4))
         for i in range(len(t)):
-            out[i] = self.update(t[i], gyr[i], acc[i], None if mag is None else mag[i],
-                                 None if speed is None else speed[i])
+            out[i] = self.update(
+                t[i], gyr[i], acc[i], None if mag is None else mag[i], None if speed is None else speed[i]
+            )
         return out
 
     # -- what a filter implements
@@ -260,6 +261,13 @@ def describe_params(params_cls) -> list[dict]:
     out = []
     for f in dataclasses.fields(params_cls):
         md = f.metadata
-        out.append({"name": f.name, "default": f.default, "unit": md.get("unit", ""), "doc": md.get("doc", ""),
-                    "range": md.get("range", (None, None))})
+        out.append(
+            {
+                "name": f.name,
+                "default": f.default,
+                "unit": md.get("unit", ""),
+                "doc": md.get("doc", ""),
+                "range": md.get("range", (None, None)),
+            }
+        )
     return out

@@ -84,8 +84,9 @@ class KernelFilter(Filter):
                 self._sync_flags(K, info)
             self.t_prev = None if math.isnan(info[K.I_T_PREV]) else float(info[K.I_T_PREV])
             if code == K.BACKWARDS:
-                out[j] = self._update_one(j, t, gyr, acc, mag if has_mag else None,
-                                          speed if has_speed else None)  # re-initialises
+                out[j] = self._update_one(
+                    j, t, gyr, acc, mag if has_mag else None, speed if has_speed else None
+                )  # re-initialises
                 j += 1
             elif code == K.BROKEN:
                 self._restart(_broken(out[j - 1]) or "state became non-finite")
@@ -96,8 +97,7 @@ class KernelFilter(Filter):
         return out
 
     def _update_one(self, i, t, gyr, acc, mag, speed):
-        return self.update(t[i], gyr[i], acc[i], None if mag is None else mag[i],
-                           None if speed is None else speed[i])
+        return self.update(t[i], gyr[i], acc[i], None if mag is None else mag[i], None if speed is None else speed[i])
 
     def _reason(self, K, code: int) -> str:
         if code == K.R_NONE:
@@ -118,7 +118,6 @@ class KernelFilter(Filter):
         code = int(info[K.I_REASON])
         f.reason = gap_reason(info[K.I_DT]) if code == K.R_GAP else self._reason(K, code)
         self._state_flags(K)
-
 
     def __init__(self, params=None, **overrides) -> None:
         self._K = plain_kernels(self.kernel_module)  # the layout constants, without importing numba
@@ -145,7 +144,7 @@ class KernelFilter(Filter):
     def state(self) -> dict:
         s = super().state()
         if self.has_bias:
-            s["gyro_bias"] = self.S[self._K.S_BIAS:self._K.S_BIAS + 3].copy()
+            s["gyro_bias"] = self.S[self._K.S_BIAS : self._K.S_BIAS + 3].copy()
         return s
 
     def _reset_state(self) -> None:
@@ -175,8 +174,9 @@ class KernelFilter(Filter):
         S = np.zeros(getattr(K, self.n_state))
         self._init_state(S)
         z = np.zeros((1, 3))
-        getattr(K, self.name + "_step")(S, self._P, np.zeros(len(self._W)), 0.01, z, z, z, 0, True, True, 0.0,
-                                        np.zeros(K.N_INFO))
+        getattr(K, self.name + "_step")(
+            S, self._P, np.zeros(len(self._W)), 0.01, z, z, z, 0, True, True, 0.0, np.zeros(K.N_INFO)
+        )
         K.dcm_to_quat(np.eye(3).reshape(9), 0)
 
     def _step(self, dt, gyr, acc, mag) -> None:

@@ -54,26 +54,39 @@ from .compiled import KernelFilter
 
 @dataclass(frozen=True)
 class DcmParams:
-    kp_rollpitch: float = param(0.02, "rad/s per count·rad",
-                                "proportional gain on the roll/pitch error; the error is in the sketch's "
-                                "accelerometer counts (1 g = 256), so 0.02 pulls at 5.12 rad/s per rad", 0.0, 0.2)
-    ki_rollpitch: float = param(0.00002, "rad/s per count·rad per 20 ms",
-                                "integral gain on the roll/pitch error (gyro bias), per 20 ms step", 0.0, 0.001)
+    kp_rollpitch: float = param(
+        0.02,
+        "rad/s per count·rad",
+        "proportional gain on the roll/pitch error; the error is in the sketch's "
+        "accelerometer counts (1 g = 256), so 0.02 pulls at 5.12 rad/s per rad",
+        0.0,
+        0.2,
+    )
+    ki_rollpitch: float = param(
+        0.00002,
+        "rad/s per count·rad per 20 ms",
+        "integral gain on the roll/pitch error (gyro bias), per 20 ms step",
+        0.0,
+        0.001,
+    )
     kp_yaw: float = param(1.2, "rad/s per rad", "proportional gain on the compass heading error", 0.0, 5.0)
-    ki_yaw: float = param(0.00002, "rad/s per rad per 20 ms", "integral gain on the heading error, per 20 ms step",
-                          0.0, 0.001)
+    ki_yaw: float = param(
+        0.00002, "rad/s per rad per 20 ms", "integral gain on the heading error, per 20 ms step", 0.0, 0.001
+    )
     gravity: float = param(GRAVITY, "m/s²", "the specific force magnitude that counts as 1 g", 9.0, 10.5)
-    centripetal: bool = param(True, "", "Accel_adjust: remove the centripetal acceleration V·Ω when a speed is "
-                              "given")
-    still_window: float = param(0.64, "s", "block length for the still-period gyro offset (the sketch: 32 × 20 ms); "
-                                "0: no offset", 0.0, 5.0)
+    centripetal: bool = param(True, "", "Accel_adjust: remove the centripetal acceleration V·Ω when a speed is given")
+    still_window: float = param(
+        0.64, "s", "block length for the still-period gyro offset (the sketch: 32 × 20 ms); 0: no offset", 0.0, 5.0
+    )
     still_gyro_std: float = param(0.01, "rad/s", "a still block's largest gyroscope standard deviation", 0.0, 0.1)
     still_acc_std: float = param(0.2, "m/s²", "a still block's largest accelerometer standard deviation", 0.0, 2.0)
-    still_max_offset: float = param(0.1, "rad/s", "a still block's largest mean rate (a larger one is motion)",
-                                    0.0, 1.0)
+    still_max_offset: float = param(
+        0.1, "rad/s", "a still block's largest mean rate (a larger one is motion)", 0.0, 1.0
+    )
     use_mag: bool = param(True, "", "correct the heading with the magnetometer (9-axis); off: 6-axis")
-    max_dt: float = param(DEFAULT_MAX_DT, "s", "steps longer than this are not integrated (the sketch: 200 ms)",
-                          0.01, 2.0)
+    max_dt: float = param(
+        DEFAULT_MAX_DT, "s", "steps longer than this are not integrated (the sketch: 200 ms)", 0.01, 2.0
+    )
 
 
 WEIGHT0_REASON = "accelerometer far from 1 g: weight 0"
@@ -89,16 +102,29 @@ class DcmFilter(KernelFilter):
 
     def _params(self):
         p = self.params
-        return np.array([p.kp_rollpitch, p.ki_rollpitch, p.kp_yaw, p.ki_yaw, p.gravity, float(p.centripetal),
-                         p.still_window, p.still_gyro_std, p.still_acc_std, p.still_max_offset, self.speed])
+        return np.array(
+            [
+                p.kp_rollpitch,
+                p.ki_rollpitch,
+                p.kp_yaw,
+                p.ki_yaw,
+                p.gravity,
+                float(p.centripetal),
+                p.still_window,
+                p.still_gyro_std,
+                p.still_acc_std,
+                p.still_max_offset,
+                self.speed,
+            ]
+        )
 
     def _init_state(self, S) -> None:
         K = self._K
-        S[K.D_R:K.D_R + 9] = np.eye(3).reshape(9)
+        S[K.D_R : K.D_R + 9] = np.eye(3).reshape(9)
         S[K.D_MAG_HEADING] = math.nan
 
     def _set_attitude(self, q) -> None:
-        self.S[self._K.D_R:self._K.D_R + 9] = rot.quat_to_dcm(q).reshape(9)
+        self.S[self._K.D_R : self._K.D_R + 9] = rot.quat_to_dcm(q).reshape(9)
 
     def _attitude(self) -> np.ndarray:
         return np.array(self._live().dcm_to_quat(self.S, self._K.D_R))
@@ -115,26 +141,26 @@ class DcmFilter(KernelFilter):
     def _gravity_for_init(self, gyr, acc):
         # A known speed corrects the very first attitude too (Accel_adjust, with Ω_I as it stands).
         if self.params.centripetal and self.speed != 0.0:
-            v, wi = self.speed, self.S[self._K.D_OMEGA_I:self._K.D_OMEGA_I + 3]
+            v, wi = self.speed, self.S[self._K.D_OMEGA_I : self._K.D_OMEGA_I + 3]
             return np.array([acc[0], acc[1] - v * (gyr[2] + wi[2]), acc[2] + v * (gyr[1] + wi[1])])
         return acc
 
     def state(self) -> dict:
         K, S = self._K, self.S
         s = super().state()
-        offset = S[K.D_OFFSET:K.D_OFFSET + 3].copy()
-        omega_i = S[K.D_OMEGA_I:K.D_OMEGA_I + 3].copy()
+        offset = S[K.D_OFFSET : K.D_OFFSET + 3].copy()
+        omega_i = S[K.D_OMEGA_I : K.D_OMEGA_I + 3].copy()
         s.update(
-            dcm=S[K.D_R:K.D_R + 9].reshape(3, 3).copy(),
-            omega_P=S[K.D_OMEGA_P:K.D_OMEGA_P + 3].copy(),
+            dcm=S[K.D_R : K.D_R + 9].reshape(3, 3).copy(),
+            omega_P=S[K.D_OMEGA_P : K.D_OMEGA_P + 3].copy(),
             omega_I=omega_i,
             gyro_bias=offset - omega_i,  # the offset plus what Ω_I still cancels
             gyro_offset=offset,
             offset_found=bool(S[K.D_FOUND]),
             speed=self.speed,
             accel_weight=float(S[K.D_WEIGHT]),
-            error_rollpitch=S[K.D_ERR_RP:K.D_ERR_RP + 3].copy(),
-            error_yaw=S[K.D_ERR_YAW:K.D_ERR_YAW + 3].copy(),
+            error_rollpitch=S[K.D_ERR_RP : K.D_ERR_RP + 3].copy(),
+            error_yaw=S[K.D_ERR_YAW : K.D_ERR_YAW + 3].copy(),
             mag_heading=float(S[K.D_MAG_HEADING]),
         )
         return s

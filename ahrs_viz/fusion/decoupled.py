@@ -46,57 +46,113 @@ class DecoupledFlags(Flags):
 
 @dataclass(frozen=True)
 class DecoupledParams:
-    tau_acc: float = param(3.0, "s", "time constant of the specific-force low-pass in the almost-inertial frame: "
-                           "longer trusts the gyro more and rejects longer accelerations", 0.2, 20.0)
+    tau_acc: float = param(
+        3.0,
+        "s",
+        "time constant of the specific-force low-pass in the almost-inertial frame: "
+        "longer trusts the gyro more and rejects longer accelerations",
+        0.2,
+        20.0,
+    )
     tau_mag: float = param(9.0, "s", "time constant of the heading correction from the magnetometer", 0.5, 60.0)
     rest_th_gyr: float = param(2.0, "°/s", "rest: largest deviation of the gyro from its low-passed value", 0.1, 10.0)
-    rest_th_acc: float = param(0.5, "m/s²", "rest: largest deviation of the specific force from its low-passed value",
-                               0.05, 3.0)
+    rest_th_acc: float = param(
+        0.5, "m/s²", "rest: largest deviation of the specific force from its low-passed value", 0.05, 3.0
+    )
     rest_min_t: float = param(1.5, "s", "rest: how long the thresholds must hold", 0.2, 10.0)
-    rest_tau: float = param(0.5, "s", "rest: time constant of the low-passes the deviations are taken from",
-                            0.05, 5.0)
+    rest_tau: float = param(0.5, "s", "rest: time constant of the low-passes the deviations are taken from", 0.05, 5.0)
     bias_sigma_init: float = param(0.5, "°/s", "gyro bias: initial uncertainty (and its ceiling)", 0.01, 5.0)
-    bias_forgetting_time: float = param(10.0, "s", "gyro bias: time in which its uncertainty grows by 0.1 °/s "
-                                        "(how fast the bias may wander)", 5.0, 10000.0)
-    bias_clip: float = param(2.0, "°/s", "gyro bias: largest bias expected; larger steady rates are not rest",
-                             0.1, 20.0)
-    bias_sigma_motion: float = param(0.1, "°/s", "gyro bias: converged uncertainty from motion (0: no motion "
-                                     "estimate)", 0.0, 1.0)
-    bias_sigma_rest: float = param(0.03, "°/s", "gyro bias: converged uncertainty at rest (0: no rest detection)",
-                                   0.0, 1.0)
+    bias_forgetting_time: float = param(
+        10.0,
+        "s",
+        "gyro bias: time in which its uncertainty grows by 0.1 °/s (how fast the bias may wander)",
+        5.0,
+        10000.0,
+    )
+    bias_clip: float = param(
+        2.0, "°/s", "gyro bias: largest bias expected; larger steady rates are not rest", 0.1, 20.0
+    )
+    bias_sigma_motion: float = param(
+        0.1, "°/s", "gyro bias: converged uncertainty from motion (0: no motion estimate)", 0.0, 1.0
+    )
+    bias_sigma_rest: float = param(
+        0.03, "°/s", "gyro bias: converged uncertainty at rest (0: no rest detection)", 0.0, 1.0
+    )
     mag_rejection: bool = param(True, "", "detect magnetic disturbances (norm, dip) and ignore the field meanwhile")
     mag_norm_th: float = param(0.1, "", "disturbed when the field norm is off its reference by this share", 0.01, 1.0)
     mag_dip_th: float = param(10.0, "°", "disturbed when the dip angle is off its reference by this much", 1.0, 45.0)
-    mag_new_time: float = param(20.0, "s", "a different homogeneous field becomes the reference after this long "
-                                "(counted while turning)", 1.0, 300.0)
+    mag_new_time: float = param(
+        20.0,
+        "s",
+        "a different homogeneous field becomes the reference after this long (counted while turning)",
+        1.0,
+        300.0,
+    )
     mag_new_first_time: float = param(5.0, "s", "the same, for the first reference", 0.5, 60.0)
-    mag_new_min_gyr: float = param(20.0, "°/s", "turning rate from which time counts towards a new reference",
-                                   0.0, 200.0)
+    mag_new_min_gyr: float = param(
+        20.0, "°/s", "turning rate from which time counts towards a new reference", 0.0, 200.0
+    )
     mag_first_at_rest: bool = param(True, "", "ours: the first reference may be learned at rest")
-    mag_min_undisturbed_time: float = param(0.5, "s", "time within the thresholds before the field is trusted "
-                                            "again", 0.0, 10.0)
-    mag_max_rejection_time: float = param(60.0, "s", "longest full rejection; after it, corrections resume slowed "
-                                          "by mag_rejection_factor", 0.0, 600.0)
-    mag_rejection_factor: float = param(2.0, "", "slow-down of corrections after the longest rejection; also the "
-                                        "rate at which undisturbed time earns rejection time back", 1.0, 10.0)
+    mag_min_undisturbed_time: float = param(
+        0.5, "s", "time within the thresholds before the field is trusted again", 0.0, 10.0
+    )
+    mag_max_rejection_time: float = param(
+        60.0, "s", "longest full rejection; after it, corrections resume slowed by mag_rejection_factor", 0.0, 600.0
+    )
+    mag_rejection_factor: float = param(
+        2.0,
+        "",
+        "slow-down of corrections after the longest rejection; also the "
+        "rate at which undisturbed time earns rejection time back",
+        1.0,
+        10.0,
+    )
     mag_current_tau: float = param(0.05, "s", "time constant of the low-pass on the field's norm and dip", 0.0, 1.0)
-    mag_ref_tau: float = param(20.0, "s", "time constant with which the reference follows an undisturbed field",
-                               1.0, 300.0)
-    mag_gate: float = param(0.0, "°", "ours: heading disagreement beyond which the field counts as disturbed "
-                            "(0: off)", 0.0, 90.0)
-    mag_soft: bool = param(True, "", "ours: trust a field less the closer its norm, dip and heading come to the "
-                           "thresholds")
-    mag_prior_norm: float = param(0.0, "µT", "ours: the expected field's strength (the World Magnetic Model's "
-                                  "at the configured place), the reference from the start; 0: learn it", 0.0, 100.0)
-    mag_prior_dip: float = param(0.0, "°", "ours: the expected field's dip (inclination), with mag_prior_norm",
-                                 -90.0, 90.0)
-    gyro_range: float = param(0.0, "°/s", "ours: the gyroscope's full scale; a sample at it is clipped (0: unknown, "
-                              "clipping is found as a flat run at the largest rate seen)", 0.0, 1e5)
-    sat_recovery_time: float = param(2.0, "s", "ours: after a clipped gyro sample, this long the bias is not "
-                                     "estimated and the inclination re-acquires with sat_tau; 0: no clip "
-                                     "handling (no detection, no hidden turn put back)", 0.0, 30.0)
-    sat_tau: float = param(1.0, "s", "ours: time constant of the specific-force low-pass while re-acquiring the "
-                           "inclination after a clip (tau_acc otherwise)", 0.05, 10.0)
+    mag_ref_tau: float = param(
+        20.0, "s", "time constant with which the reference follows an undisturbed field", 1.0, 300.0
+    )
+    mag_gate: float = param(
+        0.0, "°", "ours: heading disagreement beyond which the field counts as disturbed (0: off)", 0.0, 90.0
+    )
+    mag_soft: bool = param(
+        True, "", "ours: trust a field less the closer its norm, dip and heading come to the thresholds"
+    )
+    mag_prior_norm: float = param(
+        0.0,
+        "µT",
+        "ours: the expected field's strength (the World Magnetic Model's "
+        "at the configured place), the reference from the start; 0: learn it",
+        0.0,
+        100.0,
+    )
+    mag_prior_dip: float = param(
+        0.0, "°", "ours: the expected field's dip (inclination), with mag_prior_norm", -90.0, 90.0
+    )
+    gyro_range: float = param(
+        0.0,
+        "°/s",
+        "ours: the gyroscope's full scale; a sample at it is clipped (0: unknown, "
+        "clipping is found as a flat run at the largest rate seen)",
+        0.0,
+        1e5,
+    )
+    sat_recovery_time: float = param(
+        2.0,
+        "s",
+        "ours: after a clipped gyro sample, this long the bias is not "
+        "estimated and the inclination re-acquires with sat_tau; 0: no clip "
+        "handling (no detection, no hidden turn put back)",
+        0.0,
+        30.0,
+    )
+    sat_tau: float = param(
+        1.0,
+        "s",
+        "ours: time constant of the specific-force low-pass while re-acquiring the "
+        "inclination after a clip (tau_acc otherwise)",
+        0.05,
+        10.0,
+    )
     use_mag: bool = param(True, "", "correct the heading with the magnetometer (9-axis); off: 6-axis")
     max_dt: float = param(DEFAULT_MAX_DT, "s", "steps longer than this are not integrated", 0.01, 2.0)
 
@@ -139,8 +195,10 @@ def kernel_params(p: DecoupledParams, K) -> np.ndarray:
 
 class DecoupledFilter(KernelFilter):
     name = "decoupled"
-    description = ("VQF-style filter: inclination from the specific force low-passed in an almost-inertial frame, "
-                   "separate heading, gyro bias at rest and in motion, magnetic disturbance rejection")
+    description = (
+        "VQF-style filter: inclination from the specific force low-passed in an almost-inertial frame, "
+        "separate heading, gyro bias at rest and in motion, magnetic disturbance rejection"
+    )
     Params = DecoupledParams
     takes_speed = True
     kernel_module = "decoupled_kernel"
@@ -180,9 +238,24 @@ class DecoupledFilter(KernelFilter):
         a = acc if acc_ok else (0.0, 0.0, 0.0)
         m = mag if mag_ok else (0.0, 0.0, 0.0)
         K = self._live(start=True)
-        K.step(self.S, self._P, self._W, float(dt), float(gyr[0]), float(gyr[1]), float(gyr[2]),
-               acc_ok, float(a[0]), float(a[1]), float(a[2]), mag_ok, float(m[0]), float(m[1]), float(m[2]),
-               self.speed)
+        K.step(
+            self.S,
+            self._P,
+            self._W,
+            float(dt),
+            float(gyr[0]),
+            float(gyr[1]),
+            float(gyr[2]),
+            acc_ok,
+            float(a[0]),
+            float(a[1]),
+            float(a[2]),
+            mag_ok,
+            float(m[0]),
+            float(m[1]),
+            float(m[2]),
+            self.speed,
+        )
         self._state_flags(K)
 
     def _state_flags(self, K) -> None:
@@ -195,8 +268,8 @@ class DecoupledFilter(KernelFilter):
         K, S = self._K, self.S
         s = super().state()
         s.update(
-            gyro_bias=S[K.S_BIAS:K.S_BIAS + 3].copy(),
-            gyro_bias_sigma=np.sqrt(np.diag(S[K.S_BIAS_P:K.S_BIAS_P + 9].reshape(3, 3))).copy(),
+            gyro_bias=S[K.S_BIAS : K.S_BIAS + 3].copy(),
+            gyro_bias_sigma=np.sqrt(np.diag(S[K.S_BIAS_P : K.S_BIAS_P + 9].reshape(3, 3))).copy(),
             rest=bool(S[K.S_REST] > 0.0),
             mag_disturbed=bool(S[K.S_MAG_DIST] > 0.0),
             heading_offset=float(S[K.S_DELTA]),

@@ -342,7 +342,7 @@ def bias_rest_update(S, W, z0, z1, z2, r):
     c22 = a00 * a11 - a01 * a01
     det = a00 * c00 + a01 * c01 + a02 * c02
     inv = (c00 / det, c01 / det, c02 / det, c01 / det, c11 / det, c12 / det, c02 / det, c12 / det, c22 / det)
-    K = W[W_K:W_K + 9]
+    K = W[W_K : W_K + 9]
     for i in range(3):
         for j in range(3):
             K[3 * i + j] = S[p + 3 * i] * inv[j] + S[p + 3 * i + 1] * inv[3 + j] + S[p + 3 * i + 2] * inv[6 + j]
@@ -352,11 +352,12 @@ def bias_rest_update(S, W, z0, z1, z2, r):
     for i in range(3):
         S[S_BIAS + i] += K[3 * i] * e0 + K[3 * i + 1] * e1 + K[3 * i + 2] * e2
     # P ← (I − K) P
-    Pn = W[W_PN:W_PN + 9]
+    Pn = W[W_PN : W_PN + 9]
     for i in range(3):
         for j in range(3):
-            Pn[3 * i + j] = S[p + 3 * i + j] - (K[3 * i] * S[p + j] + K[3 * i + 1] * S[p + 3 + j]
-                                                  + K[3 * i + 2] * S[p + 6 + j])
+            Pn[3 * i + j] = S[p + 3 * i + j] - (
+                K[3 * i] * S[p + j] + K[3 * i + 1] * S[p + 3 + j] + K[3 * i + 2] * S[p + 6 + j]
+            )
     for i in range(3):
         for j in range(3):
             S[p + 3 * i + j] = 0.5 * (Pn[3 * i + j] + Pn[3 * j + i])
@@ -367,7 +368,7 @@ def bias_motion_update(S, W, y0, y1, h, r):
     """Kalman update with two measurements y = H b (H: 2x3 in h[0:6], variance r each)."""
     p = S_BIAS_P
     # PHt (3x2)
-    PHt = W[W_PHT:W_PHT + 6]
+    PHt = W[W_PHT : W_PHT + 6]
     for i in range(3):
         for k in range(2):
             PHt[2 * i + k] = S[p + 3 * i] * h[3 * k] + S[p + 3 * i + 1] * h[3 * k + 1] + S[p + 3 * i + 2] * h[3 * k + 2]
@@ -381,14 +382,14 @@ def bias_motion_update(S, W, y0, y1, h, r):
     i11 = a00 / det
     e0 = y0 - (h[0] * S[S_BIAS] + h[1] * S[S_BIAS + 1] + h[2] * S[S_BIAS + 2])
     e1 = y1 - (h[3] * S[S_BIAS] + h[4] * S[S_BIAS + 1] + h[5] * S[S_BIAS + 2])
-    K = W[W_K:W_K + 6]
+    K = W[W_K : W_K + 6]
     for i in range(3):
         K[2 * i] = PHt[2 * i] * i00 + PHt[2 * i + 1] * i01
         K[2 * i + 1] = PHt[2 * i] * i01 + PHt[2 * i + 1] * i11
     for i in range(3):
         S[S_BIAS + i] += K[2 * i] * e0 + K[2 * i + 1] * e1
     # P ← P − K H P  (K H P = K PHtᵀ)
-    Pn = W[W_PN:W_PN + 9]
+    Pn = W[W_PN : W_PN + 9]
     for i in range(3):
         for j in range(3):
             Pn[3 * i + j] = S[p + 3 * i + j] - (K[2 * i] * PHt[2 * j] + K[2 * i + 1] * PHt[2 * j + 1])
@@ -417,8 +418,13 @@ def rest_detect(S, P, dt, g0, g1, g2, a0, a1, a2):
     dg = (g0 - lg0) ** 2 + (g1 - lg1) ** 2 + (g2 - lg2) ** 2
     da = (a0 - la0) ** 2 + (a1 - la1) ** 2 + (a2 - la2) ** 2
     clip = P[P_BIAS_CLIP]
-    if (dg >= P[P_REST_TH_GYR] ** 2 or da >= P[P_REST_TH_ACC] ** 2
-            or abs(lg0) > clip or abs(lg1) > clip or abs(lg2) > clip):
+    if (
+        dg >= P[P_REST_TH_GYR] ** 2
+        or da >= P[P_REST_TH_ACC] ** 2
+        or abs(lg0) > clip
+        or abs(lg1) > clip
+        or abs(lg2) > clip
+    ):
         S[S_REST_T] = 0.0
         S[S_REST] = 0.0
     else:
@@ -477,7 +483,7 @@ def accel_update(S, P, W, dt, a0, a1, a2, recovering):
     if recovering:
         S[S_MB_SEEDED] = 0.0  # its low-passes start again from the state after the recovery
     elif P[P_BIAS_SIGMA_MOTION] > 0.0:
-        R = W[W_R:W_R + 9]
+        R = W[W_R : W_R + 9]
         w, x, y, z = q6(S)
         rot_matrix(w, x, y, z, R)
         b0 = S[S_BIAS]
@@ -493,7 +499,7 @@ def accel_update(S, P, W, dt, a0, a1, a2, recovering):
             S[S_MB_SEEDED] = 1.0
         yl0 = lp(S, c, S_MB_Y_Z, 0, rb0) - 2.0 * cx / dt
         yl1 = lp(S, c, S_MB_Y_Z, 1, rb1) - 2.0 * cy / dt
-        h = W[W_H:W_H + 6]
+        h = W[W_H : W_H + 6]
         for k in range(6):
             h[k] = lp(S, c, S_MB_H_Z, k, R[k])
             S[S_MB_H + k] = h[k]
@@ -517,7 +523,7 @@ def mag_update(S, P, W, dt, gyr_norm, m0, m1, m2):
     field's norm and dip against a learned reference decide whether to trust it [VQF magnetic
     disturbance rejection], plus our start-up reference, soft rejection and innovation gate."""
     w, x, y, z = q6(S)
-    R = W[W_R:W_R + 9]
+    R = W[W_R : W_R + 9]
     rot_matrix(w, x, y, z, R)
     # field in E (step 17)
     mx = R[0] * m0 + R[1] * m1 + R[2] * m2
@@ -577,8 +583,9 @@ def mag_update(S, P, W, dt, gyr_norm, m0, m1, m2):
                 S[S_CAND_T] += dt
             S[S_CAND_NORM] += kref * (cn - S[S_CAND_NORM])
             S[S_CAND_DIP] += kref * (cd - S[S_CAND_DIP])
-            if S[S_MAG_DIST] > 0.0 and (S[S_CAND_T] >= P[P_MAG_NEW_T]
-                                        or (first and S[S_CAND_T] >= P[P_MAG_NEW_FIRST_T])):
+            if S[S_MAG_DIST] > 0.0 and (
+                S[S_CAND_T] >= P[P_MAG_NEW_T] or (first and S[S_CAND_T] >= P[P_MAG_NEW_FIRST_T])
+            ):
                 S[S_REF_NORM] = S[S_CAND_NORM]
                 S[S_REF_DIP] = S[S_CAND_DIP]
                 S[S_MAG_DIST] = 0.0
@@ -594,8 +601,11 @@ def mag_update(S, P, W, dt, gyr_norm, m0, m1, m2):
             uy = R[7]
             uz = R[8]
             p = S_BIAS_P
-            var = (ux * (S[p] * ux + S[p + 1] * uy + S[p + 2] * uz) + uy * (S[p + 3] * ux + S[p + 4] * uy + S[p + 5] * uz)
-                   + uz * (S[p + 6] * ux + S[p + 7] * uy + S[p + 8] * uz))
+            var = (
+                ux * (S[p] * ux + S[p + 1] * uy + S[p + 2] * uz)
+                + uy * (S[p + 3] * ux + S[p + 4] * uy + S[p + 5] * uz)
+                + uz * (S[p + 6] * ux + S[p + 7] * uy + S[p + 8] * uz)
+            )
             S[S_PSI_SIG] += math.sqrt(max(var, 0.0)) * dt
         if S[S_SAT] > 0.0:
             S[S_PSI_SIG] += SAT_EXCESS * dt  # the turn the clipped gyro did not see
@@ -696,8 +706,9 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
             # the turn the limit hid, put back once the run is over (q_gyr ⊗ exp(h / 2))
             hn = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
             sh = math.sin(0.5 * hn) / hn
-            w, x, y, z = qmul(S[S_QG], S[S_QG + 1], S[S_QG + 2], S[S_QG + 3], math.cos(0.5 * hn), sh * h0, sh * h1,
-                              sh * h2)
+            w, x, y, z = qmul(
+                S[S_QG], S[S_QG + 1], S[S_QG + 2], S[S_QG + 3], math.cos(0.5 * hn), sh * h0, sh * h1, sh * h2
+            )
             S[S_QG] = w
             S[S_QG + 1] = x
             S[S_QG + 2] = y
@@ -778,8 +789,24 @@ def run_decoupled(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, ma
             v = 0.0
             if has_speed and math.isfinite(speed[i]):
                 v = speed[i]
-            step(S, P, W, dt, gyr[i, 0], gyr[i, 1], gyr[i, 2], acc_ok, acc[i, 0], acc[i, 1], acc[i, 2], mag_ok,
-                 m0, m1, m2, v)
+            step(
+                S,
+                P,
+                W,
+                dt,
+                gyr[i, 0],
+                gyr[i, 1],
+                gyr[i, 2],
+                acc_ok,
+                acc[i, 0],
+                acc[i, 1],
+                acc[i, 2],
+                mag_ok,
+                m0,
+                m1,
+                m2,
+                v,
+            )
         stop = after(out, i, code, attitude(S), acc_ok, mag_ok, info)
         if stop != DONE:
             return (i if stop == BACKWARDS else i + 1), stop

@@ -78,8 +78,10 @@ def inlined(plain: bool):
     numba = _numba(plain)
     if numba is None:
         return lambda f: f
-    return _cached(numba.njit(error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True,
-                              inline="always"), python_callable=False)
+    return _cached(
+        numba.njit(error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True, inline="always"),
+        python_callable=False,
+    )
 
 
 def _numba(plain: bool):
@@ -110,14 +112,17 @@ def _cached(jit, python_callable: bool = True):
         template = d.get_call_template
         d.get_call_template = lambda args, kws: template(tuple(types.unliteral(a) for a in args), kws)
         return d
+
     return deco
 
 
 @functools.cache
 def _inner_dispatcher(base: type) -> type:
     def __call__(self, *args, **kwargs):
-        raise TypeError(f"{self.py_func.__qualname__} is compiled for calls from kernels only (jit.entry: "
-                        "for Python too)")
+        raise TypeError(
+            f"{self.py_func.__qualname__} is compiled for calls from kernels only (jit.entry: for Python too)"
+        )
+
     return type("KernelOnlyDispatcher", (base,), {"__call__": __call__})
 
 
@@ -155,9 +160,10 @@ def _cache_class():
             return ("ahrs-viz kernel sources", sources_stamp(self._py_file))
 
     # numba's own places (NUMBA_CACHE_DIR, the source's __pycache__, the user's cache), our stamp
-    locators = [type(cls.__name__, (SourcesStamp, cls), {})
-                for cls in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator,
-                            caching.UserWideCacheLocator)]
+    locators = [
+        type(cls.__name__, (SourcesStamp, cls), {})
+        for cls in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator, caching.UserWideCacheLocator)
+    ]
     impl = type("KernelCacheImpl", (caching.CompileResultCacheImpl,), {"_locator_classes": locators})
     return type("KernelCache", (caching.FunctionCache,), {"_impl_class": impl})
 

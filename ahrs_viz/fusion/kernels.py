@@ -42,14 +42,38 @@ _jit_entry = entry(_PLAIN)  # the one-sample steps: called from Python too
 Q = kernel_module("quat", _PLAIN)
 qmul, qnorm, qexp, qintegrate = Q.qmul, Q.qnorm, Q.qexp, Q.qintegrate
 to_earth, down_in_body, from_euler, tilt_compensated_heading, dcm_to_quat = (
-    Q.to_earth, Q.down_in_body, Q.from_euler, Q.tilt_compensated_heading, Q.dcm_to_quat)
+    Q.to_earth,
+    Q.down_in_body,
+    Q.from_euler,
+    Q.tilt_compensated_heading,
+    Q.dcm_to_quat,
+)
 RULES = kernel_module("rules", _PLAIN)
 rules, after = RULES.rules, RULES.after
 SKIP, STEP, BACK, I_REASON, N_INFO = RULES.SKIP, RULES.STEP, RULES.BACK, RULES.I_REASON, RULES.N_INFO
-(R_NONE, R_SKIPPED, R_GAP, R_ACC_UNUSABLE, R_DCM_WEIGHT0, R_EKF_ACC_AGAIN, R_EKF_ACC_GATE, R_EKF_MAG_RESET,
- R_EKF_MAG_GATE, R_EKF_MAG_DIST) = (
-    RULES.R_NONE, RULES.R_SKIPPED, RULES.R_GAP, RULES.R_ACC_UNUSABLE, RULES.R_DCM_WEIGHT0, RULES.R_EKF_ACC_AGAIN,
-    RULES.R_EKF_ACC_GATE, RULES.R_EKF_MAG_RESET, RULES.R_EKF_MAG_GATE, RULES.R_EKF_MAG_DIST)
+(
+    R_NONE,
+    R_SKIPPED,
+    R_GAP,
+    R_ACC_UNUSABLE,
+    R_DCM_WEIGHT0,
+    R_EKF_ACC_AGAIN,
+    R_EKF_ACC_GATE,
+    R_EKF_MAG_RESET,
+    R_EKF_MAG_GATE,
+    R_EKF_MAG_DIST,
+) = (
+    RULES.R_NONE,
+    RULES.R_SKIPPED,
+    RULES.R_GAP,
+    RULES.R_ACC_UNUSABLE,
+    RULES.R_DCM_WEIGHT0,
+    RULES.R_EKF_ACC_AGAIN,
+    RULES.R_EKF_ACC_GATE,
+    RULES.R_EKF_MAG_RESET,
+    RULES.R_EKF_MAG_GATE,
+    RULES.R_EKF_MAG_DIST,
+)
 
 
 # -- state layouts. Quaternion-state filters: q at 0..3, then their own.
@@ -93,13 +117,38 @@ MP_KP, MP_KI, MP_KMAG, MP_LEARN_G, MP_GRAVITY, MP_BIAS_MAX, MP_MAG_REJ = range(7
 N_PARAMS_MAHONY = 7
 GP_BETA, GP_ZETA = range(2)  # madgwick
 N_PARAMS_MADGWICK = 2
-(EP_GYRO_NOISE, EP_BIAS_WALK, EP_ACC_NOISE, EP_ACC_MOTION, EP_MAG_NOISE, EP_MAG_DIST, EP_GATE_ACC, EP_GATE_MAG,
- EP_ACC_TIMEOUT, EP_MAG_TIMEOUT, EP_LEARN_G, EP_GRAVITY, EP_LEARN_RATE,
- EP_MAG_FIELD, EP_MAG_REJ) = range(15)  # ekf
+(
+    EP_GYRO_NOISE,
+    EP_BIAS_WALK,
+    EP_ACC_NOISE,
+    EP_ACC_MOTION,
+    EP_MAG_NOISE,
+    EP_MAG_DIST,
+    EP_GATE_ACC,
+    EP_GATE_MAG,
+    EP_ACC_TIMEOUT,
+    EP_MAG_TIMEOUT,
+    EP_LEARN_G,
+    EP_GRAVITY,
+    EP_LEARN_RATE,
+    EP_MAG_FIELD,
+    EP_MAG_REJ,
+) = range(15)  # ekf
 N_PARAMS_EKF = 15
 EKF_MAG_NORM_TAU = 10.0  # s, time constant of the learned field strength
-(DP_KP_RP, DP_KI_RP, DP_KP_YAW, DP_KI_YAW, DP_GRAVITY, DP_CENTRIPETAL, DP_STILL_WINDOW, DP_STILL_GYRO_STD,
- DP_STILL_ACC_STD, DP_STILL_MAX_OFFSET, DP_SPEED) = range(11)  # dcm; DP_SPEED: the held speed
+(
+    DP_KP_RP,
+    DP_KI_RP,
+    DP_KP_YAW,
+    DP_KI_YAW,
+    DP_GRAVITY,
+    DP_CENTRIPETAL,
+    DP_STILL_WINDOW,
+    DP_STILL_GYRO_STD,
+    DP_STILL_ACC_STD,
+    DP_STILL_MAX_OFFSET,
+    DP_SPEED,
+) = range(11)  # dcm; DP_SPEED: the held speed
 N_PARAMS_DCM = 11
 
 SKETCH_DT = 0.02  # dcm.SKETCH_DT
@@ -276,8 +325,16 @@ def mahony_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
         S[S_BIAS + 2] = min(lim, max(-lim, S[S_BIAS + 2] - ki * ez * dt))
     if dt > 0.0:
         kp = P[MP_KP]
-        w, x, y, z = qintegrate(qw, qx, qy, qz, gyr[i, 0] - S[S_BIAS] + kp * ex, gyr[i, 1] - S[S_BIAS + 1] + kp * ey,
-                                gyr[i, 2] - S[S_BIAS + 2] + kp * ez, dt)
+        w, x, y, z = qintegrate(
+            qw,
+            qx,
+            qy,
+            qz,
+            gyr[i, 0] - S[S_BIAS] + kp * ex,
+            gyr[i, 1] - S[S_BIAS + 1] + kp * ey,
+            gyr[i, 2] - S[S_BIAS + 2] + kp * ez,
+            dt,
+        )
         set_q(S, w, x, y, z)
 
 
@@ -320,8 +377,11 @@ def madgwick_gradient(qw, qx, qy, qz, a0, a1, a2, mag_ok, m0, m1, m2):
         f6 = 2.0 * bx * (qw * qy + qx * qz) + 2.0 * bz * (0.5 - qx * qx - qy * qy) - mz
         gw += -2.0 * bz * qy * f4 + (-2.0 * bx * qz + 2.0 * bz * qx) * f5 + 2.0 * bx * qy * f6
         gx += 2.0 * bz * qz * f4 + (2.0 * bx * qy + 2.0 * bz * qw) * f5 + (2.0 * bx * qz - 4.0 * bz * qx) * f6
-        gy += ((-4.0 * bx * qy - 2.0 * bz * qw) * f4 + (2.0 * bx * qx + 2.0 * bz * qz) * f5
-               + (2.0 * bx * qw - 4.0 * bz * qy) * f6)
+        gy += (
+            (-4.0 * bx * qy - 2.0 * bz * qw) * f4
+            + (2.0 * bx * qx + 2.0 * bz * qz) * f5
+            + (2.0 * bx * qw - 4.0 * bz * qy) * f6
+        )
         gz += (-4.0 * bx * qz + 2.0 * bz * qx) * f4 + (-2.0 * bx * qw + 2.0 * bz * qy) * f5 + 2.0 * bx * qx * f6
     norm = math.sqrt(gw * gw + gx * gx + gy * gy + gz * gz)
     if norm < 1e-15:
@@ -347,8 +407,9 @@ def madgwick_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
             S[S_BIAS] = S[S_BIAS] + 2.0 * zeta * e1 * dt
             S[S_BIAS + 1] = S[S_BIAS + 1] + 2.0 * zeta * e2 * dt
             S[S_BIAS + 2] = S[S_BIAS + 2] + 2.0 * zeta * e3 * dt
-    dw, dx, dy, dz = qmul(qw, qx, qy, qz, 0.0, gyr[i, 0] - S[S_BIAS], gyr[i, 1] - S[S_BIAS + 1],
-                          gyr[i, 2] - S[S_BIAS + 2])
+    dw, dx, dy, dz = qmul(
+        qw, qx, qy, qz, 0.0, gyr[i, 0] - S[S_BIAS], gyr[i, 1] - S[S_BIAS + 1], gyr[i, 2] - S[S_BIAS + 2]
+    )
     beta = P[GP_BETA]
     dw = 0.5 * dw - beta * sw
     dx = 0.5 * dx - beta * sx
@@ -620,15 +681,23 @@ def ekf_predict(S, P, W, dt, g0, g1, g2):
     for r in range(6):
         for c in range(6):
             if r < 3:
-                W[B + 6 * r + c] = (W[F + 3 * r] * S[p + c] + W[F + 3 * r + 1] * S[p + 6 + c]
-                                    + W[F + 3 * r + 2] * S[p + 12 + c] - dt * S[p + 6 * (r + 3) + c])
+                W[B + 6 * r + c] = (
+                    W[F + 3 * r] * S[p + c]
+                    + W[F + 3 * r + 1] * S[p + 6 + c]
+                    + W[F + 3 * r + 2] * S[p + 12 + c]
+                    - dt * S[p + 6 * (r + 3) + c]
+                )
             else:
                 W[B + 6 * r + c] = S[p + 6 * r + c]
     for r in range(6):
         for c in range(6):
             if c < 3:
-                S[p + 6 * r + c] = (W[B + 6 * r] * W[F + 3 * c] + W[B + 6 * r + 1] * W[F + 3 * c + 1]
-                                    + W[B + 6 * r + 2] * W[F + 3 * c + 2] - dt * W[B + 6 * r + c + 3])
+                S[p + 6 * r + c] = (
+                    W[B + 6 * r] * W[F + 3 * c]
+                    + W[B + 6 * r + 1] * W[F + 3 * c + 1]
+                    + W[B + 6 * r + 2] * W[F + 3 * c + 2]
+                    - dt * W[B + 6 * r + c + 3]
+                )
             else:
                 S[p + 6 * r + c] = W[B + 6 * r + c]
     qg = P[EP_GYRO_NOISE] * P[EP_GYRO_NOISE] * dt
@@ -740,7 +809,7 @@ def ekf_update_acc(S, W, a0, a1, a2, var, gate, learn):
         for k in range(9, 18):
             W[W_K + k] = 0.0  # the bias only "considered" (Schmidt)
         ekf_joseph(S, W, var, 3)
-    dx = W[W_A:W_A + 6]  # K ν (A is free again)
+    dx = W[W_A : W_A + 6]  # K ν (A is free again)
     for r in range(6):
         dx[r] = W[W_K + 3 * r] * nu0 + W[W_K + 3 * r + 1] * nu1 + W[W_K + 3 * r + 2] * nu2
     ekf_correct(S, dx[0], dx[1], dx[2], dx[3], dx[4], dx[5])
@@ -793,8 +862,7 @@ def ekf_update_heading(S, W, m0, m1, m2, noise_var, gate, learn):
             W[W_C + k] = 0.0
         W[W_C], W[W_C + 1], W[W_C + 2] = r0, r1, r2
         ekf_joseph(S, W, noise_var / hh, 1)
-    ekf_correct(S, W[W_K] * nu, W[W_K + 1] * nu, W[W_K + 2] * nu, W[W_K + 3] * nu, W[W_K + 4] * nu,
-                W[W_K + 5] * nu)
+    ekf_correct(S, W[W_K] * nu, W[W_K + 1] * nu, W[W_K + 2] * nu, W[W_K + 3] * nu, W[W_K + 4] * nu, W[W_K + 5] * nu)
     sym6(S, p)
     return dist
 
@@ -831,8 +899,9 @@ def ekf_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     if acc_ok:
         a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
         dev = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2) - g
-        var = (P[EP_ACC_NOISE] * P[EP_ACC_NOISE] * bandwidth + P[EP_ACC_MOTION] * P[EP_ACC_MOTION]
-               + dev * dev) / (g * g)
+        var = (P[EP_ACC_NOISE] * P[EP_ACC_NOISE] * bandwidth + P[EP_ACC_MOTION] * P[EP_ACC_MOTION] + dev * dev) / (
+            g * g
+        )
         gate = P[EP_GATE_ACC]
         if P[EP_GATE_ACC] > 0.0 and S[S_ACC_REJ] >= P[EP_ACC_TIMEOUT]:
             # ekf.ekf_forget_tilt: widen the attitude variance to the accelerometer's disagreement
@@ -913,8 +982,14 @@ def run_ekf(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, max_dt, 
     return t.shape[0], DONE
 
 
-RUNS = {"quaternion": "run_quaternion", "tilt_compass": "run_tilt_compass", "mahony": "run_mahony",
-        "madgwick": "run_madgwick", "dcm": "run_dcm", "ekf": "run_ekf"}
+RUNS = {
+    "quaternion": "run_quaternion",
+    "tilt_compass": "run_tilt_compass",
+    "mahony": "run_mahony",
+    "madgwick": "run_madgwick",
+    "dcm": "run_dcm",
+    "ekf": "run_ekf",
+}
 
 
 def reference_module():

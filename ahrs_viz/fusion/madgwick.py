@@ -34,8 +34,13 @@ from .compiled import KernelFilter
 
 @dataclass(frozen=True)
 class MadgwickParams:
-    beta: float = param(0.1, "rad/s", "gradient step size β = √(3/4)·gyroscope error: larger trusts the "
-                        "accelerometer and magnetometer more", 0.0, 1.0)
+    beta: float = param(
+        0.1,
+        "rad/s",
+        "gradient step size β = √(3/4)·gyroscope error: larger trusts the accelerometer and magnetometer more",
+        0.0,
+        1.0,
+    )
     zeta: float = param(0.0, "rad/s²", "gyro-bias drift gain ζ (eq. 47-49); 0 keeps no bias estimate", 0.0, 0.1)
     use_mag: bool = param(True, "", "MARG (9-axis) variant with the magnetometer; off: IMU (6-axis) variant")
     max_dt: float = param(DEFAULT_MAX_DT, "s", "steps longer than this are not integrated", 0.01, 2.0)

@@ -32,8 +32,9 @@ from .compiled import KernelFilter
 @dataclass(frozen=True)
 class TiltCompassParams:
     use_mag: bool = param(True, "", "heading from the magnetometer (9-axis); off: heading 0 (inclination only)")
-    max_dt: float = param(DEFAULT_MAX_DT, "s", "kept for the common interface (this filter does not integrate)",
-                          0.01, 2.0)
+    max_dt: float = param(
+        DEFAULT_MAX_DT, "s", "kept for the common interface (this filter does not integrate)", 0.01, 2.0
+    )
 
 
 class TiltCompassFilter(KernelFilter):

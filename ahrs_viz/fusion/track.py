@@ -66,12 +66,17 @@ INIT_ACCEL_SIGMA = 20.0  # m/s²
 
 def seed_matrices(dt: float = 1.0):
     """``A, H, Q, R`` of the thesis' MATLAB ``kalmanfilter`` (state ``[x, y, vx, vy, ax, ay]``)."""
-    A = np.array([[1, 0, dt, 0, 0, 0],
-                  [0, 1, 0, dt, 0, 0],
-                  [0, 0, 1, 0, dt, 0],
-                  [0, 0, 0, 1, 0, dt],
-                  [0, 0, 0, 0, 1, 0],
-                  [0, 0, 0, 0, 0, 1]], dtype=float)
+    A = np.array(
+        [
+            [1, 0, dt, 0, 0, 0],
+            [0, 1, 0, dt, 0, 0],
+            [0, 0, 1, 0, dt, 0],
+            [0, 0, 0, 1, 0, dt],
+            [0, 0, 0, 0, 1, 0],
+            [0, 0, 0, 0, 0, 1],
+        ],
+        dtype=float,
+    )
     H = np.array([[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0]], dtype=float)
     return A, H, np.eye(6), 1000.0 * np.eye(2)
 
@@ -116,8 +121,9 @@ class TrackModel:
     def __post_init__(self) -> None:
         if self.model not in MODELS:
             raise ValueError(f"track model {self.model!r}: known are {', '.join(MODELS)}")
-        for name in ("accuracy_m", "jerk") + tuple(n for n in ("vertical_m", "velocity_m_s")
-                                                  if getattr(self, n) is not None):
+        for name in ("accuracy_m", "jerk") + tuple(
+            n for n in ("vertical_m", "velocity_m_s") if getattr(self, n) is not None
+        ):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0 < v <= 1e4):  # also refuses NaN
                 raise ValueError(f"track {name} {v!r}: must be a number above 0 and at most 10000")
@@ -137,18 +143,23 @@ class TrackModel:
         dt = np.asarray(dt, dtype=float)
         if self.model == SEED:
             return np.broadcast_to(np.eye(3), dt.shape + (3, 3)).copy()
-        d2, d3, d4, d5 = dt ** 2, dt ** 3, dt ** 4, dt ** 5
-        Q = np.stack([np.stack([d5 / 20, d4 / 8, d3 / 6], -1),
-                      np.stack([d4 / 8, d3 / 3, d2 / 2], -1),
-                      np.stack([d3 / 6, d2 / 2, dt], -1)], -2)
-        return self.jerk ** 2 * Q
+        d2, d3, d4, d5 = dt**2, dt**3, dt**4, dt**5
+        Q = np.stack(
+            [
+                np.stack([d5 / 20, d4 / 8, d3 / 6], -1),
+                np.stack([d4 / 8, d3 / 3, d2 / 2], -1),
+                np.stack([d3 / 6, d2 / 2, dt], -1),
+            ],
+            -2,
+        )
+        return self.jerk**2 * Q
 
     def variances(self) -> np.ndarray:
         """``R`` (m²) of the north, east and down axes."""
         if self.model == SEED:
             return np.full(3, 1000.0)
         v = self.accuracy_m * VERTICAL_FACTOR if self.vertical_m is None else self.vertical_m
-        return np.array([self.accuracy_m ** 2, self.accuracy_m ** 2, v ** 2])
+        return np.array([self.accuracy_m**2, self.accuracy_m**2, v**2])
 
 
 # --------------------------------------------------------------------------- the filter
@@ -206,8 +217,11 @@ def run_filter(t, pos, model: TrackModel | None = None, vel=None) -> FilterRun:
         both = np.column_stack([both, np.asarray(vel, dtype=float).reshape(-1, 3)])
     t, zz = merge_fixes(t, both)
     z = zz[:, :3]
-    zv = zz[:, 3:6] if width == 6 and model.model != SEED and model.velocity_m_s is not None \
+    zv = (
+        zz[:, 3:6]
+        if width == 6 and model.model != SEED and model.velocity_m_s is not None
         else np.full((len(t), 3), np.nan)
+    )
     k = len(t)
     R = model.variances()
     Rv = (model.velocity_m_s or 1.0) ** 2
@@ -241,7 +255,7 @@ def run_filter(t, pos, model: TrackModel | None = None, vel=None) -> FilterRun:
     return FilterRun(t, z, x_prior, P_prior, x_post, P_post, gain, start, model)
 
 
-_P0 = np.diag([0.0, INIT_SPEED_SIGMA ** 2, INIT_ACCEL_SIGMA ** 2])
+_P0 = np.diag([0.0, INIT_SPEED_SIGMA**2, INIT_ACCEL_SIGMA**2])
 
 
 def _correct_fix(x, P, started, z, zv, R, Rv: float, seed: bool) -> tuple[np.ndarray, bool]:
@@ -370,8 +384,16 @@ class Track:
         return np.where(np.isfinite(self.speed), out, np.nan)
 
 
-def track(t_fix, pos, times=None, model: TrackModel | None = None, *, smoothed: bool = False,
-          max_age_s: float = MAX_AGE_S, run: FilterRun | None = None) -> Track:
+def track(
+    t_fix,
+    pos,
+    times=None,
+    model: TrackModel | None = None,
+    *,
+    smoothed: bool = False,
+    max_age_s: float = MAX_AGE_S,
+    run: FilterRun | None = None,
+) -> Track:
     """The track at ``times`` (default: the fixes' own) from fixes at ``t_fix`` with positions ``pos``
     (N, 3: north, east, down; NaN where unknown).
 
@@ -389,7 +411,7 @@ def track(t_fix, pos, times=None, model: TrackModel | None = None, *, smoothed: 
     if len(times) <= CHUNK:
         return _track_at(run, times, xs, max_age_s)
     # in chunks: a long file's per-time covariances (27 numbers a time) stay bounded in memory
-    parts = [_track_at(run, times[i:i + CHUNK], xs, max_age_s) for i in range(0, len(times), CHUNK)]
+    parts = [_track_at(run, times[i : i + CHUNK], xs, max_age_s) for i in range(0, len(times), CHUNK)]
     cov = None if parts[0].cov is None else np.concatenate([p.cov for p in parts])
     pos, vel, acc = (np.concatenate([getattr(p, k) for p in parts]) for k in ("pos", "vel", "acc"))
     return Track(times, pos, vel, acc, cov)
@@ -451,8 +473,9 @@ class LiveTrack:
     ``refresh_s`` (speed changes slowly; the live path's per-sample cost stays a comparison).
     Not thread-safe: the caller holds a lock between the thread that feeds and the one that asks."""
 
-    def __init__(self, model: TrackModel | None = None, max_age_s: float = MAX_AGE_S,
-                 refresh_s: float = 0.05, history: int = 600) -> None:
+    def __init__(
+        self, model: TrackModel | None = None, max_age_s: float = MAX_AGE_S, refresh_s: float = 0.05, history: int = 600
+    ) -> None:
         self.model = model or TrackModel()
         self.max_age_s, self.refresh_s = max_age_s, refresh_s
         self.origin: tuple[float, float, float] | None = None
@@ -501,13 +524,13 @@ class LiveTrack:
         zv = z[3:] if m.velocity_m_s is not None else np.full(3, np.nan)
         if prior is None:
             prior = (self.x.copy(), self.P.copy())
-        gain, began = _correct_fix(self.x, self.P, self.started, z[:3], zv, m.variances(),
-                                   (m.velocity_m_s or 1.0) ** 2, m.model == SEED)
+        gain, began = _correct_fix(
+            self.x, self.P, self.started, z[:3], zv, m.variances(), (m.velocity_m_s or 1.0) ** 2, m.model == SEED
+        )
         if same and self.history:  # the second sentence of a fix completes the first's record
             t0, z0, xp, Pp, _, _, g0, b0 = self.history.pop()
             z = np.where(np.isfinite(z0), z0, z[:3])
-            self.history.append((t0, z, xp, Pp, self.x.copy(), self.P.copy(), np.where(g0 != 0, g0, gain),
-                                 b0 or began))
+            self.history.append((t0, z, xp, Pp, self.x.copy(), self.P.copy(), np.where(g0 != 0, g0, gain), b0 or began))
         else:
             self.history.append((self.t, z[:3].copy(), *prior, self.x.copy(), self.P.copy(), gain, began))
         self._cache = self._ahead()  # here, in the thread that feeds: a sample's at() is a lookup
@@ -517,12 +540,22 @@ class LiveTrack:
         h = list(self.history)
         if not h:
             e = np.zeros((0, 3, 3))
-            return FilterRun(np.zeros(0), np.zeros((0, 3)), e, np.zeros((0, 3, 3, 3)), e, np.zeros((0, 3, 3, 3)),
-                             e, np.zeros(0, dtype=bool), self.model)
+            return FilterRun(
+                np.zeros(0),
+                np.zeros((0, 3)),
+                e,
+                np.zeros((0, 3, 3, 3)),
+                e,
+                np.zeros((0, 3, 3, 3)),
+                e,
+                np.zeros(0, dtype=bool),
+                self.model,
+            )
         cols = [np.array([r[k] for r in h]) for k in range(8)]
         z, x_prior, P_prior, x_post, P_post, gain = cols[1:7]
-        return FilterRun(cols[0].astype(float), z, x_prior, P_prior, x_post, P_post, gain, cols[7].astype(bool),
-                         self.model)
+        return FilterRun(
+            cols[0].astype(float), z, x_prior, P_prior, x_post, P_post, gain, cols[7].astype(bool), self.model
+        )
 
     def at(self, t: float) -> tuple[float | None, float | None]:
         if self._cache is None:

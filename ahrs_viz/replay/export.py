@@ -70,8 +70,10 @@ def export_csv(data, t_from: float, t_to: float, output: str | Path) -> int:
 
     i0, i1 = range_indices(data, t_from, t_to)
     src = Path(str(data.meta.get("path", "data"))).name
-    comments = [f"cut from {src}: {t_from:.3f} s to {t_to:.3f} s after its first sample (samples {i0} to "
-                f"{i1 - 1}); times as in the source"]
+    comments = [
+        f"cut from {src}: {t_from:.3f} s to {t_to:.3f} s after its first sample (samples {i0} to "
+        f"{i1 - 1}); times as in the source"
+    ]
     try:
         if str(output).lower().endswith(".parquet"):
             write_data(output, data.slice(i0, i1), note=comments[0])
@@ -82,8 +84,7 @@ def export_csv(data, t_from: float, t_to: float, output: str | Path) -> int:
     return i1 - i0
 
 
-def export_recording(source: str | Path, t_from: float, t_to: float, output: str | Path, config=None,
-                     data=None) -> int:
+def export_recording(source: str | Path, t_from: float, t_to: float, output: str | Path, config=None, data=None) -> int:
     """The range of a recording as a new recording, losslessly; returns the samples it decodes to.
     ``data``: the recording decoded already (saves decoding it twice)."""
     from .. import formats

@@ -118,8 +118,12 @@ def mag_mask(t: np.ndarray, q: np.ndarray, mag: np.ndarray | None, rate: float) 
         norm_dev = np.abs(norm_s / ref_norm - 1.0)
         dip_dev = np.abs(dip_s - ref_dip)
         mask = ok & ((norm_dev > MAG_NORM_TH) | (dip_dev > MAG_DIP_TH))
-    return _close_gaps(mask, t, MAG_MIN_S, MAG_BRIDGE_S), {"ref_norm": ref_norm, "ref_dip": ref_dip, "norm_dev": norm_dev,
-                                             "dip_dev": dip_dev}
+    return _close_gaps(mask, t, MAG_MIN_S, MAG_BRIDGE_S), {
+        "ref_norm": ref_norm,
+        "ref_dip": ref_dip,
+        "norm_dev": norm_dev,
+        "dip_dev": dip_dev,
+    }
 
 
 def gap_mask(t: np.ndarray) -> tuple[np.ndarray, float]:
@@ -152,8 +156,10 @@ def find_markers(t: np.ndarray, data, q: np.ndarray, rate: float) -> tuple[list[
         def mag_detail(a, b):
             nd = float(np.nanmax(why["norm_dev"][a:b]))
             dd = math.degrees(float(np.nanmax(why["dip_dev"][a:b])))
-            return (f"field off by up to {nd:.0%} of {why['ref_norm']:.1f} {unit}, dip by up to {dd:.0f}° "
-                    f"(file median {math.degrees(why['ref_dip']):+.0f}°)")
+            return (
+                f"field off by up to {nd:.0%} of {why['ref_norm']:.1f} {unit}, dip by up to {dd:.0f}° "
+                f"(file median {math.degrees(why['ref_dip']):+.0f}°)"
+            )
 
         markers += _segments("mag", t, mag, mag_detail)
     gap, th = gap_mask(data.t)
@@ -177,8 +183,11 @@ def bounded(markers: list[Marker]) -> list[Marker]:
         ms = sorted((m for m in markers if m.kind == kind), key=lambda m: m.start)
         if len(ms) > MAX_PER_KIND:
             last = ms[MAX_PER_KIND - 1]
-            ms = ms[:MAX_PER_KIND - 1] + [dataclasses.replace(
-                last, detail=f"{last.detail} (and {len(ms) - MAX_PER_KIND} more {LABELS[kind]} markers, not listed)")]
+            ms = ms[: MAX_PER_KIND - 1] + [
+                dataclasses.replace(
+                    last, detail=f"{last.detail} (and {len(ms) - MAX_PER_KIND} more {LABELS[kind]} markers, not listed)"
+                )
+            ]
         out += ms
     return out
 

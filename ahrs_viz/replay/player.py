@@ -82,8 +82,16 @@ class Player:
 
     seekable = True  # the dashboard adds the timeline for a feed that says so
 
-    def __init__(self, session: ReplaySession, *, speed: float = 1.0, loop: bool = True, playing: bool = True,
-                 clock: Callable[[], float] = time.monotonic, opener: Callable = open_replay) -> None:
+    def __init__(
+        self,
+        session: ReplaySession,
+        *,
+        speed: float = 1.0,
+        loop: bool = True,
+        playing: bool = True,
+        clock: Callable[[], float] = time.monotonic,
+        opener: Callable = open_replay,
+    ) -> None:
         """``opener(path, filters, progress) -> ReplaySession`` opens the files the browser picks
         (a command passes one with its reading options)."""
         self._lock = threading.RLock()
@@ -229,10 +237,18 @@ class Player:
             state = f"playing {self.speed:g}×" + (" (loop)" if self.loop else "")
         else:
             state = "paused"
-        out = {"kind": "replay", "name": s.name, "format": s.format, "state": state,
-               "file_rate_hz": round(s.rate, 1), "position_s": round(s.time_of(i), 2),
-               "duration_s": round(s.duration, 1), "loops": self.loops, "samples": f"{i + 1} / {len(s)}",
-               "bad_lines": s.bad_lines}
+        out = {
+            "kind": "replay",
+            "name": s.name,
+            "format": s.format,
+            "state": state,
+            "file_rate_hz": round(s.rate, 1),
+            "position_s": round(s.time_of(i), 2),
+            "duration_s": round(s.duration, 1),
+            "loops": self.loops,
+            "samples": f"{i + 1} / {len(s)}",
+            "bad_lines": s.bad_lines,
+        }
         meta = s.data.meta
         if "calibration" in meta:  # (calwire) the calibrations the file was read with, a GPS beside it
             out["calibration"] = ", ".join(meta["calibration"]) or "none"
@@ -244,8 +260,10 @@ class Player:
         if s.data.ref_name and s.has_reference:  # a flight log's: the FC's estimate (and the declination it took)
             ref = s.data.ref_name
             if meta.get("reference_declination_deg") is not None:
-                ref += (f", turned by its declination {meta['reference_declination_deg']:+.2f}° "
-                        f"({meta.get('reference_declination_from', '')})")
+                ref += (
+                    f", turned by its declination {meta['reference_declination_deg']:+.2f}° "
+                    f"({meta.get('reference_declination_from', '')})"
+                )
             out["reference"] = ref
         return out
 
@@ -329,8 +347,9 @@ class Player:
         with self._lock:
             self.version += 1
 
-    def set_filter(self, name: str, params: object = None, progress: Callable | None = None, *,
-                   wait: bool = False) -> None:
+    def set_filter(
+        self, name: str, params: object = None, progress: Callable | None = None, *, wait: bool = False
+    ) -> None:
         """Make ``name`` (with ``params``) the main filter, computed over the whole file: in the
         background (the dashboard's switch returns at once; the current estimates stay shown until
         the new ones are in), or before returning with ``wait``."""
@@ -370,6 +389,7 @@ class Player:
     def in_background(self, fn: Callable, *args: Any) -> threading.Thread:
         """Run a request (``fn(*args)``: a method of this player) in a thread. Its failure is one line
         in the status and the log, never a traceback on the terminal."""
+
         def run() -> None:
             try:
                 fn(*args)

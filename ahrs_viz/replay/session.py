@@ -84,8 +84,15 @@ class Track:
         return len(self.q) / self.seconds if self.seconds > 0 else math.inf
 
 
-def run_track(name: str, data: ImuData, params=None, progress: Progress | None = None, *,
-              start: int = 0, base: Track | None = None) -> Track:
+def run_track(
+    name: str,
+    data: ImuData,
+    params=None,
+    progress: Progress | None = None,
+    *,
+    start: int = 0,
+    base: Track | None = None,
+) -> Track:
     """Filter ``name`` over ``data`` in chunks, keeping checkpoints (``progress(fraction, what)``).
 
     With ``base`` and ``start``: ``base``'s estimates up to ``start``, then a fresh filter from
@@ -128,8 +135,16 @@ def pending_track(name: str, n: int, params=None) -> Track:
     key = fusion.resolve(name)
     if params is None:
         params = fusion.filter_class(key).Params()
-    return Track(key, params, np.tile(rot.IDENTITY, (n, 1)), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool),
-                 [], 0.0, ready=False)
+    return Track(
+        key,
+        params,
+        np.tile(rot.IDENTITY, (n, 1)),
+        np.zeros(n, dtype=bool),
+        np.zeros(n, dtype=bool),
+        [],
+        0.0,
+        ready=False,
+    )
 
 
 class _Cursor:
@@ -162,8 +177,7 @@ class ReplaySession:
         self.t = np.maximum.accumulate(np.where(np.isfinite(t), t, 0.0))
         self.rate = d.sample_rate
         self.has_reference = has_reference(d)
-        self.valid_ref = (np.all(np.isfinite(d.ref_q), axis=1) if d.ref_q is not None
-                          else np.zeros(len(d), dtype=bool))
+        self.valid_ref = np.all(np.isfinite(d.ref_q), axis=1) if d.ref_q is not None else np.zeros(len(d), dtype=bool)
         self.counted = self.valid_ref & (d.movement if d.movement is not None else True)
         self._cursor: _Cursor | None = None
 
@@ -297,13 +311,15 @@ class ReplaySession:
             "initialising": not bool(main.valid[i]),
             "accel_ignored": not acc_ok,
             "mag_ignored": not (mag_ok and use_mag),
-            "mag_disturbed": bool(self.masks.get("mag", np.zeros(0, bool))[i:i + 1].any()),
-            "gap": bool(self.masks.get("gap", np.zeros(0, bool))[i:i + 1].any()),
-            "rest": bool(self.masks.get("rest", np.zeros(0, bool))[i:i + 1].any()),
+            "mag_disturbed": bool(self.masks.get("mag", np.zeros(0, bool))[i : i + 1].any()),
+            "gap": bool(self.masks.get("gap", np.zeros(0, bool))[i : i + 1].any()),
+            "rest": bool(self.masks.get("rest", np.zeros(0, bool))[i : i + 1].any()),
         }
-        reasons = {"mag_disturbed": "the field's norm or dip is off the file's median (timeline marker)",
-                   "gap": "a gap in the samples before this one (timeline marker)",
-                   "rest": "gyro and accelerometer still (timeline marker)"}
+        reasons = {
+            "mag_disturbed": "the field's norm or dip is off the file's median (timeline marker)",
+            "gap": "a gap in the samples before this one (timeline marker)",
+            "rest": "gyro and accelerometer still (timeline marker)",
+        }
         f["reason"] = "; ".join(r for k, r in reasons.items() if f[k])
         if not main.ready:
             f["computing"] = True  # (no lamp: the views leave out its error, the status says so)
@@ -324,10 +340,22 @@ class ReplaySession:
 
         compare = {n: tr.q[i] for n, tr in list(self.tracks.items())[1:] if tr.valid[i]}
         return Snapshot(
-            samples=i + 1, t=float(d.t[i]), q=q.copy(), euler=rot.quat_to_euler(q), gyr=d.gyr[i], acc=d.acc[i],
-            mag=row(d.mag), ref_q=row(d.ref_q), device_q=row(d.device_q), flags=self.flags_at(i), compare=compare,
-            rate_hz=self.rate, filter_name=self.main, ref_name=d.ref_name or "truth",
-            estimate_source="device" if main.from_device[i] else "filter", source=dict(source or {}),
+            samples=i + 1,
+            t=float(d.t[i]),
+            q=q.copy(),
+            euler=rot.quat_to_euler(q),
+            gyr=d.gyr[i],
+            acc=d.acc[i],
+            mag=row(d.mag),
+            ref_q=row(d.ref_q),
+            device_q=row(d.device_q),
+            flags=self.flags_at(i),
+            compare=compare,
+            rate_hz=self.rate,
+            filter_name=self.main,
+            ref_name=d.ref_name or "truth",
+            estimate_source="device" if main.from_device[i] else "filter",
+            source=dict(source or {}),
             speed=None if d.speed is None or not np.isfinite(d.speed[i]) else float(d.speed[i]),
         )
 
@@ -351,8 +379,13 @@ class ReplaySession:
                 est.last = None
             if speed is not None and setter is not None:
                 setter(float(speed[j]))
-            est.update(d.t[j], d.gyr[j], d.acc[j], None if d.mag is None else d.mag[j],
-                       None if d.device_q is None else d.device_q[j])
+            est.update(
+                d.t[j],
+                d.gyr[j],
+                d.acc[j],
+                None if d.mag is None else d.mag[j],
+                None if d.device_q is None else d.device_q[j],
+            )
         c.index = i
         self._cursor = c
         return {"name": track.name, "params": track.params, **est.filter.state()}
@@ -377,8 +410,8 @@ class ReplaySession:
                 v = rot.quat_to_euler(main.q[idx])
             elif k == "cmp_q":
                 v = np.full((len(idx), w), np.nan)
-                for s, tr in enumerate(list(self.tracks.values())[1:MAX_COMPARE + 1]):
-                    v[:, 4 * s:4 * s + 4] = np.where(tr.valid[idx, None], tr.q[idx], np.nan)
+                for s, tr in enumerate(list(self.tracks.values())[1 : MAX_COMPARE + 1]):
+                    v[:, 4 * s : 4 * s + 4] = np.where(tr.valid[idx, None], tr.q[idx], np.nan)
             else:
                 a = getattr(d, k)
                 v = np.full((len(idx), w), np.nan) if a is None else a[idx]
@@ -401,20 +434,32 @@ class ReplaySession:
         """One row per filter: its name, the whole file's metrics and those of the range."""
         if not self.has_reference:
             return []
-        return [{"filter": n, "file": self.metrics(n), "range": self.metrics(n, t0, t1)}
-                for n, t in self.tracks.items() if t.ready]
+        return [
+            {"filter": n, "file": self.metrics(n), "range": self.metrics(n, t0, t1)}
+            for n, t in self.tracks.items()
+            if t.ready
+        ]
 
 
 def _progress_of(progress: Progress | None, lo: float, hi: float) -> Progress:
     def p(fraction: float, what: str) -> None:
         if progress is not None:
             progress(lo + (hi - lo) * min(max(fraction, 0.0), 1.0), what)
+
     return p
 
 
-def session_from_data(data: ImuData, filters=("default",), progress: Progress | None = None,
-                      name: str | None = None, timings: dict | None = None, params: dict | None = None,
-                      *, compute: bool = True, finish: Callable | None = None) -> ReplaySession:
+def session_from_data(
+    data: ImuData,
+    filters=("default",),
+    progress: Progress | None = None,
+    name: str | None = None,
+    timings: dict | None = None,
+    params: dict | None = None,
+    *,
+    compute: bool = True,
+    finish: Callable | None = None,
+) -> ReplaySession:
     """A session over data already decoded (by a command with its own reading options, the
     simulator, a test). ``params``: filter name -> Params record, for filters not at their defaults.
     ``compute=False``: the filters are placeholders and the markers not found yet, until
@@ -424,8 +469,12 @@ def session_from_data(data: ImuData, filters=("default",), progress: Progress | 
     params = {fusion.resolve(k): v for k, v in (params or {}).items()}
     if len(names) > 1 + MAX_COMPARE:
         raise UserError(f"a replay compares at most {MAX_COMPARE} filters beside the main one")
-    session = ReplaySession(data, name or Path(str(data.meta.get("path", "data"))).name,
-                            warnings=list(data.meta.get("warnings", [])), timings=dict(timings or {}))
+    session = ReplaySession(
+        data,
+        name or Path(str(data.meta.get("path", "data"))).name,
+        warnings=list(data.meta.get("warnings", [])),
+        timings=dict(timings or {}),
+    )
     session.tracks = {n: pending_track(n, len(data), params.get(n)) for n in names}
     session.markers_ready = False
     session.finish = finish
@@ -434,8 +483,15 @@ def session_from_data(data: ImuData, filters=("default",), progress: Progress | 
     return session
 
 
-def open_replay(path, filters=("default",), progress: Progress | None = None, *, config=None,
-                params: dict | None = None, imu: int | None = None) -> ReplaySession:
+def open_replay(
+    path,
+    filters=("default",),
+    progress: Progress | None = None,
+    *,
+    config=None,
+    params: dict | None = None,
+    imu: int | None = None,
+) -> ReplaySession:
     """Decode ``path`` (any format of :mod:`ahrs_viz.formats`), run ``filters`` over it in batch (the first
     is the main one, the others are compared) and index it for seeking.
 

@@ -35,8 +35,15 @@ class CalibrationStage:
        own attitude turned into the vehicle's FRD frame.
     """
 
-    def __init__(self, profile=None, *, mag_sign=(1.0, 1.0, 1.0), mag_gain=1.0,
-                 mag_on_device: bool = False, learn_gyro_bias: bool = False) -> None:
+    def __init__(
+        self,
+        profile=None,
+        *,
+        mag_sign=(1.0, 1.0, 1.0),
+        mag_gain=1.0,
+        mag_on_device: bool = False,
+        learn_gyro_bias: bool = False,
+    ) -> None:
         self.calibration = Calibration()
         self.mounting = None
         self.learner = RestBiasLearner() if learn_gyro_bias else None
@@ -49,8 +56,12 @@ class CalibrationStage:
             r = np.asarray(mag_gain, dtype=float) * (hi - lo) / 2.0
             rbar = float(np.prod(r) ** (1.0 / 3.0))
             h = np.asarray(mag_sign) * mag_gain * (hi + lo) / 2.0
-            cal = dataclasses.replace(cal, mag=MagCalibration(tuple(h), tuple(map(tuple, np.diag(rbar / r))),
-                                                              field=rbar, method="minmax (profile)"))
+            cal = dataclasses.replace(
+                cal,
+                mag=MagCalibration(
+                    tuple(h), tuple(map(tuple, np.diag(rbar / r))), field=rbar, method="minmax (profile)"
+                ),
+            )
         self.calibration = cal
         M = rot.axis_remap_matrix(profile.mounting)
         if not np.allclose(M, np.eye(3)):
@@ -61,8 +72,13 @@ class CalibrationStage:
         """The stage for ``decoder``'s output (its magnetometer's sign and units)."""
         units = getattr(decoder, "units", None)
         if units is not None:
-            return cls(profile, mag_sign=units.mag_sign, mag_gain=units.mag_gain,
-                       mag_on_device=decoder.mag_calibrated_on_device, learn_gyro_bias=learn_gyro_bias)
+            return cls(
+                profile,
+                mag_sign=units.mag_sign,
+                mag_gain=units.mag_gain,
+                mag_on_device=decoder.mag_calibrated_on_device,
+                learn_gyro_bias=learn_gyro_bias,
+            )
         return cls(profile, mag_on_device=decoder.mag_calibrated_on_device, learn_gyro_bias=learn_gyro_bias)
 
     @classmethod
@@ -86,8 +102,14 @@ class CalibrationStage:
         out = self.calibration.active()
         if self.learner is not None:
             b = self.learner.bias
-            out.append("gyro bias at rest" + ("" if b is None else f" ({np.degrees(np.linalg.norm(b)):.2f} °/s, "
-                                                                  f"{self.learner.bias_rest_s:.0f} s still)"))
+            out.append(
+                "gyro bias at rest"
+                + (
+                    ""
+                    if b is None
+                    else f" ({np.degrees(np.linalg.norm(b)):.2f} °/s, {self.learner.bias_rest_s:.0f} s still)"
+                )
+            )
         return out + (["mounting"] if self.mounting is not None else [])
 
     def apply(self, s: ImuSample) -> ImuSample:
@@ -101,9 +123,12 @@ class CalibrationStage:
         M = self.mounting
         if M is None:
             return s
-        return s._replace(gyr=None if s.gyr is None else M @ s.gyr, acc=None if s.acc is None else M @ s.acc,
-                          mag=None if s.mag is None else M @ s.mag,
-                          device_q=None if s.device_q is None else rot.remap_attitude(s.device_q, M))
+        return s._replace(
+            gyr=None if s.gyr is None else M @ s.gyr,
+            acc=None if s.acc is None else M @ s.acc,
+            mag=None if s.mag is None else M @ s.mag,
+            device_q=None if s.device_q is None else rot.remap_attitude(s.device_q, M),
+        )
 
     def apply_run(self, t, gyr, acc, mag, temp):
         """:meth:`apply` for a run of samples with every part but the attitude: ``t`` (n,), ``gyr``,
@@ -134,8 +159,15 @@ class Device:
     ``calibrated=False`` leaves out the calibration stage (what ``ahrs-viz calibrate`` fits from);
     ``learn_gyro_bias`` (default on) learns the gyro bias live at rest in the stage."""
 
-    def __init__(self, protocol: str, profile=None, *, explicit: bool = True, calibrated: bool = True,
-                 learn_gyro_bias: bool = True) -> None:
+    def __init__(
+        self,
+        protocol: str,
+        profile=None,
+        *,
+        explicit: bool = True,
+        calibrated: bool = True,
+        learn_gyro_bias: bool = True,
+    ) -> None:
         self.protocol = protocol
         self.explicit = explicit
         self.calibrated = calibrated
@@ -203,9 +235,15 @@ class Device:
 
     def status(self) -> dict:
         d = self.decoder
-        out = {"protocol": self.protocol, "profile": self.profile.name if self.profile is not None else "",
-               "samples": d.samples, "lines": d.lines, "bad_lines": d.bad, "nan_lines": d.nan_lines,
-               "last_bad_reason": d.last_reason or ""}
+        out = {
+            "protocol": self.protocol,
+            "profile": self.profile.name if self.profile is not None else "",
+            "samples": d.samples,
+            "lines": d.lines,
+            "bad_lines": d.bad,
+            "nan_lines": d.nan_lines,
+            "last_bad_reason": d.last_reason or "",
+        }
         for key in ("resets", "offsets", "offsets_from"):
             if key in d.counters():
                 out[key] = d.counters()[key]

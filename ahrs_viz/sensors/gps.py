@@ -95,8 +95,7 @@ def _field(msg, name: str, kind):
 
     (pynmea2 hands back the raw text when its type conversion fails, so the type is checked here.)
     """
-    raw = msg.data[msg.name_to_idx[name]] if name in msg.name_to_idx and msg.name_to_idx[name] < len(msg.data) \
-        else ""
+    raw = msg.data[msg.name_to_idx[name]] if name in msg.name_to_idx and msg.name_to_idx[name] < len(msg.data) else ""
     if raw.strip() == "":
         return None
     value = getattr(msg, name)
@@ -151,8 +150,14 @@ class NmeaDecoder:
     # -- counting
 
     def counters(self) -> dict:
-        return {"lines": self.lines, "fixes": self.fixes, "bad": self.bad, "no_fix": self.no_fix,
-                "ignored": self.ignored, "last_reason": self.last_reason}
+        return {
+            "lines": self.lines,
+            "fixes": self.fixes,
+            "bad": self.bad,
+            "no_fix": self.no_fix,
+            "ignored": self.ignored,
+            "last_reason": self.last_reason,
+        }
 
     def _reject(self, reason: str) -> None:
         self.bad += 1
@@ -241,8 +246,18 @@ class NmeaDecoder:
             raise _NoFix
         lat, lon = _position(msg)
         t, when = self._stamp(utc, t_host)
-        return GpsFix(t, "GGA", msg.talker, True, when, lat, lon, _field(msg, "altitude", float),
-                      satellites=_field(msg, "num_sats", int), hdop=_field(msg, "horizontal_dil", float))
+        return GpsFix(
+            t,
+            "GGA",
+            msg.talker,
+            True,
+            when,
+            lat,
+            lon,
+            _field(msg, "altitude", float),
+            satellites=_field(msg, "num_sats", int),
+            hdop=_field(msg, "horizontal_dil", float),
+        )
 
     def _rmc(self, msg, t_host) -> GpsFix:
         utc = _field(msg, "timestamp", _dt.time)
@@ -255,8 +270,17 @@ class NmeaDecoder:
         lat, lon = _position(msg)
         knots = _field(msg, "spd_over_grnd", float)
         t, when = self._stamp(utc, t_host)
-        return GpsFix(t, "RMC", msg.talker, True, when, lat, lon, speed_mps=None if knots is None else knots * KNOT,
-                      course_deg=_field(msg, "true_course", float))
+        return GpsFix(
+            t,
+            "RMC",
+            msg.talker,
+            True,
+            when,
+            lat,
+            lon,
+            speed_mps=None if knots is None else knots * KNOT,
+            course_deg=_field(msg, "true_course", float),
+        )
 
     def _vtg(self, msg, t_host) -> GpsFix:
         if (getattr(msg, "faa_mode", "") or "").strip() == "N":
@@ -266,8 +290,7 @@ class NmeaDecoder:
             raise _NoFix
         speed = kmh * KMH if kmh is not None else knots * KNOT
         t, _ = self._stamp(None, t_host)
-        return GpsFix(t, "VTG", msg.talker, True, None, speed_mps=speed,
-                      course_deg=_field(msg, "true_track", float))
+        return GpsFix(t, "VTG", msg.talker, True, None, speed_mps=speed, course_deg=_field(msg, "true_track", float))
 
     def _merge(self, fix: GpsFix) -> None:
         s = self.state._asdict()
@@ -333,9 +356,17 @@ class GpsTrack:
         def col(name):
             return np.array([np.nan if getattr(f, name) is None else getattr(f, name) for f in fixes], dtype=float)
 
-        return cls(col("t"), col("lat_deg"), col("lon_deg"), col("alt_m"), col("speed_mps"), col("course_deg"),
-                   [f.sentence for f in fixes], decoder.counters() if decoder else {},
-                   dict(decoder.reasons) if decoder else {})
+        return cls(
+            col("t"),
+            col("lat_deg"),
+            col("lon_deg"),
+            col("alt_m"),
+            col("speed_mps"),
+            col("course_deg"),
+            [f.sentence for f in fixes],
+            decoder.counters() if decoder else {},
+            dict(decoder.reasons) if decoder else {},
+        )
 
 
 def decode_lines(lines, decoder: NmeaDecoder | None = None) -> GpsTrack:
@@ -372,7 +403,11 @@ def attach_track(data, track: GpsTrack, offset_s: float | None = None, max_age_s
     course[~(speed >= COURSE_MIN_SPEED)] = np.nan
     meta = dict(data.meta)
     meta["gps_course_deg"] = course
-    meta["gps"] = {"path": track.path, "fixes": int(track.counters.get("fixes", len(track))),
-                   "bad_lines": int(track.counters.get("bad", 0)), "aligned": how,
-                   "with_speed": int(np.isfinite(speed).sum())}
+    meta["gps"] = {
+        "path": track.path,
+        "fixes": int(track.counters.get("fixes", len(track))),
+        "bad_lines": int(track.counters.get("bad", 0)),
+        "aligned": how,
+        "with_speed": int(np.isfinite(speed).sum()),
+    }
     return dataclasses.replace(data, speed=speed, meta=meta)

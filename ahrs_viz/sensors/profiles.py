@@ -127,8 +127,10 @@ def _drop_none(d: dict) -> dict:
 def _check(p: DeviceProfile, source: str) -> DeviceProfile:
     """The rules a field's type cannot say; errors name the file, key and value."""
     if len(p.sensor_sign) != 9:
-        raise ConfigError(f"{source}: sensor_sign: expected 9 values (gyro, accel, mag x/y/z), "
-                          f"found {len(p.sensor_sign)} ({list(p.sensor_sign)!r})")
+        raise ConfigError(
+            f"{source}: sensor_sign: expected 9 values (gyro, accel, mag x/y/z), "
+            f"found {len(p.sensor_sign)} ({list(p.sensor_sign)!r})"
+        )
     for i, s in enumerate(p.sensor_sign):
         if s not in (1, -1):
             raise ConfigError(f"{source}: sensor_sign[{i}]: {s!r} is not 1 or -1")
@@ -138,8 +140,7 @@ def _check(p: DeviceProfile, source: str) -> DeviceProfile:
         raise ConfigError(f"{source}: mounting: {e}") from None
     m = p.magnetometer
     if (m.min is None) != (m.max is None):
-        raise ConfigError(f"{source}: magnetometer: give both min and max, or neither "
-                          f"(min {m.min!r}, max {m.max!r})")
+        raise ConfigError(f"{source}: magnetometer: give both min and max, or neither (min {m.min!r}, max {m.max!r})")
     if m.min is not None and m.max is not None:  # (both or neither, checked above)
         for i, (lo, hi) in enumerate(zip(m.min, m.max, strict=True)):
             if not lo < hi:

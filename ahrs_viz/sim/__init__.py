@@ -11,5 +11,4 @@ from .maneuvers import load_maneuver, maneuver_names
 from .sensors import SensorProfile, load_profile, profile_names
 from .simulator import Simulator, simulate
 
-__all__ = ["SensorProfile", "Simulator", "load_maneuver", "load_profile", "maneuver_names", "profile_names",
-           "simulate"]
+__all__ = ["SensorProfile", "Simulator", "load_maneuver", "load_profile", "maneuver_names", "profile_names", "simulate"]

@@ -32,7 +32,7 @@ def allan_deviation(
     theta = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(x, axis=0) * dt])  # the integral of x
     adev = np.empty((len(m), x.shape[1]))
     for k, mk in enumerate(m):
-        d = theta[2 * mk:] - 2.0 * theta[mk:-mk] + theta[:-2 * mk]
+        d = theta[2 * mk :] - 2.0 * theta[mk:-mk] + theta[: -2 * mk]
         tau = mk * dt
         adev[k] = np.sqrt(np.mean(d * d, axis=0) / (2.0 * tau * tau))
     taus_out = m * dt

@@ -53,15 +53,19 @@ class RigidBody:
         det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
         if not det > 0:
             raise ValueError("the inertia tensor is not positive definite")
-        return (((e * i - f * h) / det, (c * h - b * i) / det, (b * f - c * e) / det),
-                ((f * g - d * i) / det, (a * i - c * g) / det, (c * d - a * f) / det),
-                ((d * h - e * g) / det, (b * g - a * h) / det, (a * e - b * d) / det))
+        return (
+            ((e * i - f * h) / det, (c * h - b * i) / det, (b * f - c * e) / det),
+            ((f * g - d * i) / det, (a * i - c * g) / det, (c * d - a * f) / det),
+            ((d * h - e * g) / det, (b * g - a * h) / det, (a * e - b * d) / det),
+        )
 
 
 def mat_vec(m: Sequence[Sequence[float]], v: Sequence[float]) -> Vec:
-    return (m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
-            m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
-            m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2])
+    return (
+        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
+        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
+        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
+    )
 
 
 def cross(a: Sequence[float], b: Sequence[float]) -> Vec:
@@ -70,24 +74,32 @@ def cross(a: Sequence[float], b: Sequence[float]) -> Vec:
 
 def dcm(qw: float, qx: float, qy: float, qz: float) -> tuple[Vec, Vec, Vec]:
     """Rows of the body -> NED rotation matrix of a unit quaternion (as rotation.quat_to_dcm)."""
-    return ((1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)),
-            (2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)),
-            (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)))
+    return (
+        (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)),
+        (2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)),
+        (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)),
+    )
 
 
 def gravity_body(x: Sequence[float]) -> Vec:
     """Gravity (m/s²) in body axes: g times the DCM's third row."""
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-    return (GRAVITY * 2 * (qx * qz - qw * qy), GRAVITY * 2 * (qy * qz + qw * qx),
-            GRAVITY * (1 - 2 * (qx * qx + qy * qy)))
+    return (
+        GRAVITY * 2 * (qx * qz - qw * qy),
+        GRAVITY * 2 * (qy * qz + qw * qx),
+        GRAVITY * (1 - 2 * (qx * qx + qy * qy)),
+    )
 
 
 def euler(x: Sequence[float]) -> Vec:
     """ZYX (roll, pitch, yaw) of the state's attitude, radians (as rotation.quat_to_euler)."""
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     s = max(-1.0, min(1.0, 2 * (qw * qy - qx * qz)))
-    return (math.atan2(2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)), math.asin(s),
-            math.atan2(2 * (qx * qy + qw * qz), 1 - 2 * (qy * qy + qz * qz)))
+    return (
+        math.atan2(2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)),
+        math.asin(s),
+        math.atan2(2 * (qx * qy + qw * qz), 1 - 2 * (qy * qy + qz * qz)),
+    )
 
 
 def derivative(
@@ -108,15 +120,21 @@ def derivative(
     gyro = cross((p, q, r), jw)
     dp, dq, dr = mat_vec(j_inv, (moment[0] - gyro[0], moment[1] - gyro[1], moment[2] - gyro[2]))
     # eq. 3.26
-    return [R[0][0] * u + R[0][1] * v + R[0][2] * w,
-            R[1][0] * u + R[1][1] * v + R[1][2] * w,
-            R[2][0] * u + R[2][1] * v + R[2][2] * w,
-            du, dv, dw,
-            0.5 * (-qx * p - qy * q - qz * r),
-            0.5 * (qw * p + qy * r - qz * q),
-            0.5 * (qw * q - qx * r + qz * p),
-            0.5 * (qw * r + qx * q - qy * p),
-            dp, dq, dr]
+    return [
+        R[0][0] * u + R[0][1] * v + R[0][2] * w,
+        R[1][0] * u + R[1][1] * v + R[1][2] * w,
+        R[2][0] * u + R[2][1] * v + R[2][2] * w,
+        du,
+        dv,
+        dw,
+        0.5 * (-qx * p - qy * q - qz * r),
+        0.5 * (qw * p + qy * r - qz * q),
+        0.5 * (qw * q - qx * r + qz * p),
+        0.5 * (qw * r + qx * q - qy * p),
+        dp,
+        dq,
+        dr,
+    ]
 
 
 def moments_for(body: RigidBody, omega: Vec, omega_dot: Vec) -> Vec:

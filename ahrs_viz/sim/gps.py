@@ -66,9 +66,19 @@ def fix_indices(t: np.ndarray, rate_hz: float) -> np.ndarray:
     return np.flatnonzero(np.diff(k, prepend=k[0] - 1) > 0)
 
 
-def receiver_lines(t, position_ne, down, velocity_ne, rng, *, rate_hz: float = DEFAULT_RATE_HZ,
-                   noise_m: float = DEFAULT_ACCURACY_M, speed_noise_mps: float = DEFAULT_SPEED_NOISE,
-                   origin=ORIGIN, start: _dt.datetime = START_UTC) -> list[str]:
+def receiver_lines(
+    t,
+    position_ne,
+    down,
+    velocity_ne,
+    rng,
+    *,
+    rate_hz: float = DEFAULT_RATE_HZ,
+    noise_m: float = DEFAULT_ACCURACY_M,
+    speed_noise_mps: float = DEFAULT_SPEED_NOISE,
+    origin=ORIGIN,
+    start: _dt.datetime = START_UTC,
+) -> list[str]:
     """RMC then GGA of each fix, as lines (without line ends). ``position_ne`` (N, 2) and
     ``velocity_ne`` (N, 2) from true north, ``down`` (N,) m below ``origin``'s altitude."""
     if not (rate_hz > 0 and math.isfinite(rate_hz)):
@@ -111,11 +121,19 @@ def true_ne(data, environment) -> np.ndarray:
     return geographic_ne(data.meta["truth"]["position"], north, declination)
 
 
-def simulated_receiver(data, environment, rng, *, rate_hz: float = DEFAULT_RATE_HZ,
-                       noise_m: float = DEFAULT_ACCURACY_M) -> list[str]:
+def simulated_receiver(
+    data, environment, rng, *, rate_hz: float = DEFAULT_RATE_HZ, noise_m: float = DEFAULT_ACCURACY_M
+) -> list[str]:
     """:func:`receiver_lines` of a simulated run (``data`` from :class:`~ahrs_viz.sim.Simulator`)."""
     north, declination, origin = _frame(environment)
     truth = data.meta["truth"]
-    return receiver_lines(data.t, geographic_ne(truth["position"], north, declination), truth["position"][:, 2],
-                          geographic_ne(truth["velocity"], north, declination), rng, rate_hz=rate_hz,
-                          noise_m=noise_m, origin=origin)
+    return receiver_lines(
+        data.t,
+        geographic_ne(truth["position"], north, declination),
+        truth["position"][:, 2],
+        geographic_ne(truth["velocity"], north, declination),
+        rng,
+        rate_hz=rate_hz,
+        noise_m=noise_m,
+        origin=origin,
+    )

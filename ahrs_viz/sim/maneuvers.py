@@ -77,8 +77,14 @@ class Vehicle:
     def body(self) -> RigidBody:
         d = AIRCRAFT if self.kind == "aircraft" else BOARD
         v = {k: d[k] if getattr(self, k) is None else getattr(self, k) for k in d}
-        return RigidBody(v["mass_kg"], v["ix_kgm2"], v["iy_kgm2"], v["iz_kgm2"], v["ixz_kgm2"],
-                         imu_position=cast(Vec, tuple(float(c) for c in self.imu_position_m)))
+        return RigidBody(
+            v["mass_kg"],
+            v["ix_kgm2"],
+            v["iy_kgm2"],
+            v["iz_kgm2"],
+            v["ixz_kgm2"],
+            imu_position=cast(Vec, tuple(float(c) for c in self.imu_position_m)),
+        )
 
 
 @dataclass(frozen=True)
@@ -373,16 +379,19 @@ def _load(path: Path, stack: tuple) -> Maneuver:
             raise ConfigError(f"{src}: environment.wmm: {e}") from None
     items = data.get("segments")
     if not isinstance(items, list) or not items:
-        raise ConfigError(f"{src}: segments: expected a list of segments such as '- level: {{duration_s: 5}}', "
-                          f"found {items!r}")
+        raise ConfigError(
+            f"{src}: segments: expected a list of segments such as '- level: {{duration_s: 5}}', found {items!r}"
+        )
     segments: list[Segment] = []
     for i, item in enumerate(items):
         where = f"segments[{i}]"
         if isinstance(item, str):
             item = {item: None}
         if not isinstance(item, dict) or len(item) != 1:
-            raise ConfigError(f"{src}: {where}: expected one segment such as 'level: {{duration_s: 5}}', found {item!r}")
-        (kind, params), = item.items()
+            raise ConfigError(
+                f"{src}: {where}: expected one segment such as 'level: {{duration_s: 5}}', found {item!r}"
+            )
+        ((kind, params),) = item.items()
         if kind == "include":
             if not isinstance(params, str):
                 raise ConfigError(f"{src}: {where}.include: expected a maneuver name or file, found {params!r}")
@@ -393,8 +402,10 @@ def _load(path: Path, stack: tuple) -> Maneuver:
             except UserError as e:
                 raise ConfigError(f"{src}: {where}.include: {e}") from None
             if inner.vehicle.kind != vehicle.kind:
-                raise ConfigError(f"{src}: {where}.include: {params!r} is for a {inner.vehicle.kind}, "
-                                  f"this maneuver for a {vehicle.kind}")
+                raise ConfigError(
+                    f"{src}: {where}.include: {params!r} is for a {inner.vehicle.kind}, "
+                    f"this maneuver for a {vehicle.kind}"
+                )
             segments.extend(inner.segments)
             continue
         cls = SEGMENTS.get(kind)
@@ -402,8 +413,9 @@ def _load(path: Path, stack: tuple) -> Maneuver:
             raise ConfigError(f"{src}: {where}: unknown segment {kind!r} (known: {', '.join(SEGMENTS)}, include)")
         seg = from_dict(cls, params or {}, src, f"{where}.{kind}.")
         if vehicle.kind not in cls.vehicles:
-            raise ConfigError(f"{src}: {where}: a {kind!r} segment is for {' or '.join(cls.vehicles)}, "
-                              f"not a {vehicle.kind}")
+            raise ConfigError(
+                f"{src}: {where}: a {kind!r} segment is for {' or '.join(cls.vehicles)}, not a {vehicle.kind}"
+            )
         segments.append(seg)
     desc = data.get("description", "")
     if not isinstance(desc, str):
@@ -422,8 +434,12 @@ def describe_segment(seg: Segment) -> str:
 def quat_mul(a: Sequence[float], b: Sequence[float]) -> Quat:
     aw, ax, ay, az = a
     bw, bx, by, bz = b
-    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
 
 
 def euler_to_quat(roll: float, pitch: float, yaw: float) -> Quat:
@@ -431,8 +447,12 @@ def euler_to_quat(roll: float, pitch: float, yaw: float) -> Quat:
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
     cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
 
 
 def rotation_vector_to(x: Sequence[float], target: Sequence[float]) -> Vec:
@@ -567,8 +587,10 @@ class _Desk(_Attitude):
         phase = rng.uniform(0.0, 2.0 * math.pi, shape)
         amp = rng.uniform(0.5, 1.0, shape)
         amp = amp / amp.sum(axis=1, keepdims=True)
-        self.terms = [list(zip((2 * math.pi * freq[k]).tolist(), phase[k].tolist(), amp[k].tolist(), strict=True))
-                      for k in range(self.CHANNELS)]
+        self.terms = [
+            list(zip((2 * math.pi * freq[k]).tolist(), phase[k].tolist(), amp[k].tolist(), strict=True))
+            for k in range(self.CHANNELS)
+        ]
         self.base = euler(x)
         self.tilt = math.radians(seg.tilt_deg)
         self.yaw = math.radians(seg.yaw_deg)

@@ -68,11 +68,20 @@ class Gyroscope:
 
     def spec(self) -> _Spec:
         d = math.radians
-        return _Spec(None if self.range_dps is None else d(self.range_dps), d(self.resolution_dps),
-                     self.bias_dph * DPH, self.bias_instability_dph * DPH, self.bias_instability_time_s,
-                     d(self.temperature_shift_dps_per_c), self.temperature_reference_c, self.scale_factor_ppm * 1e-6,
-                     d(self.noise_density_dps_rthz), self.misalignment_urad * 1e-6,
-                     self.g_sensitivity_dph_per_g * DPH / GRAVITY, self.g2_sensitivity_dph_per_g2 * DPH / GRAVITY**2)
+        return _Spec(
+            None if self.range_dps is None else d(self.range_dps),
+            d(self.resolution_dps),
+            self.bias_dph * DPH,
+            self.bias_instability_dph * DPH,
+            self.bias_instability_time_s,
+            d(self.temperature_shift_dps_per_c),
+            self.temperature_reference_c,
+            self.scale_factor_ppm * 1e-6,
+            d(self.noise_density_dps_rthz),
+            self.misalignment_urad * 1e-6,
+            self.g_sensitivity_dph_per_g * DPH / GRAVITY,
+            self.g2_sensitivity_dph_per_g2 * DPH / GRAVITY**2,
+        )
 
 
 @dataclass(frozen=True)
@@ -89,10 +98,18 @@ class Accelerometer:
     misalignment_urad: float = _f()
 
     def spec(self) -> _Spec:
-        return _Spec(None if self.range_g is None else self.range_g * GRAVITY, self.resolution_mps2, self.bias_mps2,
-                     self.bias_instability_mps2, self.bias_instability_time_s, self.temperature_shift_mps2_per_c,
-                     self.temperature_reference_c, self.scale_factor_ppm * 1e-6, self.noise_density_mps2_rthz,
-                     self.misalignment_urad * 1e-6)
+        return _Spec(
+            None if self.range_g is None else self.range_g * GRAVITY,
+            self.resolution_mps2,
+            self.bias_mps2,
+            self.bias_instability_mps2,
+            self.bias_instability_time_s,
+            self.temperature_shift_mps2_per_c,
+            self.temperature_reference_c,
+            self.scale_factor_ppm * 1e-6,
+            self.noise_density_mps2_rthz,
+            self.misalignment_urad * 1e-6,
+        )
 
 
 IDENTITY3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
@@ -115,10 +132,18 @@ class Magnetometer:
 
     def spec(self) -> _Spec:
         u = 1e-3  # µT per nT
-        return _Spec(None if self.range_nt is None else self.range_nt * u, self.resolution_nt * u, self.bias_nt * u,
-                     self.bias_instability_nt * u, self.bias_instability_time_s, self.temperature_shift_nt_per_c * u,
-                     self.temperature_reference_c, self.scale_factor_ppm * 1e-6, self.noise_density_nt_rthz * u,
-                     self.misalignment_urad * 1e-6)
+        return _Spec(
+            None if self.range_nt is None else self.range_nt * u,
+            self.resolution_nt * u,
+            self.bias_nt * u,
+            self.bias_instability_nt * u,
+            self.bias_instability_time_s,
+            self.temperature_shift_nt_per_c * u,
+            self.temperature_reference_c,
+            self.scale_factor_ppm * 1e-6,
+            self.noise_density_nt_rthz * u,
+            self.misalignment_urad * 1e-6,
+        )
 
 
 @dataclass(frozen=True)
@@ -185,8 +210,11 @@ class SensorProfile:
         """Every error off (no noise, bias, scale, misalignment, iron, saturation, quantisation or
         disturbance); the board's true temperature (its warm-up) is kept."""
         t = self.thermometer
-        return SensorProfile(description="ideal sensors", name="ideal",
-                             thermometer=Thermometer(warmup_c=t.warmup_c, warmup_time_s=t.warmup_time_s))
+        return SensorProfile(
+            description="ideal sensors",
+            name="ideal",
+            thermometer=Thermometer(warmup_c=t.warmup_c, warmup_time_s=t.warmup_time_s),
+        )
 
 
 def profile_names() -> list[str]:
@@ -289,9 +317,16 @@ class InertialSensor:
 
     def drawn(self) -> dict:
         """The constants of this run (SI units) and where the bias random walk stands."""
-        return {"bias": self.bias.copy(), "scale_factor": self.scale.copy(), "misalignment": self.misalignment.copy(),
-                "temperature_coefficient": self.temperature_coefficient.copy(), "g_sensitivity": self.g1.copy(),
-                "g2_sensitivity": self.g2.copy(), "bias_walk": self.walk.copy(), "saturated_samples": self.saturated}
+        return {
+            "bias": self.bias.copy(),
+            "scale_factor": self.scale.copy(),
+            "misalignment": self.misalignment.copy(),
+            "temperature_coefficient": self.temperature_coefficient.copy(),
+            "g_sensitivity": self.g1.copy(),
+            "g2_sensitivity": self.g2.copy(),
+            "bias_walk": self.walk.copy(),
+            "saturated_samples": self.saturated,
+        }
 
 
 def dipole_field(r: np.ndarray, moment: np.ndarray) -> np.ndarray:
@@ -409,8 +444,11 @@ class SensorModel:
         return air_c + th.warmup_c * (1.0 - np.exp(-np.asarray(t) / th.warmup_time_s))
 
     def drawn(self) -> dict:
-        return {"gyroscope": self.gyroscope.drawn(), "accelerometer": self.accelerometer.drawn(),
-                "magnetometer": self.magnetometer.drawn()}
+        return {
+            "gyroscope": self.gyroscope.drawn(),
+            "accelerometer": self.accelerometer.drawn(),
+            "magnetometer": self.magnetometer.drawn(),
+        }
 
 
 STREAMS = 10  # how many independent random streams SensorModel takes

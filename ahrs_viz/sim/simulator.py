@@ -66,8 +66,15 @@ def new_seed() -> int:
 class Simulator:
     """A running simulation: ``run(n)`` returns the next ``n`` samples as :class:`ImuData`."""
 
-    def __init__(self, maneuver: Maneuver | str | Path = "loop", rate: float = 100.0, *, ideal: bool = False,
-                 seed: int | None = None, profile: sensors.SensorProfile | str | Path | None = None) -> None:
+    def __init__(
+        self,
+        maneuver: Maneuver | str | Path = "loop",
+        rate: float = 100.0,
+        *,
+        ideal: bool = False,
+        seed: int | None = None,
+        profile: sensors.SensorProfile | str | Path | None = None,
+    ) -> None:
         self.maneuver: Maneuver = load_maneuver(maneuver)
         self.rate = check_rate(rate)
         self.dt = 1.0 / self.rate
@@ -85,8 +92,9 @@ class Simulator:
         self.sensors = sensors.SensorModel(self.profile, self.rate, gens[1:-2])
         self.gps_rng = gens[-1]  # the position noise of sim.gps.receiver_lines
         # An aircraft's AHRS is given its speed (a GPS) for the centripetal correction; a board has none.
-        self.speed_sensor = sensors.SpeedSensor(self.profile.speed, gens[-2]) \
-            if self.maneuver.vehicle.kind == "aircraft" else None
+        self.speed_sensor = (
+            sensors.SpeedSensor(self.profile.speed, gens[-2]) if self.maneuver.vehicle.kind == "aircraft" else None
+        )
         env = self.maneuver.environment
         self.field_ned = np.array(env.field_ned)
         self.substeps = max(1, math.ceil(self.dt / MAX_STEP - 1e-9))
@@ -215,7 +223,13 @@ class Simulator:
             "moment": moments,  # N·m, body (eqs. 2.15-2.18)
         }
         return ImuData(
-            t=t, gyr=gyr, acc=acc, mag=mag, temp=temp, ref_q=rot.quat_normalize(q), speed=speed,
+            t=t,
+            gyr=gyr,
+            acc=acc,
+            mag=mag,
+            temp=temp,
+            ref_q=rot.quat_normalize(q),
+            speed=speed,
             meta={
                 "format": "simulator",
                 "path": f"simulated {self.maneuver.name}",
@@ -236,9 +250,15 @@ class Simulator:
         )
 
 
-def simulate(maneuver: Maneuver | str | Path = "loop", seconds: float = 60.0, rate: float = 100.0, *,
-             ideal: bool = False, seed: int | None = None,
-             profile: sensors.SensorProfile | str | Path | None = None) -> ImuData:
+def simulate(
+    maneuver: Maneuver | str | Path = "loop",
+    seconds: float = 60.0,
+    rate: float = 100.0,
+    *,
+    ideal: bool = False,
+    seed: int | None = None,
+    profile: sensors.SensorProfile | str | Path | None = None,
+) -> ImuData:
     """``seconds`` of ``maneuver`` sampled at ``rate`` Hz, with the true attitude as ``ref_q``.
 
     ``maneuver``: a name from :func:`maneuver_names` or a YAML file; ``profile``: a sensor profile

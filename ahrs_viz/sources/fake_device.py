@@ -80,9 +80,23 @@ def with_board_attitude(data: ImuData) -> ImuData:
 
 
 class FakeDevice:
-    def __init__(self, encoder, data: ImuData, link: str | Path, *, rate: float | None = None, loop: bool = True,
-                 reset_on_open: bool = True, garbage: float = 0.0, seed: int = 0, clock=time.monotonic,
-                 keep_sent: bool = False, burst: float = 0.0, stall: float = 0.0, stall_every: float = 2.0) -> None:
+    def __init__(
+        self,
+        encoder,
+        data: ImuData,
+        link: str | Path,
+        *,
+        rate: float | None = None,
+        loop: bool = True,
+        reset_on_open: bool = True,
+        garbage: float = 0.0,
+        seed: int = 0,
+        clock=time.monotonic,
+        keep_sent: bool = False,
+        burst: float = 0.0,
+        stall: float = 0.0,
+        stall_every: float = 2.0,
+    ) -> None:
         if len(data) < 2:
             raise UserError("the fake device needs at least two samples to send")
         self.encoder = encoder

@@ -34,9 +34,16 @@ class GpsSource:
     ``on_line(t, line, bad)`` sees every line read (to record it).
     """
 
-    def __init__(self, port: str, baud: int = 9600, *, clock: Callable[[], float] = time.monotonic,
-                 reconnect_s: float = 2.0, open_port: Callable[[], object] | None = None,
-                 on_line: Callable[[float, bytes, bool], None] | None = None) -> None:
+    def __init__(
+        self,
+        port: str,
+        baud: int = 9600,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        reconnect_s: float = 2.0,
+        open_port: Callable[[], object] | None = None,
+        on_line: Callable[[float, bytes, bool], None] | None = None,
+    ) -> None:
         self.port, self.baud, self.clock, self.reconnect_s = port, int(baud), clock, reconnect_s
         self._open_port = open_port
         self.on_line = on_line
@@ -100,14 +107,35 @@ class GpsSource:
     def status(self) -> dict:
         c = self.decoder.counters()
         st = self.decoder.state
-        return {"kind": "gps", "name": self.port, "port": self.port, "baud": self.baud, "state": self._state,
-                "fixes": c["fixes"], "no_fix": c["no_fix"], "bad_lines": c["bad"], "last_bad_reason": c["last_reason"],
-                "reconnects": self.reconnects, "fix": st.fix, "speed_mps": st.speed_mps, "course_deg": st.course_deg}
+        return {
+            "kind": "gps",
+            "name": self.port,
+            "port": self.port,
+            "baud": self.baud,
+            "state": self._state,
+            "fixes": c["fixes"],
+            "no_fix": c["no_fix"],
+            "bad_lines": c["bad"],
+            "last_bad_reason": c["last_reason"],
+            "reconnects": self.reconnects,
+            "fix": st.fix,
+            "speed_mps": st.speed_mps,
+            "course_deg": st.course_deg,
+        }
 
 
 class GpsSpeedSource(Source):
-    def __init__(self, source: Source, port: str, baud: int = 9600, *, record=None, open_port=None,
-                 max_age_s: float = gpsmod.MAX_AGE_S, tracker=None) -> None:
+    def __init__(
+        self,
+        source: Source,
+        port: str,
+        baud: int = 9600,
+        *,
+        record=None,
+        open_port=None,
+        max_age_s: float = gpsmod.MAX_AGE_S,
+        tracker=None,
+    ) -> None:
         """``tracker``: a position filter fed every fix (``feed(t, lat, lon, alt, speed, course, key)``)
         and asked for the speed and ``v̇`` at each sample (``at(t)``: the command passes
         :class:`ahrs_viz.fusion.track.LiveTrack`); None: the receiver's own ground speed."""
@@ -120,10 +148,17 @@ class GpsSpeedSource(Source):
         self.writer: RecordingWriter | None = None
         self.recording_error = ""
         if record is not None:
-            self.writer = RecordingWriter(record, protocol=gpsmod.NMEA_PROTOCOL, port=port, baud=baud,
-                                          clock=self.clock, t0=getattr(source, "t0", None))
-        self.gps = GpsSource(port, baud, clock=self.clock, open_port=open_port,
-                                    on_line=None if self.writer is None else self._record)
+            self.writer = RecordingWriter(
+                record,
+                protocol=gpsmod.NMEA_PROTOCOL,
+                port=port,
+                baud=baud,
+                clock=self.clock,
+                t0=getattr(source, "t0", None),
+            )
+        self.gps = GpsSource(
+            port, baud, clock=self.clock, open_port=open_port, on_line=None if self.writer is None else self._record
+        )
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
@@ -185,10 +220,15 @@ class GpsSpeedSource(Source):
         g = self.gps.status()
         v = self.speed_now()
         course = g.get("course_deg")
-        out.update(gps_state=f"{g['port']}: {g['state']}" + ("" if g.get("fix") else ", no fix"),
-                   gps_fixes=g["fixes"], gps_bad_lines=g["bad_lines"], speed_mps=v,
-                   course_deg=course if v is not None and v >= gpsmod.COURSE_MIN_SPEED and course is not None
-                   and math.isfinite(course) else None)
+        out.update(
+            gps_state=f"{g['port']}: {g['state']}" + ("" if g.get("fix") else ", no fix"),
+            gps_fixes=g["fixes"],
+            gps_bad_lines=g["bad_lines"],
+            speed_mps=v,
+            course_deg=course
+            if v is not None and v >= gpsmod.COURSE_MIN_SPEED and course is not None and math.isfinite(course)
+            else None,
+        )
         if self.writer is not None:
             out["gps_recording"] = str(self.writer.path)
         if self.recording_error:

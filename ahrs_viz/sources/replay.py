@@ -19,8 +19,16 @@ class ReplaySource(Source):
     kind = "replay"
     calibrates_live = False  # the file was calibrated when it was read
 
-    def __init__(self, data: ImuData, *, name: str | None = None, speed: float = 1.0, loop: bool = True,
-                 clock=time.monotonic, sleep=time.sleep) -> None:
+    def __init__(
+        self,
+        data: ImuData,
+        *,
+        name: str | None = None,
+        speed: float = 1.0,
+        loop: bool = True,
+        clock=time.monotonic,
+        sleep=time.sleep,
+    ) -> None:
         if len(data) == 0:
             raise ValueError("nothing to replay: no samples")
         self.data = data
@@ -61,9 +69,13 @@ class ReplaySource(Source):
         if d.meta.get("gps_course_deg") is not None:  # a GPS file beside it (ahrs_viz.sensors.gps.attach_track)
             c = float(d.meta["gps_course_deg"][self.index])
             v = None if d.speed is None or not np.isfinite(d.speed[self.index]) else float(d.speed[self.index])
-            gps = {"gps_state": f"{Path(d.meta['gps']['path']).name} ({d.meta['gps']['aligned']})",
-                   "gps_fixes": d.meta["gps"]["fixes"], "gps_bad_lines": d.meta["gps"]["bad_lines"],
-                   "course_deg": c if np.isfinite(c) else None, "speed_mps": v}
+            gps = {
+                "gps_state": f"{Path(d.meta['gps']['path']).name} ({d.meta['gps']['aligned']})",
+                "gps_fixes": d.meta["gps"]["fixes"],
+                "gps_bad_lines": d.meta["gps"]["bad_lines"],
+                "course_deg": c if np.isfinite(c) else None,
+                "speed_mps": v,
+            }
         return {
             "kind": self.kind,
             "name": self.name,

@@ -59,9 +59,19 @@ MAX_PENDING_EVENTS = 1024  # events held until the recording opens
 RATE_WINDOW = 2.0  # s of arrivals the rate and jitter are measured over
 
 # USB vendors of the boards and USB-serial chips an IMU is usually behind (for --serial auto).
-USB_VENDORS = {0x2341: "Arduino", 0x2A03: "Arduino", 0x1B4F: "SparkFun", 0x1FFB: "Pololu", 0x239A: "Adafruit",
-               0x16C0: "Teensy", 0x0403: "FTDI", 0x1A86: "CH340", 0x10C4: "Silicon Labs CP210x",
-               0x067B: "Prolific", 0x2E8A: "Raspberry Pi"}
+USB_VENDORS = {
+    0x2341: "Arduino",
+    0x2A03: "Arduino",
+    0x1B4F: "SparkFun",
+    0x1FFB: "Pololu",
+    0x239A: "Adafruit",
+    0x16C0: "Teensy",
+    0x0403: "FTDI",
+    0x1A86: "CH340",
+    0x10C4: "Silicon Labs CP210x",
+    0x067B: "Prolific",
+    0x2E8A: "Raspberry Pi",
+}
 
 _EOL = re.compile(rb"[\r\n]")
 NO_PYSERIAL = "pyserial is not installed (pip install pyserial): no serial port can be opened"
@@ -83,12 +93,12 @@ class LineFramer:
             if m is None:
                 if len(self.buf) < self.max_line:
                     break
-                out.append(bytes(self.buf[:self.max_line]))
-                del self.buf[:self.max_line]
+                out.append(bytes(self.buf[: self.max_line]))
+                del self.buf[: self.max_line]
                 self.cut += 1
                 continue
-            line = bytes(self.buf[:m.start()])
-            del self.buf[:m.end()]
+            line = bytes(self.buf[: m.start()])
+            del self.buf[: m.end()]
             if line:
                 out.append(line)
         return out
@@ -137,8 +147,6 @@ def auto_port() -> str | None:
     return ports[0].device if ports else None
 
 
-
-
 def _missing(path: str) -> bool:
     """A device file that is not there (yet): nothing at the path, or a symlink to nothing.
 
@@ -182,8 +190,17 @@ class _CannotOpen(Exception):
 class SerialSource(Source):
     kind = "serial"
 
-    def __init__(self, port: str, protocol: str = "auto", *, baud: int | None = None, profile=None,
-                 record: str | Path | None = None, queue_size: int = QUEUE_SIZE, clock=time.monotonic) -> None:
+    def __init__(
+        self,
+        port: str,
+        protocol: str = "auto",
+        *,
+        baud: int | None = None,
+        profile=None,
+        record: str | Path | None = None,
+        queue_size: int = QUEUE_SIZE,
+        clock=time.monotonic,
+    ) -> None:
         if protocol != "auto":
             check_protocol(protocol)
         if baud is not None and not 50 <= baud <= 4_000_000:
@@ -250,10 +267,19 @@ class SerialSource(Source):
     def status(self) -> dict:
         with self._lock:
             arrivals = np.array(self._arrivals)
-            s: dict[str, Any] = {"kind": self.kind, "name": self.path or self.port_spec, "port": self.path or self.port_spec,
-                 "protocol": self.protocol or "detecting", "baud": self.baud or self.user_baud or "",
-                 "state": self.state, "reconnects": max(self.connects - 1, 0), "dropped": self.dropped,
-                 "samples": 0, "bad_lines": 0, "last_bad_reason": ""}
+            s: dict[str, Any] = {
+                "kind": self.kind,
+                "name": self.path or self.port_spec,
+                "port": self.path or self.port_spec,
+                "protocol": self.protocol or "detecting",
+                "baud": self.baud or self.user_baud or "",
+                "state": self.state,
+                "reconnects": max(self.connects - 1, 0),
+                "dropped": self.dropped,
+                "samples": 0,
+                "bad_lines": 0,
+                "last_bad_reason": "",
+            }
             if self.device is not None:
                 s.update(self.device.status())
             if self.writer is not None:
@@ -289,7 +315,9 @@ class SerialSource(Source):
                     self._stop.wait(RETRY_MAX)
                     continue
                 if path is None:
-                    self._set_state("waiting for a serial device (auto: no USB serial board plugged in; a fake-device is not one: give its --link path)")
+                    self._set_state(
+                        "waiting for a serial device (auto: no USB serial board plugged in; a fake-device is not one: give its --link path)"
+                    )
                     self._stop.wait(READ_TIMEOUT * 5)
                     continue
                 if _missing(path):
@@ -427,7 +455,7 @@ class SerialSource(Source):
         elif self._pending_bytes > PENDING_BYTES:
             self._open_recording(None)  # so much and nothing recognised: record it all the same
             if self._pending_lines:  # not recording: keep the newer half for the decoder, memory bounded
-                del self._pending_lines[:len(self._pending_lines) // 2]
+                del self._pending_lines[: len(self._pending_lines) // 2]
                 self._pending_bytes = sum(len(ln) + 16 for _, ln in self._pending_lines)
 
     def _begin(self, protocol: str) -> None:
@@ -458,10 +486,16 @@ class SerialSource(Source):
             return
         profile = None if device is None else device.profile
         try:
-            writer = RecordingWriter(self.record_path, protocol="" if device is None else device.protocol,
-                                     profile=profile.name if profile is not None else None,
-                                     profile_data=profile.to_dict() if profile is not None else None,
-                                     port=self.path, baud=self.baud, clock=self.clock, t0=self.t0)
+            writer = RecordingWriter(
+                self.record_path,
+                protocol="" if device is None else device.protocol,
+                profile=profile.name if profile is not None else None,
+                profile_data=profile.to_dict() if profile is not None else None,
+                port=self.path,
+                baud=self.baud,
+                clock=self.clock,
+                t0=self.t0,
+            )
         except UserError as e:
             with self._lock:
                 self.recording_error = f"not recording: {e}"
@@ -473,7 +507,9 @@ class SerialSource(Source):
                 self._record(lambda w, t=t, text=text: w.write_event(t, text))
             self._pending_events.clear()
             if device is None:
-                self._record(lambda w: w.write_event(self.clock(), "no protocol recognised yet: lines recorded as rejected"))
+                self._record(
+                    lambda w: w.write_event(self.clock(), "no protocol recognised yet: lines recorded as rejected")
+                )
                 for t, ln in self._pending_lines:
                     self._record(lambda w, t=t, ln=ln: w.write_line(t, ln, bad=True))
                 self._pending_lines, self._pending_bytes = [], 0

@@ -24,8 +24,18 @@ CHUNK_S = 0.1  # s of simulation computed at a time
 class SimulatorSource(Source):
     kind = "simulator"
 
-    def __init__(self, maneuver: str = "loop", rate: float = 100.0, ideal: bool = False, seed: int | None = None,
-                 loop: bool = True, *, profile=None, clock=time.monotonic, sleep=time.sleep) -> None:
+    def __init__(
+        self,
+        maneuver: str = "loop",
+        rate: float = 100.0,
+        ideal: bool = False,
+        seed: int | None = None,
+        loop: bool = True,
+        *,
+        profile=None,
+        clock=time.monotonic,
+        sleep=time.sleep,
+    ) -> None:
         # Built here, not in samples(), so a bad maneuver or profile is an error before any thread starts.
         self.sim = Simulator(maneuver, rate, ideal=ideal, seed=seed, profile=profile)
         self.loop = loop

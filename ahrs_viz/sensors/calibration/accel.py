@@ -108,8 +108,9 @@ def fit_six_position(
     # Over every sample, not the pose means (six means fit six unknowns exactly): noise and misfit.
     every = np.vstack(kept)
     residual = float(np.sqrt(np.mean((np.linalg.norm(s * (every - b), axis=1) - g) ** 2)))
-    return AccelCalibration((float(b[0]), float(b[1]), float(b[2])), (float(s[0]), float(s[1]), float(s[2])),
-                            residual, len(means))
+    return AccelCalibration(
+        (float(b[0]), float(b[1]), float(b[2])), (float(s[0]), float(s[1]), float(s[2])), residual, len(means)
+    )
 
 
 def fit_accel_from_rest(t, gyr, acc, g: float = GRAVITY, **rest_options) -> AccelCalibration:

@@ -114,8 +114,9 @@ def learn(t, gyr, acc, P, win_t, win_x, head, tail, S, period, st, neumaier, out
                         still = False
                 if not (math.sqrt(_sq(m[0], two) + _sq(m[1], two) + _sq(m[2], two)) < P[MAX_BIAS]):
                     still = False
-                if not (abs(math.sqrt(_sq(m[6], two) + _sq(m[7], two) + _sq(m[8], two)) - P[G])
-                        < P[G_TOLERANCE] * P[G]):
+                if not (
+                    abs(math.sqrt(_sq(m[6], two) + _sq(m[7], two) + _sq(m[8], two)) - P[G]) < P[G_TOLERANCE] * P[G]
+                ):
                     still = False
             if not still:
                 _end_period(period, st)

@@ -112,5 +112,10 @@ class Decoder:
         return False
 
     def counters(self) -> dict:
-        return {"lines": self.lines, "samples": self.samples, "bad": self.bad, "nan_lines": self.nan_lines,
-                "last_reason": self.last_reason}
+        return {
+            "lines": self.lines,
+            "samples": self.samples,
+            "bad": self.bad,
+            "nan_lines": self.nan_lines,
+            "last_reason": self.last_reason,
+        }

@@ -158,8 +158,11 @@ class PololuDecoder(Decoder):
             # the loops before the magnetometer's first read: a filter started from them would start
             # without a heading; wait (at most 5 loops, 0.1 s) for the read
             self.notes["loops before the magnetometer's first read (zeros)"] += 1
-            return LineResult(ImuSample(t_host, None, None, None, device_q=device_q)) if device_q is not None \
+            return (
+                LineResult(ImuSample(t_host, None, None, None, device_q=device_q))
+                if device_q is not None
                 else LineResult()
+            )
         changed = c != self._last_mag and not zeros
         if changed:
             self._mag_phase = self._loop % MAG_EVERY
@@ -167,13 +170,17 @@ class PololuDecoder(Decoder):
         fresh = changed or (self._mag_phase == self._loop % MAG_EVERY and any(v != 0.0 for v in c))
         self._last_mag = c
         mag = 2.0 * np.asarray(c) if fresh else None
-        return LineResult(ImuSample(t_host, u.gyro(an[0:3], off[0:3]), u.accel(an[3:6], off[3:6]), mag,
-                                    device_q=device_q))
+        return LineResult(
+            ImuSample(t_host, u.gyro(an[0:3], off[0:3]), u.accel(an[3:6], off[3:6]), mag, device_q=device_q)
+        )
 
     def counters(self) -> dict:
         c = super().counters()
-        c.update(resets=self.resets, offsets=self.printed_offsets,
-                 offsets_from="board" if self.offsets_from_board else "profile (no banner seen yet)")
+        c.update(
+            resets=self.resets,
+            offsets=self.printed_offsets,
+            offsets_from="board" if self.offsets_from_board else "profile (no banner seen yet)",
+        )
         return c
 
 
@@ -183,8 +190,15 @@ class PololuEncoder:
     protocol = "pololu"
     prints_attitude = True  # the fake device computes the board's own attitude only when it is sent
 
-    def __init__(self, profile=None, offsets=(17, -9, 4, 6, -11, 3), analogs: bool = True, dcm: bool = False,
-                 field_ut: float = 50.0, euler: bool = True) -> None:
+    def __init__(
+        self,
+        profile=None,
+        offsets=(17, -9, 4, 6, -11, 3),
+        analogs: bool = True,
+        dcm: bool = False,
+        field_ut: float = 50.0,
+        euler: bool = True,
+    ) -> None:
         self.units = SketchUnits(profile)
         self.printed = np.asarray(offsets, dtype=float)  # AN_OFFSET, as the board prints it
         self.offsets = self.units.true_offsets(self.printed)  # the chip's zero-rate / zero-g counts
@@ -212,8 +226,12 @@ class PololuEncoder:
         if self.analogs:
             u, off = self.units, self.offsets
             an = np.concatenate([u.gyro_counts(sample.gyr, off[0:3]), u.accel_counts(sample.acc, off[3:6])])
-            out += (b",AN:" + b",".join(_arduino_int(v) for v in an) + b","
-                    + b",".join(_arduino_float(v) for v in self.c_magnetom))
+            out += (
+                b",AN:"
+                + b",".join(_arduino_int(v) for v in an)
+                + b","
+                + b",".join(_arduino_float(v) for v in self.c_magnetom)
+            )
         if self.dcm:
             out += b",DCM:" + b",".join(_arduino_float(v) for v in rot.quat_to_dcm(q).ravel())
         return [out]

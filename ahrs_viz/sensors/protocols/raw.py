@@ -43,7 +43,7 @@ _CANONICAL = re.compile(rb"\$RAW,%s(?:,%s){9,10}" % (_NUMBER.pattern, _NUMBER.pa
 
 def parse_id(line: bytes) -> dict[str, str]:
     """``#ahrs-viz-raw v1 board=minimu9-v5`` -> {"version": "v1", "board": "minimu9-v5"}."""
-    words = line[len(ID_PREFIX):].decode("ascii", "replace").split()
+    words = line[len(ID_PREFIX) :].decode("ascii", "replace").split()
     out = {"version": words[0]} if words and "=" not in words[0] else {}
     out.update((k, v) for k, _, v in (w.partition("=") for w in words if "=" in w))
     return out
@@ -81,7 +81,7 @@ class RawDecoder(Decoder):
             return LineResult()
         if not line.startswith(PREFIX):
             return LineResult(bad="not a $RAW line")
-        fields = line[len(PREFIX):].split(b",")
+        fields = line[len(PREFIX) :].split(b",")
         if len(fields) not in (10, 11):
             return LineResult(bad=f"$RAW with {len(fields)} values, expected 10 or 11")
         values = parse_numbers(fields)
@@ -110,14 +110,18 @@ class RawDecoder(Decoder):
         from . import raw_kernel
 
         if not raw_kernel.COMPILED:  # pragma: no cover - numba is a dependency
-            return np.fromiter((len(x) <= self.max_line_length and _CANONICAL.fullmatch(x) is not None
-                                for x in lines), bool, len(lines))
+            return np.fromiter(
+                (len(x) <= self.max_line_length and _CANONICAL.fullmatch(x) is not None for x in lines),
+                bool,
+                len(lines),
+            )
         lengths = np.fromiter(map(len, lines), np.int64, len(lines))
         starts = np.zeros(len(lines), np.int64)
         np.cumsum(lengths[:-1], out=starts[1:])
         out = np.empty(len(lines), bool)
-        raw_kernel.canonical(np.frombuffer(b"".join(lines), np.uint8), starts, lengths, self.max_line_length,
-                             raw_kernel.PREFIX, out)
+        raw_kernel.canonical(
+            np.frombuffer(b"".join(lines), np.uint8), starts, lengths, self.max_line_length, raw_kernel.PREFIX, out
+        )
         return out
 
     def bulk_values(self, lines: list[bytes]) -> tuple[np.ndarray, np.ndarray]:
@@ -126,8 +130,11 @@ class RawDecoder(Decoder):
         does (numpy's text parser rounds as ``float()``: both are David Gay's correctly rounded
         conversion). A line with a value beyond :data:`MAX_ABS` is left to :meth:`feed`."""
         ok = self.canonical(lines)
-        rows = [x[len(PREFIX):] if x.count(b",") == 11 else x[len(PREFIX):] + b",nan"
-                for x, good in zip(lines, ok, strict=True) if good]
+        rows = [
+            x[len(PREFIX) :] if x.count(b",") == 11 else x[len(PREFIX) :] + b",nan"
+            for x, good in zip(lines, ok, strict=True)
+            if good
+        ]
         values = np.fromstring(b",".join(rows), sep=",") if rows else np.empty(0)
         if values.size != 11 * len(rows):  # canonical() rules it out; should it happen, every line goes to feed()
             return np.zeros(len(lines), bool), np.empty((0, 11))
@@ -203,10 +210,10 @@ class RawEncoder:
             mag_counts = np.rint(center + u.mag_sign * half * np.asarray(mag) / self.field_ut)
         else:
             mag_counts = np.rint(u.mag_sign * np.asarray(mag) / u.mag_gain)
-        counts = [*u.gyro_counts(sample.gyr, u.offsets[0:3]), *u.accel_counts(sample.acc, u.offsets[3:6]),
-                  *mag_counts]
-        s = b"$RAW,%d," % round(t_device * 1000.0) + b",".join(b"%d" % c if math.isfinite(c) else b"nan"
-                                                               for c in counts)
+        counts = [*u.gyro_counts(sample.gyr, u.offsets[0:3]), *u.accel_counts(sample.acc, u.offsets[3:6]), *mag_counts]
+        s = b"$RAW,%d," % round(t_device * 1000.0) + b",".join(
+            b"%d" % c if math.isfinite(c) else b"nan" for c in counts
+        )
         if sample.temp is not None and math.isfinite(sample.temp):
             s += b",%.2f" % sample.temp
         out.append(s)

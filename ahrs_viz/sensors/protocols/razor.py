@@ -77,14 +77,16 @@ class RazorDecoder(Decoder):
             self.notes["#SYNCH reply"] += 1
             return LineResult()
         if s.startswith(AMG_ERR):
-            self.notes["#AMG-ERR reply (sensor read errors: " + s[len(AMG_ERR):40].decode("ascii", "replace") + ")"] += 1
+            self.notes[
+                "#AMG-ERR reply (sensor read errors: " + s[len(AMG_ERR) : 40].decode("ascii", "replace") + ")"
+            ] += 1
             return LineResult()
         if s.startswith(INFO_PREFIXES):
             self.notes[s.split(b"=")[0].split(b":")[0].decode("ascii", "replace")] += 1
             return LineResult()
         for prefix, n in ((YPRAG, 9), (YPR, 3)):
             if s.startswith(prefix):
-                v = parse_numbers(s[len(prefix):].split(b","))
+                v = parse_numbers(s[len(prefix) :].split(b","))
                 if v is None or len(v) != n:
                     return LineResult(bad=f"{prefix.decode()} needs {n} numbers")
                 if not all(math.isfinite(x) for x in v):
@@ -156,8 +158,11 @@ class RazorEncoder:
         if self.mode == "yprag":
             return [YPRAG + nums([yaw, pitch, roll, *av, *gyr])]
         mag = sample.mag if sample.mag is not None else np.full(3, np.nan)
-        return [b"#A-C=" + nums(av), b"#M-C=" + nums(np.asarray(mag) / self.field_ut * MAG_CALIBRATED_FIELD),
-                b"#G-C=" + nums(np.asarray(gyr) / self.gyro_gain)]
+        return [
+            b"#A-C=" + nums(av),
+            b"#M-C=" + nums(np.asarray(mag) / self.field_ut * MAG_CALIBRATED_FIELD),
+            b"#G-C=" + nums(np.asarray(gyr) / self.gyro_gain),
+        ]
 
     def command(self, data: bytes) -> list[bytes]:
         """Act on bytes the host sent (the firmware's command interface); returns the replies."""
