@@ -28,7 +28,10 @@ def run_json(capsys, *args):
     rc = cli.main(["eval", *args, "--filter", "default", "--filter", "dcm", "--json"])
     doc = json.loads(capsys.readouterr().out)
     for r in doc["results"]:
-        r.pop("filter_samples_per_s")  # the one figure that depends on the machine's load
+        # the two timings, which depend on the machine's load (each is a finite time all the same)
+        for key in ("filter_samples_per_s", "filter_startup_s"):
+            assert r[key] is not None and r[key] >= 0
+            r.pop(key)
     return rc, doc
 
 
