@@ -14,6 +14,8 @@ import math
 
 import numpy as np
 
+from ..jitcache import files_stamp, use_cache
+
 try:
     import numba
 except ImportError:  # pragma: no cover - numba is a dependency; write_rows formats in Python then
@@ -109,8 +111,12 @@ def _format_rows(table: np.ndarray, decimals: np.ndarray, out: np.ndarray) -> tu
     return pos, starts, python
 
 
-if numba is not None:
-    _format_rows = numba.njit(cache=True, nogil=True)(_format_rows)
+def _own_source(py_file: str) -> str:
+    return files_stamp((py_file,))
+
+
+if numba is not None:  # cached on disk, and shipped compiled by the package build (ahrs_viz.jitcache)
+    _format_rows = use_cache(numba.njit(nogil=True)(_format_rows), _own_source)
 
 
 def row_bytes(decimals: list[int]) -> int:

@@ -10,17 +10,22 @@ Python too (slow, still correct). A kernel module takes its helper modules throu
 The on-disk cache is keyed by the sources of *all* the kernel modules (:data:`KERNEL_SOURCES`), not
 by the one file a function lives in as numba's own key is: a compiled function has its helpers
 from other files built into it, and numba would not notice an edit of a helper's file.
+
+Where compiled kernels are kept and found: :mod:`ahrs_viz.jitcache` (the user's numba cache,
+then the kernels the package build compiled into the package: an installed package's first run
+loads them instead of compiling).
 """
 
 from __future__ import annotations
 
 import functools
-import hashlib
 import importlib
 import importlib.util
 import os
 import sys
 import threading
+
+from ..jitcache import files_stamp, use_cache
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 # every file whose code ends up inside a compiled kernel
@@ -99,14 +104,12 @@ def _cached(jit, python_callable: bool = True):
     function whatever constants it is called with."""
     from numba.core import types
 
-    cache_class = _cache_class()
-
     def deco(f):
         d = jit(f)
         if not python_callable:
             base: type = type(d)  # (a numba Dispatcher class; mypy's type[Any] is not Hashable to functools.cache)
             d.__class__ = _inner_dispatcher(base)  # a call from Python: a clear error, not a crash
-        d._cache = cache_class(d.py_func)  # what numba's cache=True does, with our locators
+        use_cache(d, sources_stamp)
         # numba types a constant argument (an index into the state) as a literal and compiles one
         # version per value (15 of one low-pass helper); plain types give one version.
         template = d.get_call_template
@@ -126,15 +129,6 @@ def _inner_dispatcher(base: type) -> type:
     return type("KernelOnlyDispatcher", (base,), {"__call__": __call__})
 
 
-@functools.cache
-def _stamp(paths, stats) -> str:
-    h = hashlib.sha256()
-    for path in paths:
-        with open(path, "rb") as f:
-            h.update(f.read())
-    return h.hexdigest()
-
-
 def sources_stamp(own: str | None = None) -> str:
     """A hash of every kernel source file and of ``own``, the file of the function cached (a kernel
     module outside fusion/, such as the bias learner's, is keyed by its own source too), re-read
@@ -142,30 +136,7 @@ def sources_stamp(own: str | None = None) -> str:
     paths = tuple(os.path.join(HERE, name) for name in KERNEL_SOURCES)
     if own is not None and os.path.abspath(own) not in paths:
         paths += (os.path.abspath(own),)
-    stats = []
-    for path in paths:
-        st = os.stat(path)
-        stats.append((st.st_mtime_ns, st.st_size))
-    return _stamp(paths, tuple(stats))
-
-
-@functools.cache
-def _cache_class():
-    from numba.core import caching
-
-    class SourcesStamp:
-        _py_file: str  # set by numba's locator classes this is mixed into
-
-        def get_source_stamp(self):
-            return ("ahrs-viz kernel sources", sources_stamp(self._py_file))
-
-    # numba's own places (NUMBA_CACHE_DIR, the source's __pycache__, the user's cache), our stamp
-    locators = [
-        type(cls.__name__, (SourcesStamp, cls), {})
-        for cls in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator, caching.UserWideCacheLocator)
-    ]
-    impl = type("KernelCacheImpl", (caching.CompileResultCacheImpl,), {"_locator_classes": locators})
-    return type("KernelCache", (caching.FunctionCache,), {"_impl_class": impl})
+    return files_stamp(paths)
 
 
 def kernel_module(name: str, plain: bool):
