@@ -11,6 +11,7 @@ package is built without them and compiles on first use, as a source checkout do
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 
@@ -23,6 +24,9 @@ class BuildPyWithKernels(build_py):
         super().run()
         if self.editable_mode or os.environ.get("AHRS_VIZ_NO_PRECOMPILE"):
             return  # an editable install runs the sources in place: they compile on first use there
+        for folder, dirs, _ in os.walk(self.build_lib):  # a previous build's, for other sources
+            if "_compiled" in dirs:
+                shutil.rmtree(os.path.join(folder, "_compiled"))
         path = os.pathsep.join([os.path.abspath(self.build_lib)] + [p for p in [os.environ.get("PYTHONPATH")] if p])
         env = dict(os.environ, PYTHONPATH=path, AHRS_VIZ_COMPILE_INTO_PACKAGE="1")
         env.pop("NUMBA_CACHE_DIR", None)

@@ -29,10 +29,12 @@ load has settled; every attempt is printed):
   dashboard/pose.py. With 1 and 5 websocket clients (another process, tests/viser_wire.py);
 - pose updates reaching each browser per second, from those same runs;
 - start-up: ``ahrs-viz demo`` until it prints its address and until a client sees the model move,
-  on a warm numba cache, and the first run after install (an empty NUMBA_CACHE_DIR; pip has
-  compiled the bytecode): the demo, ``process`` of a BROAD trial with the default filter (its own
-  empty cache: what one filter's first use costs), and ``process`` of the hour CSV with the default
-  and the ekf filter;
+  on a warm numba cache, and the first run after install: the wheel ``pip install .`` builds (in
+  pip's isolated build environment, as on a fresh machine; setup.py compiles the kernels into it)
+  unpacked with its bytecode compiled, run with an empty NUMBA_CACHE_DIR: ``process`` of a BROAD
+  trial with the default filter (target < 4 s; beside it the same from the source checkout, where
+  everything compiles on first use), then the demo and ``process`` of the hour CSV with the
+  default and the ekf filter;
 - a 24-hour session at 100 Hz, accelerated (benchmarks/soak.py): RSS, threads and open files
   after the warm-up.
 
@@ -263,10 +265,15 @@ def hour_csv(folder: Path) -> Path:
 USER_ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
 
 
-def timed(cmd, env=None) -> float:
+def timed(cmd, env=None, cwd=None) -> float:
     t0 = time.perf_counter()
     subprocess.run(
-        cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=USER_ENV if env is None else env
+        cmd,
+        check=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=USER_ENV if env is None else env,
+        cwd=cwd,
     )
     return time.perf_counter() - t0
 
@@ -623,7 +630,7 @@ def live_figures(table: Table, seconds: float, retries: int) -> None:
 MOVING = 30  # pose updates a client must have had for the model to count as moving (0.5 s at 60/s)
 
 
-def demo_start(env=None, timeout: float = 180.0) -> tuple[float, float]:
+def demo_start(env=None, timeout: float = 180.0, cwd=None) -> tuple[float, float]:
     """Seconds from launching ``ahrs-viz demo`` to its address line, and until a client has had
     MOVING pose updates (the first sample's pose comes before the filter's step has run)."""
     from viser_wire import WireClient
@@ -636,6 +643,7 @@ def demo_start(env=None, timeout: float = 180.0) -> tuple[float, float]:
         stderr=subprocess.DEVNULL,
         text=True,
         env=env,
+        cwd=cwd,
     )
     try:
         url = None
@@ -675,34 +683,101 @@ def startup_figures(table: Table, csv: Path, retries: int) -> None:
         "",
         load,
     )
+    with tempfile.TemporaryDirectory() as tmp:
+        load = load1()
+        site, note = installed_copy(Path(tmp))
+        table.add("the package build (pip wheel ., isolated, as pip install . does)", "", note, None, "", load)
+        wait_for_quiet()  # (the build loaded both cores)
+        cold_figures(table, csv, site, Path(tmp), retries)
+
+
+def installed_copy(folder: Path) -> tuple[Path | None, str]:
+    """The package as ``pip install .`` installs it on a fresh machine: the wheel pip builds in its
+    isolated build environment (where setup.py compiles the kernels into the package), unpacked,
+    its bytecode compiled as pip does. (None, why) when pip cannot build it."""
+    import compileall
+    import shutil
+    import zipfile
+
+    env = {k: v for k, v in USER_ENV.items() if k not in ("PYTHONPATH", "NUMBA_CACHE_DIR")}
+    src = folder / "src"  # a copy: pip builds in the tree it is given (build/, *.egg-info)
+    junk = (".git", "build", "*.egg-info", "__pycache__", "_compiled", ".*_cache", ".hypothesis")
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(*junk))
+    t0 = time.perf_counter()
+    r = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", str(src), "--no-deps", "-q", "-w", str(folder / "wheel")],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
+    build_s = time.perf_counter() - t0
+    wheels = sorted((folder / "wheel").glob("*.whl"))
+    if r.returncode != 0 or not wheels:
+        return (
+            None,
+            f"pip wheel failed ({(r.stderr.strip().splitlines() or ['?'])[-1]}): timing the source checkout only",
+        )
+    site = folder / "site"
+    with zipfile.ZipFile(wheels[0]) as z:
+        z.extractall(site)
+        shipped = sum(1 for n in z.namelist() if "/_compiled/" in n and n.endswith(".nbc"))
+    compileall.compile_dir(str(site), quiet=1)
+    return site, f"{build_s:.0f} s, the kernels compiled into the wheel: {shipped} functions"
+
+
+def cold_figures(table: Table, csv: Path, site: Path | None, tmp: Path, retries: int) -> None:
+    """The first runs with an empty numba cache: after ``pip install .`` (``site``) and from a
+    source checkout (everything compiles on first use)."""
+
+    def cold_env(cache: str, installed: bool) -> dict:
+        env = dict(USER_ENV, NUMBA_CACHE_DIR=cache)  # pip compiles the bytecode at install; numba's is empty
+        if installed:
+            env["PYTHONPATH"] = str(site)
+        return env
+
+    where = {True: tmp, False: None}  # the installed copy runs outside the checkout (python -m takes the cwd first)
     broad = sorted((Path(os.environ.get("AHRS_VIZ_SHARED", ROOT.parent / "shared")) / "data" / "broad").glob("*.hdf5"))
     if broad:
-        with tempfile.TemporaryDirectory() as cache:
-            cold = dict(os.environ, NUMBA_CACHE_DIR=cache)
-            out = csv.with_name("cold_broad.csv")
-            first = timed([sys.executable, "-m", "ahrs_viz", "process", str(broad[0]), "-o", str(out)], cold)
-        table.add(
-            f"first process of a BROAD trial ({broad[0].stem}), empty numba cache",
-            f"< {TARGETS['first']:g} s",
-            f"{first:.1f} s",
-            first < TARGETS["first"],
-            "the default filter's kernel compiles once",
-            load1(),
-        )
+        out = tmp / "cold_broad.csv"
+
+        def first(installed: bool):
+            def measure():
+                with tempfile.TemporaryDirectory() as cache:
+                    cmd = [sys.executable, "-m", "ahrs_viz", "process", str(broad[0]), "-o", str(out), "--force"]
+                    return timed(cmd, cold_env(cache, installed), where[installed]), load1()
+
+            return measure
+
+        kinds = ([True] if site is not None else []) + [False]
+        for installed in kinds:
+            attempts = retried(first(installed), lambda s: s < TARGETS["first"], retries if installed else 0)
+            seconds, load = min(attempts)
+            label = "after pip install ." if installed else "from a source checkout (everything compiles)"
+            table.add(
+                f"first process of a BROAD trial ({broad[0].stem}) {label}, empty numba cache",
+                f"< {TARGETS['first']:g} s" if installed else "none, beside it",
+                f"{seconds:.1f} s"
+                + ("" if len(attempts) == 1 else f" (attempts {', '.join(f'{a[0]:.1f}' for a in attempts)})"),
+                seconds < TARGETS["first"] if installed else None,
+                "the build compiled the kernels: loaded" if installed else "the default filter's kernel compiles once",
+                load,
+            )
+    installed = site is not None
     with tempfile.TemporaryDirectory() as cache:
-        cold = dict(USER_ENV, NUMBA_CACHE_DIR=cache)  # pip compiles the bytecode at install; numba's is empty
-        served, pose = demo_start(cold)
-        out = csv.with_name("cold.csv")
-        p_default = timed([sys.executable, "-m", "ahrs_viz", "process", str(csv), "-o", str(out)], cold)
-        p_ekf = timed([sys.executable, "-m", "ahrs_viz", "process", str(csv), "-o", str(out), "--filter", "ekf"], cold)
-        p_again = timed([sys.executable, "-m", "ahrs_viz", "process", str(csv), "-o", str(out)], cold)
+        cold = cold_env(cache, installed)
+        served, pose = demo_start(cold, cwd=where[installed])
+        out = tmp / "cold.csv"
+        cmd = [sys.executable, "-m", "ahrs_viz", "process", str(csv), "-o", str(out), "--force"]
+        p_default = timed(cmd, cold, where[installed])
+        p_ekf = timed(cmd + ["--filter", "ekf"], cold, where[installed])
+        p_again = timed(cmd, cold, where[installed])
     table.add(
-        "first run after install (empty numba cache)",
+        "first run after install (empty numba cache" + (")" if installed else "; a source checkout: no pip install)"),
         "reasonable",
         f"demo: address {served:.1f} s, model moving {pose:.1f} s; process: default {p_default:.1f} s, "
         f"then ekf {p_ekf:.1f} s, then default again {p_again:.1f} s",
         None,
-        "each kernel compiles once, on its first use",
+        "the kernels the build compiled, loaded" if installed else "each kernel compiles once, on its first use",
         load1(),
     )
 
