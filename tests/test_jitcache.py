@@ -8,13 +8,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 
 pytest.importorskip("numba")
 
-KERNEL = '''
+KERNEL = """
 import numba
 from ahrs_viz.jitcache import files_stamp, use_cache
 
@@ -28,7 +29,7 @@ def scale(x):
 
 
 scale = use_cache(numba.njit(scale), _stamp)
-'''
+"""
 
 PROBE = """
 import json, kern
@@ -66,3 +67,51 @@ def test_what_the_build_compiled_is_loaded_by_a_first_run_and_a_changed_source_c
     assert changed == {"value": 8.0, "hits": 0, "misses": 1}
     again = _run(folder, tmp_path / "user-cache", build=False)  # now from the user's cache
     assert again == {"value": 8.0, "hits": 1, "misses": 0}
+
+
+@pytest.mark.slow  # (about 12 s: a filter and the formatter compiled, then a process)
+def test_after_the_builds_precompile_a_first_process_compiles_nothing(tmp_path):
+    """What setup.py does to the built copy: precompile (one filter here, for time), then a first
+    `process` of that copy with an empty numba cache loads every kernel it needs (the filter's
+    batch loop and the CSV formatter) and writes nothing to the user's cache."""
+    import shutil
+
+    copy = tmp_path / "site"
+    shutil.copytree(ROOT / "ahrs_viz", copy / "ahrs_viz", ignore=shutil.ignore_patterns("__pycache__", "_compiled"))
+    shutil.copytree(ROOT / "configs", copy / "ahrs_viz" / "configs")  # (package-dir: configs/ ships inside)
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env.update(PYTHONPATH=str(copy), AHRS_VIZ_COMPILE_INTO_PACKAGE="1")
+    r = subprocess.run(
+        [sys.executable, "-m", "ahrs_viz.precompile", "quaternion"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,  # (python -m imports from the working directory first: not the checkout's package)
+    )
+    assert r.returncode == 0, r.stderr
+    assert any((copy / "ahrs_viz" / "fusion" / "_compiled").glob("kernels.run_quaternion-*.nbc"))
+
+    rows = 25_000  # enough for write_rows to take the compiled formatter
+    t = np.arange(rows) * 0.01
+    data = np.column_stack([t, np.zeros((rows, 3)), np.tile([0.0, 0.0, -9.81], (rows, 1))])
+    src = tmp_path / "in.csv"
+    np.savetxt(src, data, delimiter=",", header="t,gx,gy,gz,ax,ay,az", comments="", fmt="%.6f")
+    user = tmp_path / "user-cache"
+    env.pop("AHRS_VIZ_COMPILE_INTO_PACKAGE")
+    env["NUMBA_CACHE_DIR"] = str(user)
+    cmd = [
+        sys.executable,
+        "-m",
+        "ahrs_viz",
+        "process",
+        str(src),
+        "--filter",
+        "quaternion",
+        "-o",
+        str(tmp_path / "o.csv"),
+    ]
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert len((tmp_path / "o.csv").read_text().splitlines()) == rows + 1
+    assert not list(user.rglob("*.nbc")), "compiled on the first run: " + ", ".join(p.name for p in user.rglob("*.nbc"))
