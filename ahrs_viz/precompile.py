@@ -31,13 +31,13 @@ def compile_filter(name: str) -> None:
     acc = np.tile([0.0, 0.0, -9.8], (n, 1))
     mag = np.tile([20.0, 0.0, 40.0], (n, 1))
     create(name).run(t, gyr, acc, mag)
-    live = getattr(create(name), "_live", None)
-    if live is not None:  # a kernel filter: its step is compiled by the live path's Warmer
-        live(start=True)
-        for w in list(jit._warmers.values()):
-            w._thread.join()  # (a failed compile leaves it unready: the error, not a wait forever)
-            if w.error is not None:
-                raise w.error
+    live = create(name)
+    for i in range(n):  # the live path: its first steps start the compile of the one-sample step
+        live.update(t[i], gyr[i], acc[i], mag[i])
+    for w in list(getattr(jit, "_warmers", {}).values()):  # (jit.Warmer: compiling in the background)
+        w._thread.join()  # (a failed compile leaves it unready: the error, not a wait forever)
+        if w.error is not None:
+            raise w.error
 
 
 def main(argv: list[str] | None = None) -> int:
