@@ -167,8 +167,8 @@ class Warmer:
     """A kernel module for per-sample calls that never waits for the compiler.
 
     The first call of a compiled function loads it from numba's on-disk cache (milliseconds) or,
-    the first time after an install, compiles it (the default filter's one-sample step: ~15 s on
-    a 2-core machine). A live session must not freeze for that: :meth:`module` gives the plain
+    the first time in a source checkout (an installed package has it compiled by its build),
+    compiles it (the default filter's one-sample step: ~15 s on a 2-core machine). A live session must not freeze for that: :meth:`module` gives the plain
     Python module (the same source: same state layout, same results to rounding) until a
     background thread has called ``warm(compiled)``, and the compiled module from then on.
     """
