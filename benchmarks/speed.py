@@ -686,7 +686,9 @@ def startup_figures(table: Table, csv: Path, retries: int) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         load = load1()
         site, note = installed_copy(Path(tmp))
-        table.add("the package build (pip wheel ., isolated, as pip install . does)", "", note, None, "", load)
+        table.add(
+            "the package build (pip wheel ., isolated, as pip install . does)", "once, at install", note, None, "", load
+        )
         wait_for_quiet()  # (the build loaded both cores)
         cold_figures(table, csv, site, Path(tmp), retries)
 
