@@ -5,7 +5,8 @@ runs on that copy and writes the compiled kernels beside their sources (``_compi
 the wheel with them): the first run after ``pip install .`` loads them instead of compiling (about
 25 s of CPU here, at install time, instead of 9 s on the default filter's first use and more on the
 others'). If that fails (numba missing from the build environment, an unsupported machine) the
-package is built without them and compiles on first use, as a source checkout does.
+package is built without them and compiles on first use, as a source checkout does;
+``AHRS_VIZ_NO_PRECOMPILE=1`` builds it so on purpose (a wheel for other machines, a quick build).
 """
 
 from __future__ import annotations
