@@ -143,6 +143,25 @@ def test_a_disturbance_is_rejected_for_a_bounded_time_only():
     assert abs(e[-1] - e[(t > 15.0) & (t < 19.0)].mean()) > 10.0  # then followed
 
 
+def test_with_the_gate_a_heading_that_drifted_during_a_rejection_is_still_corrected_afterwards():
+    # mag_gate: while the field is rejected the heading follows a gyro whose vertical bias is unknown;
+    # the gate's allowance must widen meanwhile (3 sigma_psi), or a drift beyond the gate keeps the
+    # true field refused once the disturbance is gone
+    rate = 50.0
+    n = int(100 * rate)
+    t = np.arange(n) / rate
+    q = turning(n, rate, yaw_rate_dps=3.0)
+    magnet = ((t > 20.0) & (t < 60.0))[:, None] * np.array([15.0, 0.0, 0.0])  # norm +30 % for 40 s
+    t, gyr, acc, mag = synthesize(q, rate, mag_dist=magnet, bias=np.deg2rad([0.0, 0.0, 0.5]))
+    gated = heading_error_deg(fusion.create("default", mag_gate=10.0).run(t, gyr, acc, mag), q)
+    plain = heading_error_deg(fusion.create("default").run(t, gyr, acc, mag), q)
+    before = gated[(t > 15.0) & (t < 19.0)].mean()
+    assert abs(gated[(t > 58.0) & (t < 60.0)] - before).min() > 12.0  # drifted past the gate while rejected
+    # once the field is back the gated heading converges too (a little slower than without the gate:
+    # the soft factor lowers the gain near the gate; a refused field would stay 20° off)
+    assert abs(gated[t > 90.0] - plain[t > 90.0]).max() < 5.0
+
+
 def test_translations_do_not_tilt_the_estimate():
     # 0.5 m back and forth at 0.5 Hz (peak 4.9 m/s²: an accelerometer alone would tilt by up to 27°)
     rate = 100.0

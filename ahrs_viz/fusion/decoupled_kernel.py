@@ -607,10 +607,10 @@ def mag_update(S, P, W, dt, gyr_norm, m0, m1, m2):
                 + uz * (S[p + 6] * ux + S[p + 7] * uy + S[p + 8] * uz)
             )
             S[S_PSI_SIG] += math.sqrt(max(var, 0.0)) * dt
+        elif S[S_SAT] == 0.0:
+            S[S_PSI_SIG] *= 1.0 - S[S_K_MAG]
         if S[S_SAT] > 0.0:
             S[S_PSI_SIG] += SAT_EXCESS * dt  # the turn the clipped gyro did not see
-        else:
-            S[S_PSI_SIG] *= 1.0 - S[S_K_MAG]
         # rejection: none for up to mag_max_rejection_time, then slower corrections; time spent
         # undisturbed earns rejection time back at mag_rejection_factor
         if S[S_MAG_DIST] > 0.0:
