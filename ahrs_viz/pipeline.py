@@ -82,10 +82,14 @@ class Pipeline:
         params=None,
         history_seconds: float = 60.0,
         history_rate_hz: float = 300.0,
+        gyro_range_dps: float | None = None,
     ) -> None:
         self.source = source
         self.filter_name = fusion.resolve(filter_name)
-        self.estimator = Estimator(fusion.create(self.filter_name, params))
+        self.gyro_range_dps = gyro_range_dps  # the device profile's (fusion.with_gyro_range), for every filter made
+        self.estimator = Estimator(
+            fusion.create(self.filter_name, fusion.with_gyro_range(self.filter_name, params, gyro_range_dps))
+        )
         self.compare: dict[str, fusion.Filter] = {}
         self.history = RingBuffer(int(history_seconds * history_rate_hz), HISTORY_WIDTHS)
         self._lock = threading.Lock()
@@ -120,7 +124,7 @@ class Pipeline:
     def set_filter(self, name: str, params=None) -> None:
         """Switch the filter live; the new one starts from the current attitude."""
         key = fusion.resolve(name)
-        new = fusion.create(key, params)
+        new = fusion.create(key, fusion.with_gyro_range(key, params, self.gyro_range_dps))
         with self._lock:
             if self.filter.initialised:
                 new.reset(self.filter.quaternion)
@@ -161,7 +165,7 @@ class Pipeline:
                 if k in old:
                     new[k] = old[k]
                     continue
-                f = fusion.create(k)
+                f = fusion.create(k, fusion.with_gyro_range(k, None, self.gyro_range_dps))
                 if self.filter.initialised:
                     f.reset(self.filter.quaternion)
                 new[k] = f

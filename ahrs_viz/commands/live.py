@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from ..errors import UserError
-from . import add_filter_flag, add_server_flags, check_filter, info, stop_on_sigterm, warn
+from . import add_filter_flag, add_server_flags, check_filter, info, profile_arg, stop_on_sigterm, warn
 
 PROTOCOL_CHOICES = ("auto", "pololu", "razor", "raw")
 RECORDINGS = "recordings"  # under the current folder
@@ -170,7 +170,10 @@ def headless(source, args) -> int:
     from ..pipeline import Pipeline
 
     settings = load_settings(getattr(args, "settings", None))
-    pipeline = Pipeline(source, args.filter or settings.filter)
+    profile = profile_arg(args)  # --config: the device, and where its gyro clips
+    pipeline = Pipeline(
+        source, args.filter or settings.filter, gyro_range_dps=profile.gyro_limit_dps() if profile else None
+    )
     start = time.monotonic()
     try:  # Ctrl-C (or SIGTERM) at any moment from here stops cleanly: port closed, recording flushed
         pipeline.start()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 
 from ..errors import UserError
-from . import filter_params, info, location_arg, stop_on_sigterm, warn
+from . import filter_params, info, location_arg, profile_arg, stop_on_sigterm, warn
 
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
 
@@ -29,8 +29,13 @@ def serve(source, args) -> int:
     check_port(args)
     place = location_arg(args, settings)
     name = getattr(args, "filter", None) or settings.filter
+    profile = profile_arg(args)  # live --config: the device, and where its gyro clips
     pipeline = Pipeline(
-        source, name, filter_params(args, name, place[1]), history_seconds=settings.dashboard.history_seconds
+        source,
+        name,
+        filter_params(args, name, place[1]),
+        history_seconds=settings.dashboard.history_seconds,
+        gyro_range_dps=profile.gyro_limit_dps() if profile is not None else None,
     )
     pipeline.set_compare(getattr(args, "compare", None) or settings.dashboard.compare)
     return serve_feed(pipeline, args, settings, start=pipeline.start, stop=pipeline.stop, place=place)

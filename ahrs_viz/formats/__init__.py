@@ -118,6 +118,7 @@ def apply_profile(data: ImuData, profile: DeviceProfile) -> ImuData:
     cal = profile.calibration()
     out = cal.apply_data(data)
     out.meta["calibration_stage"] = CalibrationStage.of(cal)
+    out.meta["gyro_range_dps"] = profile.gyro_limit_dps()  # the profile's device: where its gyro clips
     if not np.allclose(axis_remap_matrix(profile.mounting), np.eye(3)):
         out.meta["warnings"] = list(out.meta.get("warnings", [])) + [
             f"{data.meta.get('path', 'input')}: the profile's mounting {profile.mounting} is not applied "

@@ -437,4 +437,6 @@ def load_recording(
         calibration_stage=device.calibration,
         t_host=np.array(t_host),
     )
+    if device.explicit and device.profile is not None:
+        data.meta["gyro_range_dps"] = device.profile.gyro_limit_dps()  # where its gyro clips (the filter's)
     return data

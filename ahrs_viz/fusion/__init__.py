@@ -54,6 +54,23 @@ def create(name: str, params=None, **overrides) -> Filter:
     return cls(params, **overrides)
 
 
+def with_gyro_range(name: str, params, range_dps: float | None):
+    """``params`` (a Params record, or None: the defaults) of filter ``name`` with the gyro's full
+    scale (°/s, a device profile's) as ``gyro_range``, where the filter takes one and it is not set
+    already; unchanged otherwise (no range known, or a filter without the parameter)."""
+    if not range_dps or not range_dps > 0.0:
+        return params
+    cls = filter_class(name)
+    if "gyro_range" not in {f["name"] for f in describe_params(cls.Params)}:
+        return params
+    p = cls.Params() if params is None else params
+    if getattr(p, "gyro_range", 0.0):
+        return params
+    import dataclasses
+
+    return dataclasses.replace(p, gyro_range=float(range_dps))
+
+
 def listing() -> list[tuple[str, str]]:
     """(name, one-line description) of every filter, ``default`` last."""
     rows = [(n, FILTERS[n].description) for n in FILTERS]
@@ -72,4 +89,5 @@ __all__ = [
     "listing",
     "register",
     "resolve",
+    "with_gyro_range",
 ]

@@ -99,7 +99,7 @@ def run_track(
     sample ``start`` on (the dashboard's *reset filter* at an instant of a replay).
     """
     key = fusion.resolve(name)
-    est = Estimator(fusion.create(key, params))
+    est = Estimator(fusion.create(key, fusion.with_gyro_range(key, params, data.meta.get("gyro_range_dps"))))
     n = len(data)
     speed = _speed(data)
     q = np.empty((n, 4))

@@ -16,6 +16,7 @@ docs/calibration.md, else the magnetometer's min/max) and the mounting.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -112,6 +113,17 @@ class DeviceProfile:
     def to_dict(self) -> dict:
         """Plain data (lists, numbers, text; keys without a value left out), as a recording stores it."""
         return _drop_none(dataclasses.asdict(self))
+
+    def gyro_limit_dps(self) -> float:
+        """Where this device's decoded gyro reading clips, °/s: the full scale ``range_dps`` less the
+        largest zero offset the decoder and the calibration take off (a reading at the limit comes
+        out that much short of the full scale on one side). The default filter's ``gyro_range``."""
+        g = self.gyroscope
+        off = max(abs(float(c)) for c in g.offset) * g.gain_dps
+        bias = 0.0
+        if isinstance(g.bias, (list, tuple)) and all(isinstance(b, (int, float)) for b in g.bias):
+            bias = math.degrees(max((abs(float(b)) for b in g.bias), default=0.0))  # (rad/s)
+        return max(g.range_dps - off - bias, 0.0)
 
     def calibration(self):
         """Its calibration keys as a :class:`ahrs_viz.sensors.calibration.Calibration`."""
