@@ -3,8 +3,8 @@
     python benchmarks/broad_cv.py [FOLDER]
 
 Only 8 trials are at hand, so the choices the default filter makes from data (learning the first
-field reference at rest, the soft rejection, the heading gate, the bias forgetting time) are
-checked by cross-validation over a small grid of them:
+field reference at rest, the soft rejection, the heading gate, the bias forgetting time, the dip
+threshold) are checked by cross-validation over a small grid of them:
 
 - 4/4 folds: for each way of splitting the trials into two halves (35), tune on one half (the grid
   point with the lowest mean total RMSE there) and score on the other, and the reverse (70 folds);
@@ -40,6 +40,7 @@ GRID = {
     "mag_soft": (False, True),
     "mag_gate": (0.0, 10.0),
     "bias_forgetting_time": (10.0, 30.0, 100.0),
+    "mag_dip_th": (7.0, 10.0),
 }
 
 

@@ -80,7 +80,7 @@ class DecoupledParams:
     )
     mag_rejection: bool = param(True, "", "detect magnetic disturbances (norm, dip) and ignore the field meanwhile")
     mag_norm_th: float = param(0.1, "", "disturbed when the field norm is off its reference by this share", 0.01, 1.0)
-    mag_dip_th: float = param(10.0, "°", "disturbed when the dip angle is off its reference by this much", 1.0, 45.0)
+    mag_dip_th: float = param(7.0, "°", "disturbed when the dip angle is off its reference by this much", 1.0, 45.0)
     mag_new_time: float = param(
         20.0,
         "s",
@@ -115,7 +115,7 @@ class DecoupledParams:
         0.0, "°", "ours: heading disagreement beyond which the field counts as disturbed (0: off)", 0.0, 90.0
     )
     mag_soft: bool = param(
-        True, "", "ours: trust a field less the closer its norm, dip and heading come to the thresholds"
+        False, "", "ours: trust a field less the closer its norm, dip and heading come to the thresholds"
     )
     mag_prior_norm: float = param(
         0.0,
@@ -137,7 +137,7 @@ class DecoupledParams:
         1e5,
     )
     sat_recovery_time: float = param(
-        2.0,
+        4.0,
         "s",
         "ours: after a clipped gyro sample, this long the bias is not "
         "estimated and the inclination re-acquires with sat_tau; 0: no clip "

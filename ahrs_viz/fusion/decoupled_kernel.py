@@ -161,6 +161,7 @@ SAT_MIN_RATE = 1.0  # rad/s: a flat run below this is a slow turn, not a clipped
 SAT_PEAK_SHARE = 0.999  # a component this close to the full scale (or to the peak seen) is at the limit
 SAT_FLAT_RUN = 3  # equal readings in a row at the top that mean clipped
 SAT_MIN_HIDDEN = 0.01  # rad: a hidden turn below this (0.6°) needs no recovery
+SAT_DIP_TH = 10.0 * math.pi / 180.0  # rad: the least dip threshold (VQF's) while re-acquiring after a clip
 SAT_MAX_HIDDEN = 0.5  # rad: the most one clipped run is taken to have hidden (slopes are noisy)
 SAT_EXCESS = 1.0  # rad/s: how much faster than the full scale the body may turn while clipped (heading allowance)
 
@@ -554,6 +555,8 @@ def mag_update(S, P, W, dt, gyr_norm, m0, m1, m2):
         kref = S[S_K_REF]
         th_n = P[P_MAG_NORM_TH]
         th_d = P[P_MAG_DIP_TH]
+        if S[S_SAT] > 0.0 or S[S_SAT_T] < P[P_SAT_RECOVERY]:
+            th_d = max(th_d, SAT_DIP_TH)  # *ours*: while the inclination re-acquires after a clip
         gate = P[P_MAG_GATE]
         if S[S_REF_NORM] > 0.0:
             # deviations in units of their thresholds: |u| < 1 is within

@@ -16,8 +16,9 @@ spirit: D. Laidig and T. Seel, Information Fusion 91 (2023), section 4.4, ``offl
   time it has been without a trusted field, counted in its own direction of time, decaying with
   the filter's heading time constant (``TAU_HEADING``) once the field is trusted again, plus its own
   start-up (``START_S`` at its first sample). A sample is counted as disturbed where the field's
-  norm is off the recording's median by more than 10 % or its dip (taken with the forward pass's
-  attitude) by more than 10° — the default filter's thresholds. So inside and after a disturbance
+  norm is off the recording's median by more than ``mag_norm_th`` or its dip (taken with the forward
+  pass's attitude) by more than ``mag_dip_th`` — the filter's own thresholds (VQF's 10 %, 10° for a
+  filter without them). So inside and after a disturbance
   the pass that met it later (or not yet) is trusted more, and at either end the pass that has
   already converged.
 
@@ -44,8 +45,8 @@ from . import create
 TAU_HEADING = 9.0  # s: the default filter's tau_mag, how fast a heading comes back after a disturbance
 START_S = 5.0  # s: a pass's staleness at its own first sample (it is converging)
 FLOOR_S = 0.05  # s: keeps the weights finite where neither pass is stale
-NORM_TH = 0.1  # share of the median field norm (the default filter's mag_norm_th)
-DIP_TH = math.radians(10.0)  # (mag_dip_th)
+NORM_TH = 0.1  # share of the median field norm (a filter without mag_norm_th: VQF's)
+DIP_TH = math.radians(10.0)  # (without mag_dip_th)
 UNDRIFT = True  # take the drift through disturbed stretches out before combining
 MERGE_S = 3.0  # s: disturbed stretches closer than this are one
 MARGIN_S = 1.0  # s: and each is widened by this
@@ -62,8 +63,9 @@ def reverse(t, gyr, acc, mag=None):
     return tb, gb, ab, mb
 
 
-def disturbed(q, mag):
-    """Samples whose field is off the recording's typical one (norm, or dip with attitude q)."""
+def disturbed(q, mag, norm_th=NORM_TH, dip_th=DIP_TH):
+    """Samples whose field is off the recording's typical one (norm by the share ``norm_th``, or dip
+    with attitude q by ``dip_th`` rad)."""
     mag = np.asarray(mag, dtype=float)
     n = np.linalg.norm(mag, axis=1)
     ok = np.isfinite(n) & (n > 0)
@@ -74,7 +76,7 @@ def disturbed(q, mag):
         dip = np.arcsin(np.clip(h[:, 2] / n, -1.0, 1.0))
     n0 = np.median(n[ok])
     d0 = np.median(dip[ok])
-    return ~ok | (np.abs(n - n0) > NORM_TH * n0) | (np.abs(dip - d0) > DIP_TH)
+    return ~ok | (np.abs(n - n0) > norm_th * n0) | (np.abs(dip - d0) > dip_th)
 
 
 def staleness(t, bad):
@@ -177,7 +179,8 @@ def smooth(name, t, gyr, acc, mag=None, params=None, speed=None, **overrides):
     sb = None if speed is None else np.asarray(speed, dtype=float)[::-1]
     qb = _run(create(name, params, **overrides), tb, gb, ab, mb, sb)[::-1]
     if mag is not None and getattr(f.params, "use_mag", True):
-        bad = disturbed(qf, mag)
+        p = f.params  # the filter's own thresholds where it has them
+        bad = disturbed(qf, mag, getattr(p, "mag_norm_th", NORM_TH), math.radians(getattr(p, "mag_dip_th", 10.0)))
     else:
         bad = np.zeros(n, dtype=bool)
     finite = np.isfinite(t)
