@@ -27,7 +27,7 @@ spirit: D. Laidig and T. Seel, Information Fusion 91 (2023), section 4.4, ``offl
   forward from where it entered, the backward from where it left. At the stretch's far end the
   other pass is fresh, so the heading gap there is the drifting pass's error; each pass is turned
   back by it, grown linearly through the stretch (a constant drift: a gyro-bias error). This is
-  what the magnet trials gain from (BROAD 31 3.32° → 2.23°, 34 2.78° → 1.93°).
+  what the magnet trials gain from (BROAD 31 2.54° → 1.76°, 34 2.76° → 1.85°).
 
 Only the filter's public interface is used (``create``, ``run``, ``reset``): any registered filter
 can be smoothed. Memory: a few (N, 4) arrays; time: two filter passes.
