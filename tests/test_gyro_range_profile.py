@@ -115,3 +115,12 @@ def test_a_live_device_with_a_profile_gives_every_filter_its_range(tumble):
     p.set_compare(["default"])
     assert p.compare["decoupled"].params.gyro_range == RANGE_DPS
     assert Pipeline(ReplaySource(tumble), "default").filter.params.gyro_range == 0.0  # none: unknown
+
+
+def test_a_replay_runs_its_filters_with_the_recordings_range(tmp_path, tumble):
+    from ahrs_viz.replay.session import run_track
+
+    data = load(write_recording(tmp_path / "fast.rec", tumble, board()))
+    track = run_track("default", data)
+    assert track.params.gyro_range == RANGE_DPS
+    assert run_track("default", tumble).params.gyro_range == 0.0  # a file without a profile: unknown
