@@ -266,7 +266,7 @@ def test_compiled_batch_equals_the_plain_python_reference():
     fast = DecoupledFilter()
     got = fast.run(t, gyr, acc, mag)
     assert np.abs(got - expected).max() < 1e-9
-    assert np.abs(fast.S - ref.S).max() < 1e-9
+    assert max(np.abs(fast.S[name] - ref.S[name]).max() for name in fast.S.dtype.names) < 1e-9  # every field
     assert fast.flags.as_dict() == ref.flags.as_dict()
     # one sample at a time through the compiled step, and in uneven chunks, give the same
     from ahrs_viz.fusion import jit

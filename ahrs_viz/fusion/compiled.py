@@ -18,6 +18,7 @@ numba is imported, and a kernel compiled or loaded from its on-disk cache, on th
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import math
 import os
@@ -45,7 +46,10 @@ class KernelFilter(Filter):
     how to read the attitude and ``state()`` from it."""
 
     kernel_module: ClassVar[str] = "kernels"  # the module of this filter's kernel
-    n_state: ClassVar[str] = ""  # the kernels constant with the state's length
+    state_dtype: ClassVar[str] = ""  # the kernel module's state record dtype (<NAME>_STATE)
+    params_dtype: ClassVar[str] = ""  # its parameter record dtype (<NAME>_PARAMS)
+    derived_params: ClassVar[tuple[str, ...]] = ()  # params fields the subclass's _params sets itself
+    n_state: ClassVar[str] = ""  # (a flat float state: the kernels constant with its length)
     n_work: ClassVar[str] = ""  # the kernels constant with the scratch floats the step needs ("": 1)
     has_bias: ClassVar[bool] = False  # a gyro-bias estimate at kernels.S_BIAS, reported as gyro_bias
     kernel_reasons: ClassVar[dict[str, str]] = {}  # kernel reason code name (rules.R_*) -> its text
@@ -134,7 +138,31 @@ class KernelFilter(Filter):
         """Flags the kernel keeps in its state (rest, a disturbed field)."""
 
     def _params(self) -> np.ndarray:
-        return np.zeros(1)
+        """The parameter record: every field from the Params attribute of the same name (bools as
+        1.0/0.0, degrees to radians where the unit says degrees); fields in ``derived_params`` are
+        left NaN for the subclass to set. A field neither is an error, not a silent zero."""
+        if not self.params_dtype:
+            return np.zeros(1)
+        dtype = getattr(self._K, self.params_dtype)
+        P = np.zeros(1, dtype).view(np.recarray)
+        p = P[0]
+        units = {f.name: f.metadata.get("unit", "") for f in dataclasses.fields(self.params)}
+        unset = []
+        for name in dtype.names:
+            if name in units:
+                v = getattr(self.params, name)
+                if isinstance(v, bool):
+                    v = 1.0 if v else 0.0
+                elif units[name].startswith(("°", "deg")):
+                    v = v * (math.pi / 180.0)
+                setattr(p, name, float(v))
+            elif name in self.derived_params:
+                setattr(p, name, math.nan)
+            else:
+                unset.append(name)
+        if unset:
+            raise TypeError(f"{type(self).__name__}: kernel parameters {', '.join(unset)} have no Params field")
+        return P
 
     def _init_state(self, S) -> None:
         S[0] = 1.0  # q = identity
@@ -144,19 +172,29 @@ class KernelFilter(Filter):
     def state(self) -> dict:
         s = super().state()
         if self.has_bias:
-            s["gyro_bias"] = self.S[self._K.S_BIAS : self._K.S_BIAS + 3].copy()
+            s["gyro_bias"] = (
+                self.S[0].bias.copy() if self.state_dtype else self.S[self._K.S_BIAS : self._K.S_BIAS + 3].copy()
+            )
         return s
 
     def _reset_state(self) -> None:
         self._P = self._params()
-        self.S = np.zeros(getattr(self._K, self.n_state))
+        self.S = self._new_state(self._K)
         self._init_state(self.S)
 
+    def _new_state(self, K):
+        if self.state_dtype:
+            return np.zeros(1, getattr(K, self.state_dtype)).view(np.recarray)
+        return np.zeros(getattr(K, self.n_state))
+
     def _set_attitude(self, q) -> None:
-        self.S[0:4] = q
+        if self.state_dtype:
+            self.S[0].q[:] = q
+        else:
+            self.S[0:4] = q
 
     def _attitude(self) -> np.ndarray:
-        return self.S[0:4].copy()
+        return self.S[0].q.copy() if self.state_dtype else self.S[0:4].copy()
 
     def _batch_module(self):
         return self._K if self.plain else kernels(self.kernel_module)
@@ -171,7 +209,7 @@ class KernelFilter(Filter):
         return self._K if w is None else w.module()
 
     def _warm(self, K) -> None:
-        S = np.zeros(getattr(K, self.n_state))
+        S = self._new_state(K)
         self._init_state(S)
         z = np.zeros((1, 3))
         getattr(K, self.name + "_step")(

@@ -26,15 +26,12 @@ identical source as plain Python: the reference the tests hold the compiled path
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .base import DEFAULT_MAX_DT, Filter, Flags, param
 from .compiled import KernelFilter
-
-DEG = math.pi / 180.0
 
 
 @dataclass
@@ -157,42 +154,6 @@ class DecoupledParams:
     max_dt: float = param(DEFAULT_MAX_DT, "s", "steps longer than this are not integrated", 0.01, 2.0)
 
 
-def kernel_params(p: DecoupledParams, K) -> np.ndarray:
-    """The kernel's parameter array (SI units) from the Params record."""
-    P = np.zeros(K.N_PARAMS)
-    P[K.P_TAU_ACC] = p.tau_acc
-    P[K.P_TAU_MAG] = p.tau_mag
-    P[K.P_REST_TH_GYR] = p.rest_th_gyr * DEG
-    P[K.P_REST_TH_ACC] = p.rest_th_acc
-    P[K.P_REST_MIN_T] = p.rest_min_t
-    P[K.P_REST_TAU] = p.rest_tau
-    P[K.P_BIAS_SIGMA_INIT] = p.bias_sigma_init * DEG
-    P[K.P_BIAS_FORGET_T] = p.bias_forgetting_time
-    P[K.P_BIAS_CLIP] = p.bias_clip * DEG
-    P[K.P_BIAS_SIGMA_MOTION] = p.bias_sigma_motion * DEG
-    P[K.P_BIAS_SIGMA_REST] = p.bias_sigma_rest * DEG
-    P[K.P_MAG_REJECTION] = 1.0 if p.mag_rejection else 0.0
-    P[K.P_MAG_NORM_TH] = p.mag_norm_th
-    P[K.P_MAG_DIP_TH] = p.mag_dip_th * DEG
-    P[K.P_MAG_NEW_T] = p.mag_new_time
-    P[K.P_MAG_NEW_FIRST_T] = p.mag_new_first_time
-    P[K.P_MAG_NEW_MIN_GYR] = p.mag_new_min_gyr * DEG
-    P[K.P_MAG_FIRST_AT_REST] = 1.0 if p.mag_first_at_rest else 0.0
-    P[K.P_MAG_MIN_UNDIST_T] = p.mag_min_undisturbed_time
-    P[K.P_MAG_MAX_REJECT_T] = p.mag_max_rejection_time
-    P[K.P_MAG_REJECT_FACTOR] = p.mag_rejection_factor
-    P[K.P_MAG_CUR_TAU] = p.mag_current_tau
-    P[K.P_MAG_REF_TAU] = p.mag_ref_tau
-    P[K.P_MAG_GATE] = p.mag_gate * DEG
-    P[K.P_MAG_SOFT] = 1.0 if p.mag_soft else 0.0
-    P[K.P_MAG_PRIOR_NORM] = p.mag_prior_norm
-    P[K.P_MAG_PRIOR_DIP] = p.mag_prior_dip * DEG
-    P[K.P_GYRO_RANGE] = p.gyro_range * DEG
-    P[K.P_SAT_TAU] = p.sat_tau
-    P[K.P_SAT_RECOVERY] = p.sat_recovery_time
-    return P
-
-
 class DecoupledFilter(KernelFilter):
     name = "decoupled"
     description = (
@@ -202,12 +163,10 @@ class DecoupledFilter(KernelFilter):
     Params = DecoupledParams
     takes_speed = True
     kernel_module = "decoupled_kernel"
-    n_state = "N_STATE"
+    state_dtype = "DECOUPLED_STATE"
+    params_dtype = "DECOUPLED_PARAMS"
     n_work = "N_WORK"
     flags: DecoupledFlags  # (reset() makes them: the base flags and the clipped gyro)
-
-    def _params(self):
-        return kernel_params(self.params, self._K)
 
     def _init_state(self, S) -> None:
         self._K.reset_state(S, self._P)
@@ -259,30 +218,30 @@ class DecoupledFilter(KernelFilter):
         self._state_flags(K)
 
     def _state_flags(self, K) -> None:
-        S = self.S
-        self.flags.rest = bool(S[K.S_REST] > 0.0)
-        self.flags.mag_disturbed = bool(S[K.S_MAG_DIST] > 0.0) and bool(self.params.use_mag)
-        self.flags.gyro_saturated = bool(S[K.S_SAT] > 0.0)
+        s = self.S[0]
+        self.flags.rest = bool(s.rest > 0.0)
+        self.flags.mag_disturbed = bool(s.mag_dist > 0.0) and bool(self.params.use_mag)
+        self.flags.gyro_saturated = bool(s.sat > 0.0)
 
     def state(self) -> dict:
-        K, S = self._K, self.S
-        s = super().state()
-        s.update(
-            gyro_bias=S[K.S_BIAS : K.S_BIAS + 3].copy(),
-            gyro_bias_sigma=np.sqrt(np.diag(S[K.S_BIAS_P : K.S_BIAS_P + 9].reshape(3, 3))).copy(),
-            rest=bool(S[K.S_REST] > 0.0),
-            mag_disturbed=bool(S[K.S_MAG_DIST] > 0.0),
-            heading_offset=float(S[K.S_DELTA]),
-            mag_disagreement=float(S[K.S_MAG_E]),
-            mag_ref_norm=float(S[K.S_REF_NORM]),
-            mag_ref_dip=float(S[K.S_REF_DIP]),
-            mag_reject_time=float(S[K.S_REJECT_T]),
-            mag_disturbed_samples=int(S[K.S_DIST_SAMPLES]),
-            gyro_saturated=bool(S[K.S_SAT] > 0.0),
-            gyro_saturated_samples=int(S[K.S_SAT_SAMPLES]),
-            since_saturated=float(S[K.S_SAT_T]),
+        s = self.S[0]
+        out = super().state()
+        out.update(
+            gyro_bias=s.bias.copy(),
+            gyro_bias_sigma=np.sqrt(np.diag(s.bias_P)).copy(),
+            rest=bool(s.rest > 0.0),
+            mag_disturbed=bool(s.mag_dist > 0.0),
+            heading_offset=float(s.delta),
+            mag_disagreement=float(s.mag_e),
+            mag_ref_norm=float(s.ref_norm),
+            mag_ref_dip=float(s.ref_dip),
+            mag_reject_time=float(s.reject_t),
+            mag_disturbed_samples=int(s.dist_samples),
+            gyro_saturated=bool(s.sat > 0.0),
+            gyro_saturated_samples=int(s.sat_samples),
+            since_saturated=float(s.sat_t),
         )
-        return s
+        return out
 
 
 class DecoupledReference(DecoupledFilter):
