@@ -166,7 +166,17 @@ class DecoupledFilter(KernelFilter):
     state_dtype = "DECOUPLED_STATE"
     params_dtype = "DECOUPLED_PARAMS"
     n_work = "N_WORK"
+    derived_params = ("bias_var_init", "rest_th_gyr_sq", "rest_th_acc_sq", "mag_new_min_gyr_sq")
     flags: DecoupledFlags  # (reset() makes them: the base flags and the clipped gyro)
+
+    def _params(self):
+        P = super()._params()
+        p = P[0]  # squares the per-sample code compares with, once per parameter change
+        p.bias_var_init = p.bias_sigma_init**2
+        p.rest_th_gyr_sq = p.rest_th_gyr**2
+        p.rest_th_acc_sq = p.rest_th_acc**2
+        p.mag_new_min_gyr_sq = p.mag_new_min_gyr**2
+        return P
 
     def _init_state(self, S) -> None:
         self._K.reset_state(S, self._P)

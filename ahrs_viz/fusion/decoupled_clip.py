@@ -80,9 +80,20 @@ def saturation_update(s, p, dt, g0, g1, g2):
     on the axes whose clipping just ended, put back into q_gyr (q_gyr ⊗ exp(h / 2)). Returns
     whether the gyro is still distrusted (clipped, or within sat_recovery_time of a clip that hid
     a turn)."""
-    peak = max(s.g_peak, abs(g0), abs(g1), abs(g2))
+    a = max(abs(g0), abs(g1), abs(g2))
+    peak = max(s.g_peak, a)
     s.g_peak = peak
     top = max(SAT_MIN_RATE, SAT_PEAK_SHARE * peak)
+    lim = p.gyro_range * SAT_PEAK_SHARE
+    run = s.run
+    if a < top and (lim <= 0.0 or a < lim) and run[0] == 0.0 and run[1] == 0.0 and run[2] == 0.0:
+        # no axis at its limit nor ending a run (the usual case): what clip_axis does then
+        gp, gp2 = s.g_prev, s.g_prev2
+        gp2[0], gp2[1], gp2[2] = gp[0], gp[1], gp[2]
+        gp[0], gp[1], gp[2] = g0, g1, g2
+        s.sat = 0.0
+        s.sat_t += dt
+        return s.sat_t < p.sat_recovery_time
     c0, h0 = clip_axis(s, p, 0, g0, top, dt)
     c1, h1 = clip_axis(s, p, 1, g1, top, dt)
     c2, h2 = clip_axis(s, p, 2, g2, top, dt)

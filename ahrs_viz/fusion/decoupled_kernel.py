@@ -54,7 +54,7 @@ RULES = kernel_module("rules", _PLAIN)  # the input rules every filter shares
 CLIP = kernel_module("decoupled_clip", _PLAIN)  # the gyro-clipping stage (ours)
 rules, after, STEP, N_INFO, I_REASON = RULES.rules, RULES.after, RULES.STEP, RULES.N_INFO, RULES.I_REASON
 R_NONE, R_SKIPPED, R_GAP, R_ACC_UNUSABLE = RULES.R_NONE, RULES.R_SKIPPED, RULES.R_GAP, RULES.R_ACC_UNUSABLE
-qmul, qrot, rot_matrix, wrap = Q.qmul, Q.qrot, Q.rot_matrix, Q.wrap
+qmul, qrot, to_earth, down_in_body, wrap = Q.qmul, Q.qrot, Q.to_earth, Q.down_in_body, Q.wrap
 saturation_update, SAT_EXCESS = CLIP.saturation_update, CLIP.SAT_EXCESS
 
 # The parameters, SI units. The names of decoupled.DecoupledParams' fields are filled from them
@@ -91,6 +91,11 @@ DECOUPLED_PARAMS = np.dtype(
         ("gyro_range", "f8"),  # rad/s, the gyro's full scale (0: unknown, clipping found as a flat run) (ours)
         ("sat_tau", "f8"),  # s, the specific-force low-pass while re-acquiring the inclination after a clip
         ("sat_recovery_time", "f8"),  # s after the last clipped sample the gyro stays distrusted; 0: off
+        # derived (DecoupledFilter._params), so the per-sample code does not square them
+        ("bias_var_init", "f8"),  # rad²/s², bias_sigma_init²: the bias covariance's ceiling
+        ("rest_th_gyr_sq", "f8"),  # rad²/s²
+        ("rest_th_acc_sq", "f8"),  # m²/s⁴
+        ("mag_new_min_gyr_sq", "f8"),  # rad²/s²
     ],
     align=True,
 )
@@ -101,6 +106,7 @@ DECOUPLED_STATE = np.dtype(
         ("q_gyr", "f8", (4,)),  # body -> almost-inertial frame I (strapdown only)
         ("q_acc", "f8", (4,)),  # I -> 6D earth frame E (inclination correction)
         ("delta", "f8"),  # rad, heading offset δ, E -> NED, about down
+        ("delta_q", "f8", (2,)),  # cos δ/2, sin δ/2: δ as a quaternion about down (kept with δ)
         ("bias", "f8", (3,)),  # rad/s, gyro bias estimate (body)
         ("bias_P", "f8", (3, 3)),  # rad²/s², its covariance
         ("acc_lp", "f8", (3,)),  # m/s², low-passed specific force in I
@@ -159,14 +165,12 @@ DECOUPLED_STATE = np.dtype(
 )
 
 # scratch space (W), so the per-sample code allocates nothing
-W_R = 0  # 9: a rotation matrix
-W_H = 9  # 6: motion-bias measurement matrix
-W_K = 15  # 9: Kalman gain
-W_PN = 24  # 9: updated covariance
-W_PHT = 33  # 6: P Hᵀ
-N_WORK = 39
+W_K = 0  # 9: Kalman gain
+W_PN = 9  # 9: updated covariance
+N_WORK = 18
 
 SQRT2 = math.sqrt(2.0)
+SMALL_SQ = 0.0025  # (rad)²: below this squared angle, sin and cos by their series (exact to rounding)
 REST_MAX_SPEED = 1.0  # m/s (calwire): above this forward speed the body is moving, not at rest
 
 
@@ -185,12 +189,20 @@ def attitude(S):
     """9D attitude (δ about down) ⊗ q6, with w ≥ 0 [VQF Alg. 1 step 21]."""
     s = S[0]
     w, x, y, z = q6(s)
-    h = 0.5 * s.delta
-    w, x, y, z = qmul(math.cos(h), 0.0, 0.0, math.sin(h), w, x, y, z)
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    if w < 0.0:
-        n = -n
-    return w / n, x / n, y / n, z / n
+    c, sn = s.delta_q[0], s.delta_q[1]
+    # (c, 0, 0, sn) ⊗ q6, written out; a product of unit quaternions, unit to rounding
+    if c * w - sn * z < 0.0:
+        c, sn = -c, -sn
+    return c * w - sn * z, c * x - sn * y, c * y + sn * x, c * z + sn * w
+
+
+@_jit
+def half_angle(h2):
+    """(sin h / h, cos h) for a small angle h given as h² < SMALL_SQ, by their series."""
+    return (
+        1.0 - h2 * (1.0 / 6.0) * (1.0 - h2 * (1.0 / 20.0) * (1.0 - h2 * (1.0 / 42.0) * (1.0 - h2 * (1.0 / 72.0)))),
+        1.0 - h2 * 0.5 * (1.0 - h2 * (1.0 / 12.0) * (1.0 - h2 * (1.0 / 30.0) * (1.0 - h2 * (1.0 / 56.0)))),
+    )
 
 
 @_jit
@@ -295,6 +307,7 @@ def reset_state(S, P):
     S[0] = 0.0  # every field
     s.q_gyr[0] = 1.0
     s.q_acc[0] = 1.0
+    s.delta_q[0] = 1.0
     s.bias_P[:] = np.eye(3) * p.bias_sigma_init**2
     s.k_init = 1.0
     s.mag_dist = 1.0 if p.mag_rejection > 0.0 else 0.0  # no reference yet
@@ -313,6 +326,7 @@ def set_attitude(S, w, x, y, z):
     s.q_gyr[:] = (w, x, y, z)
     s.q_acc[:] = (1.0, 0.0, 0.0, 0.0)
     s.delta = 0.0
+    s.delta_q[:] = (1.0, 0.0)
     s.seeded = 0.0
 
 
@@ -359,39 +373,41 @@ def bias_rest_update(s, W, z0, z1, z2, r):
 
 
 @_jit
-def bias_motion_update(s, W, y0, y1, h, r):
-    """Kalman update with two measurements y = H b (H: 2x3 in h[0:6], variance r each)."""
-    P = s.bias_P
-    # PHt (3x2)
-    PHt = W[W_PHT : W_PHT + 6]
-    for i in range(3):
-        for k in range(2):
-            PHt[2 * i + k] = P[i, 0] * h[3 * k] + P[i, 1] * h[3 * k + 1] + P[i, 2] * h[3 * k + 2]
-    # A = H P Hᵀ + r I (2x2)
-    a00 = h[0] * PHt[0] + h[1] * PHt[2] + h[2] * PHt[4] + r
-    a01 = h[0] * PHt[1] + h[1] * PHt[3] + h[2] * PHt[5]
-    a11 = h[3] * PHt[1] + h[4] * PHt[3] + h[5] * PHt[5] + r
+def bias_motion_update(s, y0, y1, h0, h1, h2, h3, h4, h5, r):
+    """Kalman update with two measurements y = H b (H: 2x3, rows (h0, h1, h2), (h3, h4, h5),
+    variance r each)."""
+    P, b = s.bias_P, s.bias
+    # P Hᵀ (3x2): t_i0, t_i1
+    t00 = P[0, 0] * h0 + P[0, 1] * h1 + P[0, 2] * h2
+    t01 = P[0, 0] * h3 + P[0, 1] * h4 + P[0, 2] * h5
+    t10 = P[1, 0] * h0 + P[1, 1] * h1 + P[1, 2] * h2
+    t11 = P[1, 0] * h3 + P[1, 1] * h4 + P[1, 2] * h5
+    t20 = P[2, 0] * h0 + P[2, 1] * h1 + P[2, 2] * h2
+    t21 = P[2, 0] * h3 + P[2, 1] * h4 + P[2, 2] * h5
+    # A = H P Hᵀ + r I (2x2), its inverse
+    a00 = h0 * t00 + h1 * t10 + h2 * t20 + r
+    a01 = h0 * t01 + h1 * t11 + h2 * t21
+    a11 = h3 * t01 + h4 * t11 + h5 * t21 + r
     det = a00 * a11 - a01 * a01
     i00 = a11 / det
     i01 = -a01 / det
     i11 = a00 / det
-    b = s.bias
-    e0 = y0 - (h[0] * b[0] + h[1] * b[1] + h[2] * b[2])
-    e1 = y1 - (h[3] * b[0] + h[4] * b[1] + h[5] * b[2])
-    K = W[W_K : W_K + 6]
+    e0 = y0 - (h0 * b[0] + h1 * b[1] + h2 * b[2])
+    e1 = y1 - (h3 * b[0] + h4 * b[1] + h5 * b[2])
+    t = ((t00, t01), (t10, t11), (t20, t21))
+    K = (
+        (t00 * i00 + t01 * i01, t00 * i01 + t01 * i11),
+        (t10 * i00 + t11 * i01, t10 * i01 + t11 * i11),
+        (t20 * i00 + t21 * i01, t20 * i01 + t21 * i11),
+    )
     for i in range(3):
-        K[2 * i] = PHt[2 * i] * i00 + PHt[2 * i + 1] * i01
-        K[2 * i + 1] = PHt[2 * i] * i01 + PHt[2 * i + 1] * i11
+        b[i] += K[i][0] * e0 + K[i][1] * e1
+    # P ← P − K H P (K H P = K (P Hᵀ)ᵀ), kept symmetric
     for i in range(3):
-        b[i] += K[2 * i] * e0 + K[2 * i + 1] * e1
-    # P ← P − K H P  (K H P = K PHtᵀ)
-    Pn = W[W_PN : W_PN + 9]
-    for i in range(3):
-        for j in range(3):
-            Pn[3 * i + j] = P[i, j] - (K[2 * i] * PHt[2 * j] + K[2 * i + 1] * PHt[2 * j + 1])
-    for i in range(3):
-        for j in range(3):
-            P[i, j] = 0.5 * (Pn[3 * i + j] + Pn[3 * j + i])
+        for j in range(i, 3):
+            v = P[i, j] - 0.5 * ((K[i][0] * t[j][0] + K[i][1] * t[j][1]) + (K[j][0] * t[i][0] + K[j][1] * t[i][1]))
+            P[i, j] = v
+            P[j, i] = v
 
 
 @_jit
@@ -415,7 +431,7 @@ def rest_detect(s, p, dt, g0, g1, g2, a0, a1, a2):
     dg = (g0 - lg0) ** 2 + (g1 - lg1) ** 2 + (g2 - lg2) ** 2
     da = (a0 - la0) ** 2 + (a1 - la1) ** 2 + (a2 - la2) ** 2
     clip = p.bias_clip
-    if dg >= p.rest_th_gyr**2 or da >= p.rest_th_acc**2 or abs(lg0) > clip or abs(lg1) > clip or abs(lg2) > clip:
+    if dg >= p.rest_th_gyr_sq or da >= p.rest_th_acc_sq or abs(lg0) > clip or abs(lg1) > clip or abs(lg2) > clip:
         s.rest_t = 0.0
         s.rest = 0.0
     else:
@@ -425,7 +441,7 @@ def rest_detect(s, p, dt, g0, g1, g2, a0, a1, a2):
 
 
 @_jit_stage
-def accel_update(s, p, W, dt, a0, a1, a2, recovering):
+def accel_update(s, p, dt, a0, a1, a2, recovering):
     """Inclination correction from the specific force low-passed in the almost-inertial frame I
     [VQF Alg. 1 steps 9-14], and the motion bias estimate from that correction. While
     ``recovering`` from a clipped gyro (*ours*) the low-pass is the faster one of sat_tau and the
@@ -476,29 +492,34 @@ def accel_update(s, p, W, dt, a0, a1, a2, recovering):
         s.mb_seeded = 0.0  # its low-passes start again from the state after the recovery
     elif p.bias_sigma_motion > 0.0:
         c = s.c_acc
-        R = W[W_R : W_R + 9]
         w, x, y, zq = q6(s)
-        rot_matrix(w, x, y, zq, R)
+        # the first two rows of R(q6) (rotation.quat_to_dcm)
+        r0, r1, r2 = 1.0 - 2.0 * (y * y + zq * zq), 2.0 * (x * y - w * zq), 2.0 * (x * zq + w * y)
+        r3, r4, r5 = 2.0 * (x * y + w * zq), 1.0 - 2.0 * (x * x + zq * zq), 2.0 * (y * zq - w * x)
         b = s.bias
-        rb0 = R[0] * b[0] + R[1] * b[1] + R[2] * b[2]
-        rb1 = R[3] * b[0] + R[4] * b[1] + R[5] * b[2]
+        rb0 = r0 * b[0] + r1 * b[1] + r2 * b[2]
+        rb1 = r3 * b[0] + r4 * b[1] + r5 * b[2]
         yz, hz = s.mb_y_z, s.mb_h_z
         if s.mb_seeded == 0.0:
             lp_seed(c, yz[0], rb0)
             lp_seed(c, yz[1], rb1)
-            for k in range(6):
-                lp_seed(c, hz[k], R[k])
+            lp_seed(c, hz[0], r0)
+            lp_seed(c, hz[1], r1)
+            lp_seed(c, hz[2], r2)
+            lp_seed(c, hz[3], r3)
+            lp_seed(c, hz[4], r4)
+            lp_seed(c, hz[5], r5)
             s.mb_seeded = 1.0
         yl0 = lp(c, yz[0], rb0) - 2.0 * cx / dt
         yl1 = lp(c, yz[1], rb1) - 2.0 * cy / dt
-        h = W[W_H : W_H + 6]
-        for k in range(6):
-            h[k] = lp(c, hz[k], R[k])
-            s.mb_h[k] = h[k]
+        h = s.mb_h
+        h0, h1, h2 = lp(c, hz[0], r0), lp(c, hz[1], r1), lp(c, hz[2], r2)
+        h3, h4, h5 = lp(c, hz[3], r3), lp(c, hz[4], r4), lp(c, hz[5], r5)
+        h[0], h[1], h[2], h[3], h[4], h[5] = h0, h1, h2, h3, h4, h5
         s.mb_y[0] = yl0
         s.mb_y[1] = yl1
         if s.rest == 0.0:  # at rest the direct rest measurement is better
-            bias_motion_update(s, W, yl0, yl1, h, s.r_motion)
+            bias_motion_update(s, yl0, yl1, h0, h1, h2, h3, h4, h5, s.r_motion)
             bias_clip(s, p)
     # q_acc ← q_corr ⊗ q_acc (step 14)
     w, x, y, zq = qmul(qw, cx, cy, 0.0, qa[0], qa[1], qa[2], qa[3])
@@ -506,28 +527,34 @@ def accel_update(s, p, W, dt, a0, a1, a2, recovering):
 
 
 @_jit_stage
-def mag_update(s, p, W, dt, gyr_norm, m0, m1, m2):
+def mag_update(s, p, dt, gyr_sq, m0, m1, m2):
     """Heading: the field's direction in E corrects the scalar offset δ [VQF Alg. 1 steps 16-20]; the
     field's norm and dip against a learned reference decide whether to trust it [VQF magnetic
-    disturbance rejection], plus our start-up reference, soft rejection and innovation gate."""
+    disturbance rejection], plus our start-up reference, soft rejection and innovation gate.
+    gyr_sq: the squared bias-corrected rate (rad²/s²)."""
     w, x, y, z = q6(s)
-    R = W[W_R : W_R + 9]
-    rot_matrix(w, x, y, z, R)
-    # field in E (step 17)
-    mx = R[0] * m0 + R[1] * m1 + R[2] * m2
-    my = R[3] * m0 + R[4] * m1 + R[5] * m2
-    mz = R[6] * m0 + R[7] * m1 + R[8] * m2
+    mx, my, mz = to_earth(w, x, y, z, m0, m1, m2)  # field in E (step 17)
     norm = math.sqrt(mx * mx + my * my + mz * mz)
     if not norm > 0.0:
         return
-    dip = math.asin(max(-1.0, min(1.0, mz / norm)))  # NED: positive below the horizon
     # disagreement between the field's heading and δ (steps 18-19): Rz(δ) must turn the field's
-    # horizontal part onto north, δ_mag = −atan2(m_y, m_x).
-    e = wrap(-math.atan2(my, mx) - s.delta)
+    # horizontal part onto north, e = −atan2 of it turned by δ (= −atan2(m_y, m_x) − δ, wrapped)
+    c, sn = s.delta_q[0], s.delta_q[1]
+    cd, sd = c * c - sn * sn, 2.0 * c * sn  # cos δ, sin δ
+    hx, hy = cd * mx - sd * my, sd * mx + cd * my
+    if hx > 0.0 and abs(hy) < 0.05 * hx:  # near north (the usual case): atan by its series
+        u = hy / hx
+        u2 = u * u
+        e = -u * (
+            1.0 - u2 * (1.0 / 3.0 - u2 * (0.2 - u2 * (1.0 / 7.0 - u2 * (1.0 / 9.0 - u2 * (1.0 / 11.0 - u2 / 13.0)))))
+        )
+    else:
+        e = -math.atan2(hy, hx)
     s.mag_e = e
     k = s.k_mag
     if p.mag_rejection > 0.0:
-        k = mag_disturbance(s, p, dt, gyr_norm, norm, dip, e, R[6], R[7], R[8], k)
+        dip = math.asin(max(-1.0, min(1.0, mz / norm)))  # NED: positive below the horizon
+        k = mag_disturbance(s, p, dt, gyr_sq, norm, dip, e, w, x, y, z, k)
     # start-up: average the first samples (gains 1, 1/2, 1/3, ...) until that is slower than k_mag
     ki = s.k_init
     if ki != 0.0:
@@ -538,13 +565,21 @@ def mag_update(s, p, W, dt, gyr_norm, m0, m1, m2):
             ki = 0.0
         s.k_init = ki
     s.delta = wrap(s.delta + k * e)
+    # δ's quaternion turned by k e too (by the series for a small turn, else afresh from δ)
+    h = 0.5 * k * e
+    if h * h < SMALL_SQ:
+        sh, ch = half_angle(h * h)
+        sh *= h
+        s.delta_q[0], s.delta_q[1] = ch * c - sh * sn, ch * sn + sh * c
+    else:
+        s.delta_q[0], s.delta_q[1] = math.cos(0.5 * s.delta), math.sin(0.5 * s.delta)
 
 
 @_jit_stage
-def mag_disturbance(s, p, dt, gyr_norm, norm, dip, e, ux, uy, uz, k):
+def mag_disturbance(s, p, dt, gyr_sq, norm, dip, e, w, x, y, z, k):
     """[VQF magnetic disturbance rejection]: the field's norm and dip, low-passed, against a learned
     reference (and a candidate for a new one); returns the heading gain k as the verdict leaves it.
-    (ux, uy, uz): the body's components of "down", for the gate's heading uncertainty."""
+    (w, x, y, z): q6, for the gate's heading uncertainty."""
     c, cz = s.c_cur, s.cur_z
     if s.cur_seeded == 0.0:
         lp_seed(c, cz[0], norm)
@@ -585,7 +620,7 @@ def mag_disturbance(s, p, dt, gyr_norm, norm, dip, e, ux, uy, uz, k):
     # candidate for a new reference: a field that stays homogeneous while the sensor turns
     if abs(cn - s.cand_norm) < th_n * s.cand_norm and abs(cd - s.cand_dip) < th_d:
         first = s.ref_norm == 0.0
-        if gyr_norm >= p.mag_new_min_gyr or (first and p.mag_first_at_rest > 0.0):
+        if gyr_sq >= p.mag_new_min_gyr_sq or (first and p.mag_first_at_rest > 0.0):
             s.cand_t += dt
         s.cand_norm += kref * (cn - s.cand_norm)
         s.cand_dip += kref * (cd - s.cand_dip)
@@ -602,6 +637,7 @@ def mag_disturbance(s, p, dt, gyr_norm, norm, dip, e, ux, uy, uz, k):
     # field is not trusted, shrinks with the correction's time constant when it is
     if s.mag_dist > 0.0:
         P = s.bias_P
+        ux, uy, uz = down_in_body(w, x, y, z)  # the body's components of "down"
         var = (
             ux * (P[0, 0] * ux + P[0, 1] * uy + P[0, 2] * uz)
             + uy * (P[1, 0] * ux + P[1, 1] * uy + P[1, 2] * uz)
@@ -643,16 +679,21 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
     w0 = g0 - b[0]
     w1 = g1 - b[1]
     w2 = g2 - b[2]
-    wn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-    if wn > 1e-12:
-        h = 0.5 * wn * dt
-        sh = math.sin(h) / wn
+    wn2 = w0 * w0 + w1 * w1 + w2 * w2
+    if wn2 > 1e-24:
+        h2 = 0.25 * wn2 * dt * dt  # (|ω| dt / 2)²
+        if h2 < SMALL_SQ:
+            sh, ch = half_angle(h2)
+            sh *= 0.5 * dt  # sin(h) / |ω|
+        else:
+            wn = math.sqrt(wn2)
+            sh, ch = math.sin(0.5 * wn * dt) / wn, math.cos(0.5 * wn * dt)
         qg = s.q_gyr
-        w, x, y, z = qmul(qg[0], qg[1], qg[2], qg[3], math.cos(h), sh * w0, sh * w1, sh * w2)
+        w, x, y, z = qmul(qg[0], qg[1], qg[2], qg[3], ch, sh * w0, sh * w1, sh * w2)
         set_q(qg, w, x, y, z)
     # the bias is a random walk: its covariance grows, up to its initial value
     q = s.q_bias
-    cap = p.bias_sigma_init**2
+    cap = p.bias_var_init
     bP = s.bias_P
     for i in range(3):
         bP[i, i] = min(bP[i, i] + q, cap)
@@ -673,10 +714,10 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
             if s.rest > 0.0 and not recovering:
                 bias_rest_update(s, W, s.rest_gyr[0], s.rest_gyr[1], s.rest_gyr[2], s.r_rest)
                 bias_clip(s, p)
-        accel_update(s, p, W, dt, a0, a1, a2, recovering)
+        accel_update(s, p, dt, a0, a1, a2, recovering)
         s.seeded = 1.0
     if mag_ok:
-        mag_update(s, p, W, dt, wn, m0, m1, m2)
+        mag_update(s, p, dt, wn2, m0, m1, m2)
 
 
 # ------------------------------------------------------------------ the batch loop
