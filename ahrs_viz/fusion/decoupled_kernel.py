@@ -198,21 +198,25 @@ def attitude(S):
 
 @_jit
 def half_angle(h2):
-    """(sin h / h, cos h) for a small angle h given as h² < SMALL_SQ, by their series."""
+    """(sin h / h, cos h) for a small angle h given as h² < SMALL_SQ, by their series to h⁸ (the
+    next term below 1e-19), in powers of h² and h⁴ side by side (a short chain of dependent steps)."""
+    h4 = h2 * h2
     return (
-        1.0 - h2 * (1.0 / 6.0) * (1.0 - h2 * (1.0 / 20.0) * (1.0 - h2 * (1.0 / 42.0) * (1.0 - h2 * (1.0 / 72.0)))),
-        1.0 - h2 * 0.5 * (1.0 - h2 * (1.0 / 12.0) * (1.0 - h2 * (1.0 / 30.0) * (1.0 - h2 * (1.0 / 56.0)))),
+        (1.0 - h2 * (1.0 / 6.0)) + h4 * ((1.0 / 120.0 - h2 * (1.0 / 5040.0)) + h4 * (1.0 / 362880.0)),
+        (1.0 - h2 * 0.5) + h4 * ((1.0 / 24.0 - h2 * (1.0 / 720.0)) + h4 * (1.0 / 40320.0)),
     )
 
 
 @_jit
 def set_q(q, w, x, y, z):
-    """q ← (w, x, y, z) / |·|."""
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    q[0] = w / n
-    q[1] = x / n
-    q[2] = y / n
-    q[3] = z / n
+    """q ← (w, x, y, z) / |·|. A product of unit quaternions is unit to rounding: there one Newton
+    step of 1/√ (exact to rounding) instead of a square root and a division."""
+    n2 = w * w + x * x + y * y + z * z
+    f = 1.5 - 0.5 * n2 if abs(n2 - 1.0) < 1e-8 else 1.0 / math.sqrt(n2)
+    q[0] = w * f
+    q[1] = x * f
+    q[2] = y * f
+    q[3] = z * f
 
 
 # ------------------------------------------------------------------ filters
@@ -473,15 +477,14 @@ def accel_update(s, p, dt, a0, a1, a2, recovering):
     n = math.sqrt(ex * ex + ey * ey + ez * ez)
     if not n > 0.0:
         return
-    ex /= n
-    ey /= n
-    ez /= n
-    # The rotation taking e onto "up" (0, 0, −1) in NED, about the horizontal axis e × up (steps 13-14,
-    # with NED's up): q = [√((1 − e_z)/2), −e_y/(2 q_w), e_x/(2 q_w), 0].
-    qw = math.sqrt(max(0.5 * (1.0 - ez), 0.0))
-    if qw > 1e-6:
-        cx = -ey / (2.0 * qw)
-        cy = ex / (2.0 * qw)
+    # The rotation taking e / n onto "up" (0, 0, −1) in NED, about the horizontal axis e × up (steps
+    # 13-14, with NED's up): q = [√((1 − e_z/n)/2), −e_y/(2 n q_w), e_x/(2 n q_w), 0]; with
+    # d = 2 n q_w = √(2 n (n − e_z)): q = [d / 2n, −e_y / d, e_x / d, 0].
+    d = math.sqrt(max(2.0 * n * (n - ez), 0.0))
+    if d > 2e-6 * n:
+        qw = d / (2.0 * n)
+        cx = -ey / d
+        cy = ex / d
     else:
         qw, cx, cy = 0.0, 1.0, 0.0
     # Motion bias estimate: this step's correction undoes the tilt drift the bias error caused, as
@@ -534,8 +537,7 @@ def mag_update(s, p, dt, gyr_sq, m0, m1, m2):
     gyr_sq: the squared bias-corrected rate (rad²/s²)."""
     w, x, y, z = q6(s)
     mx, my, mz = to_earth(w, x, y, z, m0, m1, m2)  # field in E (step 17)
-    norm = math.sqrt(mx * mx + my * my + mz * mz)
-    if not norm > 0.0:
+    if not mx * mx + my * my + mz * mz > 0.0:
         return
     # disagreement between the field's heading and δ (steps 18-19): Rz(δ) must turn the field's
     # horizontal part onto north, e = −atan2 of it turned by δ (= −atan2(m_y, m_x) − δ, wrapped)
@@ -544,15 +546,18 @@ def mag_update(s, p, dt, gyr_sq, m0, m1, m2):
     hx, hy = cd * mx - sd * my, sd * mx + cd * my
     if hx > 0.0 and abs(hy) < 0.05 * hx:  # near north (the usual case): atan by its series
         u = hy / hx
-        u2 = u * u
+        u2 = u * u  # to u¹³ (the next term below 1e-19 of it), in powers of u², u⁴, u⁸ side by side
+        u4 = u2 * u2
         e = -u * (
-            1.0 - u2 * (1.0 / 3.0 - u2 * (0.2 - u2 * (1.0 / 7.0 - u2 * (1.0 / 9.0 - u2 * (1.0 / 11.0 - u2 / 13.0)))))
+            ((1.0 - u2 * (1.0 / 3.0)) + u4 * (0.2 - u2 * (1.0 / 7.0)))
+            + u4 * u4 * ((1.0 / 9.0 - u2 * (1.0 / 11.0)) + u4 * (1.0 / 13.0))
         )
     else:
         e = -math.atan2(hy, hx)
     s.mag_e = e
     k = s.k_mag
     if p.mag_rejection > 0.0:
+        norm = math.sqrt(mx * mx + my * my + mz * mz)
         dip = math.asin(max(-1.0, min(1.0, mz / norm)))  # NED: positive below the horizon
         k = mag_disturbance(s, p, dt, gyr_sq, norm, dip, e, w, x, y, z, k)
     # start-up: average the first samples (gains 1, 1/2, 1/3, ...) until that is slower than k_mag
