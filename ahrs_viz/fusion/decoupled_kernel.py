@@ -14,7 +14,7 @@ The state is one record of :data:`DECOUPLED_STATE` and the parameters one of
 array ``S`` / ``P``; ``decoupled.py`` fills ``P`` from the filter's Params. Quaternion helpers
 (:mod:`.quat`) are scalar forms of :mod:`ahrs_viz.rotation`'s conventions (Hamilton ``[w, x, y, z]``,
 body -> earth, earth NED, body FRD); the tests check them against it. The gyro-clipping stage
-(ours) is :mod:`.decoupled_clip`.
+(ours) is :mod:`.decoupled_clip`, the gyro-bias Kalman updates :mod:`.decoupled_bias`.
 Equations are those of D. Laidig and T. Seel, "VQF: Highly Accurate IMU Orientation Estimation with
 Bias Estimation and Magnetic Disturbance Rejection", Information Fusion 91 (2023) 187-204 (cited as
 [VQF]; "Alg. 1" is its basic algorithm), written anew for NED, real dt and our additions (marked
@@ -55,7 +55,14 @@ CLIP = kernel_module("decoupled_clip", _PLAIN)  # the gyro-clipping stage (ours)
 rules, after, STEP, N_INFO, I_REASON = RULES.rules, RULES.after, RULES.STEP, RULES.N_INFO, RULES.I_REASON
 R_NONE, R_SKIPPED, R_GAP, R_ACC_UNUSABLE = RULES.R_NONE, RULES.R_SKIPPED, RULES.R_GAP, RULES.R_ACC_UNUSABLE
 qmul, qrot, to_earth, down_in_body, wrap = Q.qmul, Q.qrot, Q.to_earth, Q.down_in_body, Q.wrap
+BIAS = kernel_module("decoupled_bias", _PLAIN)  # the gyro-bias Kalman updates
 saturation_update, SAT_EXCESS = CLIP.saturation_update, CLIP.SAT_EXCESS
+bias_rest_update, bias_motion_update, bias_clip, N_WORK = (
+    BIAS.bias_rest_update,
+    BIAS.bias_motion_update,
+    BIAS.bias_clip,
+    BIAS.N_WORK,
+)
 
 # The parameters, SI units. The names of decoupled.DecoupledParams' fields are filled from them
 # (degrees to radians) by KernelFilter._params; the rest are derived there (DecoupledFilter).
@@ -164,10 +171,6 @@ DECOUPLED_STATE = np.dtype(
     align=True,
 )
 
-# scratch space (W), so the per-sample code allocates nothing
-W_K = 0  # 9: Kalman gain
-W_PN = 9  # 9: updated covariance
-N_WORK = 18
 
 SQRT2 = math.sqrt(2.0)
 SMALL_SQ = 0.0025  # (rad)²: below this squared angle, sin and cos by their series (exact to rounding)
@@ -335,94 +338,6 @@ def set_attitude(S, w, x, y, z):
 
 
 # ------------------------------------------------------------------ one sample
-
-
-@_jit
-def bias_rest_update(s, W, z0, z1, z2, r):
-    """Kalman update of the bias with a direct measurement z (H = I, variance r) [VQF rest bias]."""
-    P = s.bias_P
-    # A = P + r I, symmetric 3x3; K = P A⁻¹
-    a00 = P[0, 0] + r
-    a01 = P[0, 1]
-    a02 = P[0, 2]
-    a11 = P[1, 1] + r
-    a12 = P[1, 2]
-    a22 = P[2, 2] + r
-    c00 = a11 * a22 - a12 * a12
-    c01 = a02 * a12 - a01 * a22
-    c02 = a01 * a12 - a02 * a11
-    c11 = a00 * a22 - a02 * a02
-    c12 = a01 * a02 - a00 * a12
-    c22 = a00 * a11 - a01 * a01
-    det = a00 * c00 + a01 * c01 + a02 * c02
-    inv = (c00 / det, c01 / det, c02 / det, c01 / det, c11 / det, c12 / det, c02 / det, c12 / det, c22 / det)
-    K = W[W_K : W_K + 9]
-    for i in range(3):
-        for j in range(3):
-            K[3 * i + j] = P[i, 0] * inv[j] + P[i, 1] * inv[3 + j] + P[i, 2] * inv[6 + j]
-    b = s.bias
-    e0 = z0 - b[0]
-    e1 = z1 - b[1]
-    e2 = z2 - b[2]
-    for i in range(3):
-        b[i] += K[3 * i] * e0 + K[3 * i + 1] * e1 + K[3 * i + 2] * e2
-    # P ← (I − K) P
-    Pn = W[W_PN : W_PN + 9]
-    for i in range(3):
-        for j in range(3):
-            Pn[3 * i + j] = P[i, j] - (K[3 * i] * P[0, j] + K[3 * i + 1] * P[1, j] + K[3 * i + 2] * P[2, j])
-    for i in range(3):
-        for j in range(3):
-            P[i, j] = 0.5 * (Pn[3 * i + j] + Pn[3 * j + i])
-
-
-@_jit
-def bias_motion_update(s, y0, y1, h0, h1, h2, h3, h4, h5, r):
-    """Kalman update with two measurements y = H b (H: 2x3, rows (h0, h1, h2), (h3, h4, h5),
-    variance r each)."""
-    P, b = s.bias_P, s.bias
-    # P Hᵀ (3x2): t_i0, t_i1
-    t00 = P[0, 0] * h0 + P[0, 1] * h1 + P[0, 2] * h2
-    t01 = P[0, 0] * h3 + P[0, 1] * h4 + P[0, 2] * h5
-    t10 = P[1, 0] * h0 + P[1, 1] * h1 + P[1, 2] * h2
-    t11 = P[1, 0] * h3 + P[1, 1] * h4 + P[1, 2] * h5
-    t20 = P[2, 0] * h0 + P[2, 1] * h1 + P[2, 2] * h2
-    t21 = P[2, 0] * h3 + P[2, 1] * h4 + P[2, 2] * h5
-    # A = H P Hᵀ + r I (2x2), its inverse
-    a00 = h0 * t00 + h1 * t10 + h2 * t20 + r
-    a01 = h0 * t01 + h1 * t11 + h2 * t21
-    a11 = h3 * t01 + h4 * t11 + h5 * t21 + r
-    det = a00 * a11 - a01 * a01
-    i00 = a11 / det
-    i01 = -a01 / det
-    i11 = a00 / det
-    e0 = y0 - (h0 * b[0] + h1 * b[1] + h2 * b[2])
-    e1 = y1 - (h3 * b[0] + h4 * b[1] + h5 * b[2])
-    t = ((t00, t01), (t10, t11), (t20, t21))
-    K = (
-        (t00 * i00 + t01 * i01, t00 * i01 + t01 * i11),
-        (t10 * i00 + t11 * i01, t10 * i01 + t11 * i11),
-        (t20 * i00 + t21 * i01, t20 * i01 + t21 * i11),
-    )
-    for i in range(3):
-        b[i] += K[i][0] * e0 + K[i][1] * e1
-    # P ← P − K H P (K H P = K (P Hᵀ)ᵀ), kept symmetric
-    for i in range(3):
-        for j in range(i, 3):
-            v = P[i, j] - 0.5 * ((K[i][0] * t[j][0] + K[i][1] * t[j][1]) + (K[j][0] * t[i][0] + K[j][1] * t[i][1]))
-            P[i, j] = v
-            P[j, i] = v
-
-
-@_jit
-def bias_clip(s, p):
-    c = p.bias_clip
-    b = s.bias
-    for i in range(3):
-        if b[i] > c:
-            b[i] = c
-        elif b[i] < -c:
-            b[i] = -c
 
 
 @_jit_stage

@@ -24,7 +24,15 @@ import threading
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 # every file whose code ends up inside a compiled kernel
-KERNEL_SOURCES = ("jit.py", "quat.py", "rules.py", "kernels.py", "decoupled_kernel.py", "decoupled_clip.py")
+KERNEL_SOURCES = (
+    "jit.py",
+    "quat.py",
+    "rules.py",
+    "kernels.py",
+    "decoupled_kernel.py",
+    "decoupled_clip.py",
+    "decoupled_bias.py",
+)
 
 
 # Shared by the kernel modules (kernels.py, decoupled_kernel.py) and their callers:
