@@ -75,10 +75,10 @@ def bias_motion_update(s, y0, y1, h0, h1, h2, h3, h4, h5, r):
     a00 = h0 * t00 + h1 * t10 + h2 * t20 + r
     a01 = h0 * t01 + h1 * t11 + h2 * t21
     a11 = h3 * t01 + h4 * t11 + h5 * t21 + r
-    det = a00 * a11 - a01 * a01
-    i00 = a11 / det
-    i01 = -a01 / det
-    i11 = a00 / det
+    rdet = 1.0 / (a00 * a11 - a01 * a01)
+    i00 = a11 * rdet
+    i01 = -a01 * rdet
+    i11 = a00 * rdet
     e0 = y0 - (h0 * b[0] + h1 * b[1] + h2 * b[2])
     e1 = y1 - (h3 * b[0] + h4 * b[1] + h5 * b[2])
     t = ((t00, t01), (t10, t11), (t20, t21))

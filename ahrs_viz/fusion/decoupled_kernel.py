@@ -113,6 +113,7 @@ DECOUPLED_STATE = np.dtype(
         ("q_gyr", "f8", (4,)),  # body -> almost-inertial frame I (strapdown only)
         ("q_acc", "f8", (4,)),  # I -> 6D earth frame E (inclination correction)
         ("delta", "f8"),  # rad, heading offset δ, E -> NED, about down
+        ("q6", "f8", (4,)),  # q6 = q_acc ⊗ q_gyr after the last step (body -> E)
         ("delta_q", "f8", (2,)),  # cos δ/2, sin δ/2: δ as a quaternion about down (kept with δ)
         ("bias", "f8", (3,)),  # rad/s, gyro bias estimate (body)
         ("bias_P", "f8", (3, 3)),  # rad²/s², its covariance
@@ -146,6 +147,8 @@ DECOUPLED_STATE = np.dtype(
         ("cur_seeded", "f8"),
         ("mag_dist", "f8"),  # 1 while the field is judged disturbed
         ("mag_e", "f8"),  # rad, last heading disagreement
+        ("dip", "f8"),  # rad, the field's last dip
+        ("dip_sc", "f8", (2,)),  # its sine and cosine (0, 0: none yet)
         ("psi_sig", "f8"),  # rad, heading uncertainty grown while the field was not trusted (for the gate)
         ("dist_samples", "f8"),  # number of samples judged disturbed
         ("g_prev", "f8", (3,)),  # rad/s, the previous gyro sample (clipping: flat runs, slopes into and out of them)
@@ -191,7 +194,7 @@ def q6(s):
 def attitude(S):
     """9D attitude (δ about down) ⊗ q6, with w ≥ 0 [VQF Alg. 1 step 21]."""
     s = S[0]
-    w, x, y, z = q6(s)
+    w, x, y, z = s.q6[0], s.q6[1], s.q6[2], s.q6[3]
     c, sn = s.delta_q[0], s.delta_q[1]
     # (c, 0, 0, sn) ⊗ q6, written out; a product of unit quaternions, unit to rounding
     if c * w - sn * z < 0.0:
@@ -211,15 +214,25 @@ def half_angle(h2):
 
 
 @_jit
+def atan_small(u):
+    """atan u for |u| < 0.2 by its series to u²⁵ (the next term below 1e-19 of it), in powers of
+    u², u⁴, u⁸ side by side."""
+    v = u * u
+    v2 = v * v
+    v4 = v2 * v2
+    q0 = (1.0 - v * (1.0 / 3.0)) + v2 * (1.0 / 5.0 - v * (1.0 / 7.0))
+    q1 = (1.0 / 9.0 - v * (1.0 / 11.0)) + v2 * (1.0 / 13.0 - v * (1.0 / 15.0))
+    q2 = (1.0 / 17.0 - v * (1.0 / 19.0)) + v2 * (1.0 / 21.0 - v * (1.0 / 23.0))
+    return u * ((q0 + v4 * q1) + v4 * v4 * (q2 + v4 * (1.0 / 25.0)))
+
+
+@_jit
 def set_q(q, w, x, y, z):
     """q ← (w, x, y, z) / |·|. A product of unit quaternions is unit to rounding: there one Newton
     step of 1/√ (exact to rounding) instead of a square root and a division."""
     n2 = w * w + x * x + y * y + z * z
     f = 1.5 - 0.5 * n2 if abs(n2 - 1.0) < 1e-8 else 1.0 / math.sqrt(n2)
-    q[0] = w * f
-    q[1] = x * f
-    q[2] = y * f
-    q[3] = z * f
+    q[0], q[1], q[2], q[3] = w * f, x * f, y * f, z * f
 
 
 # ------------------------------------------------------------------ filters
@@ -231,18 +244,13 @@ def butter2(c, tau, dt):
     the bilinear transform with pre-warping for this dt, into c; a pass-through when τ is below ~dt."""
     fc = SQRT2 / (2.0 * math.pi * tau) if tau > 0.0 else 1e300
     if fc * dt >= 0.45:
+        c[:] = 0.0
         c[0] = 1.0
-        c[1] = 0.0
-        c[2] = 0.0
-        c[3] = 0.0
-        c[4] = 0.0
         return
     C = math.tan(math.pi * fc * dt)
     D = C * C + SQRT2 * C + 1.0
     b0 = C * C / D
-    c[0] = b0
-    c[1] = 2.0 * b0
-    c[2] = b0
+    c[0], c[1], c[2] = b0, 2.0 * b0, b0
     c[3] = 2.0 * (C * C - 1.0) / D
     c[4] = (1.0 - SQRT2 * C + C * C) / D
 
@@ -275,9 +283,7 @@ def lp3(c, z, out, seed, x0, x1, x2):
     y0 = lp(c, z[0], x0)
     y1 = lp(c, z[1], x1)
     y2 = lp(c, z[2], x2)
-    out[0] = y0
-    out[1] = y1
-    out[2] = y2
+    out[0], out[1], out[2] = y0, y1, y2
     return y0, y1, y2
 
 
@@ -313,6 +319,7 @@ def reset_state(S, P):
     s, p = S[0], P[0]
     S[0] = 0.0  # every field
     s.q_gyr[0] = 1.0
+    s.q6[0] = 1.0
     s.q_acc[0] = 1.0
     s.delta_q[0] = 1.0
     s.bias_P[:] = np.eye(3) * p.bias_sigma_init**2
@@ -330,7 +337,7 @@ def reset_state(S, P):
 def set_attitude(S, w, x, y, z):
     """Start from attitude q: I = E = NED at this instant, so q_gyr = q, q_acc = 1, δ = 0."""
     s = S[0]
-    s.q_gyr[:] = (w, x, y, z)
+    s.q_gyr[:] = s.q6[:] = (w, x, y, z)
     s.q_acc[:] = (1.0, 0.0, 0.0, 0.0)
     s.delta = 0.0
     s.delta_q[:] = (1.0, 0.0)
@@ -450,7 +457,7 @@ def mag_update(s, p, dt, gyr_sq, m0, m1, m2):
     field's norm and dip against a learned reference decide whether to trust it [VQF magnetic
     disturbance rejection], plus our start-up reference, soft rejection and innovation gate.
     gyr_sq: the squared bias-corrected rate (rad²/s²)."""
-    w, x, y, z = q6(s)
+    w, x, y, z = s.q6[0], s.q6[1], s.q6[2], s.q6[3]
     mx, my, mz = to_earth(w, x, y, z, m0, m1, m2)  # field in E (step 17)
     if not mx * mx + my * my + mz * mz > 0.0:
         return
@@ -459,21 +466,23 @@ def mag_update(s, p, dt, gyr_sq, m0, m1, m2):
     c, sn = s.delta_q[0], s.delta_q[1]
     cd, sd = c * c - sn * sn, 2.0 * c * sn  # cos δ, sin δ
     hx, hy = cd * mx - sd * my, sd * mx + cd * my
-    if hx > 0.0 and abs(hy) < 0.05 * hx:  # near north (the usual case): atan by its series
-        u = hy / hx
-        u2 = u * u  # to u¹³ (the next term below 1e-19 of it), in powers of u², u⁴, u⁸ side by side
-        u4 = u2 * u2
-        e = -u * (
-            ((1.0 - u2 * (1.0 / 3.0)) + u4 * (0.2 - u2 * (1.0 / 7.0)))
-            + u4 * u4 * ((1.0 / 9.0 - u2 * (1.0 / 11.0)) + u4 * (1.0 / 13.0))
-        )
-    else:
-        e = -math.atan2(hy, hx)
+    e = -atan_small(hy / hx) if hx > 0.0 and abs(hy) < 0.2 * hx else -math.atan2(hy, hx)  # near north: the series
     s.mag_e = e
     k = s.k_mag
     if p.mag_rejection > 0.0:
-        norm = math.sqrt(mx * mx + my * my + mz * mz)
-        dip = math.asin(max(-1.0, min(1.0, mz / norm)))  # NED: positive below the horizon
+        h2 = mx * mx + my * my
+        norm = math.sqrt(h2 + mz * mz)
+        r = 1.0 / norm
+        sd, cd = mz * r, math.sqrt(h2) * r  # sine and cosine of the dip (NED: positive below the horizon)
+        u = sd * s.dip_sc[1] - cd * s.dip_sc[0]  # sine of its change since the last sample
+        if s.dip_sc[1] > 0.0 and abs(u) < 0.01:  # a small change: asin of it by its series to u⁹
+            v = u * u
+            dip = s.dip + u * (
+                (1.0 + v * (1.0 / 6.0)) + v * v * ((3.0 / 40.0 + v * (5.0 / 112.0)) + v * v * (35.0 / 1152.0))
+            )
+        else:
+            dip = math.asin(max(-1.0, min(1.0, sd)))
+        s.dip, s.dip_sc[0], s.dip_sc[1] = dip, sd, cd
         k = mag_disturbance(s, p, dt, gyr_sq, norm, dip, e, w, x, y, z, k)
     # start-up: average the first samples (gains 1, 1/2, 1/3, ...) until that is slower than k_mag
     ki = s.k_init
@@ -636,6 +645,8 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
                 bias_clip(s, p)
         accel_update(s, p, dt, a0, a1, a2, recovering)
         s.seeded = 1.0
+    w, x, y, z = q6(s)
+    s.q6[0], s.q6[1], s.q6[2], s.q6[3] = w, x, y, z
     if mag_ok:
         mag_update(s, p, dt, wn2, m0, m1, m2)
 
