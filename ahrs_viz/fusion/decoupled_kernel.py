@@ -44,10 +44,12 @@ from .jit import (  # noqa: F401
     kernel_module,
     load_plain,
 )
+from .plain_records import plain_entry
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
-_jit_step = entry(_PLAIN, inline=True)  # called from Python, and inlined into the batch loop
+# called from Python, and inlined into the batch loop (plain: its records' fields quick to reach)
+_jit_step = plain_entry if _PLAIN else entry(_PLAIN, inline=True)
 _jit_stage = inlined(_PLAIN)  # the step's stages, once per sample each: inlined where called
 Q = kernel_module("quat", _PLAIN)  # the scalar quaternion helpers
 RULES = kernel_module("rules", _PLAIN)  # the input rules every filter shares
@@ -257,8 +259,7 @@ def butter2(c, tau, dt):
 
 @_jit
 def lp(c, z, x):
-    """One step of the low-pass with coefficients c on one channel with states z (direct form II
-    transposed); returns the output."""
+    """One step of the low-pass with coefficients c on one channel with states z (direct form II transposed)."""
     y = c[0] * x + z[0]
     z[0] = c[1] * x - c[3] * y + z[1]
     z[1] = c[2] * x - c[4] * y
@@ -274,8 +275,7 @@ def lp_seed(c, z, x):
 
 @_jit
 def lp3(c, z, out, seed, x0, x1, x2):
-    """A 3-vector through the low-pass (channels z[0:3]; seeded with x first when ``seed``); the
-    output is stored in out and returned."""
+    """A 3-vector through the low-pass (channels z[0:3]; seeded with x first when ``seed``), into out."""
     if seed:
         lp_seed(c, z[0], x0)
         lp_seed(c, z[1], x1)
