@@ -18,10 +18,14 @@ import numpy as np
 
 @functools.cache
 def _record_class(dtype: np.dtype) -> type:
-    def scalar(name):
+    def array(name: str) -> property:
+        return property(lambda self: self._v[name])
+
+    def scalar(name: str) -> property:
         return property(lambda self: self._v[name][0], lambda self, x: self._v[name].__setitem__(0, x))
 
-    fields = {n: (property(lambda self, n=n: self._v[n]) if dtype[n].shape else scalar(n)) for n in dtype.names}
+    names = dtype.names or ()
+    fields = {n: (array(n) if dtype[n].shape else scalar(n)) for n in names}
     return type("Record", (), {"__slots__": ("_v",), **fields})
 
 
