@@ -172,7 +172,7 @@ SAT_PEAK_SHARE = 0.999  # a reading this close to the full scale (or to the peak
 
 def gyro_saturated(gyr: ArrayLike, full_scale: float | None = None) -> np.ndarray:
     """(N,) bool: the gyro samples that read clipped, by the default filter's rule
-    (``fusion/decoupled_kernel.py``, ``clip_axis``): an axis at ``full_scale`` (rad/s, when known),
+    (``fusion/decoupled_clip.py``, ``clip_axis``): an axis at ``full_scale`` (rad/s, when known),
     or three equal readings in a row at the largest rate seen so far (at least SAT_MIN_RATE) — a
     clipped axis reads flat at its limit, while a quantised gyro at the smooth peak of a turn repeats
     a value twice now and then. The first two readings of a flat run are not yet known to be flat.
