@@ -674,8 +674,8 @@ def run_decoupled(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, ma
             v = 0.0
             if has_speed and math.isfinite(speed[i]):
                 v = speed[i]
-            g, a = gyr[i], acc[i]
-            step(S, P, W, dt, g[0], g[1], g[2], acc_ok, a[0], a[1], a[2], mag_ok, m0, m1, m2, v)
+            g0, g1, g2, a0, a1, a2 = gyr[i, 0], gyr[i, 1], gyr[i, 2], acc[i, 0], acc[i, 1], acc[i, 2]
+            step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v)
         stop = after(out, i, code, attitude(S), acc_ok, mag_ok, info)
         if stop != DONE:
             return (i if stop == BACKWARDS else i + 1), stop
