@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import plain_records
 from .base import DEFAULT_MAX_DT, Filter, Flags, param
 from .compiled import KernelFilter
 
@@ -179,6 +180,7 @@ class DecoupledFilter(KernelFilter):
         return P
 
     def _init_state(self, S) -> None:
+        self._s = plain_records.record(S)  # S[0] with quick fields (np.record's cost a microsecond each)
         self._K.reset_state(S, self._P)
 
     def _warm(self, K) -> None:
@@ -198,7 +200,8 @@ class DecoupledFilter(KernelFilter):
         self._K.set_attitude(self.S, float(q[0]), float(q[1]), float(q[2]), float(q[3]))
 
     def _attitude(self) -> np.ndarray:
-        return np.array(self._live().attitude(self.S))
+        K = self._live()
+        return np.array(self._entry(K, "attitude", (self.S,))(self.S))
 
     def _step(self, dt, gyr, acc, mag) -> None:
         # the kernel's step takes scalars (the one-sample path of the live dashboard)
@@ -207,28 +210,50 @@ class DecoupledFilter(KernelFilter):
         a = acc if acc_ok else (0.0, 0.0, 0.0)
         m = mag if mag_ok else (0.0, 0.0, 0.0)
         K = self._live(start=True)
-        K.step(
+        g0, g1, g2, a0, a1, a2 = float(gyr[0]), float(gyr[1]), float(gyr[2]), float(a[0]), float(a[1]), float(a[2])
+        m0, m1, m2 = float(m[0]), float(m[1]), float(m[2])
+        args = (
             self.S,
             self._P,
             self._W,
             float(dt),
-            float(gyr[0]),
-            float(gyr[1]),
-            float(gyr[2]),
+            g0,
+            g1,
+            g2,
             acc_ok,
-            float(a[0]),
-            float(a[1]),
-            float(a[2]),
+            a0,
+            a1,
+            a2,
             mag_ok,
-            float(m[0]),
-            float(m[1]),
-            float(m[2]),
-            self.speed,
+            m0,
+            m1,
+            m2,
+            float(self.speed),
         )
+        self._entry(K, "step", args)(*args)
         self._state_flags(K)
 
+    def _entry(self, K, name: str, args: tuple):
+        """K's function ``name`` for these arguments. Compiled: its machine code's own entry for their
+        types, found once. numba's dispatcher types a record-array argument afresh on every call
+        (5-8 µs each: the live step took 73 µs a sample, not 20); the entry takes them as they are.
+        The arguments' types never change (the records' dtypes, float64 scalars, bools)."""
+        entries = self.__dict__.setdefault("_entries", {})
+        entry = entries.get((K, name))
+        if entry is not None:
+            return entry
+        fn = getattr(K, name)
+        overloads = getattr(fn, "overloads", None)
+        if overloads is None:  # the plain source
+            return fn
+        cres = overloads.get(tuple(fn.typeof_pyval(x) for x in args))
+        if cres is None:  # not compiled for these types yet: the dispatcher compiles it
+            return fn
+        entry = entries[(K, name)] = cres.entry_point
+        return entry
+
     def _state_flags(self, K) -> None:
-        s = self.S[0]
+        s = self._s
         self.flags.rest = bool(s.rest > 0.0)
         self.flags.mag_disturbed = bool(s.mag_dist > 0.0) and bool(self.params.use_mag)
         self.flags.gyro_saturated = bool(s.sat > 0.0)

@@ -53,6 +53,11 @@ def _indexed(a):
     return cached
 
 
+def record(a: np.ndarray):
+    """The record of one-element record array ``a``, with quick field access (reads; writes go through)."""
+    return _indexed(a)[0]
+
+
 def plain_entry(f):
     """``f`` with its record-array arguments given as quick records (plain Python only)."""
 
