@@ -155,6 +155,9 @@ class DecoupledParams:
     max_dt: float = param(DEFAULT_MAX_DT, "s", "steps longer than this are not integrated", 0.01, 2.0)
 
 
+_ENTRIES: dict = {}  # (kernel module, function) -> the compiled entry point for the live path's types
+
+
 class DecoupledFilter(KernelFilter):
     name = "decoupled"
     description = (
@@ -180,7 +183,6 @@ class DecoupledFilter(KernelFilter):
         return P
 
     def _init_state(self, S) -> None:
-        self._s = plain_records.record(S)  # S[0] with quick fields (np.record's cost a microsecond each)
         self._K.reset_state(S, self._P)
 
     def _warm(self, K) -> None:
@@ -238,8 +240,7 @@ class DecoupledFilter(KernelFilter):
         types, found once. numba's dispatcher types a record-array argument afresh on every call
         (5-8 µs each: the live step took 73 µs a sample, not 20); the entry takes them as they are.
         The arguments' types never change (the records' dtypes, float64 scalars, bools)."""
-        entries = self.__dict__.setdefault("_entries", {})
-        entry = entries.get((K, name))
+        entry = _ENTRIES.get((K.__name__, name))
         if entry is not None:
             return entry
         fn = getattr(K, name)
@@ -249,11 +250,11 @@ class DecoupledFilter(KernelFilter):
         cres = overloads.get(tuple(fn.typeof_pyval(x) for x in args))
         if cres is None:  # not compiled for these types yet: the dispatcher compiles it
             return fn
-        entry = entries[(K, name)] = cres.entry_point
+        entry = _ENTRIES[(K.__name__, name)] = cres.entry_point
         return entry
 
     def _state_flags(self, K) -> None:
-        s = self._s
+        s = plain_records.record(self.S)  # quick fields (np.record's own cost a microsecond each)
         self.flags.rest = bool(s.rest > 0.0)
         self.flags.mag_disturbed = bool(s.mag_dist > 0.0) and bool(self.params.use_mag)
         self.flags.gyro_saturated = bool(s.sat > 0.0)
