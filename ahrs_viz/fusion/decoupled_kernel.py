@@ -58,12 +58,8 @@ R_NONE, R_SKIPPED, R_GAP, R_ACC_UNUSABLE = RULES.R_NONE, RULES.R_SKIPPED, RULES.
 qmul, qrot, to_earth, down_in_body, wrap = Q.qmul, Q.qrot, Q.to_earth, Q.down_in_body, Q.wrap
 BIAS = kernel_module("decoupled_bias", _PLAIN)  # the gyro-bias Kalman updates
 saturation_update, SAT_EXCESS, SAT_DIP_TH = CLIP.saturation_update, CLIP.SAT_EXCESS, CLIP.SAT_DIP_TH
-bias_rest_update, bias_motion_update, bias_clip, N_WORK = (
-    BIAS.bias_rest_update,
-    BIAS.bias_motion_update,
-    BIAS.bias_clip,
-    BIAS.N_WORK,
-)
+bias_rest_update, bias_motion_update = BIAS.bias_rest_update, BIAS.bias_motion_update
+bias_clip, N_WORK = BIAS.bias_clip, BIAS.N_WORK
 
 # The parameters, SI units. The names of decoupled.DecoupledParams' fields are filled from them
 # (degrees to radians) by KernelFilter._params; the rest are derived there (DecoupledFilter).
