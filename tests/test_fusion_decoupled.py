@@ -386,9 +386,9 @@ def test_an_expected_field_prior_rejects_a_field_disturbed_at_power_up():
 
 
 def test_the_kernel_parameters_are_the_params_by_name_in_si_units():
-    f = DecoupledFilter(rest_th_gyr=3.0, mag_rejection=False, tau_acc=2.5, mag_prior_norm=48.0)
+    f = DecoupledFilter(rest_th_gyr=3.0, mag_rejection=False, mag_soft=True, tau_acc=2.5, mag_prior_norm=48.0)
     p = f._P[0]
-    assert p.tau_acc == 2.5 and p.mag_rejection == 0.0 and p.mag_soft == 1.0
+    assert p.tau_acc == 2.5 and p.mag_rejection == 0.0 and p.mag_soft == 1.0  # bools as 0/1
     assert p.rest_th_gyr == pytest.approx(np.deg2rad(3.0))  # °/s -> rad/s
     assert p.mag_prior_norm == 48.0  # µT stays
     assert p.rest_th_gyr_sq == pytest.approx(np.deg2rad(3.0) ** 2)  # derived by the filter
