@@ -19,6 +19,7 @@ from ahrs_viz.fusion.base import Filter
 from ahrs_viz.fusion.compiled import kernels as compiled_kernels
 from ahrs_viz.fusion.compiled import plain_kernels
 
+RULES = jit.kernel_module("rules", plain=True)
 COMPILED = ["quaternion", "tilt_compass", "mahony", "madgwick", "dcm", "ekf", "decoupled"]
 TOL = 1e-9
 
@@ -198,12 +199,12 @@ def test_the_kernel_source_runs_as_plain_python_too():
         for K, filt in ((compiled_module, f), (plain, g)):
             S = filt.S
             out = np.empty((len(t), 4))
-            info = np.zeros(K.N_INFO)
-            info[K.I_T_PREV] = filt.t_prev
+            info = np.zeros(RULES.N_INFO)
+            info[jit.I_T_PREV] = filt.t_prev
             j, code = getattr(K, "run_" + name)(
                 S, filt._P, t, gyr, acc, mag, np.zeros(1), True, True, False, 0.2, 1, out, info
             )
-            assert (j, code) == (len(t), K.DONE)
+            assert (j, code) == (len(t), jit.DONE)
             outs.append(out[1:])
         assert np.abs(outs[0] - outs[1]).max() < 1e-12, name
 
@@ -237,3 +238,35 @@ def test_kernel_rotation_helpers_follow_rotation_py():
         assert quat.tilt_compensated_heading(*v, e[0], e[1]) == pytest.approx(
             rot.heading_from_mag(v, e[0], e[1]), abs=1e-12
         )
+
+
+@pytest.mark.parametrize("name", COMPILED)
+def test_every_kernel_parameter_is_the_params_field_of_its_name(name):
+    # a slider or a --param reaches the kernel: each Params field the kernel has, set to a value
+    # of its own, arrives in the parameter record under its name (degrees as radians)
+    f = fusion.create(name)
+    if f._P.dtype.names is None:
+        pytest.skip("this filter's parameters are not named records yet")
+    fields = {d["name"]: d for d in fusion.describe_params(f.Params)}
+    overrides = {}
+    for k, n in enumerate(f._P.dtype.names):
+        if n in fields:
+            d = fields[n]
+            lo, hi = d["range"]
+            if isinstance(d["default"], bool):
+                overrides[n] = not d["default"]
+            else:
+                overrides[n] = lo + (hi - lo) * (k + 1) / 40 if lo is not None else d["default"] + k + 1
+    g = fusion.create(name, **overrides)
+    for n, v in overrides.items():
+        want = np.radians(float(v)) if fields[n]["unit"].startswith(("°", "deg")) else float(v)
+        assert g._P[0][n] == want, n
+    assert set(f._P.dtype.names) - set(fields) == set(f.derived_params)
+
+
+def test_a_kernel_parameter_without_a_params_field_is_refused():
+    class Broken(fusion.MadgwickFilter):
+        params_dtype = "MAHONY_PARAMS"  # kp, ki, ...: no such MadgwickParams fields
+
+    with pytest.raises(TypeError, match="'kp' is not set"):
+        Broken()

@@ -1,7 +1,7 @@
 """Filters whose arithmetic is one kernel of :mod:`.kernels`, run compiled or as plain Python.
 
-A kernel filter keeps its state as the kernel's own float64 array ``S`` (no copies between a
-Python form and a compiled one) and runs the same source three ways:
+A kernel filter keeps its state as the kernel's own record ``S`` (no copies between a Python form
+and a compiled one) and runs the same source three ways:
 
 - ``update`` (the live path): :class:`~.base.Filter`'s input rules, then the kernel's one-sample
   ``<name>_step``, compiled once loaded (till then the plain source: :class:`~.jit.Warmer`);
@@ -18,6 +18,7 @@ numba is imported, and a kernel compiled or loaded from its on-disk cache, on th
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import math
 import os
@@ -28,6 +29,8 @@ import numpy as np
 from . import jit
 from .base import ACC_UNUSABLE_REASON, SKIPPED_REASON, Filter, _broken, gap_reason
 
+R = jit.kernel_module("rules", plain=True)  # the loops' stop codes, the info slots, the reason codes
+
 
 def kernels(module: str = "kernels"):
     """The kernel module, compiled (numba is imported here, on first use)."""
@@ -35,21 +38,33 @@ def kernels(module: str = "kernels"):
 
 
 def plain_kernels(module: str = "kernels"):
-    """The kernel module loaded as plain Python (no numba): the reference, and the layout constants."""
+    """The kernel module loaded as plain Python (no numba): the reference, and the record dtypes."""
     return jit.load_plain(f"{__package__}.{module}", os.path.join(jit.HERE, module + ".py"))
 
 
 class KernelFilter(Filter):
-    """A filter that is its kernel: state ``S`` and parameters ``P`` in the kernel's layout, the
-    step and the loop the kernel's. Subclasses say how large the state is, how to start it and
-    how to read the attitude and ``state()`` from it."""
+    """A filter that is its kernel: state ``S`` and parameters ``P`` one-element record arrays of the
+    kernel module's dtypes (:attr:`state_dtype`, :attr:`params_dtype`), the step and the loop the
+    kernel's. ``_params`` fills each parameter field from the Params attribute of its name (bools as
+    1/0, degrees as radians); a subclass sets the :attr:`derived_params` itself."""
 
     kernel_module: ClassVar[str] = "kernels"  # the module of this filter's kernel
-    n_state: ClassVar[str] = ""  # the kernels constant with the state's length
-    n_work: ClassVar[str] = ""  # the kernels constant with the scratch floats the step needs ("": 1)
-    has_bias: ClassVar[bool] = False  # a gyro-bias estimate at kernels.S_BIAS, reported as gyro_bias
+    state_dtype: ClassVar[str] = ""  # the kernel module's dtype of the state record
+    params_dtype: ClassVar[str] = ""  # ... of the parameters
+    work_dtype: ClassVar[str] = ""  # ... of the step's scratch space ("": none)
+    derived_params: ClassVar[tuple[str, ...]] = ()  # params fields the subclass's _params sets
+    has_bias: ClassVar[bool] = False  # a gyro-bias estimate, S.bias, reported as gyro_bias
     kernel_reasons: ClassVar[dict[str, str]] = {}  # kernel reason code name (rules.R_*) -> its text
     plain: bool = False  # True: the plain-Python source for update and run (the reference)
+    n_state: ClassVar[str] = ""  # (a float-array state of this length constant instead of records)
+    n_work: ClassVar[str] = ""
+
+    def __init__(self, params=None, **overrides) -> None:
+        self._K = plain_kernels(self.kernel_module)  # the dtypes, without importing numba
+        self._g, self._a, self._m = np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3))
+        self._info = np.zeros(R.N_INFO)
+        self._compiled_step = None, None
+        super().__init__(params, **overrides)
 
     # -- the batch loop
 
@@ -71,24 +86,25 @@ class KernelFilter(Filter):
         use_mag = bool(getattr(self.params, "use_mag", True))
         max_dt = float(self.params.max_dt)
         out = np.empty((n, 4))
-        info = np.zeros(K.N_INFO)
+        info = np.zeros(R.N_INFO)
         i = 0
         while i < n:
             if not self.initialised:
                 out[i] = self._update_one(i, t, gyr, acc, mag if has_mag else None, speed if has_speed else None)
                 i += 1
                 continue
-            info[K.I_T_PREV] = math.nan if self.t_prev is None else self.t_prev
-            j, code = fn(self.S, self._P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, max_dt, i, out, info)
+            info[R.I_T_PREV] = math.nan if self.t_prev is None else self.t_prev
+            S, P, _ = self._arrays(K)
+            j, code = fn(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, max_dt, i, out, info)
             if j > i:
-                self._sync_flags(K, info)
-            self.t_prev = None if math.isnan(info[K.I_T_PREV]) else float(info[K.I_T_PREV])
-            if code == K.BACKWARDS:
+                self._sync_flags(info)
+            self.t_prev = None if math.isnan(info[R.I_T_PREV]) else float(info[R.I_T_PREV])
+            if code == R.BACKWARDS:
                 out[j] = self._update_one(
                     j, t, gyr, acc, mag if has_mag else None, speed if has_speed else None
                 )  # re-initialises
                 j += 1
-            elif code == K.BROKEN:
+            elif code == R.BROKEN:
                 self._restart(_broken(out[j - 1]) or "state became non-finite")
                 out[j - 1] = self.quaternion
             i = j
@@ -99,64 +115,87 @@ class KernelFilter(Filter):
     def _update_one(self, i, t, gyr, acc, mag, speed):
         return self.update(t[i], gyr[i], acc[i], None if mag is None else mag[i], None if speed is None else speed[i])
 
-    def _reason(self, K, code: int) -> str:
-        if code == K.R_NONE:
+    def _reason(self, code: int) -> str:
+        if code == R.R_NONE:
             return ""
-        if code == K.R_SKIPPED:
+        if code == R.R_SKIPPED:
             return SKIPPED_REASON
-        if code == K.R_ACC_UNUSABLE:
+        if code == R.R_ACC_UNUSABLE:
             return ACC_UNUSABLE_REASON
-        return next(text for name, text in self.kernel_reasons.items() if getattr(K, name) == code)
+        return next(text for name, text in self.kernel_reasons.items() if getattr(R, name) == code)
 
-    def _sync_flags(self, K, info) -> None:
+    def _sync_flags(self, info) -> None:
         """The flags Filter.update leaves after the kernel's last sample."""
         f = self.flags
-        f.skipped = bool(info[K.I_SKIPPED])
-        f.gap = bool(info[K.I_GAP])
-        f.accel_ignored = bool(info[K.I_ACC_BAD])
-        f.mag_ignored = bool(info[K.I_MAG_BAD])
-        code = int(info[K.I_REASON])
-        f.reason = gap_reason(info[K.I_DT]) if code == K.R_GAP else self._reason(K, code)
-        self._state_flags(K)
-
-    def __init__(self, params=None, **overrides) -> None:
-        self._K = plain_kernels(self.kernel_module)  # the layout constants, without importing numba
-        self._g, self._a, self._m = np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3))
-        self._W = np.zeros(getattr(self._K, self.n_work) if self.n_work else 1)
-        self._info = np.zeros(self._K.N_INFO)
-        assert (self._K.I_ACC_BAD, self._K.I_MAG_BAD, self._K.I_REASON) == (2, 3, 6)  # _step's slots
-        self._compiled_step = None, None
-        super().__init__(params, **overrides)
+        f.skipped = bool(info[R.I_SKIPPED])
+        f.gap = bool(info[R.I_GAP])
+        f.accel_ignored = bool(info[R.I_ACC_BAD])
+        f.mag_ignored = bool(info[R.I_MAG_BAD])
+        code = int(info[R.I_REASON])
+        f.reason = gap_reason(info[R.I_DT]) if code == R.R_GAP else self._reason(code)
+        self._state_flags(self._K)
 
     # -- what a subclass provides
 
     def _state_flags(self, K) -> None:
         """Flags the kernel keeps in its state (rest, a disturbed field)."""
+        if self._disturbed is not None:
+            self.flags.mag_disturbed = bool(self._disturbed[0])
 
-    def _params(self) -> np.ndarray:
-        return np.zeros(1)
+    def _params(self):
+        """The parameter record: each field from the Params attribute of its name."""
+        P = _records(getattr(self._K, self.params_dtype))
+        fields = {f.name: f for f in dataclasses.fields(self.params)}
+        for name in P.dtype.names or ():
+            if name in fields:
+                v = float(getattr(self.params, name))
+                P[0][name] = math.radians(v) if fields[name].metadata.get("unit", "").startswith(("°", "deg")) else v
+            elif name not in self.derived_params:
+                raise TypeError(f"{type(self).__name__}: parameter field {name!r} is not set (no Params attribute)")
+        return P
 
     def _init_state(self, S) -> None:
-        S[0] = 1.0  # q = identity
+        S[0].q[0] = 1.0  # identity
 
     # -- the state is the kernel's
 
     def state(self) -> dict:
         s = super().state()
         if self.has_bias:
-            s["gyro_bias"] = self.S[self._K.S_BIAS : self._K.S_BIAS + 3].copy()
+            s["gyro_bias"] = self.S[0].bias.copy()
         return s
 
     def _reset_state(self) -> None:
         self._P = self._params()
-        self.S = np.zeros(getattr(self._K, self.n_state))
-        self._init_state(self.S)
+        self.S = self._new_state(self._K)
+        W = _records(getattr(self._K, self.work_dtype)) if self.work_dtype else None
+        self._W = W if W is not None else np.zeros(getattr(self._K, self.n_work) if self.n_work else 1)
+        self._nd = self.S.view(np.ndarray), self._P.view(np.ndarray), self._W.view(np.ndarray)
+        # views of the fields the per-sample path reads (a record array's attribute costs 5 µs, these 0.3)
+        self._q, self._disturbed = self.field("q"), self.field("mag_disturbed", scalar=True)
+
+    def field(self, name: str, scalar: bool = False):
+        """A fast view of the state's field ``name`` (None: no such field); ``scalar``: as a (1,) array."""
+        S = self._nd[0]
+        if name not in (S.dtype.names or ()):
+            return None
+        return S[name] if scalar else S[name][0]
+
+    def _new_state(self, K):
+        S = _records(getattr(K, self.state_dtype)) if self.state_dtype else np.zeros(getattr(K, self.n_state))
+        self._init_state(S)
+        return S
+
+    def _arrays(self, K):
+        """(S, P, W) for module K: record arrays for the plain source (attribute access), the plain
+        structured arrays for compiled code (numba types a recarray for each call: 10 µs, 1 µs these)."""
+        return (self.S, self._P, self._W) if K is self._K else self._nd
 
     def _set_attitude(self, q) -> None:
-        self.S[0:4] = q
+        self._q[:] = q  # S[0].q
 
     def _attitude(self) -> np.ndarray:
-        return self.S[0:4].copy()
+        return self._q.copy()
 
     def _batch_module(self):
         return self._K if self.plain else kernels(self.kernel_module)
@@ -171,19 +210,19 @@ class KernelFilter(Filter):
         return self._K if w is None else w.module()
 
     def _warm(self, K) -> None:
-        S = np.zeros(getattr(K, self.n_state))
-        self._init_state(S)
+        S = self._new_state(K).view(np.ndarray)
         z = np.zeros((1, 3))
         getattr(K, self.name + "_step")(
-            S, self._P, np.zeros(len(self._W)), 0.01, z, z, z, 0, True, True, 0.0, np.zeros(K.N_INFO)
+            S, self._nd[1], self._nd[2].copy(), 0.01, z, z, z, 0, True, True, 0.0, np.zeros(R.N_INFO)
         )
-        K.dcm_to_quat(np.eye(3).reshape(9), 0)
 
     def _step(self, dt, gyr, acc, mag) -> None:
         K, step = self._compiled_step
         if K is None:  # not loaded yet: ask again each sample (the plain source meanwhile)
             K = self._live(start=True)
             step = getattr(K, self.name + "_step")
+            if K is not self._K:
+                step = _entry_point(step)
             if K is not self._K or self.plain:
                 self._compiled_step = K, step
         acc_ok, mag_ok = acc is not None, mag is not None
@@ -193,13 +232,27 @@ class KernelFilter(Filter):
         if mag_ok:
             self._m[0] = mag
         info, f = self._info, self.flags
-        info[2] = info[3] = 0.0  # I_ACC_BAD, I_MAG_BAD
-        info[6] = K.R_GAP if f.reason else K.R_NONE  # I_REASON: the only reason set before a step is a gap's
-        step(self.S, self._P, self._W, dt, self._g, self._a, self._m, 0, acc_ok, mag_ok, self.speed, info)
-        if info[2]:
+        info[R.I_ACC_BAD] = info[R.I_MAG_BAD] = 0.0
+        info[R.I_REASON] = R.R_GAP if f.reason else R.R_NONE  # the only reason set before a step is a gap's
+        S, P, W = self._arrays(K)
+        step(S, P, W, dt, self._g, self._a, self._m, 0, acc_ok, mag_ok, self.speed, info)
+        if info[R.I_ACC_BAD]:
             f.accel_ignored = True
-        if info[3]:
+        if info[R.I_MAG_BAD]:
             f.mag_ignored = True
-        if info[6] != K.R_NONE and info[6] != K.R_GAP:
-            f.reason = self._reason(K, int(info[6]))
+        if info[R.I_REASON] != R.R_NONE and info[R.I_REASON] != R.R_GAP:
+            f.reason = self._reason(int(info[R.I_REASON]))
         self._state_flags(K)
+
+
+def _entry_point(step):
+    """The compiled step's machine code without numba's dispatch, which types every argument on
+    each call (2-5 µs for the records, more than the step's work). Only for a step compiled for one
+    signature, that of :meth:`KernelFilter._warm`'s call, whose argument types ``_step``'s are."""
+    overloads = getattr(step, "overloads", {})
+    return next(iter(overloads.values())).entry_point if len(overloads) == 1 else step
+
+
+def _records(dtype) -> np.recarray:
+    """One zeroed record of ``dtype``, as a record array (fields by attribute)."""
+    return np.zeros(1, dtype).view(np.recarray)

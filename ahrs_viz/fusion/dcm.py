@@ -34,7 +34,7 @@ Two more routines of the sketch:
   A limit to know: a smooth turn about the vertical slower than ``still_max_offset``, with no
   vibration, looks still to the gyroscope and accelerometer alike (as it does to the sketch).
 
-The arithmetic is :func:`ahrs_viz.fusion.kernels.dcm_step` and its named routines (``update``,
+The arithmetic is :func:`ahrs_viz.fusion.dcm_kernel.dcm_step` and its named routines (``update``,
 ``run`` and the plain reference all run it: :class:`~.compiled.KernelFilter`).
 """
 
@@ -98,69 +98,64 @@ class DcmFilter(KernelFilter):
     Params = DcmParams
     kernel_reasons: ClassVar[dict[str, str]] = {"R_DCM_WEIGHT0": WEIGHT0_REASON}
     takes_speed = True
-    n_state = "N_STATE_DCM"
+    kernel_module = "dcm_kernel"
+    state_dtype, params_dtype = "DCM_STATE", "DCM_PARAMS"
+    derived_params = ("speed",)
 
     def _params(self):
-        p = self.params
-        return np.array(
-            [
-                p.kp_rollpitch,
-                p.ki_rollpitch,
-                p.kp_yaw,
-                p.ki_yaw,
-                p.gravity,
-                float(p.centripetal),
-                p.still_window,
-                p.still_gyro_std,
-                p.still_acc_std,
-                p.still_max_offset,
-                self.speed,
-            ]
-        )
+        P = super()._params()
+        P[0].speed = self.speed
+        return P
 
     def _init_state(self, S) -> None:
-        K = self._K
-        S[K.D_R : K.D_R + 9] = np.eye(3).reshape(9)
-        S[K.D_MAG_HEADING] = math.nan
+        S[0].R[:] = np.eye(3).reshape(9)
+        S[0].mag_heading = math.nan
+
+    def _reset_state(self) -> None:
+        super()._reset_state()
+        self._R, self._rest = self.field("R"), self.field("rest", scalar=True)
 
     def _set_attitude(self, q) -> None:
-        self.S[self._K.D_R : self._K.D_R + 9] = rot.quat_to_dcm(q).reshape(9)
+        self._R[:] = rot.quat_to_dcm(q).reshape(9)
 
     def _attitude(self) -> np.ndarray:
-        return np.array(self._live().dcm_to_quat(self.S, self._K.D_R))
+        K = self._compiled_step[0] or self._live()  # (the module _step runs: no warmer look-up per sample)
+        return np.array(K.dcm_to_quat(self._R, 0))
+
+    def _warm(self, K) -> None:
+        super()._warm(K)
+        K.dcm_to_quat(np.eye(3).reshape(9), 0)
 
     def _state_flags(self, K) -> None:
-        self.flags.rest = bool(self.S[K.D_REST])
+        self.flags.rest = bool(self._rest[0])
 
     def set_speed(self, speed: float) -> None:
         """Forward speed (m/s) for the centripetal correction, held until changed (0: none)."""
         super().set_speed(speed)
         if hasattr(self, "_P"):
-            self._P[self._K.DP_SPEED] = self.speed
+            self._P[0].speed = self.speed
 
     def _gravity_for_init(self, gyr, acc):
         # A known speed corrects the very first attitude too (Accel_adjust, with Ω_I as it stands).
         if self.params.centripetal and self.speed != 0.0:
-            v, wi = self.speed, self.S[self._K.D_OMEGA_I : self._K.D_OMEGA_I + 3]
+            v, wi = self.speed, self.S[0].omega_I
             return np.array([acc[0], acc[1] - v * (gyr[2] + wi[2]), acc[2] + v * (gyr[1] + wi[1])])
         return acc
 
     def state(self) -> dict:
-        K, S = self._K, self.S
+        S = self.S[0]
         s = super().state()
-        offset = S[K.D_OFFSET : K.D_OFFSET + 3].copy()
-        omega_i = S[K.D_OMEGA_I : K.D_OMEGA_I + 3].copy()
         s.update(
-            dcm=S[K.D_R : K.D_R + 9].reshape(3, 3).copy(),
-            omega_P=S[K.D_OMEGA_P : K.D_OMEGA_P + 3].copy(),
-            omega_I=omega_i,
-            gyro_bias=offset - omega_i,  # the offset plus what Ω_I still cancels
-            gyro_offset=offset,
-            offset_found=bool(S[K.D_FOUND]),
+            dcm=S.R.reshape(3, 3).copy(),
+            omega_P=S.omega_P.copy(),
+            omega_I=S.omega_I.copy(),
+            gyro_bias=S.offset - S.omega_I,  # the offset plus what Ω_I still cancels
+            gyro_offset=S.offset.copy(),
+            offset_found=bool(S.found),
             speed=self.speed,
-            accel_weight=float(S[K.D_WEIGHT]),
-            error_rollpitch=S[K.D_ERR_RP : K.D_ERR_RP + 3].copy(),
-            error_yaw=S[K.D_ERR_YAW : K.D_ERR_YAW + 3].copy(),
-            mag_heading=float(S[K.D_MAG_HEADING]),
+            accel_weight=float(S.weight),
+            error_rollpitch=S.err_rp.copy(),
+            error_yaw=S.err_yaw.copy(),
+            mag_heading=float(S.mag_heading),
         )
         return s

@@ -28,7 +28,7 @@ the true attitude is ``q ⊗ exp(δθ/2)``. So the quaternion keeps its unit nor
   of ``B₀ = mag_field``, scaled by the field strength ``B`` the filter learns (from fields inside
   the gate), so the magnetometer's unit (µT, normalised, nT) does not change the estimate.
 - With ``mag_rejection`` (on by default) the field first passes the default filter's disturbance
-  check (``kernels.mag_check``: norm and dip against a learned reference); a disturbed one gives no
+  check (``mag_check``: norm and dip against a learned reference); a disturbed one gives no
   heading update (``mag_disturbed``).
 - Innovation gating: an update whose normalised innovation ``√(νᵀ S⁻¹ ν)`` exceeds its gate is
   skipped and flagged (``accel_ignored``; ``mag_disturbed``). After ``acc_timeout`` seconds of
@@ -40,7 +40,7 @@ the true attitude is ``q ⊗ exp(δθ/2)``. So the quaternion keeps its unit nor
 - After each update the error is folded into the state (``q ← q ⊗ exp(δθ/2)``, ``b ← b + δb``),
   and P is symmetrised to keep rounding from breaking it.
 
-The arithmetic is :func:`ahrs_viz.fusion.kernels.ekf_step` and its named routines (``ekf_predict``,
+The arithmetic is :func:`ahrs_viz.fusion.ekf_kernel.ekf_step` and its named routines (``ekf_predict``,
 ``ekf_update_acc``, ``ekf_update_heading``; ``update``, ``run`` and the plain reference all run
 it: :class:`~.compiled.KernelFilter`).
 """
@@ -138,45 +138,17 @@ class EkfFilter(KernelFilter):
         "R_EKF_MAG_DIST": MAG_DIST_REASON,
     }
     has_bias = True
-    n_state = "N_STATE_EKF"
-    n_work = "N_WORK_EKF"
-
-    def _params(self):
-        p = self.params
-        return np.array(
-            [
-                p.gyro_noise,
-                p.gyro_bias_walk,
-                p.acc_noise,
-                p.acc_motion,
-                p.mag_noise,
-                p.mag_disturbance,
-                p.gate_acc,
-                p.gate_mag,
-                p.acc_timeout,
-                p.mag_timeout,
-                p.bias_learn_g,
-                p.gravity,
-                p.bias_learn_rate,
-                p.mag_field,
-                float(p.mag_rejection),
-            ],
-            dtype=float,
-        )
+    kernel_module = "ekf_kernel"
+    state_dtype, params_dtype, work_dtype = "EKF_STATE", "EKF_PARAMS", "EKF_WORK"
 
     def _init_state(self, S) -> None:
-        K = self._K
-        S[0] = 1.0
-        P = np.diag([0.01] * 3 + [self.params.gyro_bias_init**2] * 3)  # 0.1 rad: the tilt compass at rest
-        S[K.S_P : K.S_P + 36] = P.reshape(36)
-        S[K.S_DT_EST] = FALLBACK_DT
-
-    def _state_flags(self, K) -> None:
-        self.flags.mag_disturbed = bool(self.S[K.S_MAG_DIST])
+        s = S[0]
+        s.q[0] = 1.0
+        s.P[:] = np.diag([0.01] * 3 + [self.params.gyro_bias_init**2] * 3)  # 0.1 rad: the tilt compass at rest
+        s.dt_est = FALLBACK_DT
 
     def state(self) -> dict:
-        K, S = self._K, self.S
         s = super().state()
-        P = S[K.S_P : K.S_P + 36].reshape(6, 6).copy()
+        P = self.S[0].P.copy()
         s.update(P=P, attitude_std=np.sqrt(np.diag(P)[:3]), bias_std=np.sqrt(np.diag(P)[3:]))
         return s

@@ -24,7 +24,16 @@ import threading
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 # every file whose code ends up inside a compiled kernel
-KERNEL_SOURCES = ("jit.py", "quat.py", "rules.py", "kernels.py", "decoupled_kernel.py")
+KERNEL_SOURCES = (
+    "jit.py",
+    "quat.py",
+    "rules.py",
+    "mag_check.py",
+    "kernels.py",
+    "dcm_kernel.py",
+    "ekf_kernel.py",
+    "decoupled_kernel.py",
+)
 
 
 # Shared by the kernel modules (kernels.py, decoupled_kernel.py) and their callers:

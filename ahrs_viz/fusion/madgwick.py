@@ -26,8 +26,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from .base import DEFAULT_MAX_DT, param
 from .compiled import KernelFilter
 
@@ -51,7 +49,4 @@ class MadgwickFilter(KernelFilter):
     description = "Madgwick's gradient-descent filter (2010/2011), MARG or IMU variant, step size beta"
     Params = MadgwickParams
     has_bias = True
-    n_state = "N_STATE_BIAS"
-
-    def _params(self):
-        return np.array([self.params.beta, self.params.zeta], dtype=float)
+    state_dtype, params_dtype = "MADGWICK_STATE", "MADGWICK_PARAMS"

@@ -18,7 +18,7 @@ predictions from the current attitude (both in body axes):
 - ``q ← q ⊗ exp(½ (ω + k_P e − b̂) dt)``, normalised.
 
 With ``mag_rejection`` (on by default) the field first passes the default filter's disturbance
-check (``kernels.mag_check``: norm and dip against a learned reference); a disturbed one gives no
+check (``mag_check``: norm and dip against a learned reference); a disturbed one gives no
 heading term (``flags.mag_disturbed``).
 
 It is the quaternion cousin of the seed's DCM filter (same PI structure), with gains in plain
@@ -31,8 +31,6 @@ reference all run it: :class:`~.compiled.KernelFilter`).
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import numpy as np
 
 from ..samples import GRAVITY
 from .base import DEFAULT_MAX_DT, param
@@ -82,11 +80,4 @@ class MahonyFilter(KernelFilter):
     description = "Mahony's explicit complementary filter (2008): PI correction with a gyro-bias estimate"
     Params = MahonyParams
     has_bias = True
-    n_state = "N_STATE_MAHONY"
-
-    def _params(self):
-        p = self.params
-        return np.array([p.kp, p.ki, p.k_mag, p.bias_learn_g, p.gravity, p.bias_max, float(p.mag_rejection)])
-
-    def _state_flags(self, K) -> None:
-        self.flags.mag_disturbed = bool(self.S[K.S_MAHONY_DIST])
+    state_dtype, params_dtype = "MAHONY_STATE", "MAHONY_PARAMS"

@@ -30,4 +30,4 @@ class QuaternionFilter(KernelFilter):
     name = "quaternion"
     description = "strapdown integration of the gyroscope (seed eq. 3.26, 3.27): no correction, shows the drift"
     Params = QuaternionParams
-    n_state = "N_STATE_QUATERNION"
+    state_dtype, params_dtype = "QUATERNION_STATE", "QUATERNION_PARAMS"

@@ -22,8 +22,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from .. import rotation as rot
 from .base import DEFAULT_MAX_DT, param
 from .compiled import KernelFilter
@@ -41,16 +39,13 @@ class TiltCompassFilter(KernelFilter):
     name = "tilt_compass"
     description = "tilt-compensated compass (seed 6.3): accelerometer and magnetometer only, no gyroscope"
     Params = TiltCompassParams
-    n_state = "N_STATE_TILT"
-
-    def _params(self):
-        return np.array([1.0 if self.params.use_mag else 0.0])
+    state_dtype, params_dtype = "TILT_COMPASS_STATE", "TILT_COMPASS_PARAMS"
 
     def _set_attitude(self, q) -> None:
         super()._set_attitude(q)
-        self.S[self._K.S_HEADING] = float(rot.quat_to_euler(q)[2]) if self.params.use_mag else 0.0
+        self.S[0].heading = float(rot.quat_to_euler(q)[2]) if self.params.use_mag else 0.0
 
     def state(self) -> dict:
         s = super().state()
-        s["mag_heading"] = float(self.S[self._K.S_HEADING])
+        s["mag_heading"] = float(self.S[0].heading)
         return s
