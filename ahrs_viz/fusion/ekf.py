@@ -1,48 +1,27 @@
 """A quaternion extended Kalman filter with gyro-bias states (multiplicative, error-state form).
 
-The seed's Kalman filter (chapter 7) in its general form: predict ``x̂⁻ = A x̂ + B u`` (eq. 7.5) and
-``P⁻ = A P Aᵀ + Q`` (7.6); correct ``K = P⁻Hᵀ (H P⁻ Hᵀ + R)⁻¹`` (7.7), ``x̂ = x̂⁻ + K (z − H x̂⁻)`` (7.8)
-and ``P = (I − K H) P⁻`` (7.9). Applied to attitude the standard way (F. L. Markley, "Attitude error
-representations for Kalman filtering", J. Guidance, Control, and Dynamics 26(2), 2003): the state
-is the quaternion ``q`` (body → NED) and the gyro bias ``b`` (rad/s); the filter's covariance is
-that of the 6-vector error ``δx = (δθ, δb)``, with ``δθ`` the small body-frame rotation such that
-the true attitude is ``q ⊗ exp(δθ/2)``. So the quaternion keeps its unit norm and P stays 6 × 6.
+The seed's Kalman filter (chapter 7: predict eq. 7.5, 7.6; correct 7.7-7.9) applied to attitude the
+standard way (F. L. Markley, "Attitude error representations for Kalman filtering", J. Guidance,
+Control, and Dynamics 26(2), 2003): the state is ``q`` (body → NED) and the gyro bias ``b``; P is
+the 6 × 6 covariance of the error ``δx = (δθ, δb)``, the true attitude ``q ⊗ exp(δθ/2)``, so the
+quaternion keeps its unit norm. docs/filters.md gives each equation and why; in short:
 
-- Predict (7.5, 7.6): ``q ← q ⊗ exp((ω − b) dt / 2)``; ``A = [[Φ, −I dt], [0, I]]`` with
-  ``Φ = exp(−[(ω − b) dt]×)``; ``Q = diag(σ_g² dt I, σ_b² dt I)`` from the gyroscope's rate
-  noise density ``σ_g`` and bias random walk ``σ_b``.
-- Accelerometer update (gravity direction): ``z = f/|f|``, predicted ``u = Rᵀ (0, 0, −1)``,
-  ``H = [[u]×, 0]``; ``R_a = (σ_a² / (2 dt) + σ_m² + (|f| − g)²) / g² · I`` — the sensor's noise
-  density ``σ_a`` over the sampling bandwidth, plus the expected non-gravitational acceleration
-  ``σ_m`` and the sample's own deviation from 1 g. Where ``|f|`` is more than ``bias_learn_g`` off
-  1 g (a turn's load factor, a shake) the update corrects the attitude only: the bias is
-  "considered" (Schmidt), so a sustained acceleration is not learned as gyro bias; the same holds
-  for the heading update, whose innovation is only as good as the tilt it is taken with. The same
-  holds while the body turns faster than ``bias_learn_rate``: in a fast turn the gyro's
-  scale-factor and misalignment errors and the accelerometer's motion look like bias (the filter
-  learnt a z bias of −0.01…−0.02 rad/s on BROAD's fast trials before; a clipped gyro is fast too).
-- Magnetometer update (heading only, so a disturbed field cannot tilt the estimate): innovation
-  ``atan2(−h_y, h_x)`` of the field ``h = R m`` in the earth frame (0 when it points to magnetic
-  north), ``H = [R₃, 0]`` (the rotation about the vertical), variance
-  ``(σ_mag² / (2 dt) + σ_d²) (B / B₀)² / (h_x² + h_y²)``: ``σ_mag`` and ``σ_d`` are in µT at a field
-  of ``B₀ = mag_field``, scaled by the field strength ``B`` the filter learns (from fields inside
-  the gate), so the magnetometer's unit (µT, normalised, nT) does not change the estimate.
-- With ``mag_rejection`` (on by default) the field first passes the default filter's disturbance
-  check (``mag_check``: norm and dip against a learned reference); a disturbed one gives no
-  heading update (``mag_disturbed``).
-- Innovation gating: an update whose normalised innovation ``√(νᵀ S⁻¹ ν)`` exceeds its gate is
-  skipped and flagged (``accel_ignored``; ``mag_disturbed``). After ``acc_timeout`` seconds of
-  rejections in a row the filter admits it is lost: the attitude variance is widened to the
-  accelerometer's disagreement (its correlation with the bias forgotten) and the update taken, so
-  a filter that has drifted recovers at once; after ``mag_timeout`` seconds the field is taken
-  as the new north (the heading is turned to it and its correlation with the bias forgotten, so a
-  changed field is not mistaken for gyro bias).
-- After each update the error is folded into the state (``q ← q ⊗ exp(δθ/2)``, ``b ← b + δb``),
-  and P is symmetrised to keep rounding from breaking it.
+- predict ``q ← q ⊗ exp((ω − b) dt / 2)``, ``A = [[Φ, −I dt], [0, I]]``, ``Φ = exp(−[(ω − b) dt]×)``,
+  ``Q = diag(σ_g² dt I, σ_b² dt I)``;
+- gravity-direction update ``H = [[u]×, 0]``, its noise the sensor's density over the bandwidth
+  plus the expected motion and the sample's own deviation from 1 g;
+- heading-only magnetometer update (a disturbed field cannot tilt the estimate), its noise in µT
+  at ``mag_field`` scaled by the learned field strength (the magnetometer's unit does not matter),
+  behind the default filter's disturbance check (``mag_check``) with ``mag_rejection``;
+- the bias only "considered" (Schmidt, Joseph form) off 1 g by ``bias_learn_g`` or turning faster
+  than ``bias_learn_rate``: a sustained acceleration or a fast turn's scale-factor error is not bias
+  (a z bias of −0.01…−0.02 rad/s was learnt on BROAD's fast trials before);
+- innovation gates, and after ``acc_timeout`` / ``mag_timeout`` of rejection the attitude variance
+  widened / the field taken as the new north (the filter admits it is lost and recovers at once);
+- P kept exactly symmetric (each update computes its upper half and mirrors it).
 
-The arithmetic is :func:`ahrs_viz.fusion.ekf_kernel.ekf_step` and its named routines (``ekf_predict``,
-``ekf_update_acc``, ``ekf_update_heading``; ``update``, ``run`` and the plain reference all run
-it: :class:`~.compiled.KernelFilter`).
+The arithmetic is :func:`ahrs_viz.fusion.ekf_kernel.ekf_step` and its named routines (``update``,
+``run`` and the plain reference all run it: :class:`~.compiled.KernelFilter`).
 """
 
 from __future__ import annotations

@@ -59,9 +59,9 @@ EKF_PARAMS = np.dtype(
 )
 EKF_WORK = np.dtype(
     [
-        ("A", "f8", (6, 6)),
-        ("B", "f8", (6, 6)),
-        ("H", "f8", (3, 6)),  # measurement matrix (1 or 3 rows used)
+        ("A", "f8", (3, 3)),
+        ("B", "f8", (3, 6)),
+        ("H", "f8", (3, 3)),  # the measurement matrix's attitude block (1 or 3 rows used)
         ("PHt", "f8", (6, 3)),  # P Hᵀ
         ("K", "f8", (6, 3)),  # gain
         ("S", "f8", (3, 3)),  # innovation covariance
@@ -83,16 +83,6 @@ def _new_work_plain():  # plain Python reads the fields by attribute, through th
 
 
 new_work = _jit(_new_work) if COMPILED else _new_work_plain
-
-
-@_jit
-def sym6(P):
-    """P ← ½ (P + Pᵀ) (the diagonal is unchanged)."""
-    for r in range(6):
-        for c in range(r + 1, 6):
-            m = 0.5 * (P[r, c] + P[c, r])
-            P[r, c] = m
-            P[c, r] = m
 
 
 @_jit
@@ -121,19 +111,19 @@ def ekf_predict(s, p, w_, dt, g0, g1, g2):
     F[0, 0], F[0, 1], F[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)
     F[1, 0], F[1, 1], F[1, 2] = 2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)
     F[2, 0], F[2, 1], F[2, 2] = 2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)
-    # B = A P and P = B Aᵀ (the zero blocks skipped)
-    for r in range(6):
+    # by blocks (P symmetric, a: attitude, b: bias): B = (A P)[a, :] = Φ P[a, :] − dt P[b, :], then
+    # P_aa ← B_aa Φᵀ − dt B_ab (its upper half, mirrored), P_ab ← B_ab, P_ba ← B_abᵀ, P_bb unchanged
+    for r in range(3):
         for c in range(6):
-            if r < 3:
-                B[r, c] = F[r, 0] * P[0, c] + F[r, 1] * P[1, c] + F[r, 2] * P[2, c] - dt * P[r + 3, c]
-            else:
-                B[r, c] = P[r, c]
-    for r in range(6):
-        for c in range(6):
-            if c < 3:
-                P[r, c] = B[r, 0] * F[c, 0] + B[r, 1] * F[c, 1] + B[r, 2] * F[c, 2] - dt * B[r, c + 3]
-            else:
-                P[r, c] = B[r, c]
+            B[r, c] = F[r, 0] * P[0, c] + F[r, 1] * P[1, c] + F[r, 2] * P[2, c] - dt * P[r + 3, c]
+    for r in range(3):
+        for c in range(r, 3):
+            m = B[r, 0] * F[c, 0] + B[r, 1] * F[c, 1] + B[r, 2] * F[c, 2] - dt * B[r, c + 3]
+            P[r, c] = m
+            P[c, r] = m
+        for c in range(3, 6):
+            P[r, c] = B[r, c]
+            P[c, r] = B[r, c]
     qg = p.gyro_noise * p.gyro_noise * dt
     qb = p.gyro_bias_walk * p.gyro_bias_walk * dt
     for k in range(3):
@@ -142,31 +132,32 @@ def ekf_predict(s, p, w_, dt, g0, g1, g2):
 
 
 @_jit
-def ekf_joseph(P, w_, var, ncols):
-    """P ← (I − K H) P (I − K H)ᵀ + var K Kᵀ, K (6 x ncols) and H (ncols x 6) in the scratch record:
-    for the Schmidt ("considered bias") updates."""
+def ekf_schmidt(P, w_, var, ncols):
+    """The update with the bias only "considered" (Schmidt): Joseph's P ← (I − K H) P (I − K H)ᵀ
+    + var K Kᵀ with the gain's bias rows zero, and H's bias columns (H, ncols x 3, and K, 6 x ncols,
+    in the scratch record). So with M = I − K_a H_a: P_aa ← M P_aa Mᵀ + var K_a K_aᵀ, P_ab ← M P_ab,
+    P_bb unchanged (a ninth of the full product's work, and symmetric by construction)."""
     A, B, K, H = w_.A, w_.B, w_.K, w_.H
-    for r in range(6):  # A = I − K H
-        for c in range(6):
+    for r in range(3):  # M = I − K_a H_a, in A[:3, :3]
+        for c in range(3):
             acc = 0.0
             for k in range(ncols):
                 acc += K[r, k] * H[k, c]
             A[r, c] = (1.0 if r == c else 0.0) - acc
-    for r in range(6):  # B = A P
+    for r in range(3):  # B[:3] = M P[:3] (M P_aa, M P_ab)
         for c in range(6):
-            acc = 0.0
-            for k in range(6):
-                acc += A[r, k] * P[k, c]
-            B[r, c] = acc
-    for r in range(6):  # P = B Aᵀ + var K Kᵀ
-        for c in range(6):
-            acc = 0.0
-            for k in range(6):
-                acc += B[r, k] * A[c, k]
+            B[r, c] = A[r, 0] * P[0, c] + A[r, 1] * P[1, c] + A[r, 2] * P[2, c]
+    for r in range(3):
+        for c in range(r, 3):
             kk = 0.0
             for k in range(ncols):
                 kk += K[r, k] * K[c, k]
-            P[r, c] = acc + var * kk
+            m = B[r, 0] * A[c, 0] + B[r, 1] * A[c, 1] + B[r, 2] * A[c, 2] + var * kk
+            P[r, c] = m
+            P[c, r] = m
+        for c in range(3, 6):
+            P[r, c] = B[r, c]
+            P[c, r] = B[r, c]
 
 
 @_jit
@@ -186,29 +177,24 @@ def inv3(M, out):
 def ekf_update_acc(s, w_, a0, a1, a2, var, gate, learn):
     """Gravity-direction update (seed eq. 7.7-7.9; ekf.ekf_update_acc); returns the normalised
     innovation (the update is skipped beyond ``gate`` > 0)."""
-    q, P, H, PHt, Sm, Si, K, A, B = s.q, s.P, w_.H, w_.PHt, w_.S, w_.Si, w_.K, w_.A, w_.B
+    q, P, H, PHt, Sm, Si, K = s.q, s.P, w_.H, w_.PHt, w_.S, w_.Si, w_.K
     n = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
     d0, d1, d2 = down_in_body(q[0], q[1], q[2], q[3])
     ux, uy, uz = -d0, -d1, -d2
     nu0, nu1, nu2 = a0 / n - ux, a1 / n - uy, a2 / n - uz
-    for r in range(3):  # H = [[u]×, 0]
-        for c in range(6):
-            H[r, c] = 0.0
-    H[0, 1], H[0, 2] = -uz, uy
-    H[1, 0], H[1, 2] = uz, -ux
-    H[2, 0], H[2, 1] = -uy, ux
-    for r in range(6):  # PHt = P Hᵀ
-        for c in range(3):
-            acc = 0.0
-            for k in range(3):  # H's columns 3-5 are zero
-                acc += P[r, k] * H[c, k]
-            PHt[r, c] = acc
-    for r in range(3):  # S = H PHt + var I
-        for c in range(3):
-            acc = 0.0
-            for k in range(3):
-                acc += H[r, k] * PHt[k, c]
-            Sm[r, c] = acc + (var if r == c else 0.0)
+    # H = [[u]×, 0]; PHt = P Hᵀ = P[:, :3] [u]×ᵀ
+    for r in range(6):
+        p0, p1, p2 = P[r, 0], P[r, 1], P[r, 2]
+        PHt[r, 0] = uy * p2 - uz * p1
+        PHt[r, 1] = uz * p0 - ux * p2
+        PHt[r, 2] = ux * p1 - uy * p0
+    for c in range(3):  # S = H PHt + var I (symmetric)
+        Sm[0, c] = uy * PHt[2, c] - uz * PHt[1, c]
+        Sm[1, c] = uz * PHt[0, c] - ux * PHt[2, c]
+        Sm[2, c] = ux * PHt[1, c] - uy * PHt[0, c]
+    Sm[1, 0], Sm[2, 0], Sm[2, 1] = Sm[0, 1], Sm[0, 2], Sm[1, 2]
+    for k in range(3):
+        Sm[k, k] += var
     inv3(Sm, Si)
     # d = √(νᵀ S⁻¹ ν)
     v0 = nu0 * Si[0, 0] + nu1 * Si[1, 0] + nu2 * Si[2, 0]
@@ -224,32 +210,24 @@ def ekf_update_acc(s, w_, a0, a1, a2, var, gate, learn):
                 acc += PHt[r, k] * Si[k, c]
             K[r, c] = acc
     if learn:
-        # P ← P − (K H) P
+        # P ← P − K H P = P − K PHtᵀ (H P = PHtᵀ), symmetric: its upper half, mirrored
         for r in range(6):
-            for c in range(6):
-                acc = 0.0
-                for k in range(3):
-                    acc += K[r, k] * H[k, c]
-                A[r, c] = acc
-        for r in range(6):
-            for c in range(6):
-                acc = 0.0
-                for k in range(3):  # K H has zero columns 3-5
-                    acc += A[r, k] * P[k, c]
-                B[r, c] = acc
-        for r in range(6):
-            for c in range(6):
-                P[r, c] = P[r, c] - B[r, c]
+            for c in range(r, 6):
+                m = P[r, c] - (K[r, 0] * PHt[c, 0] + K[r, 1] * PHt[c, 1] + K[r, 2] * PHt[c, 2])
+                P[r, c] = m
+                P[c, r] = m
     else:
         for r in range(3, 6):
             for c in range(3):
                 K[r, c] = 0.0  # the bias only "considered" (Schmidt)
-        ekf_joseph(P, w_, var, 3)
+        H[0, 0], H[0, 1], H[0, 2] = 0.0, -uz, uy  # H_a = [u]×
+        H[1, 0], H[1, 1], H[1, 2] = uz, 0.0, -ux
+        H[2, 0], H[2, 1], H[2, 2] = -uy, ux, 0.0
+        ekf_schmidt(P, w_, var, 3)
     dx = w_.dx
     for r in range(6):
         dx[r] = K[r, 0] * nu0 + K[r, 1] * nu1 + K[r, 2] * nu2
     ekf_correct(s, dx[0], dx[1], dx[2], dx[3], dx[4], dx[5])
-    sym6(P)
     return dist
 
 
@@ -274,18 +252,17 @@ def ekf_update_heading(s, w_, m0, m1, m2, noise_var, gate, learn):
     for r in range(6):
         K[r, 0] = PHt[r, 0] / sv
     if learn:
-        for r in range(6):
-            for c in range(6):
-                P[r, c] = P[r, c] - K[r, 0] * PHt[c, 0]
+        for r in range(6):  # P ← P − K PHtᵀ, its upper half mirrored
+            for c in range(r, 6):
+                m = P[r, c] - K[r, 0] * PHt[c, 0]
+                P[r, c] = m
+                P[c, r] = m
     else:
         for r in range(3, 6):
             K[r, 0] = 0.0  # the bias only considered, as in ekf_update_acc
-        for c in range(6):
-            H[0, c] = 0.0
         H[0, 0], H[0, 1], H[0, 2] = r0, r1, r2
-        ekf_joseph(P, w_, noise_var / hh, 1)
+        ekf_schmidt(P, w_, noise_var / hh, 1)
     ekf_correct(s, K[0, 0] * nu, K[1, 0] * nu, K[2, 0] * nu, K[3, 0] * nu, K[4, 0] * nu, K[5, 0] * nu)
-    sym6(P)
     return dist
 
 
