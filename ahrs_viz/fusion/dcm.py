@@ -1,38 +1,26 @@
 """The seed's DCM filter: the Pololu MinIMU-9 + Arduino AHRS sketch (shared/seed, section 6.4).
 
-Premerlani and Bizard's direction cosine matrix filter with PI drift correction, one function per
-routine of the sketch, in our conventions (specific force in, body FRD, earth NED):
+Premerlani and Bizard's direction cosine matrix filter with PI drift correction, one routine of the
+sketch per kernel function, in our conventions (specific force in, body FRD, earth NED); the
+equations are in docs/filters.md:
 
 - ``Matrix_update``: ``R ← R (I + [Ω dt]×)`` with ``Ω = ω_gyro + Ω_I + Ω_P``;
-- ``Normalize``: the orthogonality error of the first two rows is split between them, the third is
-  their cross product, and each row is rescaled by the Taylor step ``½ (3 − r·r)``;
-- ``Drift_correction``: roll/pitch error ``e_rp = a × R₃`` (``a`` the gravity direction, i.e. minus
-  the specific force, in the sketch's accelerometer counts, ``R₃`` the DCM's third row), weighted by
-  ``clamp(1 − 2·|1 − |a|/g|, 0, 1)``; yaw error ``e_y = R₃ · (R₁₁ sin ψ_m − R₂₁ cos ψ_m)`` from the
-  tilt-compensated compass heading ``ψ_m``; ``Ω_P = Kp e``, ``Ω_I += Ki e``;
-- ``Euler_angles``: roll = atan2(R₃₂, R₃₃), pitch = −asin(R₃₁), yaw = atan2(R₂₁, R₁₁).
+- ``Normalize``: the first two rows' orthogonality error split between them, the third their cross
+  product, each rescaled by the Taylor step ``½ (3 − r·r)``;
+- ``Drift_correction``: roll/pitch error ``a × R₃`` in the sketch's accelerometer counts, weighted
+  by ``clamp(1 − 2·|1 − |a|/g|, 0, 1)``; yaw error from the tilt-compensated compass heading;
+  ``Ω_P = Kp e``, ``Ω_I += Ki e``;
+- ``Accel_adjust`` (centripetal): with a forward speed ``V`` (:meth:`DcmFilter.set_speed`, held;
+  or ``run(..., speed=array)``), ``a_y += V Ω_z``, ``a_z −= V Ω_y`` before the drift correction;
+- the startup gyro offset (the sketch's ``AN_OFFSET``, taken at power-up assuming the board lies
+  still): here the first still block of ``still_window`` seconds gives it, and ``Ω_I`` restarts
+  from zero (the sketch's accelerometer offsets, which assume a level board, are not copied). A
+  smooth turn about the vertical slower than ``still_max_offset``, without vibration, looks still
+  (as it does to the sketch).
 
-Two changes from the sketch, both so it runs on any sample rate: the real dt of each sample (the
-sketch assumes 20 ms in its gains), and the integral term accumulates ``Ki e · dt / 20 ms`` so the
-sketch's Ki means the same at 50 Hz as at 286 Hz. At 50 Hz both reduce to the sketch exactly.
-
-Two more routines of the sketch:
-
-- ``Accel_adjust`` (centripetal correction): a body moving forward at speed ``V`` while turning at
-  ``Ω = ω_gyro + Ω_I`` feels ``Ω × (V, 0, 0)`` on top of gravity, so before the drift correction
-  ``a_y += V Ω_z`` and ``a_z −= V Ω_y`` (``a`` = −specific force). It needs a speed: give one with
-  :meth:`DcmFilter.set_speed` (held until changed; a live GPS, say) or per sample with
-  ``run(..., speed=array)`` (the simulator's ``meta["speed"]``, which ``batch.run_filter`` passes
-  on). Without a speed (or with ``centripetal`` off) nothing changes.
-- the startup gyro offset (the sketch's ``AN_OFFSET``: the mean of 32 readings, 0.64 s, taken at
-  power-up on the assumption that the board lies still). Here the still period is detected: the
-  samples are taken in blocks of ``still_window`` seconds; the first block whose gyroscope and
-  accelerometer spread stay under ``still_gyro_std`` and ``still_acc_std``, whose specific force is
-  within 10 % of 1 g and whose mean rate is under ``still_max_offset`` gives the offset, subtracted
-  from every later reading (and the integral term restarts from zero, since the offset now carries
-  the bias). The sketch's accelerometer offsets are not copied: they assume the board lies level.
-  A limit to know: a smooth turn about the vertical slower than ``still_max_offset``, with no
-  vibration, looks still to the gyroscope and accelerometer alike (as it does to the sketch).
+Two changes so it runs at any rate: the real dt of each sample, and the integral accumulates
+``Ki e · dt / 20 ms`` (the sketch's Ki means the same at 50 Hz as at 286 Hz); at 50 Hz both reduce
+to the sketch exactly.
 
 The arithmetic is :func:`ahrs_viz.fusion.dcm_kernel.dcm_step` and its named routines (``update``,
 ``run`` and the plain reference all run it: :class:`~.compiled.KernelFilter`).
