@@ -2,6 +2,8 @@
 up in a kernel makes a new key, so a stale compiled function is never loaded (a stale one crashed
 the interpreter once: a function recompiled with a Python wrapper was loaded without it)."""
 
+from pathlib import Path
+
 from ahrs_viz.fusion import jit
 
 
@@ -15,3 +17,10 @@ def test_the_cache_key_follows_the_kernel_sources_and_the_functions_own_file(tmp
     # every fusion kernel source is in the key, whichever module the function lives in
     assert jit.sources_stamp(None) != jit.sources_stamp(str(own))
     assert set(jit.KERNEL_SOURCES) >= {"jit.py", "quat.py", "rules.py", "kernels.py", "decoupled_kernel.py"}
+
+
+def test_every_fusion_module_with_compiled_code_is_in_the_cache_key():
+    # a kernel module added without its line in KERNEL_SOURCES would be cached on its own file only
+    compiled = {p.name for p in Path(jit.HERE).glob("*.py") if "decorator(_PLAIN)" in p.read_text(encoding="utf-8")}
+    assert compiled >= {"kernels.py", "dcm_kernel.py", "ekf_kernel.py", "mag_check.py", "quat.py", "rules.py"}
+    assert compiled <= set(jit.KERNEL_SOURCES)

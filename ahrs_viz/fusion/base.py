@@ -2,28 +2,20 @@
 
 A filter is pure: arrays and timestamps in, orientation out; no I/O, no threads, no globals.
 
-- ``update(t, gyr, acc, mag=None, speed=None) -> q`` one sample; ``run(t, gyr, acc, mag=None,
-  speed=None) -> (N, 4)`` over arrays, the same as the per-sample loop; ``reset(q0=None)``. The
-  forward speed (m/s along body x) is an input of every filter; those with ``takes_speed`` use it
-  (the centripetal correction), a given speed is held until the next one (``set_speed``).
+- ``update(t, gyr, acc, mag=None, speed=None) -> q`` one sample; ``run(...) -> (N, 4)`` over
+  arrays, the same as the per-sample loop; ``reset(q0=None)``. The forward speed (m/s along body
+  x) is an input of every filter; those with ``takes_speed`` use it (a given speed is held).
 - ``Params``: a frozen dataclass of parameters; each field's metadata holds its unit and meaning.
-- ``flags``: what the filter did with the last sample (initialising, accelerometer or magnetometer
-  ignored, sample skipped, gap).
+- ``flags``: what the filter did with the last sample (initialising, sensor ignored, skipped, gap).
 
-Shared input rules (applied here, before a filter's own step):
-
-- The first sample with a usable specific force (and field, in 9-axis mode) sets the attitude
-  directly (tilt compass), so no filter swings slowly from identity.
-- ``dt`` is the real time between samples. A step of 0 or longer than ``max_dt`` (the sketch
-  ignores dt over 200 ms) is not integrated; time going backwards is a new run: re-initialise.
-- NaN, inf or a zero-norm vector never reaches a filter's arithmetic: a bad gyro skips the sample,
-  a bad accelerometer or magnetometer is ignored for that sample. Flags say which. This is *the*
-  boundary where non-finite input stops (docs/DESIGN.md, "Where bad numbers stop"): a decoder may
-  pass on a sample with ``nan`` in it (the device said so), but ``_step`` never sees one, nor a
-  vector whose squared norm overflows, nor a dt outside [0, max_dt].
-- A step that breaks the state anyway (a non-finite attitude, or an arithmetic error on absurd but
-  finite input) is not repaired in place: the filter re-initialises from the next usable sample,
-  with ``initialising`` set and the reason saying so. The output is never NaN.
+The shared input rules (:mod:`.rules`; docs/DESIGN.md, "Where bad numbers stop"), applied before a
+filter's own ``_step``: the first sample with a usable specific force (and field, in 9-axis mode)
+sets the attitude directly (tilt compass), so no filter swings slowly from identity; ``dt`` is the
+real time between samples, one of 0 or over ``max_dt`` (the sketch ignores dt over 200 ms) is not
+integrated, time going backwards is a new run; a bad gyro or time skips the sample, a bad
+accelerometer or magnetometer is ignored for it, so ``_step`` never sees a non-finite number, a
+zero vector or a dt outside [0, max_dt]. A step that breaks the state anyway is not repaired in
+place: the filter re-initialises from the next usable sample, flagged. The output is never NaN.
 """
 
 from __future__ import annotations

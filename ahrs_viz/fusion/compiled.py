@@ -19,9 +19,7 @@ numba is imported, and a kernel compiled or loaded from its on-disk cache, on th
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import math
-import os
 from typing import ClassVar
 
 import numpy as np
@@ -34,12 +32,12 @@ R = jit.kernel_module("rules", plain=True)  # the loops' stop codes, the info sl
 
 def kernels(module: str = "kernels"):
     """The kernel module, compiled (numba is imported here, on first use)."""
-    return importlib.import_module(f"{__package__}.{module}")
+    return jit.kernel_module(module, plain=False)
 
 
 def plain_kernels(module: str = "kernels"):
     """The kernel module loaded as plain Python (no numba): the reference, and the record dtypes."""
-    return jit.load_plain(f"{__package__}.{module}", os.path.join(jit.HERE, module + ".py"))
+    return jit.kernel_module(module, plain=True)
 
 
 class KernelFilter(Filter):
