@@ -78,18 +78,12 @@ def dcm_detect_still(s, p, dt, g0, g1, g2, acc_ok, a0, a1, a2):
         return
     sg, sg2, sa, sa2 = s.still_g, s.still_g2, s.still_a, s.still_a2
     s.still_n += 1.0
-    sg[0] += g0
-    sg[1] += g1
-    sg[2] += g2
-    sg2[0] += g0 * g0
-    sg2[1] += g1 * g1
-    sg2[2] += g2 * g2
-    sa[0] += a0
-    sa[1] += a1
-    sa[2] += a2
-    sa2[0] += a0 * a0
-    sa2[1] += a1 * a1
-    sa2[2] += a2 * a2
+    rate, force = (g0, g1, g2), (a0, a1, a2)
+    for k in range(3):
+        sg[k] += rate[k]
+        sg2[k] += rate[k] * rate[k]
+        sa[k] += force[k]
+        sa2[k] += force[k] * force[k]
     s.still_norm += math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
     s.still_t += dt
     if s.still_t < p.still_window:
