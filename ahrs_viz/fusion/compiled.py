@@ -169,10 +169,11 @@ class KernelFilter(Filter):
         W = _records(getattr(self._K, self.work_dtype)) if self.work_dtype else None
         self._W = W if W is not None else np.zeros(getattr(self._K, self.n_work) if self.n_work else 1)
         self._nd = self.S.view(np.ndarray), self._P.view(np.ndarray), self._W.view(np.ndarray)
+        self._plain_records = tuple(jit.PlainRecords(a) if a.dtype.names else a for a in self._nd)
         # views of the fields the per-sample path reads (a record array's attribute costs 5 µs, these 0.3)
-        self._q, self._disturbed = self.field("q"), self.field("mag_disturbed", scalar=True)
+        self._q, self._disturbed = self._field("q"), self._field("mag_disturbed", scalar=True)
 
-    def field(self, name: str, scalar: bool = False):
+    def _field(self, name: str, scalar: bool = False):
         """A fast view of the state's field ``name`` (None: no such field); ``scalar``: as a (1,) array."""
         S = self._nd[0]
         if name not in (S.dtype.names or ()):
@@ -185,9 +186,10 @@ class KernelFilter(Filter):
         return S
 
     def _arrays(self, K):
-        """(S, P, W) for module K: record arrays for the plain source (attribute access), the plain
-        structured arrays for compiled code (numba types a recarray for each call: 10 µs, 1 µs these)."""
-        return (self.S, self._P, self._W) if K is self._K else self._nd
+        """(S, P, W) for module K: for the plain source with fields by attribute (``jit.PlainRecords``,
+        faster than the record arrays' own), for compiled code the plain structured arrays (numba
+        types a record array for each call: 10 µs, 1-2 µs these)."""
+        return self._plain_records if K is self._K else self._nd
 
     def _set_attitude(self, q) -> None:
         self._q[:] = q  # S[0].q

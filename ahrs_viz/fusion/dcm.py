@@ -101,7 +101,7 @@ class DcmFilter(KernelFilter):
 
     def _reset_state(self) -> None:
         super()._reset_state()
-        self._R, self._rest = self.field("R"), self.field("rest", scalar=True)
+        self._R, self._rest = self._field("R"), self._field("rest", scalar=True)
 
     def _set_attitude(self, q) -> None:
         self._R[:] = rot.quat_to_dcm(q).reshape(9)

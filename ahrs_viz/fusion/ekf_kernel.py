@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from .jit import BACKWARDS, DONE, I_ACC_BAD, I_MAG_BAD, decorator, entry, kernel_module
+from .jit import BACKWARDS, DONE, I_ACC_BAD, I_MAG_BAD, PlainRecords, decorator, entry, kernel_module
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
@@ -78,8 +78,8 @@ def _new_work():
     return np.zeros(1, EKF_WORK)
 
 
-def _new_work_plain():  # plain Python reads the fields by attribute, through the record-array view
-    return np.zeros(1, EKF_WORK).view(np.recarray)
+def _new_work_plain():  # plain Python reads the fields by attribute
+    return PlainRecords(np.zeros(1, EKF_WORK))
 
 
 new_work = _jit(_new_work) if COMPILED else _new_work_plain
