@@ -270,3 +270,20 @@ def test_a_kernel_parameter_without_a_params_field_is_refused():
 
     with pytest.raises(TypeError, match="'kp' is not set"):
         Broken()
+
+
+@pytest.mark.parametrize("name", COMPILED)
+def test_a_deep_copy_continues_as_the_original_and_shares_no_state(name):
+    # the replay clones a filter mid-file (copy.deepcopy) and runs the clone on
+    import copy
+
+    t, gyr, acc, mag = hard(seed=5)
+    f = fusion.create(name)
+    f.run(t[:1000], gyr[:1000], acc[:1000], mag[:1000])
+    g = copy.deepcopy(f)
+    rest = slice(1000, len(t))
+    want = f.run(t[rest], gyr[rest], acc[rest], mag[rest])
+    assert not np.array_equal(g.quaternion, f.quaternion)  # the original's run did not move the copy
+    got = np.array([g.update(t[i], gyr[i], acc[i], mag[i]) for i in range(1000, len(t))])
+    assert np.abs(got - want).max() < TOL
+    assert_same_state(g, f)

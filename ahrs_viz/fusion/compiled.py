@@ -61,7 +61,6 @@ class KernelFilter(Filter):
         self._K = plain_kernels(self.kernel_module)  # the dtypes, without importing numba
         self._g, self._a, self._m = np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3))
         self._info = np.zeros(R.N_INFO)
-        self._compiled_step = None, None
         super().__init__(params, **overrides)
 
     # -- the batch loop
@@ -168,10 +167,25 @@ class KernelFilter(Filter):
         self.S = self._new_state(self._K)
         W = _records(getattr(self._K, self.work_dtype)) if self.work_dtype else None
         self._W = W if W is not None else np.zeros(getattr(self._K, self.n_work) if self.n_work else 1)
+        self._bind()
+
+    _DERIVED: ClassVar[tuple[str, ...]] = ("_K", "_nd", "_plain_records", "_q", "_disturbed", "_compiled_step")
+
+    def _bind(self) -> None:
+        """The views of S, P and W the paths read (made again for a copy: a view's deep copy is not one)."""
         self._nd = self.S.view(np.ndarray), self._P.view(np.ndarray), self._W.view(np.ndarray)
         self._plain_records = tuple(jit.PlainRecords(a) if a.dtype.names else a for a in self._nd)
-        # views of the fields the per-sample path reads (a record array's attribute costs 5 µs, these 0.3)
+        # the fields the per-sample path reads (a record array's attribute costs 5 µs, these 0.3)
         self._q, self._disturbed = self._field("q"), self._field("mag_disturbed", scalar=True)
+        self._compiled_step = None, None
+
+    def __getstate__(self):  # (copy.deepcopy: the replay's clones)
+        return {k: v for k, v in vars(self).items() if k not in self._DERIVED}
+
+    def __setstate__(self, state) -> None:
+        vars(self).update(state)
+        self._K = plain_kernels(self.kernel_module)
+        self._bind()
 
     def _field(self, name: str, scalar: bool = False):
         """A fast view of the state's field ``name`` (None: no such field); ``scalar``: as a (1,) array."""

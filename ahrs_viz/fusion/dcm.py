@@ -99,8 +99,10 @@ class DcmFilter(KernelFilter):
         S[0].R[:] = np.eye(3).reshape(9)
         S[0].mag_heading = math.nan
 
-    def _reset_state(self) -> None:
-        super()._reset_state()
+    _DERIVED = (*KernelFilter._DERIVED, "_R", "_rest")
+
+    def _bind(self) -> None:
+        super()._bind()
         self._R, self._rest = self._field("R"), self._field("rest", scalar=True)
 
     def _set_attitude(self, q) -> None:

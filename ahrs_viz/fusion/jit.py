@@ -273,6 +273,8 @@ class _PlainRecord:
         object.__setattr__(self, "_views", views)
 
     def __getattr__(self, name):
+        if name == "_views":  # (not set yet: a copy being made)
+            raise AttributeError(name)
         try:
             view, scalar = self._views[name]
         except KeyError:
