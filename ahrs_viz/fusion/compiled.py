@@ -26,6 +26,7 @@ import numpy as np
 
 from . import jit
 from .base import ACC_UNUSABLE_REASON, SKIPPED_REASON, Filter, _broken, gap_reason
+from .records import PlainRecords
 
 R = jit.kernel_module("rules", plain=True)  # the loops' stop codes, the info slots, the reason codes
 
@@ -174,7 +175,7 @@ class KernelFilter(Filter):
     def _bind(self) -> None:
         """The views of S, P and W the paths read (made again for a copy: a view's deep copy is not one)."""
         self._nd = self.S.view(np.ndarray), self._P.view(np.ndarray), self._W.view(np.ndarray)
-        self._plain_records = tuple(jit.PlainRecords(a) if a.dtype.names else a for a in self._nd)
+        self._plain_records = tuple(PlainRecords(a) if a.dtype.names else a for a in self._nd)
         # the fields the per-sample path reads (a record array's attribute costs 5 µs, these 0.3)
         self._q, self._disturbed = self._field("q"), self._field("mag_disturbed", scalar=True)
         self._compiled_step = None, None
@@ -200,7 +201,7 @@ class KernelFilter(Filter):
         return S
 
     def _arrays(self, K):
-        """(S, P, W) for module K: for the plain source with fields by attribute (``jit.PlainRecords``,
+        """(S, P, W) for module K: for the plain source with fields by attribute (:class:`.records.PlainRecords`,
         faster than the record arrays' own), for compiled code the plain structured arrays (numba
         types a record array for each call: 10 µs, 1-2 µs these)."""
         return self._plain_records if K is self._K else self._nd

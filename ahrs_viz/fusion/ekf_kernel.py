@@ -9,7 +9,8 @@ import math
 
 import numpy as np
 
-from .jit import BACKWARDS, DONE, I_ACC_BAD, I_MAG_BAD, PlainRecords, decorator, entry, kernel_module
+from .jit import BACKWARDS, DONE, I_ACC_BAD, I_MAG_BAD, decorator, entry, kernel_module
+from .records import PlainRecords
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
