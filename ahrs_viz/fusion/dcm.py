@@ -1,40 +1,28 @@
 """The seed's DCM filter: the Pololu MinIMU-9 + Arduino AHRS sketch (shared/seed, section 6.4).
 
-Premerlani and Bizard's direction cosine matrix filter with PI drift correction, one function per
-routine of the sketch, in our conventions (specific force in, body FRD, earth NED):
+Premerlani and Bizard's direction cosine matrix filter with PI drift correction, one routine of the
+sketch per kernel function, in our conventions (specific force in, body FRD, earth NED); the
+equations are in docs/filters.md:
 
 - ``Matrix_update``: ``R ← R (I + [Ω dt]×)`` with ``Ω = ω_gyro + Ω_I + Ω_P``;
-- ``Normalize``: the orthogonality error of the first two rows is split between them, the third is
-  their cross product, and each row is rescaled by the Taylor step ``½ (3 − r·r)``;
-- ``Drift_correction``: roll/pitch error ``e_rp = a × R₃`` (``a`` the gravity direction, i.e. minus
-  the specific force, in the sketch's accelerometer counts, ``R₃`` the DCM's third row), weighted by
-  ``clamp(1 − 2·|1 − |a|/g|, 0, 1)``; yaw error ``e_y = R₃ · (R₁₁ sin ψ_m − R₂₁ cos ψ_m)`` from the
-  tilt-compensated compass heading ``ψ_m``; ``Ω_P = Kp e``, ``Ω_I += Ki e``;
-- ``Euler_angles``: roll = atan2(R₃₂, R₃₃), pitch = −asin(R₃₁), yaw = atan2(R₂₁, R₁₁).
+- ``Normalize``: the first two rows' orthogonality error split between them, the third their cross
+  product, each rescaled by the Taylor step ``½ (3 − r·r)``;
+- ``Drift_correction``: roll/pitch error ``a × R₃`` in the sketch's accelerometer counts, weighted
+  by ``clamp(1 − 2·|1 − |a|/g|, 0, 1)``; yaw error from the tilt-compensated compass heading;
+  ``Ω_P = Kp e``, ``Ω_I += Ki e``;
+- ``Accel_adjust`` (centripetal): with a forward speed ``V`` (:meth:`DcmFilter.set_speed`, held;
+  or ``run(..., speed=array)``), ``a_y += V Ω_z``, ``a_z −= V Ω_y`` before the drift correction;
+- the startup gyro offset (the sketch's ``AN_OFFSET``, taken at power-up assuming the board lies
+  still): here the first still block of ``still_window`` seconds gives it, and ``Ω_I`` restarts
+  from zero (the sketch's accelerometer offsets, which assume a level board, are not copied). A
+  smooth turn about the vertical slower than ``still_max_offset``, without vibration, looks still
+  (as it does to the sketch).
 
-Two changes from the sketch, both so it runs on any sample rate: the real dt of each sample (the
-sketch assumes 20 ms in its gains), and the integral term accumulates ``Ki e · dt / 20 ms`` so the
-sketch's Ki means the same at 50 Hz as at 286 Hz. At 50 Hz both reduce to the sketch exactly.
+Two changes so it runs at any rate: the real dt of each sample, and the integral accumulates
+``Ki e · dt / 20 ms`` (the sketch's Ki means the same at 50 Hz as at 286 Hz); at 50 Hz both reduce
+to the sketch exactly.
 
-Two more routines of the sketch:
-
-- ``Accel_adjust`` (centripetal correction): a body moving forward at speed ``V`` while turning at
-  ``Ω = ω_gyro + Ω_I`` feels ``Ω × (V, 0, 0)`` on top of gravity, so before the drift correction
-  ``a_y += V Ω_z`` and ``a_z −= V Ω_y`` (``a`` = −specific force). It needs a speed: give one with
-  :meth:`DcmFilter.set_speed` (held until changed; a live GPS, say) or per sample with
-  ``run(..., speed=array)`` (the simulator's ``meta["speed"]``, which ``batch.run_filter`` passes
-  on). Without a speed (or with ``centripetal`` off) nothing changes.
-- the startup gyro offset (the sketch's ``AN_OFFSET``: the mean of 32 readings, 0.64 s, taken at
-  power-up on the assumption that the board lies still). Here the still period is detected: the
-  samples are taken in blocks of ``still_window`` seconds; the first block whose gyroscope and
-  accelerometer spread stay under ``still_gyro_std`` and ``still_acc_std``, whose specific force is
-  within 10 % of 1 g and whose mean rate is under ``still_max_offset`` gives the offset, subtracted
-  from every later reading (and the integral term restarts from zero, since the offset now carries
-  the bias). The sketch's accelerometer offsets are not copied: they assume the board lies level.
-  A limit to know: a smooth turn about the vertical slower than ``still_max_offset``, with no
-  vibration, looks still to the gyroscope and accelerometer alike (as it does to the sketch).
-
-The arithmetic is :func:`ahrs_viz.fusion.kernels.dcm_step` and its named routines (``update``,
+The arithmetic is :func:`ahrs_viz.fusion.dcm_kernel.dcm_step` and its named routines (``update``,
 ``run`` and the plain reference all run it: :class:`~.compiled.KernelFilter`).
 """
 
@@ -98,69 +86,66 @@ class DcmFilter(KernelFilter):
     Params = DcmParams
     kernel_reasons: ClassVar[dict[str, str]] = {"R_DCM_WEIGHT0": WEIGHT0_REASON}
     takes_speed = True
-    n_state = "N_STATE_DCM"
+    kernel_module = "dcm_kernel"
+    state_dtype, params_dtype = "DCM_STATE", "DCM_PARAMS"
+    derived_params = ("speed",)
 
     def _params(self):
-        p = self.params
-        return np.array(
-            [
-                p.kp_rollpitch,
-                p.ki_rollpitch,
-                p.kp_yaw,
-                p.ki_yaw,
-                p.gravity,
-                float(p.centripetal),
-                p.still_window,
-                p.still_gyro_std,
-                p.still_acc_std,
-                p.still_max_offset,
-                self.speed,
-            ]
-        )
+        P = super()._params()
+        P[0].speed = self.speed
+        return P
 
     def _init_state(self, S) -> None:
-        K = self._K
-        S[K.D_R : K.D_R + 9] = np.eye(3).reshape(9)
-        S[K.D_MAG_HEADING] = math.nan
+        S[0].R[:] = np.eye(3).reshape(9)
+        S[0].mag_heading = math.nan
+
+    _DERIVED = (*KernelFilter._DERIVED, "_R", "_rest")
+
+    def _bind(self) -> None:
+        super()._bind()
+        self._R, self._rest = self._field("R"), self._field("rest", scalar=True)
 
     def _set_attitude(self, q) -> None:
-        self.S[self._K.D_R : self._K.D_R + 9] = rot.quat_to_dcm(q).reshape(9)
+        self._R[:] = rot.quat_to_dcm(q).reshape(9)
 
     def _attitude(self) -> np.ndarray:
-        return np.array(self._live().dcm_to_quat(self.S, self._K.D_R))
+        K = self._compiled_step[0] or self._live()  # (the module _step runs: no warmer look-up per sample)
+        return np.array(K.dcm_to_quat(self._R, 0))
+
+    def _warm(self, K) -> None:
+        super()._warm(K)
+        K.dcm_to_quat(np.eye(3).reshape(9), 0)
 
     def _state_flags(self, K) -> None:
-        self.flags.rest = bool(self.S[K.D_REST])
+        self.flags.rest = bool(self._rest[0])
 
     def set_speed(self, speed: float) -> None:
         """Forward speed (m/s) for the centripetal correction, held until changed (0: none)."""
         super().set_speed(speed)
         if hasattr(self, "_P"):
-            self._P[self._K.DP_SPEED] = self.speed
+            self._P[0].speed = self.speed
 
     def _gravity_for_init(self, gyr, acc):
         # A known speed corrects the very first attitude too (Accel_adjust, with Ω_I as it stands).
         if self.params.centripetal and self.speed != 0.0:
-            v, wi = self.speed, self.S[self._K.D_OMEGA_I : self._K.D_OMEGA_I + 3]
+            v, wi = self.speed, self.S[0].omega_I
             return np.array([acc[0], acc[1] - v * (gyr[2] + wi[2]), acc[2] + v * (gyr[1] + wi[1])])
         return acc
 
     def state(self) -> dict:
-        K, S = self._K, self.S
+        S = self.S[0]
         s = super().state()
-        offset = S[K.D_OFFSET : K.D_OFFSET + 3].copy()
-        omega_i = S[K.D_OMEGA_I : K.D_OMEGA_I + 3].copy()
         s.update(
-            dcm=S[K.D_R : K.D_R + 9].reshape(3, 3).copy(),
-            omega_P=S[K.D_OMEGA_P : K.D_OMEGA_P + 3].copy(),
-            omega_I=omega_i,
-            gyro_bias=offset - omega_i,  # the offset plus what Ω_I still cancels
-            gyro_offset=offset,
-            offset_found=bool(S[K.D_FOUND]),
+            dcm=S.R.reshape(3, 3).copy(),
+            omega_P=S.omega_P.copy(),
+            omega_I=S.omega_I.copy(),
+            gyro_bias=S.offset - S.omega_I,  # the offset plus what Ω_I still cancels
+            gyro_offset=S.offset.copy(),
+            offset_found=bool(S.found),
             speed=self.speed,
-            accel_weight=float(S[K.D_WEIGHT]),
-            error_rollpitch=S[K.D_ERR_RP : K.D_ERR_RP + 3].copy(),
-            error_yaw=S[K.D_ERR_YAW : K.D_ERR_YAW + 3].copy(),
-            mag_heading=float(S[K.D_MAG_HEADING]),
+            accel_weight=float(S.weight),
+            error_rollpitch=S.err_rp.copy(),
+            error_yaw=S.err_yaw.copy(),
+            mag_heading=float(S.mag_heading),
         )
         return s

@@ -30,7 +30,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import plain_records
 from .base import DEFAULT_MAX_DT, Filter, Flags, param
 from .compiled import KernelFilter
 
@@ -199,11 +198,12 @@ class DecoupledFilter(KernelFilter):
         self.flags = DecoupledFlags(**self.flags.as_dict())
 
     def _set_attitude(self, q: np.ndarray) -> None:
-        self._K.set_attitude(self.S, float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+        self._K.set_attitude(self._arrays(self._K)[0], float(q[0]), float(q[1]), float(q[2]), float(q[3]))
 
     def _attitude(self) -> np.ndarray:
         K = self._live()
-        return np.array(self._entry(K, "attitude", (self.S,))(self.S))
+        S = self._arrays(K)[0]
+        return np.array(self._entry(K, "attitude", (S,))(S))
 
     def _step(self, dt, gyr, acc, mag) -> None:
         # the kernel's step takes scalars (the one-sample path of the live dashboard)
@@ -214,10 +214,11 @@ class DecoupledFilter(KernelFilter):
         K = self._live(start=True)
         g0, g1, g2, a0, a1, a2 = float(gyr[0]), float(gyr[1]), float(gyr[2]), float(a[0]), float(a[1]), float(a[2])
         m0, m1, m2 = float(m[0]), float(m[1]), float(m[2])
+        S, P, W = self._arrays(K)
         args = (
-            self.S,
-            self._P,
-            self._W,
+            S,
+            P,
+            W,
             float(dt),
             g0,
             g1,
@@ -254,7 +255,7 @@ class DecoupledFilter(KernelFilter):
         return entry
 
     def _state_flags(self, K) -> None:
-        s = plain_records.record(self.S)  # quick fields (np.record's own cost a microsecond each)
+        s = self._plain_records[0][0]  # quick fields (np.record's own cost a microsecond each)
         self.flags.rest = bool(s.rest > 0.0)
         self.flags.mag_disturbed = bool(s.mag_dist > 0.0) and bool(self.params.use_mag)
         self.flags.gyro_saturated = bool(s.sat > 0.0)

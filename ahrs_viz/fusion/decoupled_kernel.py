@@ -43,12 +43,10 @@ from .jit import (  # noqa: F401
     kernel_module,
     load_plain,
 )
-from .plain_records import plain_entry
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
-# called from Python, and inlined into the batch loop (plain: its records' fields quick to reach)
-_jit_step = plain_entry if _PLAIN else entry(_PLAIN, inline=True)
+_jit_step = entry(_PLAIN, inline=True)  # called from Python, and inlined into the batch loop
 _jit_stage = inlined(_PLAIN)  # the step's stages, once per sample each: inlined where called
 Q = kernel_module("quat", _PLAIN)  # the scalar quaternion helpers
 RULES = kernel_module("rules", _PLAIN)  # the input rules every filter shares
@@ -682,12 +680,12 @@ def run_decoupled(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, ma
 def warm(K) -> None:
     """Call the per-sample functions of module K once with the types DecoupledFilter uses, so they
     are loaded (or compiled) before the live path needs them (jit.Warmer)."""
-    S = np.zeros(1, K.DECOUPLED_STATE).view(np.recarray)
-    P = np.zeros(1, K.DECOUPLED_PARAMS).view(np.recarray)
-    p = P[0]
+    S = np.zeros(1, K.DECOUPLED_STATE)  # plain structured arrays, as KernelFilter._arrays hands them
+    P = np.zeros(1, K.DECOUPLED_PARAMS)
+    p = P.view(np.recarray)[0]
     p.tau_acc = p.tau_mag = p.rest_tau = p.bias_forgetting_time = 1.0
-    K.reset_state(S, P)
-    K.set_attitude(S, 1.0, 0.0, 0.0, 0.0)
+    K.reset_state(S.view(np.recarray), P.view(np.recarray))  # (Python functions: fields by attribute)
+    K.set_attitude(S.view(np.recarray), 1.0, 0.0, 0.0, 0.0)
     K.step(S, P, np.zeros(K.N_WORK), 0.01, 0.0, 0.0, 0.0, True, 0.0, 0.0, -9.8, True, 20.0, 0.0, 40.0, 0.0)
     K.attitude(S)
 
