@@ -24,12 +24,13 @@ SLOW_MODULES = {"test_dashboard_browser.py", "test_dashboard_layout.py", "test_r
 
 
 def pytest_collection_modifyitems(config, items):
-    """The tests marked ``slow`` run last, so that a broken unit shows within the first minutes; the
-    order within each group stays as collected."""
+    """The tests marked ``slow`` run last, so that a broken unit shows within the first minutes, and
+    of them the browser tests at the very end, together: the session's one Chromium (``chromium``
+    below) lives from the first to the end. The order within each group stays as collected."""
     for item in items:
         if item.path.name in SLOW_MODULES:
             item.add_marker(pytest.mark.slow)
-    items.sort(key=lambda item: item.get_closest_marker("slow") is not None)
+    items.sort(key=lambda item: (item.get_closest_marker("slow") is not None, "chromium" in item.fixturenames))
 
 
 _warm_proc = None
@@ -57,3 +58,97 @@ def pytest_sessionfinish(session, exitstatus):
     if _warm_proc is not None and _warm_proc.poll() is None:
         _warm_proc.kill()
         _warm_proc.wait()
+
+
+# --------------------------------------------------------------------------- the browser tests' shared setup
+# Starting Chromium takes a second and loading the dashboard in a tab (viser's client, the 3D scene in
+# software WebGL) several: the browser tests share one browser, two served dashboards and a loaded tab
+# on each, set what they need (a replay's position, a viewport) and leave the settings as they found
+# them. A hidden tab draws nothing, so a loaded tab waiting for its next test costs nothing.
+
+
+@pytest.fixture(scope="session")
+def chromium():
+    """One headless Chromium for the session (``chromium.tab(w, h)`` opens a tab closed after use); skips
+    saying why where Chromium is missing or cannot start."""
+    from headless import Chromium, ChromiumError, find_chromium
+
+    if find_chromium() is None:
+        pytest.skip("chromium is not installed (Debian: apt-get install chromium; .ci/run does)")
+    browser = Chromium(width=1600, height=1000)
+    try:
+        browser.__enter__()
+    except ChromiumError as e:
+        pytest.skip(f"chromium cannot run here: {e}")
+    yield browser
+    browser.__exit__(None, None, None)
+
+
+@pytest.fixture(scope="session")
+def still_dashboard():
+    """The dashboard of a body held still at ``dashboard_data.STILL_DEG``, live through dcm."""
+    import numpy as np
+    from dashboard_data import STILL_DEG, still_data
+
+    from ahrs_viz.dashboard.app import Dashboard
+    from ahrs_viz.pipeline import Pipeline
+    from ahrs_viz.sources.replay import ReplaySource
+
+    data = still_data(*np.deg2rad(STILL_DEG), n=100_000)  # 1000 s: longer than the session's browser tests
+    p = Pipeline(ReplaySource(data), "dcm").start()
+    dash = Dashboard(p, host="127.0.0.1", port=0).start()
+    yield dash
+    dash.stop()
+    p.stop()
+
+
+def _loaded_tab(chromium, url: str, width: int, height: int, *shown: str):
+    """A tab on ``url`` once each JavaScript condition of ``shown`` holds and the 3D model is drawn."""
+    from headless import SCENE_DRAWN
+
+    with chromium.tab(width, height) as page:
+        page.open(url)
+        for condition in (*shown, SCENE_DRAWN):
+            page.wait_for(condition, timeout=60)
+        yield page
+
+
+@pytest.fixture(scope="session")
+def still_page(chromium, still_dashboard):
+    """A 1600×1000 tab on ``still_dashboard``, its instruments, plots and 3D model drawn."""
+    yield from _loaded_tab(
+        chromium,
+        still_dashboard.url,
+        1600,
+        1000,
+        "document.getElementById('compass-heading') !== null",
+        "document.querySelectorAll('.uplot').length >= 5",
+    )
+
+
+@pytest.fixture(scope="session")
+def replay_dashboard():
+    """The dashboard of a replay (tests/replay_data.py's 20 s with a turn, rest and a gap), paused at
+    the start; ``.pipeline`` is its Player, which each test puts where it needs it."""
+    from replay_data import events_data
+
+    from ahrs_viz.dashboard.app import Dashboard
+    from ahrs_viz.replay import Player, session_from_data
+
+    dash = Dashboard(Player(session_from_data(events_data(), ["default"]), playing=False), host="127.0.0.1", port=0)
+    dash.start()
+    yield dash
+    dash.stop()
+
+
+@pytest.fixture(scope="session")
+def replay_page(chromium, replay_dashboard):
+    """A 1280×720 tab on ``replay_dashboard``, its timeline, instruments and 3D model drawn."""
+    yield from _loaded_tab(
+        chromium,
+        replay_dashboard.url,
+        1280,
+        720,
+        "document.getElementById('timeline-status') !== null",
+        "document.getElementById('compass-heading') !== null",
+    )

@@ -7,6 +7,7 @@ from ahrs_viz import rotation as rot
 from ahrs_viz.samples import ImuData
 
 FIELD_NED = np.array([20.0, 0.0, 40.0])  # µT: north and down, no declination
+STILL_DEG = (20.0, 10.0, 60.0)  # roll, pitch, yaw of the browser tests' still dashboard (tests/conftest.py)
 
 
 def still_data(roll=0.2, pitch=-0.1, yaw=1.0, n=400, rate=100.0, ref=None) -> ImuData:

@@ -7,11 +7,14 @@ tools/screenshot.py). Only the standard library and ``websockets`` (a dependency
         page.wait_for("document.querySelector('#compass-heading') !== null")
         page.screenshot("shot.png")
         other = browser.new_page()  # a second tab: a second viser client
+        with browser.tab(390, 844) as phone:  # a tab closed on leaving (a session shares one browser)
+            ...
 """
 
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import os
 import shutil
@@ -36,6 +39,13 @@ REMOVE_TOASTS = (
     "document.querySelectorAll('.mantine-Notification-root, .mantine-Notifications-root').forEach(e => e.remove())"
 )
 
+# viser's scene holds the aircraft model and has drawn it (its test points, set by the client)
+SCENE_DRAWN = (
+    "(() => { const tp = window.__viserTestpoints; const tree = window.__viserSceneTree;"
+    " return !!(tp && tp.rendererInfo && tp.rendererInfo.render.triangles > 2000 && tree"
+    " && tree.getState()['/ned/body/aircraft']); })()"
+)
+
 
 def find_chromium() -> str | None:
     for name in ("chromium", "chromium-browser", "google-chrome"):
@@ -52,20 +62,29 @@ class ChromiumError(RuntimeError):
 class Page:
     """One tab, spoken to over its own DevTools websocket."""
 
-    def __init__(self, ws_url: str, width: int, height: int, timeout: float) -> None:
+    def __init__(self, ws_url: str, width: int, height: int, timeout: float, target_id: str = "") -> None:
         from websockets.sync.client import connect
 
         self.timeout = timeout
+        self.target_id = target_id
         self.events: list[dict] = []
         self._id = 0
         self.ws = connect(ws_url, max_size=None, open_timeout=10)
         self.send("Page.enable")
         self.send("Network.enable")
         self.send("Runtime.enable")
+        self.resize(width, height)
+
+    def resize(self, width: int, height: int) -> None:
+        """The page's viewport, as a window of that size would give it."""
         self.send(
             "Emulation.setDeviceMetricsOverride",
             {"width": width, "height": height, "deviceScaleFactor": 1, "mobile": False},
         )
+
+    def front(self) -> None:
+        """Make this the shown tab: a hidden one draws no frame (a shared browser's other tests left another in front)."""
+        self.send("Page.bringToFront")
 
     def close(self) -> None:
         try:
@@ -188,7 +207,7 @@ class Chromium:
                 self.port = int(f.read().split()[0])
             targets = self._json("list")
             page = next(t for t in targets if t.get("type") == "page")
-            self.page = Page(page["webSocketDebuggerUrl"], self.width, self.height, self.timeout)
+            self.page = Page(page["webSocketDebuggerUrl"], self.width, self.height, self.timeout, page["id"])
             self.pages.append(self.page)
         except BaseException:
             self._cleanup()
@@ -202,9 +221,26 @@ class Chromium:
 
     def new_page(self, url: str = "about:blank", width: int | None = None, height: int | None = None) -> Page:
         target = self._json(f"new?{url}", method="PUT")
-        page = Page(target["webSocketDebuggerUrl"], width or self.width, height or self.height, self.timeout)
+        page = Page(
+            target["webSocketDebuggerUrl"], width or self.width, height or self.height, self.timeout, target["id"]
+        )
         self.pages.append(page)
         return page
+
+    def close_page(self, page: Page) -> None:
+        page.close()
+        self.pages.remove(page)
+        with contextlib.suppress(OSError):
+            urllib.request.urlopen(f"http://127.0.0.1:{self.port}/json/close/{page.target_id}", timeout=10).close()
+
+    @contextlib.contextmanager
+    def tab(self, width: int | None = None, height: int | None = None, url: str = "about:blank"):
+        """A new tab, closed on leaving: tests sharing one browser leave no page drawing behind them."""
+        page = self.new_page(url, width, height)
+        try:
+            yield page
+        finally:
+            self.close_page(page)
 
     def __exit__(self, *exc) -> None:
         for p in self.pages:

@@ -1,7 +1,8 @@
 """End to end in a real browser: headless Chromium loads the dashboard of a fixed simulated
 attitude, waits for the 3D scene, screenshots it, and reads the instruments back from the DOM.
 
-Skips (saying why) only where Chromium is missing or cannot start. ``.ci/run`` installs Debian's
+The browser, the dashboard and its loaded tab are the session's (tests/conftest.py). Skips (saying
+why) only where Chromium is missing or cannot start. ``.ci/run`` installs Debian's
 ``chromium``. Set ``AHRS_VIZ_SCREENSHOT=path.png`` to keep the screenshot.
 """
 
@@ -13,15 +14,12 @@ import time
 
 import numpy as np
 import pytest
-from dashboard_data import still_data
-from headless import Chromium, ChromiumError, find_chromium
+from dashboard_data import STILL_DEG
 
-from ahrs_viz.dashboard.app import Dashboard, camera_pose
+from ahrs_viz.dashboard.app import camera_pose
 from ahrs_viz.dashboard.instruments import ADI_PX_PER_DEG
-from ahrs_viz.pipeline import Pipeline
-from ahrs_viz.sources.replay import ReplaySource
 
-ROLL, PITCH, YAW = 20.0, 10.0, 60.0
+ROLL, PITCH, YAW = STILL_DEG
 
 READ_INSTRUMENTS = """(() => {
   const t = id => { const e = document.getElementById(id); return e ? e.getAttribute('transform') : null; };
@@ -30,44 +28,16 @@ READ_INSTRUMENTS = """(() => {
           lamps: document.querySelectorAll('[data-flag]').length,
           text: document.body.innerText};
 })()"""
-SCENE_DRAWN = (
-    "(() => { const tp = window.__viserTestpoints; const tree = window.__viserSceneTree;"
-    " return !!(tp && tp.rendererInfo && tp.rendererInfo.render.triangles > 2000 && tree"
-    " && tree.getState()['/ned/body/aircraft']); })()"
-)
 
 
 def _rotate(transform: str) -> float:
     return float(re.search(r"rotate\(([-\d.]+)", transform).group(1))
 
 
-@pytest.fixture
-def dashboard():
-    data = still_data(*np.deg2rad([ROLL, PITCH, YAW]), n=100_000)  # 1000 s: longer than the test
-    p = Pipeline(ReplaySource(data), "dcm").start()
-    dash = Dashboard(p, host="127.0.0.1", port=0).start()
-    yield dash
-    dash.stop()
-    p.stop()
-
-
-@pytest.fixture
-def browser():
-    if find_chromium() is None:
-        pytest.skip("chromium is not installed (Debian: apt-get install chromium; .ci/run does)")
-    try:
-        with Chromium(width=1600, height=1000) as b:
-            yield b
-    except ChromiumError as e:
-        pytest.skip(f"chromium cannot run here: {e}")
-
-
-def test_the_browser_shows_the_attitude_and_two_can_watch(dashboard, browser, tmp_path):
-    page = browser.page
-    page.open(dashboard.url)
-    page.wait_for("document.getElementById('compass-heading') !== null", timeout=60)
-    page.wait_for(SCENE_DRAWN, timeout=60)  # the aircraft model is in the scene and drawn
-    page.wait_for("document.querySelectorAll('.uplot').length >= 5", timeout=30)
+def test_the_browser_shows_the_attitude_and_two_can_watch(still_dashboard, still_page, chromium, tmp_path):
+    # (the fixtures, tests/conftest.py: the dashboard served, a tab with its model drawn and 5 plots)
+    dashboard, page = still_dashboard, still_page
+    page.front()
     time.sleep(1.0)  # a few more refreshes: the plots have data, the toasts have appeared
     shot = tmp_path / "dashboard.png"
     png = page.screenshot(str(shot))
@@ -105,24 +75,26 @@ def test_the_browser_shows_the_attitude_and_two_can_watch(dashboard, browser, tm
     assert outside == []
 
     # A second browser: same shared state, its own camera.
-    other = browser.new_page(width=1300, height=1000)
-    other.open(dashboard.url)
-    other.wait_for("document.getElementById('compass-heading') !== null", timeout=60)
-    assert _rotate(other.evaluate(READ_INSTRUMENTS)["compass"]) == pytest.approx(YAW, abs=0.1)
-    clients = dashboard.server.get_clients()
-    assert len(clients) == 2
-    before = {cid: tuple(np.round(c.camera.position, 3)) for cid, c in clients.items()}
-    assert other.click_text("Controls", "[role=tab]")
-    time.sleep(0.5)
-    assert other.click_text("top")
-    top = camera_pose("top")[0]
-    deadline = time.monotonic() + 10
-    moved = []
-    while time.monotonic() < deadline:
-        moved = [cid for cid, c in clients.items() if math.dist(c.camera.position, top) < 0.05]
-        if moved:
-            break
-        time.sleep(0.1)
-    assert len(moved) == 1  # only the browser that clicked
-    (still,) = [cid for cid in clients if cid not in moved]
-    assert tuple(np.round(clients[still].camera.position, 3)) == before[still]
+    with chromium.tab(1300, 1000) as other:
+        other.open(dashboard.url)
+        other.wait_for("document.getElementById('compass-heading') !== null", timeout=60)
+        assert _rotate(other.evaluate(READ_INSTRUMENTS)["compass"]) == pytest.approx(YAW, abs=0.1)
+        clients = dashboard.server.get_clients()
+        assert len(clients) == 2
+        before = {cid: tuple(np.round(c.camera.position, 3)) for cid, c in clients.items()}
+        assert other.click_text("Controls", "[role=tab]")
+        deadline = time.monotonic() + 10
+        while not other.click_text("top"):  # (the tab's panel is drawn a moment after the click)
+            assert time.monotonic() < deadline, "no 'top' button on the Controls tab"
+            time.sleep(0.1)
+        top = camera_pose("top")[0]
+        deadline = time.monotonic() + 10
+        moved = []
+        while time.monotonic() < deadline:
+            moved = [cid for cid, c in clients.items() if math.dist(c.camera.position, top) < 0.05]
+            if moved:
+                break
+            time.sleep(0.1)
+        assert len(moved) == 1  # only the browser that clicked
+        (still,) = [cid for cid in clients if cid not in moved]
+        assert tuple(np.round(clients[still].camera.position, 3)) == before[still]

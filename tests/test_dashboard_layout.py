@@ -14,17 +14,12 @@ import time
 
 import numpy as np
 import pytest
-from dashboard_data import still_data
-from headless import Chromium, ChromiumError, find_chromium
-from replay_data import events_data
+from dashboard_data import STILL_DEG
+from headless import SCENE_DRAWN
 from viser_wire import WireClient
 
 from ahrs_viz import rotation as rot
-from ahrs_viz.dashboard.app import Dashboard
 from ahrs_viz.dashboard.view import Display
-from ahrs_viz.pipeline import Pipeline
-from ahrs_viz.replay import Player, session_from_data
-from ahrs_viz.sources.replay import ReplaySource
 
 # The element on top at the centre of a target: the target itself (or inside it) when uncovered.
 UNCOVERED = """((sel, px, py) => {
@@ -42,24 +37,21 @@ UNCOVERED = """((sel, px, py) => {
 SCENE_POINT = """((fx, fy) => { const x = innerWidth * fx, y = innerHeight * fy;
   const top = document.elementFromPoint(x, y);
   return !!top && top.tagName === 'CANVAS' && !top.closest('.uplot'); })"""
-SCENE_DRAWN = (
-    "(() => { const tp = window.__viserTestpoints; const tree = window.__viserSceneTree;"
-    " return !!(tp && tp.rendererInfo && tp.rendererInfo.render.triangles > 2000 && tree"
-    " && tree.getState()['/ned/body/aircraft']); })()"
-)
 PANEL_EDGES = """(() => { const svg = document.getElementById('compass-heading').closest('svg').getBoundingClientRect();
   const st = document.getElementById('timeline-status'); const t = st ? st.getBoundingClientRect() : null;
   return [svg.right, t ? t.left : innerWidth]; })()"""
 TEXTS = """[...document.querySelectorAll('svg text, td, th, .u-legend .u-label, b, span')].map(e => e.textContent)"""
 
 
-def chromium(width, height):
-    if find_chromium() is None:
-        pytest.skip("chromium is not installed (Debian: apt-get install chromium; .ci/run does)")
-    try:
-        return Chromium(width=width, height=height)
-    except ChromiumError as e:
-        pytest.skip(f"chromium cannot run here: {e}")
+def eventually(problems, timeout: float = 10.0) -> list[str]:
+    """``problems()`` (a list of what is wrong) polled until it is empty or ``timeout`` s have passed:
+    the page follows a change (a resize, a setting) within a few refreshes. Returns the last list."""
+    deadline = time.monotonic() + timeout
+    while True:
+        found = problems()
+        if not found or time.monotonic() > deadline:
+            return found
+        time.sleep(0.2)
 
 
 def shot(page, name, tmp_path):
@@ -79,50 +71,63 @@ def console_errors(page) -> list[str]:
     return out
 
 
-@pytest.fixture
-def replay_dash():
-    player = Player(session_from_data(events_data(), ["default"]), playing=False)
-    dash = Dashboard(player, host="127.0.0.1", port=0).start()
-    player.seek(9.0)  # in the turn: the model is banked
-    yield dash
-    dash.stop()
+def layout_problems(page, width) -> list[str]:
+    """What is covered or off screen on a projector: the instruments, the timeline, the 3D view between."""
+    found = [
+        f"{sel} is covered or off screen"
+        for sel in ("#adi-horizon", "#compass-heading", "#dial-roll", "#dial-pitch", "#dial-yaw")
+        if not page.evaluate(f"{UNCOVERED}({sel!r}, 0.5, 0.5)")
+    ]
+    if not page.evaluate(f"{UNCOVERED}('#timeline-status', 0.2, 0.5)"):
+        found.append("the timeline is covered")
+    # the 3D view between the panels: its middle shows the scene, not a panel
+    left, right = page.evaluate(PANEL_EDGES)
+    if right - left <= 300:
+        return [*found, f"the 3D view is {right - left:.0f} px wide between the panels ({left}, {right})"]
+    fx = (left + right) / 2 / width
+    return found + [
+        f"the 3D view is covered at y={fy}" for fy in (0.3, 0.5, 0.7) if not page.evaluate(f"{SCENE_POINT}({fx}, {fy})")
+    ]
 
 
 @pytest.mark.parametrize("width, height", [(1280, 720), (1400, 900)])
-def test_projector_shows_the_scene_the_instruments_and_the_timeline_uncovered(replay_dash, width, height, tmp_path):
-    with chromium(width, height) as b:
-        page = b.page
-        page.open(replay_dash.url)
-        page.wait_for("document.getElementById('timeline-status') !== null", timeout=60)
-        page.wait_for(SCENE_DRAWN, timeout=60)
-        time.sleep(1.5)
-        for sel in ("#adi-horizon", "#compass-heading", "#dial-roll", "#dial-pitch", "#dial-yaw"):
-            assert page.evaluate(f"{UNCOVERED}({sel!r}, 0.5, 0.5)"), f"{sel} is covered or off screen"
-        assert page.evaluate(f"{UNCOVERED}('#timeline-status', 0.2, 0.5)"), "the timeline is covered"
-        # the 3D view between the panels: its middle shows the scene, not a panel
-        left, right = page.evaluate(PANEL_EDGES)
-        assert right - left > 300, (left, right)
-        fx = (left + right) / 2 / width
-        for fy in (0.3, 0.5, 0.7):
-            assert page.evaluate(f"{SCENE_POINT}({fx}, {fy})"), f"the 3D view is covered at y={fy}"
-        if (width, height) == (1280, 720):
-            shot(page, "layout-1280x720.png", tmp_path)
+def test_projector_shows_the_scene_the_instruments_and_the_timeline_uncovered(
+    replay_dashboard, replay_page, width, height, tmp_path
+):
+    # (the fixtures, tests/conftest.py: the replay served and a tab on it, its scene drawn)
+    page = replay_page
+    page.front()
+    page.resize(width, height)
+    replay_dashboard.pipeline.seek(9.0)  # in the turn: the model is banked
+    problems = eventually(lambda: layout_problems(page, width))
+    assert not problems, problems
+    if (width, height) == (1280, 720):
+        shot(page, "layout-1280x720.png", tmp_path)
 
 
-def test_phone_shows_the_model_then_the_instruments(replay_dash, tmp_path):
-    with chromium(390, 844) as b:
-        page = b.page
-        page.open(replay_dash.url)
+def test_phone_shows_the_model_then_the_instruments(replay_dashboard, chromium, tmp_path):
+    replay_dashboard.pipeline.seek(9.0)
+    with chromium.tab(390, 844) as page:  # loaded at a phone's size, as a phone does
+        page.open(replay_dashboard.url)
         page.wait_for("document.getElementById('compass-heading') !== null", timeout=60)
         page.wait_for(SCENE_DRAWN, timeout=60)
-        time.sleep(1.5)
-        assert page.evaluate(f"{SCENE_POINT}(0.5, 0.2)"), "the 3D view is covered at the top of a phone"
-        for sel in ("#adi-horizon", "#compass-heading"):
-            assert page.evaluate(f"{UNCOVERED}({sel!r}, 0.5, 0.5)"), f"{sel} is not on the phone's first screen"
+
+        def problems():
+            found = (
+                [] if page.evaluate(f"{SCENE_POINT}(0.5, 0.2)") else ["the 3D view is covered at the top of a phone"]
+            )
+            return found + [
+                f"{sel} is not on the phone's first screen"
+                for sel in ("#adi-horizon", "#compass-heading")
+                if not page.evaluate(f"{UNCOVERED}({sel!r}, 0.5, 0.5)")
+            ]
+
+        found = eventually(problems)
+        assert not found, found
         shot(page, "layout-390x844.png", tmp_path)
 
 
-ROLL, PITCH, YAW = 20.0, 10.0, 60.0
+ROLL, PITCH, YAW = STILL_DEG
 
 
 def _expected(units: str, frame: str) -> list[str]:
@@ -132,62 +137,62 @@ def _expected(units: str, frame: str) -> list[str]:
     return [d.angle(float(a)) for a in rot.quat_to_euler(d.in_frame(q))]
 
 
-def test_units_and_frames_change_every_number_without_a_console_error():
-    data = still_data(*np.deg2rad([ROLL, PITCH, YAW]), n=100_000)
-    p = Pipeline(ReplaySource(data), "dcm").start()
-    dash = Dashboard(p, host="127.0.0.1", port=0).start()
-    try:
-        with chromium(1280, 720) as b, WireClient(dash.url) as control:
-            page = b.page
-            page.open(dash.url)
-            page.wait_for("document.getElementById('compass-heading') !== null", timeout=60)
-            page.wait_for("document.querySelectorAll('.uplot').length >= 3", timeout=60)
-            time.sleep(1.0)
-            console_errors(page)
-            for units, frame in (("radians", "NED"), ("radians", "ENU"), ("degrees", "ENU"), ("degrees", "NED")):
-                control.set_gui(dash.units_dd, units)
-                control.set_gui(dash.frame_dd, frame)
-                u = "rad" if units == "radians" else "deg"
-                want = _expected(u, frame)
-                page.wait_for(
-                    f"document.getElementById('dial-yaw').closest('svg').textContent.includes({want[2]!r})", timeout=20
-                )
-                time.sleep(1.0)  # the plots follow at the slower refresh
-                texts = [t.strip() for t in page.evaluate(TEXTS) if t and t.strip()]
-                adi = page.evaluate("document.getElementById('adi-horizon').closest('svg').textContent")
-                compass = page.evaluate("document.getElementById('compass-heading').closest('svg').textContent")
-                # the attitude indicator's caption shows the dials' roll and pitch
-                assert f"roll {want[0]}" in adi and f"pitch {want[1]}" in adi, (adi, want)
-                for k, kind in enumerate(("roll", "pitch", "yaw")):
-                    dial = page.evaluate(f"document.getElementById('dial-{kind}').closest('svg').textContent")
-                    assert want[k] in dial, (kind, dial, want[k])
-                heading = (YAW + 360) % 360
-                if u == "rad":
-                    assert f"MAG {math.radians(heading):.3f} rad" in compass, compass
-                    # no degree left among the numbers: instruments, legends, the theory panel
-                    stray = [t for t in texts if re.search(r"\d\s*°", t)]
-                    assert not stray, stray
-                    legends = " ".join(
-                        page.evaluate("[...document.querySelectorAll('.u-legend')].map(e => e.textContent)")
-                    )
-                    assert "(°)" not in legends.replace("error against the reference (°)", "") and "rad" in legends
-                else:
-                    assert f"MAG {heading:05.1f}°" in compass, compass
-                    assert not [t for t in texts if re.search(r"\d\s*rad\b", t)]
-                if frame == "ENU":
-                    assert "y left" in " ".join(
-                        page.evaluate("[...document.querySelectorAll('.u-legend')].map(e => e.textContent)")
-                    )
-                errors = console_errors(page)
-                assert not errors, errors
-            for name in ("mahony", "dcm"):  # a filter change rebuilds the parameter sliders
-                control.set_gui(dash.filter_dd, name)
-                page.wait_for(
-                    f"[...document.querySelectorAll('td')].some(e => e.textContent.trim() === {name!r})", timeout=20
-                )
-                time.sleep(1.0)
-                errors = console_errors(page)
-                assert not errors, errors
-    finally:
-        dash.stop()
-        p.stop()
+def number_problems(page, u: str, frame: str, want: list[str]) -> list[str]:
+    """Every number in ``u`` (rad or deg) and ``frame``: the dials, the attitude indicator's caption,
+    the compass, the legends, the theory panel; what is not."""
+    texts = [t.strip() for t in page.evaluate(TEXTS) if t and t.strip()]
+    adi = page.evaluate("document.getElementById('adi-horizon').closest('svg').textContent")
+    compass = page.evaluate("document.getElementById('compass-heading').closest('svg').textContent")
+    legends = " ".join(page.evaluate("[...document.querySelectorAll('.u-legend')].map(e => e.textContent)"))
+    found = []
+    # the attitude indicator's caption shows the dials' roll and pitch
+    if not (f"roll {want[0]}" in adi and f"pitch {want[1]}" in adi):
+        found.append(f"attitude indicator {adi!r}, want roll {want[0]}, pitch {want[1]}")
+    for k, kind in enumerate(("roll", "pitch", "yaw")):
+        dial = page.evaluate(f"document.getElementById('dial-{kind}').closest('svg').textContent")
+        if want[k] not in dial:
+            found.append(f"{kind} dial {dial!r}, want {want[k]}")
+    heading = (YAW + 360) % 360
+    if u == "rad":
+        if f"MAG {math.radians(heading):.3f} rad" not in compass:
+            found.append(f"compass {compass!r}")
+        # no degree left among the numbers: instruments, legends, the theory panel
+        found += [f"a degree left: {t!r}" for t in texts if re.search(r"\d\s*°", t)]
+        if "(°)" in legends.replace("error against the reference (°)", "") or "rad" not in legends:
+            found.append(f"legends {legends!r}")
+    else:
+        if f"MAG {heading:05.1f}°" not in compass:
+            found.append(f"compass {compass!r}")
+        found += [f"a radian left: {t!r}" for t in texts if re.search(r"\d\s*rad\b", t)]
+    if frame == "ENU" and "y left" not in legends:
+        found.append(f"no ENU axis in the legends {legends!r}")
+    return found
+
+
+def test_units_and_frames_change_every_number_without_a_console_error(still_dashboard, still_page):
+    # (the fixtures, tests/conftest.py: the still attitude served, a tab on it with its plots drawn;
+    # the settings are shared by every viewer: the test ends on the defaults it started from)
+    dash, page = still_dashboard, still_page
+    page.front()
+    with WireClient(dash.url) as control:
+        console_errors(page)
+        for units, frame in (("radians", "NED"), ("radians", "ENU"), ("degrees", "ENU"), ("degrees", "NED")):
+            control.set_gui(dash.units_dd, units)
+            control.set_gui(dash.frame_dd, frame)
+            u = "rad" if units == "radians" else "deg"
+            want = _expected(u, frame)
+            page.wait_for(
+                f"document.getElementById('dial-yaw').closest('svg').textContent.includes({want[2]!r})", timeout=20
+            )
+            found = eventually(lambda u=u, frame=frame, want=want: number_problems(page, u, frame, want))
+            assert not found, (units, frame, found)  # (the plots follow at the slower refresh)
+            errors = console_errors(page)
+            assert not errors, errors
+        for name in ("mahony", "dcm"):  # a filter change rebuilds the parameter sliders
+            control.set_gui(dash.filter_dd, name)
+            page.wait_for(
+                f"[...document.querySelectorAll('td')].some(e => e.textContent.trim() === {name!r})", timeout=20
+            )
+            time.sleep(1.0)  # (an error of the rebuild would show within a refresh)
+            errors = console_errors(page)
+            assert not errors, errors

@@ -1,16 +1,12 @@
 """In a real browser: clicking the replay's time slider moves the instruments to that instant, and
-the play button plays from there. Skips where Chromium is missing (``.ci/run`` installs it)."""
+the play button plays from there. The browser, the replay and a tab on it are the session's
+(tests/conftest.py). Skips where Chromium is missing (``.ci/run`` installs it)."""
 
 import math
 import re
 import time
 
 import pytest
-from replay_data import events_data
-from test_dashboard_browser import browser  # noqa: F401  (the fixture: Chromium, or a skip saying why)
-
-from ahrs_viz.dashboard.app import Dashboard
-from ahrs_viz.replay import Player, session_from_data
 
 TIME_SLIDER = """(() => { const st = document.getElementById('timeline-status').getBoundingClientRect();
   const r = [...document.querySelectorAll('[class*="Slider-root"]')].map(e => e.getBoundingClientRect())
@@ -19,20 +15,20 @@ TIME_SLIDER = """(() => { const st = document.getElementById('timeline-status').
 HEADING = "document.getElementById('compass-heading').getAttribute('transform')"
 
 
-def test_clicking_the_time_slider_moves_the_instruments_and_play_goes_on_from_there(browser):  # noqa: F811  (the fixture imported above)
-    player = Player(session_from_data(events_data(), ["default"]), playing=False)
-    dash = Dashboard(player, host="127.0.0.1", port=0).start()
+def wait_until(pred, timeout: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and not pred():
+        time.sleep(0.05)
+
+
+def test_clicking_the_time_slider_moves_the_instruments_and_play_goes_on_from_there(replay_dashboard, replay_page):
+    player, page = replay_dashboard.pipeline, replay_page
+    page.front()
+    player.seek(0.0)  # (the session's replay: another test may have left it elsewhere)
     try:
-        page = browser.page
-        page.open(dash.url)
-        page.wait_for("document.getElementById('timeline-status') !== null", timeout=60)
-        page.wait_for("document.getElementById('compass-heading') !== null", timeout=60)
-        time.sleep(1.0)
         x, y, w, h = page.evaluate(TIME_SLIDER)
         page.click(x + 0.5 * w, y + h / 2)  # half way: 10 s, in the turn
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline and player.position() < 1.0:
-            time.sleep(0.1)
+        wait_until(lambda: player.position() >= 1.0)
         t = player.position()
         assert t == pytest.approx(player.session.duration / 2, abs=0.5)
         i = player.session.index_at(t)
@@ -46,10 +42,10 @@ def test_clicking_the_time_slider_moves_the_instruments_and_play_goes_on_from_th
             time.sleep(0.1)
         assert shown == pytest.approx(yaw, abs=0.2)  # the compass shows the heading at that instant
         assert page.click_text("play")
-        time.sleep(1.5)
+        wait_until(lambda: player.position() > t + 0.8)
         assert player.playing and t + 0.8 < player.position() < t + 3.0  # playing on from there
         assert page.click_text("pause")
-        time.sleep(0.5)
+        wait_until(lambda: not player.playing)
         assert not player.playing
     finally:
-        dash.stop()
+        player.pause()
