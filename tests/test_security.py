@@ -45,13 +45,25 @@ HOSTILE = [
 ]
 
 
-@pytest.fixture
-def dash():
+def _served():
     pipeline = Pipeline(ReplaySource(motion(seconds=10.0, omega=(0.2, 0.1, 0.3))), "dcm").start()
     d = Dashboard(pipeline, host="127.0.0.1", port=0).start()
     yield d
     d.stop()
     pipeline.stop()
+
+
+@pytest.fixture
+def dash():
+    """A dashboard of its own, for a test that changes it or connects a client."""
+    yield from _served()
+
+
+@pytest.fixture(scope="module")
+def served():
+    """One dashboard for the module's requests that are refused or only read (paths, host names,
+    foreign origins): they change nothing and connect no client, and a start and stop costs half a second."""
+    yield from _served()
 
 
 def listening(port: int) -> list[str]:
@@ -70,12 +82,12 @@ def listening(port: int) -> list[str]:
     return out
 
 
-def test_the_dashboard_listens_on_127_0_0_1_only_by_default(dash):
-    addrs = listening(dash.port)
+def test_the_dashboard_listens_on_127_0_0_1_only_by_default(served):
+    addrs = listening(served.port)
     if not addrs:
         pytest.skip("no /proc/net/tcp here")
     assert addrs == ["0100007F"]  # 127.0.0.1, little-endian hex
-    assert dash.url.startswith("http://127.0.0.1:")
+    assert served.url.startswith("http://127.0.0.1:")
 
 
 def test_binding_elsewhere_warns_who_can_connect_and_hostile_requests_print_no_traceback():
@@ -86,7 +98,7 @@ def test_binding_elsewhere_warns_who_can_connect_and_hostile_requests_print_no_t
         with WireClient(f"http://127.0.0.1:{port}/") as c:
             c.send(_messages.ShareUrlRequest())
             c.send(_messages.GuiUpdateMessage(uuid="no-such-control", updates={"value": "../../x"}))
-            time.sleep(0.5)
+            proc.wait_for_text("share-tunnel request", timeout=30, stream="err")  # (logged as it is refused)
         assert proc.stop() == 0
         err = proc.stderr
     assert "warning: binding 0.0.0.0: anyone who can reach this machine" in err
@@ -194,8 +206,8 @@ TRAVERSALS = [
 
 
 @pytest.mark.parametrize("path", TRAVERSALS)
-def test_the_web_server_serves_no_file_outside_its_own(dash, path):
-    reply = http_get(dash.port, path)
+def test_the_web_server_serves_no_file_outside_its_own(served, path):
+    reply = http_get(served.port, path)
     assert b"root:" not in reply and b"[project]" not in reply
     status = reply.split(b"\r\n", 1)[0]
     assert re.match(rb"HTTP/1\.[01] ([45]\d\d|200)", status), status  # (viser: 500 for a name too long)
@@ -400,10 +412,10 @@ def status(reply: bytes) -> int:
     "host",
     [b"evil.example", b"evil.example:8080", b"127.0.0.1.evil.example", b"localhost.evil", b"10.0.0.1", b"", b"x" * 400],
 )
-def test_a_request_for_another_host_name_gets_no_page(dash, host):
-    reply = raw_request(dash.port, b"GET / HTTP/1.1\r\nHost: " + host + b"\r\nConnection: close\r\n\r\n")
+def test_a_request_for_another_host_name_gets_no_page(served, host):
+    reply = raw_request(served.port, b"GET / HTTP/1.1\r\nHost: " + host + b"\r\nConnection: close\r\n\r\n")
     assert status(reply) == 403 and b"<html" not in reply.lower()
-    assert status(upgrade(dash.port, host, None)) == 403
+    assert status(upgrade(served.port, host, None)) == 403
 
 
 @pytest.mark.parametrize("host", [b"127.0.0.1", b"localhost", b"LOCALHOST.", b"[::1]"])
@@ -425,12 +437,12 @@ def test_the_page_is_served_for_the_names_of_this_machine(dash, host):
         b"http://localhost:%d",
     ],
 )
-def test_a_websocket_from_another_sites_page_is_refused(dash, origin):
+def test_a_websocket_from_another_sites_page_is_refused(served, origin):
     if b"%d" in origin:
-        origin = origin % dash.port  # localhost is this machine, but not the page's own origin (127.0.0.1)
-    reply = upgrade(dash.port, b"127.0.0.1:%d" % dash.port, origin)
+        origin = origin % served.port  # localhost is this machine, but not the page's own origin (127.0.0.1)
+    reply = upgrade(served.port, b"127.0.0.1:%d" % served.port, origin)
     assert status(reply) == 403
-    assert not dash.server.get_clients()
+    assert not served.server.get_clients()
 
 
 def test_allow_host_admits_a_classroom_name():
