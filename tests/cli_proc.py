@@ -1,4 +1,9 @@
-"""The real CLI in a subprocess, for tests that must never hang.
+"""The real CLI in a subprocess, for tests that must never hang; or in the test's own process.
+
+``main_in_process`` runs a command through ``ahrs_viz.cli.main``, what the ``ahrs-viz`` script calls:
+the choice for a test of what a command prints, writes or returns (a subprocess adds most of a second
+of interpreter, numpy and numba imports apiece). A subprocess is for what only a process shows: exit
+statuses as the shell sees them, signals, a server to stop, the interpreter's start.
 
 Its stdout and stderr are read by two threads into lists, so the process never blocks on a full pipe
 and a test never blocks on a ``readline`` (a suite once hung 12 minutes there): every wait has a
@@ -8,6 +13,8 @@ if it is still running.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import signal
 import subprocess
@@ -26,6 +33,28 @@ def run_cli(*args, timeout: float = 120.0, cwd=None, env=None) -> subprocess.Com
         cwd=cwd,
         env=env,
     )
+
+
+def main_in_process(*args, cwd=None) -> subprocess.CompletedProcess:
+    """``ahrs-viz ARGS`` (from ``cwd``) through ``ahrs_viz.cli.main`` in this process, its stdout and
+    stderr captured: the exit status, output and error line a user sees. A traceback is raised into the
+    test, as it would end the command. (Its log records go to pytest's handler, not to ``stderr``.)"""
+    from ahrs_viz import cli
+
+    argv = [str(a) for a in args]
+    out, err = io.StringIO(), io.StringIO()
+    here = os.getcwd()
+    if cwd is not None:
+        os.chdir(cwd)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                rc = cli.main(argv)
+            except SystemExit as e:  # argparse's --help and --version
+                rc = e.code if isinstance(e.code, int) else 1
+    finally:
+        os.chdir(here)
+    return subprocess.CompletedProcess(["ahrs-viz", *argv], rc, out.getvalue(), err.getvalue())
 
 
 class Cli:

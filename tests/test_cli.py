@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+from cli_proc import main_in_process
 
 from ahrs_viz import cli, fusion
 from ahrs_viz.commands.demo import DEMO_RECORDING
@@ -23,15 +24,11 @@ KEYS = {
 DCM_TRIAL02_TOTAL_BOUND = 2.5
 
 
-def run_cli(*args, timeout=120):
-    return subprocess.run([sys.executable, "-m", "ahrs_viz", *args], capture_output=True, text=True, timeout=timeout)
-
-
 @pytest.fixture(scope="module")
 def eval_json(request):
     from conftest import broad_trial
 
-    r = run_cli("eval", str(broad_trial("02_")), "--filter", "dcm", "--json")
+    r = main_in_process("eval", str(broad_trial("02_")), "--filter", "dcm", "--json")
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout)
 
@@ -60,7 +57,7 @@ def test_process_writes_one_finite_row_per_sample(tmp_path, trial02):
 
 
 def test_filters_lists_default_and_every_registered_filter():
-    r = run_cli("filters")
+    r = main_in_process("filters")
     assert r.returncode == 0
     names = [line.split()[0] for line in r.stdout.splitlines()]
     assert "default" in names and "dcm" in names
@@ -80,7 +77,7 @@ def test_filters_lists_default_and_every_registered_filter():
     ],
 )
 def test_user_errors_are_one_line_without_traceback(args, message):
-    r = run_cli(*args)
+    r = main_in_process(*args)
     assert r.returncode != 0
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1, r.stderr
@@ -91,14 +88,14 @@ def test_user_errors_are_one_line_without_traceback(args, message):
 def test_unknown_format_is_a_clear_error(tmp_path):
     p = tmp_path / "notes.txt"
     p.write_text("just some text\n")
-    r = run_cli("eval", str(p))
+    r = main_in_process("eval", str(p))
     assert r.returncode != 0 and "unknown format" in r.stderr and str(p) in r.stderr
 
 
 def test_eval_without_reference_is_a_clear_error(tmp_path):
     p = tmp_path / "noref.csv"
     p.write_text("t,gx,gy,gz,ax,ay,az,mx,my,mz\n0,0,0,0,0,0,-9.8,20,0,40\n0.01,0,0,0,0,0,-9.8,20,0,40\n")
-    r = run_cli("eval", str(p))
+    r = main_in_process("eval", str(p))
     assert r.returncode != 0 and "no reference" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
 

@@ -10,7 +10,7 @@ import urllib.request
 
 import numpy as np
 import pytest
-from cli_proc import Cli
+from cli_proc import Cli, main_in_process
 
 from ahrs_viz import cli, formats
 from ahrs_viz import rotation as rot
@@ -274,8 +274,8 @@ def test_recording_is_flushed_while_no_line_arrives(tmp_path):
         (["fake-device", "--protocol", "pololu", "--source", "sim", "--link", "x", "--burst", "-1"], "--burst -1"),
     ],
 )
-def test_live_and_fake_device_user_errors_are_one_line(args, message):
-    r = subprocess.run([sys.executable, "-m", "ahrs_viz", *args], capture_output=True, text=True, timeout=60)
+def test_live_and_fake_device_user_errors_are_one_line(args, message, tmp_path):
+    r = main_in_process(*args, cwd=tmp_path)
     assert r.returncode != 0 and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and message in r.stderr
 
@@ -283,12 +283,7 @@ def test_live_and_fake_device_user_errors_are_one_line(args, message):
 def test_record_refuses_an_existing_file(tmp_path):
     rec = tmp_path / "x.rec"
     rec.write_text("keep me")
-    r = subprocess.run(
-        [sys.executable, "-m", "ahrs_viz", "live", "--serial", "auto", "--record", str(rec), "--headless"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    r = main_in_process("live", "--serial", "auto", "--record", rec, "--headless")
     assert r.returncode == 1 and "exists" in r.stderr and rec.read_text() == "keep me"
 
 

@@ -22,8 +22,6 @@ Lines that are not ``ahrs-viz`` commands (installing, fetching the data) are not
 
 from __future__ import annotations
 
-import contextlib
-import io
 import os
 import re
 import shlex
@@ -36,7 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
-from cli_proc import Cli
+from cli_proc import Cli, main_in_process
 from shared_data import HOW_TO, ROOT, SHARED
 
 README = ROOT / "README.md"
@@ -156,23 +154,10 @@ def absent_input(cmd: Command, cwd: Path, missing: set[str]) -> str | None:
 
 
 def run_in_process(cmd: Command, cwd: Path) -> tuple[int, str]:
-    """``ahrs-viz ARGV`` from ``cwd`` through the function the ``ahrs-viz`` script calls, in this
-    process (a fresh interpreter for each would add seconds of imports apiece): (exit status, stderr).
-    A traceback fails the test as it would end the command."""
-    from ahrs_viz import cli
-
-    out, err = io.StringIO(), io.StringIO()
-    here = os.getcwd()
-    os.chdir(cwd)
-    try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            try:
-                rc = cli.main(list(cmd.argv))
-            except SystemExit as e:  # argparse's exits
-                rc = e.code if isinstance(e.code, int) else 1
-    finally:
-        os.chdir(here)
-    return rc, err.getvalue()
+    """``ahrs-viz ARGV`` from ``cwd`` in this process (tests/cli_proc.py; a fresh interpreter for each
+    would add seconds of imports apiece): (exit status, stderr)."""
+    r = main_in_process(*cmd.argv, cwd=cwd)
+    return r.returncode, r.stderr
 
 
 def serve(cmd: Command, cwd: Path, env: dict) -> None:
