@@ -21,6 +21,7 @@ import subprocess
 import sys
 import threading
 import time
+import warnings
 
 
 def run_cli(*args, timeout: float = 120.0, cwd=None, env=None) -> subprocess.CompletedProcess:
@@ -37,8 +38,9 @@ def run_cli(*args, timeout: float = 120.0, cwd=None, env=None) -> subprocess.Com
 
 def main_in_process(*args, cwd=None) -> subprocess.CompletedProcess:
     """``ahrs-viz ARGS`` (from ``cwd``) through ``ahrs_viz.cli.main`` in this process, its stdout and
-    stderr captured: the exit status, output and error line a user sees. A traceback is raised into the
-    test, as it would end the command. (Its log records go to pytest's handler, not to ``stderr``.)"""
+        stderr captured: the exit status, output and error line a user sees. A traceback is raised into the
+        test, as it would end the command; a warning is written to stderr, as the interpreter would. (Its log
+    records go to pytest's handler, not to ``stderr``.)"""
     from ahrs_viz import cli
 
     argv = [str(a) for a in args]
@@ -47,13 +49,20 @@ def main_in_process(*args, cwd=None) -> subprocess.CompletedProcess:
     if cwd is not None:
         os.chdir(cwd)
     try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        with (
+            contextlib.redirect_stdout(out),
+            contextlib.redirect_stderr(err),
+            warnings.catch_warnings(record=True) as w,
+        ):
+            warnings.simplefilter("default")  # what a user's interpreter prints, as PYTHONWARNINGS=default
             try:
                 rc = cli.main(argv)
             except SystemExit as e:  # argparse's --help and --version
                 rc = e.code if isinstance(e.code, int) else 1
     finally:
         os.chdir(here)
+    for m in w:  # on stderr, where the interpreter writes them
+        err.write(warnings.formatwarning(m.message, m.category, m.filename, m.lineno, m.line))
     return subprocess.CompletedProcess(["ahrs-viz", *argv], rc, out.getvalue(), err.getvalue())
 
 
