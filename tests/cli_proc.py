@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import logging
 import os
 import signal
 import subprocess
@@ -38,13 +39,19 @@ def run_cli(*args, timeout: float = 120.0, cwd=None, env=None) -> subprocess.Com
 
 def main_in_process(*args, cwd=None) -> subprocess.CompletedProcess:
     """``ahrs-viz ARGS`` (from ``cwd``) through ``ahrs_viz.cli.main`` in this process, its stdout and
-        stderr captured: the exit status, output and error line a user sees. A traceback is raised into the
-        test, as it would end the command; a warning is written to stderr, as the interpreter would. (Its log
-    records go to pytest's handler, not to ``stderr``.)"""
+    stderr captured: the exit status, output and error line a user sees. A traceback is raised into
+    the test, as it would end the command; warnings and log records go to stderr, as the program's."""
     from ahrs_viz import cli
 
     argv = [str(a) for a in args]
     out, err = io.StringIO(), io.StringIO()
+    # the records the program's own handler would print (cli.main's basicConfig adds none in a test:
+    # pytest's handler is on the root logger already)
+    handler = logging.StreamHandler(err)
+    handler.setLevel(logging.INFO if {"-v", "--verbose"} & set(argv) else logging.WARNING)
+    handler.setFormatter(logging.Formatter(f"{cli.PROG}: %(levelname)s: %(message)s"))
+    root = logging.getLogger()
+    root.addHandler(handler)
     here = os.getcwd()
     if cwd is not None:
         os.chdir(cwd)
@@ -52,16 +59,20 @@ def main_in_process(*args, cwd=None) -> subprocess.CompletedProcess:
         with (
             contextlib.redirect_stdout(out),
             contextlib.redirect_stderr(err),
-            warnings.catch_warnings(record=True) as w,
+            warnings.catch_warnings(record=True) as caught,
         ):
-            warnings.simplefilter("default")  # what a user's interpreter prints, as PYTHONWARNINGS=default
+            warnings.resetwarnings()  # what a user's interpreter prints: Python's default filters
+            warnings.simplefilter("default")
+            for category in (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning):
+                warnings.simplefilter("ignore", category)
             try:
                 rc = cli.main(argv)
             except SystemExit as e:  # argparse's --help and --version
                 rc = e.code if isinstance(e.code, int) else 1
     finally:
+        root.removeHandler(handler)
         os.chdir(here)
-    for m in w:  # on stderr, where the interpreter writes them
+    for m in caught:  # on stderr, where the interpreter writes them
         err.write(warnings.formatwarning(m.message, m.category, m.filename, m.lineno, m.line))
     return subprocess.CompletedProcess(["ahrs-viz", *argv], rc, out.getvalue(), err.getvalue())
 

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from cli_proc import main_in_process
 
 from ahrs_viz import rotation as rot
 from ahrs_viz.samples import GRAVITY, ImuData
@@ -190,8 +191,6 @@ def test_cli_writes_the_magnetometer_section_and_keeps_the_rest(tmp_path, capsys
 
 
 def test_cli_refuses_too_little_coverage_in_one_line_and_leaves_the_profile(tmp_path):
-    import subprocess
-    import sys
 
     yaw = np.linspace(-math.pi, math.pi, 1500)
     raw, q = distorted_run(q=rot.euler_to_quat(0 * yaw, 0 * yaw, yaw))
@@ -199,12 +198,7 @@ def test_cli_refuses_too_little_coverage_in_one_line_and_leaves_the_profile(tmp_
     write_mag_csv(f, raw, q)
     profile = tmp_path / "p.yaml"
     profile.write_text("name: x\n")
-    r = subprocess.run(
-        [sys.executable, "-m", "ahrs_viz", "calibrate", "mag", str(f), "-o", str(profile)],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    r = main_in_process("calibrate", "mag", f, "-o", profile)
     assert r.returncode == 1
     assert r.stderr.count("\n") == 1 and "of the sphere" in r.stderr and "Traceback" not in r.stderr
     assert profile.read_text() == "name: x\n"

@@ -8,7 +8,7 @@ import urllib.request
 
 import numpy as np
 import pytest
-from cli_proc import Cli, one_line_error, run_cli
+from cli_proc import Cli, main_in_process, one_line_error
 from dashboard_data import still_data
 
 from ahrs_viz.dashboard.app import Dashboard, view_model
@@ -195,5 +195,5 @@ def test_camera_presets():
     ],
 )
 def test_bad_dashboard_options_are_one_line_errors(args, message):
-    r = run_cli("demo", "--no-browser", "--port", "0", *args, timeout=60)
+    r = main_in_process("demo", "--no-browser", "--port", "0", *args)
     assert message in one_line_error(r, status=1)

@@ -139,9 +139,9 @@ def test_demo_serves_the_audience_page_beside_the_presenters():
 
 
 def test_a_bad_audience_address_is_one_line():
-    from cli_proc import run_cli
+    from cli_proc import main_in_process
 
-    r = run_cli("demo", "--no-browser", "--port", "0", "--audience", "nowhere")
+    r = main_in_process("demo", "--no-browser", "--port", "0", "--audience", "nowhere")
     assert r.returncode != 0 and "Traceback" not in r.stderr
     assert "--audience 'nowhere': give HOST:PORT" in r.stderr
 

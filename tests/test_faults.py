@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from cli_proc import Cli, run_cli
+from cli_proc import Cli, main_in_process
 from test_live import encoder, motion, wait_for
 
 from ahrs_viz import formats
@@ -166,7 +166,7 @@ def test_sigkill_while_recording_at_100_hz_loses_at_most_half_a_second(tmp_path)
     rec_data = recording.read_recording(rec)  # the file opens, at most its last line cut
     assert len(rec_data.warnings) <= 1
     assert len(formats.load(rec)) > 100
-    assert run_cli("process", rec, "--output", tmp_path / "est.csv", timeout=120).returncode == 0
+    assert main_in_process("process", rec, "--output", tmp_path / "est.csv").returncode == 0
 
 
 @contextlib.contextmanager

@@ -9,7 +9,7 @@ import json
 
 import numpy as np
 import pytest
-from cli_proc import run_cli
+from cli_proc import main_in_process
 from conftest import SHARED
 from flightlog_writers import write_bag, write_dataflash_bin, write_dataflash_text, write_ulog, write_ulog_per_sensor
 
@@ -218,7 +218,7 @@ def test_damaged_logs_keep_their_readable_part(logs, tmp_path):
 def test_hostile_logs_are_one_line_naming_the_file(tmp_path, content):
     p = tmp_path / "hostile.bin"
     p.write_bytes(content)
-    r = run_cli("eval", p, "--json")
+    r = main_in_process("eval", p, "--json")
     assert r.returncode != 0
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "hostile.bin" in lines[0] and "Traceback" not in r.stderr
@@ -343,19 +343,19 @@ def test_files_tab_lists_flight_logs(logs, tmp_path):
 
 
 def test_cli_eval_and_process_take_a_log(logs, tmp_path):
-    r = run_cli("eval", logs / "flight.bin", "--filter", "default", "--json")
+    r = main_in_process("eval", logs / "flight.bin", "--filter", "default", "--json")
     assert r.returncode == 0, r.stderr
     m = json.loads(r.stdout)
     assert all(np.isfinite(v) for v in m.values())
     out = tmp_path / "est.csv"
-    r = run_cli("process", logs / "bag", "--output", out)
+    r = main_in_process("process", logs / "bag", "--output", out)
     assert r.returncode == 0, r.stderr
     assert len(out.read_text().splitlines()) == 1 + 1600
 
 
 def test_export_a_log_range_to_csv_keeps_its_reference(logs, tmp_path):
     out = tmp_path / "cut.csv"
-    r = run_cli("export", logs / "flight.ulg", "--from", "2", "--to", "10", "--output", out)
+    r = main_in_process("export", logs / "flight.ulg", "--from", "2", "--to", "10", "--output", out)
     assert r.returncode == 0, r.stderr
     cut, whole = formats.load(out), formats.load(logs / "flight.ulg")
     i0 = int(np.searchsorted(whole.t - whole.t[0], 2.0 - 1e-9))
@@ -374,7 +374,7 @@ def test_real_px4_log_evaluates_against_ekf2():
     # a vehicle on the ground or hovering: gravity along body down, the field tens of µT
     assert np.median(data.acc[:, 2]) == pytest.approx(-9.8, abs=0.3)
     assert 25 < np.median(np.linalg.norm(data.mag, axis=1)) < 65
-    r = run_cli("eval", PX4_LOG, "--filter", "default", "--json")
+    r = main_in_process("eval", PX4_LOG, "--filter", "default", "--json")
     assert r.returncode == 0, r.stderr
     m = json.loads(r.stdout)
     assert all(np.isfinite(v) for v in m.values()) and m["samples"] > 7000

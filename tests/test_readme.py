@@ -8,8 +8,8 @@ the data is. An ``ahrs-viz`` on PATH runs the package under test.
 - a dashboard command (``demo``, ``replay``, ``live`` without ``--headless``: any command with
   ``--no-browser``) gets ``--no-browser`` and, without ``--port``, ``--port 0`` (any free port, so
   parallel runs never meet), must serve its page, and is stopped with Ctrl-C (SIGINT) once it served:
-  exit status 0; a ``live`` is left running a few seconds first, so that what it records is there
-  for the commands after it;
+  exit status 0; a ``live`` is left running until its recording holds a few seconds, so that what
+  it records is there for the commands after it;
 - a command ending in ``&`` starts as a shell starts a background job (SIGINT ignored) and runs until
   the end, then is stopped with Ctrl-C like the rest: that must stop it (exit status 0);
 - any other command must end with exit status 0 (and no traceback); it runs in the test's process,
@@ -38,7 +38,8 @@ from cli_proc import Cli, main_in_process
 from shared_data import HOW_TO, ROOT, SHARED
 
 README = ROOT / "README.md"
-LIVE_DWELL_S = 8.0  # a live session records this long: the README's cuts of its recording fit in it
+LIVE_RECORDED_S = 6.0  # a live session runs until its recording holds this long: the README's cuts fit in it
+LIVE_TIMEOUT_S = 120.0
 SERVE_TIMEOUT_S = 240.0  # a replay decodes and filters its whole file before it serves
 OUTPUT_OPTIONS = ("--output", "-o", "--record", "--link")
 NOT_LINKED = {
@@ -160,6 +161,34 @@ def run_in_process(cmd: Command, cwd: Path) -> tuple[int, str]:
     return r.returncode, r.stderr
 
 
+def recorded_s(path: Path) -> float:
+    """The host time (s since its start) of a recording's last whole entry; 0 before the first."""
+    try:
+        tail = path.read_bytes()[-4096:]
+    except FileNotFoundError:
+        return 0.0
+    for line in reversed(tail.split(b"\n")[:-1]):  # (the last part: a line being written)
+        head = line.split(b" ", 1)[0]
+        if not line.startswith(b"#") and head.replace(b".", b"", 1).isdigit():
+            return float(head)
+    return 0.0
+
+
+def wait_recorded(cmd: Command, cwd: Path, c: Cli) -> None:
+    """Until the live session's ``--record`` file holds LIVE_RECORDED_S of lines, or (without one) as long."""
+    argv = cmd.argv
+    record = argv[argv.index("--record") + 1] if "--record" in argv[:-1] else None
+    if record is None:
+        time.sleep(LIVE_RECORDED_S)
+        return
+    deadline = time.monotonic() + LIVE_TIMEOUT_S
+    while recorded_s(cwd / record) < LIVE_RECORDED_S:
+        assert c.proc.poll() is None and time.monotonic() < deadline, (
+            f"README.md:{cmd.line}: `{cmd.text}` recorded {recorded_s(cwd / record):.1f} s:\n{c.stderr[-3000:]}"
+        )
+        time.sleep(0.1)
+
+
 def serve(cmd: Command, cwd: Path, env: dict) -> None:
     argv = list(cmd.argv)
     if "--no-browser" not in argv:
@@ -171,7 +200,7 @@ def serve(cmd: Command, cwd: Path, env: dict) -> None:
         with urllib.request.urlopen(url, timeout=60) as r:
             assert r.status == 200 and b"<html" in r.read(4096).lower(), f"README.md:{cmd.line}: {url}"
         if subcommand(argv) == "live":
-            time.sleep(LIVE_DWELL_S)
+            wait_recorded(cmd, cwd, c)
         assert c.proc.poll() is None, f"README.md:{cmd.line}: `{cmd.text}` ended by itself:\n{c.stderr[-3000:]}"
         rc = c.stop(signal.SIGINT, timeout=60)
         assert rc == 0, f"README.md:{cmd.line}: `{cmd.text}` exit status {rc} on Ctrl-C:\n{c.stderr[-3000:]}"

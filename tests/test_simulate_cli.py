@@ -1,11 +1,11 @@
 """``ahrs-viz simulate``, the simulator source and the demo that runs on it."""
 
 import subprocess
-import sys
 import threading
 
 import numpy as np
 import pytest
+from cli_proc import main_in_process
 
 from ahrs_viz import cli, formats
 from ahrs_viz import rotation as rot
@@ -15,7 +15,7 @@ from ahrs_viz.sources.simulator import SimulatorSource
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "ahrs_viz", *args], capture_output=True, text=True, timeout=120)
+    return main_in_process(*args)  # (tests/cli_proc.py: what the program prints, without a fresh interpreter)
 
 
 def test_done_when_the_loop_file_integrates_to_its_own_reference(tmp_path):

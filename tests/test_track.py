@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from cli_proc import run_cli
+from cli_proc import main_in_process
 
 from ahrs_viz import earth
 from ahrs_viz.estimator import Estimator, without_speed_dot
@@ -207,7 +207,7 @@ def _columns(path) -> dict:
 
 def test_track_command_on_the_simulated_airshow_meets_the_issue(tmp_path):
     csv, nmea, out = tmp_path / "air.csv", tmp_path / "air.nmea", tmp_path / "track.csv"
-    r = run_cli(
+    r = main_in_process(
         "simulate",
         "-m",
         "airshow",
@@ -221,10 +221,9 @@ def test_track_command_on_the_simulated_airshow_meets_the_issue(tmp_path):
         csv,
         "--gps-output",
         nmea,
-        timeout=300,
     )
     assert r.returncode == 0, r.stderr
-    r = run_cli("track", csv, "--gps", nmea, "-o", out, "--origin", "37.98,23.73", timeout=300)
+    r = main_in_process("track", csv, "--gps", nmea, "-o", out, "--origin", "37.98,23.73")
     assert r.returncode == 0, r.stderr
     assert "position error" in r.stderr
     header = next(ln for ln in out.read_text().splitlines() if not ln.startswith("#"))
@@ -240,16 +239,16 @@ def test_track_command_on_the_simulated_airshow_meets_the_issue(tmp_path):
     # A broken GPS file is one line, not a traceback.
     bad = tmp_path / "bad.nmea"
     bad.write_text("$GPRMC,garbage*00\nnot nmea\n")
-    r = run_cli("track", csv, "--gps", bad, "-o", tmp_path / "bad-track.csv")
+    r = main_in_process("track", csv, "--gps", bad, "-o", tmp_path / "bad-track.csv")
     assert r.returncode == 1 and "Traceback" not in r.stderr and "bad.nmea: no GPS fix" in r.stderr
     # The track is never written over an existing file, nor over its input, without --force.
-    r = run_cli("track", csv, "--gps", nmea, "-o", out)
+    r = main_in_process("track", csv, "--gps", nmea, "-o", out)
     assert r.returncode == 1 and "exists already (--force replaces it)" in r.stderr
-    r = run_cli("track", csv, "--gps", nmea, "-o", nmea, "--force")
+    r = main_in_process("track", csv, "--gps", nmea, "-o", nmea, "--force")
     assert r.returncode == 1 and "is the input file" in r.stderr and nmea.stat().st_size > 0
     one = tmp_path / "one.nmea"
     one.write_text(nmea.read_text().splitlines()[0] + "\n")
-    r = run_cli("track", csv, "--gps", one, "-o", tmp_path / "one-track.csv")
+    r = main_in_process("track", csv, "--gps", one, "-o", tmp_path / "one-track.csv")
     assert r.returncode == 1 and "fewer than two position fixes" in r.stderr
 
 
