@@ -1,6 +1,7 @@
 """Every command with bad arguments and bad files: one line on stderr, a non-zero exit, no traceback.
 
-The table runs in-process (fast); a sample of it runs through the real CLI in subprocesses too. A
+The table runs in-process (fast, tests/cli_proc.py's ``main_in_process``: the stderr a process would
+print, warnings and log records included); a sample of it runs through the real CLI in subprocesses too. A
 case that got past its checks would start a server or a device: those entry points are replaced by
 ones that fail the test, so a missing check cannot hang the suite.
 """
@@ -10,7 +11,7 @@ import os
 import re
 
 import pytest
-from cli_proc import one_line_error, run_cli
+from cli_proc import main_in_process, one_line_error, run_cli
 
 from ahrs_viz import cli
 
@@ -223,31 +224,24 @@ def test_every_command_has_a_bad_argument_case():
 
 
 @pytest.mark.parametrize("case, args, message", CASES, ids=[c[0] for c in CASES])
-def test_bad_arguments_and_files_are_one_line(
-    case, args, message, bad_files, no_serving, capsys, monkeypatch, tmp_path
-):
-    monkeypatch.chdir(tmp_path)  # nothing lands in the repository (recordings/, fake links)
+def test_bad_arguments_and_files_are_one_line(case, args, message, bad_files, no_serving, tmp_path):
     argv = argv_for(args, bad_files)
-    try:
-        status = cli.main(argv)
-    except SystemExit as e:  # argparse's --help/--version only
-        status = e.code
-    err = capsys.readouterr().err
+    # in this process (tests/cli_proc.py: stderr with the warnings and log records the program would
+    # print), from tmp_path: nothing lands in the repository (recordings/, fake links)
+    r = main_in_process(*argv, cwd=tmp_path)
+    status, err = r.returncode, r.stderr
     assert status not in (0, None), f"{argv}: exit status {status}; stderr: {err}"
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("ahrs-viz: error: "), err
     assert message in lines[0], lines[0]
 
 
+# The table above runs in-process with what a process would print; a few cases through the real
+# program too (argparse, h5py and gzip, a profile, the calibration's numerics), each a fresh interpreter.
 SUBPROCESS_SAMPLE = [
     "unknown-option",
-    "demo-settings-key",
-    "replay-garbage",
     "replay-bad-hdf5",
     "replay-broken-gz",
-    "replay-header-only",
-    "process-output-proc",
-    "simulate-seconds-huge",
     "live-config-key",
     "calibrate-accel-still",
 ]
