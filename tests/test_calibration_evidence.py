@@ -118,7 +118,8 @@ def test_the_profile_given_with_config_makes_another_flights_heading_right(fitte
     e = metrics.error_angles(est[:, 1:5], data.ref_q)
     assert math.degrees(float(np.sqrt(np.mean(e["heading"] ** 2)))) < 1.0
     p = Pipeline(ReplaySource(data), "default")
-    for i in range(len(data)):
+    n = len(data) // 3  # (20 s, sample by sample in Python: process is causal, its row n-1 is the same instant)
+    for i in range(n):
         s = p.process(data.sample(i))
-    assert np.abs(s.q - est[-1, 1:5]).max() < 1e-6
+    assert np.abs(s.q - est[n - 1, 1:5]).max() < 1e-6
     assert p.source.status()["calibration"] == "mag ellipsoid"
