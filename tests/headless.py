@@ -148,6 +148,16 @@ class Page:
         self.click(*box)
         return True
 
+    def click_text_when_shown(self, text: str, selector: str = "button, [role=tab]", timeout: float = 20.0) -> bool:
+        """``click_text`` as soon as the element is there (a panel or a relabelled button follows a
+        click a refresh later); False if it is not within ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        while not self.click_text(text, selector):
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.1)
+        return True
+
     def screenshot(self, path: str, remove_toasts: bool = True) -> bytes:
         if remove_toasts:
             self.evaluate(REMOVE_TOASTS)

@@ -83,10 +83,7 @@ def test_the_browser_shows_the_attitude_and_two_can_watch(still_dashboard, still
         assert len(clients) == 2
         before = {cid: tuple(np.round(c.camera.position, 3)) for cid, c in clients.items()}
         assert other.click_text("Controls", "[role=tab]")
-        deadline = time.monotonic() + 10
-        while not other.click_text("top"):  # (the tab's panel is drawn a moment after the click)
-            assert time.monotonic() < deadline, "no 'top' button on the Controls tab"
-            time.sleep(0.1)
+        assert other.click_text_when_shown("top")  # (the tab's panel is drawn a moment after the click)
         top = camera_pose("top")[0]
         deadline = time.monotonic() + 10
         moved = []

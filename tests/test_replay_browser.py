@@ -41,10 +41,10 @@ def test_clicking_the_time_slider_moves_the_instruments_and_play_goes_on_from_th
                 break
             time.sleep(0.1)
         assert shown == pytest.approx(yaw, abs=0.2)  # the compass shows the heading at that instant
-        assert page.click_text("play")
+        assert page.click_text_when_shown("play")
         wait_until(lambda: player.position() > t + 0.8)
         assert player.playing and t + 0.8 < player.position() < t + 3.0  # playing on from there
-        assert page.click_text("pause")
+        assert page.click_text_when_shown("pause")  # (the play button's new label)
         wait_until(lambda: not player.playing)
         assert not player.playing
     finally:
