@@ -38,6 +38,7 @@ def test_the_browser_shows_the_attitude_and_two_can_watch(still_dashboard, still
     # (the fixtures, tests/conftest.py: the dashboard served, a tab with its model drawn and 5 plots)
     dashboard, page = still_dashboard, still_page
     page.front()
+    page.resize(1600, 1000)  # (the shared tab's size: another test may have set its own)
     time.sleep(1.0)  # a few more refreshes: the plots have data, the toasts have appeared
     shot = tmp_path / "dashboard.png"
     png = page.screenshot(str(shot))

@@ -174,6 +174,7 @@ def test_units_and_frames_change_every_number_without_a_console_error(still_dash
     # the settings are shared by every viewer: the test ends on the defaults it started from)
     dash, page = still_dashboard, still_page
     page.front()
+    page.resize(1280, 720)  # (a projector's; fewer pixels for the software renderer than the tab's own)
     with WireClient(dash.url) as control:
         console_errors(page)
         for units, frame in (("radians", "NED"), ("radians", "ENU"), ("degrees", "ENU"), ("degrees", "NED")):
