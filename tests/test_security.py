@@ -90,11 +90,17 @@ def test_the_dashboard_listens_on_127_0_0_1_only_by_default(served):
     assert served.url.startswith("http://127.0.0.1:")
 
 
-def test_binding_elsewhere_warns_who_can_connect_and_hostile_requests_print_no_traceback():
-    with Cli("demo", "--host", "0.0.0.0", "--port", "0", "--no-browser") as proc:
+def test_binding_elsewhere_warns_admits_the_allowed_host_and_hostile_requests_print_no_traceback():
+    # the README's classroom command: one process for what --host and --allow-host do through the CLI
+    with Cli(
+        "demo", "--host", "0.0.0.0", "--port", "0", "--no-browser", "--allow-host", "lab-pc.school.example"
+    ) as proc:
         port = int(proc.url(timeout=60).rstrip("/").rsplit(":", 1)[1])
         for path in TRAVERSALS:
             assert b"root:" not in http_get(port, path)
+        # not a name of this machine: answered because it is allowed; another name is refused
+        assert status(raw_request(port, b"GET / HTTP/1.1\r\nHost: lab-pc.school.example\r\n\r\n")) == 200
+        assert status(raw_request(port, b"GET / HTTP/1.1\r\nHost: evil.example\r\n\r\n")) == 403
         with WireClient(f"http://127.0.0.1:{port}/") as c:
             c.send(_messages.ShareUrlRequest())
             c.send(_messages.GuiUpdateMessage(uuid="no-such-control", updates={"value": "../../x"}))
@@ -104,7 +110,7 @@ def test_binding_elsewhere_warns_who_can_connect_and_hostile_requests_print_no_t
     assert "warning: binding 0.0.0.0: anyone who can reach this machine" in err
     assert f"on port {port} can watch" in err  # the port bound (asked: 0)
     assert "Traceback" not in err and "Traceback" not in proc.stdout
-    assert "share-tunnel request" in err  # logged
+    assert "share-tunnel request" in err and "refused a request" in err  # logged
 
 
 def test_no_share_button_and_no_tunnel_for_a_client_that_asks(dash, monkeypatch, caplog):
@@ -466,12 +472,3 @@ def test_the_host_rules_by_bound_address():
     assert socket.gethostname().lower() not in local or socket.gethostname().lower() == "localhost"
     assert not security.host_ok("192.168.7.9", "127.0.0.1", local)
     assert security.host_ok("[::1]:80", "127.0.0.1", local)
-
-
-def test_allow_host_on_the_command_line():
-    with Cli("demo", "--port", "0", "--no-browser", "--allow-host", "lab-pc.school.example") as proc:
-        port = int(proc.url(timeout=60).rstrip("/").rsplit(":", 1)[1])
-        assert status(raw_request(port, b"GET / HTTP/1.1\r\nHost: lab-pc.school.example\r\n\r\n")) == 200
-        assert status(raw_request(port, b"GET / HTTP/1.1\r\nHost: evil.example\r\n\r\n")) == 403
-        assert proc.stop() == 0
-    assert "Traceback" not in proc.stderr and "refused a request" in proc.stderr
