@@ -1,4 +1,9 @@
-"""The real CLI in a subprocess, for tests that must never hang.
+"""The real CLI in a subprocess, for tests that must never hang; or in the test's own process.
+
+``main_in_process`` runs a command through ``ahrs_viz.cli.main``, what the ``ahrs-viz`` script calls:
+the choice for a test of what a command prints, writes or returns (a subprocess adds most of a second
+of interpreter, numpy and numba imports apiece). A subprocess is for what only a process shows: exit
+statuses as the shell sees them, signals, a server to stop, the interpreter's start.
 
 Its stdout and stderr are read by two threads into lists, so the process never blocks on a full pipe
 and a test never blocks on a ``readline`` (a suite once hung 12 minutes there): every wait has a
@@ -8,12 +13,16 @@ if it is still running.
 
 from __future__ import annotations
 
+import contextlib
+import io
+import logging
 import os
 import signal
 import subprocess
 import sys
 import threading
 import time
+import warnings
 
 
 def run_cli(*args, timeout: float = 120.0, cwd=None, env=None) -> subprocess.CompletedProcess:
@@ -26,6 +35,46 @@ def run_cli(*args, timeout: float = 120.0, cwd=None, env=None) -> subprocess.Com
         cwd=cwd,
         env=env,
     )
+
+
+def main_in_process(*args, cwd=None) -> subprocess.CompletedProcess:
+    """``ahrs-viz ARGS`` (from ``cwd``) through ``ahrs_viz.cli.main`` in this process, its stdout and
+    stderr captured: the exit status, output and error line a user sees. A traceback is raised into
+    the test, as it would end the command; warnings and log records go to stderr, as the program's."""
+    from ahrs_viz import cli
+
+    argv = [str(a) for a in args]
+    out, err = io.StringIO(), io.StringIO()
+    # the records the program's own handler would print (cli.main's basicConfig adds none in a test:
+    # pytest's handler is on the root logger already)
+    handler = logging.StreamHandler(err)
+    handler.setLevel(logging.INFO if {"-v", "--verbose"} & set(argv) else logging.WARNING)
+    handler.setFormatter(logging.Formatter(f"{cli.PROG}: %(levelname)s: %(message)s"))
+    root = logging.getLogger()
+    root.addHandler(handler)
+    here = os.getcwd()
+    if cwd is not None:
+        os.chdir(cwd)
+    try:
+        with (
+            contextlib.redirect_stdout(out),
+            contextlib.redirect_stderr(err),
+            warnings.catch_warnings(record=True) as caught,
+        ):
+            warnings.resetwarnings()  # what a user's interpreter prints: Python's default filters
+            warnings.simplefilter("default")
+            for category in (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning):
+                warnings.simplefilter("ignore", category)
+            try:
+                rc = cli.main(argv)
+            except SystemExit as e:  # argparse's --help and --version
+                rc = e.code if isinstance(e.code, int) else 1
+    finally:
+        root.removeHandler(handler)
+        os.chdir(here)
+    for m in caught:  # on stderr, where the interpreter writes them
+        err.write(warnings.formatwarning(m.message, m.category, m.filename, m.lineno, m.line))
+    return subprocess.CompletedProcess(["ahrs-viz", *argv], rc, out.getvalue(), err.getvalue())
 
 
 class Cli:
