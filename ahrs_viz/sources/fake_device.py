@@ -145,7 +145,7 @@ class FakeDevice:
 
     def stop(self) -> None:
         self._stop.set()
-        if self._thread is not None:
+        if self._thread is not None and self._thread.is_alive():  # (a Ctrl-C may land before it started)
             self._thread.join(5.0)
         self.unplug()
 
