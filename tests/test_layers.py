@@ -22,6 +22,7 @@ FLOORS = {
     "earth": 0,
     "metrics": 0,
     "config": 0,
+    "jitcache": 0,  # where numba keeps the compiled functions (fusion/ and formats/ use it)
     # what a sensor is and what the filters do with it (pure)
     "sensors": 1,
     "fusion": 1,
@@ -40,6 +41,7 @@ FLOORS = {
     # what a user types
     "commands": 5,
     "cli": 5,
+    "precompile": 5,  # the package build's step: compiles every filter's kernels into the package
     "__main__": 6,
 }
 
