@@ -98,7 +98,7 @@ def stages(path: Path, filters: list[str]) -> dict[str, float]:
 
 def seek_costs(path: Path, filters: list[str], seeks: int = 40) -> None:
     from ahrs_viz.dashboard import plots
-    from ahrs_viz.dashboard.timeline import error_charts_svg
+    from ahrs_viz.dashboard.timeline_view import error_charts_svg
     from ahrs_viz.dashboard.view import Display, render_instruments, view_model
     from ahrs_viz.replay import Player, open_replay
 

@@ -159,7 +159,7 @@ def test_the_audience_server_has_the_presenters_host_and_origin_guard(dash):
 def test_a_replays_audience_sees_where_the_timeline_is():
     from replay_data import events_data
 
-    from ahrs_viz.dashboard.timeline import fmt_time
+    from ahrs_viz.dashboard.timeline_view import fmt_time
     from ahrs_viz.replay import Player, session_from_data
 
     player = Player(session_from_data(events_data(), ["default"]), playing=False)

@@ -317,7 +317,7 @@ def test_a_bag_folder_with_a_broken_metadata_file(tmp_path):
 )
 def test_replay_ghost_is_named_after_the_flight_controller(logs, name, ghost):
     from ahrs_viz.dashboard.plots import TRUTH, ghost_color
-    from ahrs_viz.dashboard.timeline import error_charts_svg
+    from ahrs_viz.dashboard.timeline_view import error_charts_svg
     from ahrs_viz.dashboard.view import view_model
     from ahrs_viz.replay import session_from_data
 

@@ -13,7 +13,7 @@ import pytest
 
 from ahrs_viz import cli
 from ahrs_viz.config import ConfigError, read_yaml
-from ahrs_viz.dashboard.timeline import nice_ticks
+from ahrs_viz.dashboard.timeline_view import nice_ticks
 from ahrs_viz.errors import UserError
 from ahrs_viz.formats import load, recording
 from ahrs_viz.formats.plain_csv import write_csv

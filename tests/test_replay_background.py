@@ -9,7 +9,7 @@ from replay_data import events_data
 
 from ahrs_viz import formats
 from ahrs_viz.dashboard.app import Dashboard
-from ahrs_viz.dashboard.timeline import metrics_html, status_line
+from ahrs_viz.dashboard.timeline_view import metrics_html, status_line
 from ahrs_viz.dashboard.view import Display, view_model
 from ahrs_viz.replay import Player, session_from_data
 from ahrs_viz.replay.session import run_track

@@ -15,7 +15,7 @@ from replay_data import DISTURBED, events_data
 from ahrs_viz.cli import main
 from ahrs_viz.config import ConfigError, Settings, from_dict
 from ahrs_viz.dashboard.app import Dashboard
-from ahrs_viz.dashboard.timeline import error_charts_svg, fmt_time, metrics_html, nice_ticks, strip_svg
+from ahrs_viz.dashboard.timeline_view import error_charts_svg, fmt_time, metrics_html, nice_ticks, strip_svg
 from ahrs_viz.formats.plain_csv import write_csv
 from ahrs_viz.replay import Player, open_replay, session_from_data
 from ahrs_viz.replay.folders import Folder, UnsafePath, list_recordings, replay_folders, resolve_in

@@ -26,7 +26,7 @@ from typing import cast
 from .. import fusion
 from ..errors import UserError
 from ..pipeline import MAX_COMPARE
-from . import calibration_mode, plots, security, theory, track_panel
+from . import calibration_mode, calibration_panel, plots, security, theory, track_panel
 from .feed import Feed
 from .panels import InstrumentsPanel, PlotPanel
 from .pose import POSE_HZ, PoseFeed
@@ -184,7 +184,7 @@ class Dashboard:
         with tabs.add_tab("Theory"):
             self._build_theory()
         with tabs.add_tab("Calibrate"):
-            self.calib = calibration_mode.CalibrationPanel(self, self._profile_folders, self._profile_path)
+            self.calib = calibration_panel.CalibrationPanel(self, self._profile_folders, self._profile_path)
 
     def _history_seconds(self) -> float:
         h = self.pipeline.history

@@ -21,7 +21,7 @@ import io
 from . import security
 from .panels import InstrumentsPanel, PlotPanel, _put
 from .scene import Scene
-from .timeline import fmt_time
+from .timeline_view import fmt_time
 from .view import Display, ViewModel
 
 AUDIENCE_WIDTH = 400  # px, the right panel

@@ -2,7 +2,7 @@
 
 A :class:`~ahrs_viz.pipeline.Pipeline` (live, demo) and a replay's
 :class:`~ahrs_viz.replay.player.Player` both are one; the panels (:mod:`.timeline`,
-:mod:`.calibration_mode`) and the tests see the feed only through these members.
+:mod:`.calibration_panel`) and the tests see the feed only through these members.
 """
 
 from __future__ import annotations
