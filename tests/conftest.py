@@ -44,6 +44,8 @@ def pytest_sessionstart(session):
     import subprocess
     import sys
 
+    if hasattr(session.config, "workerinput"):
+        return  # a pytest-xdist worker: the controlling process started it once for all
     if getattr(session.config.option, "collectonly", False) or os.environ.get("AHRS_VIZ_TEST_NO_WARM"):
         return  # (AHRS_VIZ_TEST_NO_WARM=1: without it, to measure what it saves)
     _warm_proc = subprocess.Popen(
