@@ -4,6 +4,12 @@ from pathlib import Path
 import pytest
 from shared_data import BROAD, HOW_TO, ROOT, SHARED  # noqa: F401 (the tests import them from here)
 
+# A `python -m ahrs_viz` the tests start from the clone's folder imports the installed package, as the
+# `ahrs-viz` script does, not the source tree in the current folder (Python 3.11+): the installed one
+# has its kernels compiled by the build, the source tree would compile every one again (CI: about a
+# minute of CPU). PYTHONPATH and an editable install still point where they did.
+os.environ.setdefault("PYTHONSAFEPATH", "1")
+
 
 def broad_trial(prefix: str) -> Path:
     """Path of the shared BROAD trial whose name starts with ``prefix`` (skips where absent)."""
