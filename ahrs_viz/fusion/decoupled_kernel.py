@@ -27,16 +27,9 @@ import math
 
 import numpy as np
 
-from .jit import (  # noqa: F401
+from .jit import (
     BACKWARDS,
-    BROKEN,
     DONE,
-    I_ACC_BAD,
-    I_DT,
-    I_GAP,
-    I_MAG_BAD,
-    I_SKIPPED,
-    I_T_PREV,
     decorator,
     entry,
     inlined,
