@@ -5,7 +5,9 @@ units and the declination are checked against the truth, not only against a flig
 one real PX4 log of the shared data is read too (skipped where absent).
 """
 
+import gc
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -48,6 +50,17 @@ def logs(tmp_path_factory, flight, gentle):
     write_bag(d / "bag", gentle)
     write_bag(d / "mcapbag", gentle, mcap=True)
     return d
+
+
+@pytest.mark.parametrize("name", ["flight.ulg", "flight.bin", "flight.log", "bag", "mcapbag"])
+def test_reading_a_log_closes_its_files(logs, name):
+    """The Files tab and eval read log after log in one process: a reader must close what it opened,
+    not leave it to the garbage collector (which warns, and runs when it likes)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ResourceWarning)
+        formats.load(logs / name)
+        gc.collect()
+    assert not [str(w.message) for w in caught if issubclass(w.category, ResourceWarning)]
 
 
 def angle_deg(q, q_ref):

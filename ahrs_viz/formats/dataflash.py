@@ -128,6 +128,18 @@ def _columns_text(reader: DFReader_text, warnings: list[str], path: Path) -> dic
     }
 
 
+@contextlib.contextmanager
+def _closing(reader: DFReader_binary | DFReader_text) -> Iterator:
+    """The reader, its map and file closed after use (DFReader's text reader has no ``close``, and
+    its binary one is left open by its users): a replay browsing many logs would keep every one open."""
+    try:
+        yield reader
+    finally:
+        for part in (getattr(reader, "data_map", None), getattr(reader, "filehandle", None)):
+            with contextlib.suppress(Exception):  # an mmap still viewed (BufferError) is closed when freed
+                part.close()  # type: ignore[union-attr]
+
+
 def read_dataflash(path: str | Path, imu: int | None = None) -> ImuData:
     path = Path(path)
     kind = looks_like_dataflash(path)
@@ -141,10 +153,11 @@ def read_dataflash(path: str | Path, imu: int | None = None) -> ImuData:
     try:
         with contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter), _python_indexer():
             if kind == "bin":
-                reader = DFReader.DFReader_binary(str(path))
-                msgs = {n: c for n in TYPES if (c := _columns_bin(reader, n)) is not None}
+                with _closing(DFReader.DFReader_binary(str(path))) as reader:
+                    msgs = {n: c for n in TYPES if (c := _columns_bin(reader, n)) is not None}
             else:
-                msgs = _columns_text(DFReader.DFReader_text(str(path)), warnings, path)
+                with _closing(DFReader.DFReader_text(str(path))) as text:
+                    msgs = _columns_text(text, warnings, path)
     except Exception as e:  # DFReader raises what it meets on a hostile file (struct.error, ValueError ...)
         raise FormatError(f"{path}: not a readable ArduPilot DataFlash log ({e or type(e).__name__})") from None
     if any(w in chatter.getvalue() for w in ("bad header", "Skipped", "Failed", "unknown msg", "Invalid")):
