@@ -33,13 +33,13 @@ def run_filter(name: str, data: ImuData, params=None, offline: bool = False) -> 
     Samples without raw sensors take the device's own attitude (:mod:`ahrs_viz.estimator`), as live.
     A forward speed in the data (``data.speed``: a CSV's ``speed_mps``, the simulator's GPS) reaches
     the filters that use one (the centripetal correction of dcm and decoupled). ``offline``: the
-    forward-backward estimate of :mod:`ahrs_viz.fusion.offline` instead (raw sensors only). Where the
+    forward-backward estimate of :mod:`ahrs_viz.offline` instead (raw sensors only). Where the
     data names its device's gyro range (``meta["gyro_range_dps"]``: a recording's or ``--config``'s
     profile), a filter that takes one gets it (the default filter's clipping detection).
     """
     params = fusion.with_gyro_range(name, params, data.meta.get("gyro_range_dps"))
     if offline:
-        from .fusion import offline as smoother
+        from . import offline as smoother
 
         t0 = time.perf_counter()
         q = smoother.smooth(name, data.t, data.gyr, data.acc, data.mag, params, speed=data.speed)

@@ -23,7 +23,8 @@ import numpy as np
 
 def compile_filter(name: str) -> None:
     """Compile filter ``name``'s batch loop and its one-sample step (a few samples through each)."""
-    from .fusion import create, jit
+    from . import jit
+    from .fusion import create
 
     n = 4
     t = np.arange(n) * 0.01

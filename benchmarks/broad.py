@@ -8,7 +8,7 @@ samples), their means, and the throughput inside the filter (runs under 1 s are 
 times and the fastest kept, the same for every filter); then the 6-axis comparison
 (inclination only: without a magnetometer the heading is unobservable), and the machine.
 
-Beside the default filter, its offline estimate (``default --offline``: ``ahrs_viz.fusion.offline``,
+Beside the default filter, its offline estimate (``default --offline``: ``ahrs_viz.offline``,
 a forward and a backward pass combined; ``--no-offline`` skips it) and, among the peers, VQF's
 offline mode (``vqf.offlineVQF``, forward-backward with its own smoothing of the bias).
 
@@ -41,11 +41,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from ahrs_viz import fusion, metrics  # noqa: E402
+from ahrs_viz import fusion, metrics, offline  # noqa: E402
 from ahrs_viz import rotation as rot  # noqa: E402
 from ahrs_viz.formats import load  # noqa: E402
 from ahrs_viz.formats.broad import BROAD_TO_FRD  # noqa: E402
-from ahrs_viz.fusion import offline  # noqa: E402
 from ahrs_viz.samples import GRAVITY  # noqa: E402
 
 PUBLISHED = {"vqf": 2.46, "madgwick": 4.79, "imufusion": 7.80}
@@ -88,7 +87,7 @@ def run_ours(name, data, native, use_mag=True, **params):
 
 
 def run_offline(name, data, native, use_mag=True, **params):
-    """Our forward-backward estimate (ahrs_viz.fusion.offline, what ``--offline`` runs)."""
+    """Our forward-backward estimate (ahrs_viz.offline, what ``--offline`` runs)."""
     t0 = time.perf_counter()
     q = offline.smooth(name, data.t, data.gyr, data.acc, data.mag if use_mag else None, use_mag=use_mag, **params)
     return q, time.perf_counter() - t0

@@ -12,14 +12,13 @@ import pytest
 from conftest import broad_trial
 from test_fusion_decoupled import scenario
 
-from ahrs_viz import formats, fusion
+from ahrs_viz import formats, fusion, jit
 from ahrs_viz import rotation as rot
-from ahrs_viz.fusion import jit
 from ahrs_viz.fusion.base import Filter
 from ahrs_viz.fusion.compiled import kernels as compiled_kernels
 from ahrs_viz.fusion.compiled import plain_kernels
 
-RULES = jit.kernel_module("rules", plain=True)
+RULES = jit.kernel_module("ahrs_viz.fusion.rules", plain=True)
 COMPILED = ["quaternion", "tilt_compass", "mahony", "madgwick", "dcm", "ekf", "decoupled"]
 TOL = 1e-9
 
@@ -200,11 +199,11 @@ def test_the_kernel_source_runs_as_plain_python_too():
             S = filt.S
             out = np.empty((len(t), 4))
             info = np.zeros(RULES.N_INFO)
-            info[jit.I_T_PREV] = filt.t_prev
+            info[RULES.I_T_PREV] = filt.t_prev
             j, code = getattr(K, "run_" + name)(
                 S, filt._P, t, gyr, acc, mag, np.zeros(1), True, True, False, 0.2, 1, out, info
             )
-            assert (j, code) == (len(t), jit.DONE)
+            assert (j, code) == (len(t), RULES.DONE)
             outs.append(out[1:])
         assert np.abs(outs[0] - outs[1]).max() < 1e-12, name
 
@@ -212,7 +211,7 @@ def test_the_kernel_source_runs_as_plain_python_too():
 def test_kernel_rotation_helpers_follow_rotation_py():
     # the helpers' source (compiled, they are called from kernels only; the filters' tests hold the
     # compiled kernels to this same source)
-    quat = jit.kernel_module("quat", plain=True)
+    quat = jit.kernel_module("ahrs_viz.fusion.quat", plain=True)
     rng = np.random.default_rng(11)
     for k in range(200):
         q = rot.quat_normalize(rng.normal(size=4))

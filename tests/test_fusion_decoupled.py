@@ -288,7 +288,7 @@ def test_compiled_batch_equals_the_plain_python_reference():
     assert max(np.abs(fast.S[name] - ref.S[name]).max() for name in fast.S.dtype.names) < 1e-9  # every field
     assert fast.flags.as_dict() == ref.flags.as_dict()
     # one sample at a time through the compiled step, and in uneven chunks, give the same
-    from ahrs_viz.fusion import jit
+    from ahrs_viz import jit
 
     assert jit.warmer(kernel, kernel.reference_module(), kernel.warm, key="decoupled").wait(120)  # compiled step
     one = DecoupledFilter()
@@ -353,7 +353,7 @@ def test_the_live_step_runs_as_plain_python_until_the_compiled_one_is_ready():
     import threading
     import types
 
-    from ahrs_viz.fusion.jit import Warmer
+    from ahrs_viz.jit import Warmer
 
     release = threading.Event()
     compiled, plain = types.SimpleNamespace(name="compiled"), types.SimpleNamespace(name="plain")

@@ -8,9 +8,8 @@ from cli_proc import run_cli
 from conftest import broad_trial
 from test_fusion_decoupled import synthesize
 
-from ahrs_viz import formats, fusion, metrics
+from ahrs_viz import formats, fusion, metrics, offline
 from ahrs_viz import rotation as rot
-from ahrs_viz.fusion import offline
 
 RATE = 100.0
 

@@ -4,7 +4,7 @@ the interpreter once: a function recompiled with a Python wrapper was loaded wit
 
 from pathlib import Path
 
-from ahrs_viz.fusion import jit
+from ahrs_viz import jit
 
 
 def test_the_cache_key_follows_the_kernel_sources_and_the_functions_own_file(tmp_path):
@@ -16,11 +16,18 @@ def test_the_cache_key_follows_the_kernel_sources_and_the_functions_own_file(tmp
     assert jit.sources_stamp(str(own)) != before
     # every fusion kernel source is in the key, whichever module the function lives in
     assert jit.sources_stamp(None) != jit.sources_stamp(str(own))
-    assert set(jit.KERNEL_SOURCES) >= {"jit.py", "quat.py", "rules.py", "kernels.py", "decoupled_kernel.py"}
+    assert set(jit.KERNEL_SOURCES) >= {
+        "jit.py",
+        "fusion/quat.py",
+        "fusion/rules.py",
+        "fusion/kernels.py",
+        "fusion/decoupled_kernel.py",
+    }
 
 
 def test_every_fusion_module_with_compiled_code_is_in_the_cache_key():
     # a kernel module added without its line in KERNEL_SOURCES would be cached on its own file only
-    compiled = {p.name for p in Path(jit.HERE).glob("*.py") if "decorator(_PLAIN)" in p.read_text(encoding="utf-8")}
-    assert compiled >= {"kernels.py", "dcm_kernel.py", "ekf_kernel.py", "mag_check.py", "quat.py", "rules.py"}
+    fusion = Path(jit.HERE) / "fusion"
+    compiled = {f"fusion/{p.name}" for p in fusion.glob("*.py") if "decorator(_PLAIN)" in p.read_text(encoding="utf-8")}
+    assert compiled >= {f"fusion/{n}.py" for n in ("kernels", "dcm_kernel", "ekf_kernel", "mag_check", "quat", "rules")}
     assert compiled <= set(jit.KERNEL_SOURCES)

@@ -23,6 +23,7 @@ FLOORS = {
     "metrics": 0,
     "config": 0,
     "jitcache": 0,  # where numba keeps the compiled functions (fusion/ and formats/ use it)
+    "jit": 0,  # how a kernel is compiled or run as plain Python (fusion/ and sensors/ kernels use it)
     # what a sensor is and what the filters do with it (pure)
     "sensors": 1,
     "fusion": 1,
@@ -35,6 +36,7 @@ FLOORS = {
     "history": 3,
     "pipeline": 3,
     "batch": 3,
+    "offline": 3,  # the forward-backward estimate over any filter, beside batch (which runs it)
     # what a user looks at
     "replay": 4,
     "dashboard": 4,

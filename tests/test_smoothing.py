@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from ahrs_viz.fusion.smoothing import AngleSmoother, ScalarKalman, smooth_angles
+from ahrs_viz.dashboard.smoothing import AngleSmoother, ScalarKalman, smooth_angles
 
 
 def test_it_is_the_seeds_five_lines():

@@ -14,10 +14,9 @@ import numpy as np
 
 
 def main() -> None:
-    from ahrs_viz import fusion
+    from ahrs_viz import fusion, jit
     from ahrs_viz.commands.eval import _warm
     from ahrs_viz.formats.fixed_text import format_fixed
-    from ahrs_viz.fusion import jit
 
     format_fixed(np.zeros((2, 3)), [3, 3, 3], ["%.3f"] * 3)
     _warm(list(fusion.FILTERS))  # the batch kernels first: most tests and every CLI command run them

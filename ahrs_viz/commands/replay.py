@@ -68,11 +68,10 @@ def add_parser(sub) -> None:
 
 
 def offline_track(session) -> None:
-    """Replace the main track's estimates by the forward-backward estimate (fusion.offline)."""
+    """Replace the main track's estimates by the forward-backward estimate (ahrs_viz.offline)."""
     import numpy as np
 
-    from .. import metrics
-    from ..fusion import offline
+    from .. import metrics, offline
 
     track = session.tracks[session.main]
     d = session.data

@@ -1,37 +1,26 @@
 """The interface every filter implements, and the input handling they all share.
 
 A filter is pure: arrays and timestamps in, orientation out; no I/O, no threads, no globals.
-
-- ``update(t, gyr, acc, mag=None, speed=None) -> q`` one sample; ``run(...) -> (N, 4)`` over
-  arrays, the same as the per-sample loop; ``reset(q0=None)``. The forward speed (m/s along body
-  x) is an input of every filter; those with ``takes_speed`` use it (a given speed is held).
-- ``Params``: a frozen dataclass of parameters; each field's metadata holds its unit and meaning.
-- ``flags``: what the filter did with the last sample (initialising, sensor ignored, skipped, gap).
-
-The shared input rules (:mod:`.rules`; docs/DESIGN.md, "Where bad numbers stop"), applied before a
-filter's own ``_step``: the first sample with a usable specific force (and field, in 9-axis mode)
-sets the attitude directly (tilt compass), so no filter swings slowly from identity; ``dt`` is the
-real time between samples, one of 0 or over ``max_dt`` (the sketch ignores dt over 200 ms) is not
-integrated, time going backwards is a new run; a bad gyro or time skips the sample, a bad
-accelerometer or magnetometer is ignored for it, so ``_step`` never sees a non-finite number, a
-zero vector or a dt outside [0, max_dt]. A step that breaks the state anyway is not repaired in
-place: the filter re-initialises from the next usable sample, flagged. The output is never NaN.
+``update(t, gyr, acc, mag=None, speed=None) -> q`` one sample, ``run(...) -> (N, 4)`` the same over
+arrays, ``reset(q0=None)``; ``Params`` a frozen dataclass whose fields' metadata hold unit, meaning
+and range; ``flags`` what the filter did with the last sample. The input rules applied before a
+filter's own ``_step`` (:mod:`.rules`) are docs/DESIGN.md's "Where bad numbers stop"; the first
+usable sample sets the attitude directly (tilt compass), so no filter swings slowly from identity.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import os
 from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
 
+from .. import jit
 from .. import rotation as rot
-from . import jit
 
-_RULES = jit.load_plain(f"{__package__}.rules", os.path.join(jit.HERE, "rules.py"))  # numba-free
+_RULES = jit.kernel_module(".rules", True, __package__)  # numba-free
 
 DEFAULT_MAX_DT = 0.2  # s
 

@@ -1,19 +1,9 @@
-"""Filters whose arithmetic is one kernel of :mod:`.kernels`, run compiled or as plain Python.
-
-A kernel filter keeps its state as the kernel's own record ``S`` (no copies between a Python form
-and a compiled one) and runs the same source three ways:
-
-- ``update`` (the live path): :class:`~.base.Filter`'s input rules, then the kernel's one-sample
-  ``<name>_step``, compiled once loaded (till then the plain source: :class:`~.jit.Warmer`);
-- ``run`` (batch): the kernel's ``run_<name>`` loop over the arrays, in compiled code;
-- with ``plain`` set, both through the plain-Python source: the reference the tests hold the
-  compiled paths to.
-
-The first usable sample (and a restart when time goes backwards) goes through ``update`` in
-``run`` too: the initialisation rules live in one place, :class:`~.base.Filter`.
-
-numba is imported, and a kernel compiled or loaded from its on-disk cache, on the first ``run``
-(or live ``update``) of that filter only: a filter nobody runs costs nothing at start-up.
+"""KernelFilter: a filter that is its kernel, run three ways (docs/DESIGN.md, "The fusion core"):
+``update`` calls the kernel's compiled ``<name>_step`` (the plain source till it is loaded:
+:class:`ahrs_viz.jit.Warmer`), ``run`` its compiled ``run_<name>`` loop, and with ``plain`` set both
+the plain-Python source, the reference. The first usable sample (and a restart when time goes
+backwards) goes through ``update`` in ``run`` too: the initialisation rules are :class:`~.base.Filter`'s.
+numba is imported on a filter's first ``run`` or live ``update`` only.
 """
 
 from __future__ import annotations
@@ -24,21 +14,20 @@ from typing import ClassVar
 
 import numpy as np
 
-from . import jit
+from .. import jit
 from .base import ACC_UNUSABLE_REASON, SKIPPED_REASON, Filter, _broken, gap_reason
-from .records import PlainRecords
 
-R = jit.kernel_module("rules", plain=True)  # the loops' stop codes, the info slots, the reason codes
+R = jit.kernel_module(".rules", True, __package__)  # the loops' stop codes, the info slots, the reason codes
 
 
 def kernels(module: str = "kernels"):
     """The kernel module, compiled (numba is imported here, on first use)."""
-    return jit.kernel_module(module, plain=False)
+    return jit.kernel_module("." + module, False, __package__)
 
 
 def plain_kernels(module: str = "kernels"):
     """The kernel module loaded as plain Python (no numba): the reference, and the record dtypes."""
-    return jit.kernel_module(module, plain=True)
+    return jit.kernel_module("." + module, True, __package__)
 
 
 class KernelFilter(Filter):
@@ -54,9 +43,8 @@ class KernelFilter(Filter):
     derived_params: ClassVar[tuple[str, ...]] = ()  # params fields the subclass's _params sets
     has_bias: ClassVar[bool] = False  # a gyro-bias estimate, S.bias, reported as gyro_bias
     kernel_reasons: ClassVar[dict[str, str]] = {}  # kernel reason code name (rules.R_*) -> its text
+    n_work: ClassVar[str] = ""  # ... or the length of a float-array scratch space (the default filter's)
     plain: bool = False  # True: the plain-Python source for update and run (the reference)
-    n_state: ClassVar[str] = ""  # (a float-array state of this length constant instead of records)
-    n_work: ClassVar[str] = ""
 
     def __init__(self, params=None, **overrides) -> None:
         self._K = plain_kernels(self.kernel_module)  # the dtypes, without importing numba
@@ -114,12 +102,9 @@ class KernelFilter(Filter):
         return self.update(t[i], gyr[i], acc[i], None if mag is None else mag[i], None if speed is None else speed[i])
 
     def _reason(self, code: int) -> str:
-        if code == R.R_NONE:
-            return ""
-        if code == R.R_SKIPPED:
-            return SKIPPED_REASON
-        if code == R.R_ACC_UNUSABLE:
-            return ACC_UNUSABLE_REASON
+        shared = {R.R_NONE: "", R.R_SKIPPED: SKIPPED_REASON, R.R_ACC_UNUSABLE: ACC_UNUSABLE_REASON}
+        if code in shared:
+            return shared[code]
         return next(text for name, text in self.kernel_reasons.items() if getattr(R, name) == code)
 
     def _sync_flags(self, info) -> None:
@@ -175,7 +160,7 @@ class KernelFilter(Filter):
     def _bind(self) -> None:
         """The views of S, P and W the paths read (made again for a copy: a view's deep copy is not one)."""
         self._nd = self.S.view(np.ndarray), self._P.view(np.ndarray), self._W.view(np.ndarray)
-        self._plain_records = tuple(PlainRecords(a) if a.dtype.names else a for a in self._nd)
+        self._plain_records = tuple(jit.PlainRecords(a) if a.dtype.names else a for a in self._nd)
         # the fields the per-sample path reads (a record array's attribute costs 5 µs, these 0.3)
         self._q, self._disturbed = self._field("q"), self._field("mag_disturbed", scalar=True)
         self._compiled_step = None, None
@@ -196,12 +181,12 @@ class KernelFilter(Filter):
         return S[name] if scalar else S[name][0]
 
     def _new_state(self, K):
-        S = _records(getattr(K, self.state_dtype)) if self.state_dtype else np.zeros(getattr(K, self.n_state))
+        S = _records(getattr(K, self.state_dtype))
         self._init_state(S)
         return S
 
     def _arrays(self, K):
-        """(S, P, W) for module K: for the plain source with fields by attribute (:class:`.records.PlainRecords`,
+        """(S, P, W) for module K: for the plain source with fields by attribute (:class:`ahrs_viz.jit.PlainRecords`,
         faster than the record arrays' own), for compiled code the plain structured arrays (numba
         types a record array for each call: 10 µs, 1-2 µs these)."""
         return self._plain_records if K is self._K else self._nd

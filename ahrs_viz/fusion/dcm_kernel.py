@@ -1,6 +1,5 @@
 """The dcm filter's kernel (:mod:`.dcm`): the sketch's loop as named routines (Matrix_update,
-Normalize, Drift_correction, the still-period offset), compiled by numba or run as plain Python
-(the conventions of :mod:`.kernels`)."""
+Normalize, Drift_correction, the still-period offset)."""
 
 from __future__ import annotations
 
@@ -8,15 +7,16 @@ import math
 
 import numpy as np
 
-from .jit import BACKWARDS, DONE, I_ACC_BAD, decorator, entry, kernel_module
+from ..jit import decorator, entry, kernel_module
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
 _jit_entry = entry(_PLAIN)
-Q = kernel_module("quat", _PLAIN)
+Q = kernel_module(".quat", _PLAIN, __package__)
 tilt_compensated_heading, dcm_to_quat = Q.tilt_compensated_heading, Q.dcm_to_quat
-RULES = kernel_module("rules", _PLAIN)
-rules, after, STEP, I_REASON, R_DCM_WEIGHT0 = RULES.rules, RULES.after, RULES.STEP, RULES.I_REASON, RULES.R_DCM_WEIGHT0
+RULES = kernel_module(".rules", _PLAIN, __package__)
+rules, after, STEP, BACKWARDS, DONE = RULES.rules, RULES.after, RULES.STEP, RULES.BACKWARDS, RULES.DONE
+I_ACC_BAD, I_REASON, R_DCM_WEIGHT0 = RULES.I_ACC_BAD, RULES.I_REASON, RULES.R_DCM_WEIGHT0
 
 DCM_STATE = np.dtype(
     [

@@ -9,7 +9,7 @@ Compiled or plain like the kernel module that asks for it (:func:`.jit.kernel_mo
 
 from __future__ import annotations
 
-from .jit import decorator
+from ..jit import decorator
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _, COMPILED = decorator(_PLAIN)

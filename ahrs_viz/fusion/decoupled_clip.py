@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import math
 
-from .jit import decorator, inlined, kernel_module
+from ..jit import decorator, inlined, kernel_module
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _, COMPILED = decorator(_PLAIN)
 _jit_stage = inlined(_PLAIN)
-Q = kernel_module("quat", _PLAIN)
+Q = kernel_module(".quat", _PLAIN, __package__)
 qmul = Q.qmul
 
 SAT_MIN_RATE = 1.0  # rad/s: a flat run below this is a slow turn, not a clipped gyro

@@ -27,27 +27,20 @@ import math
 
 import numpy as np
 
-from .jit import (
-    BACKWARDS,
-    DONE,
-    decorator,
-    entry,
-    inlined,
-    kernel_module,
-    load_plain,
-)
+from ..jit import decorator, entry, inlined, kernel_module, load_plain
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
 _jit_step = entry(_PLAIN, inline=True)  # called from Python, and inlined into the batch loop
 _jit_stage = inlined(_PLAIN)  # the step's stages, once per sample each: inlined where called
-Q = kernel_module("quat", _PLAIN)  # the scalar quaternion helpers
-RULES = kernel_module("rules", _PLAIN)  # the input rules every filter shares
-CLIP = kernel_module("decoupled_clip", _PLAIN)  # the gyro-clipping stage (ours)
+Q = kernel_module(".quat", _PLAIN, __package__)  # the scalar quaternion helpers
+RULES = kernel_module(".rules", _PLAIN, __package__)  # the input rules every filter shares
+CLIP = kernel_module(".decoupled_clip", _PLAIN, __package__)  # the gyro-clipping stage (ours)
+BACKWARDS, DONE = RULES.BACKWARDS, RULES.DONE
 rules, after, STEP, N_INFO, I_REASON = RULES.rules, RULES.after, RULES.STEP, RULES.N_INFO, RULES.I_REASON
 R_NONE, R_SKIPPED, R_GAP, R_ACC_UNUSABLE = RULES.R_NONE, RULES.R_SKIPPED, RULES.R_GAP, RULES.R_ACC_UNUSABLE
 qmul, qrot, to_earth, down_in_body, wrap = Q.qmul, Q.qrot, Q.to_earth, Q.down_in_body, Q.wrap
-BIAS = kernel_module("decoupled_bias", _PLAIN)  # the gyro-bias Kalman updates
+BIAS = kernel_module(".decoupled_bias", _PLAIN, __package__)  # the gyro-bias Kalman updates
 saturation_update, SAT_EXCESS, SAT_DIP_TH = CLIP.saturation_update, CLIP.SAT_EXCESS, CLIP.SAT_DIP_TH
 bias_rest_update, bias_motion_update = BIAS.bias_rest_update, BIAS.bias_motion_update
 bias_clip, N_WORK = BIAS.bias_clip, BIAS.N_WORK

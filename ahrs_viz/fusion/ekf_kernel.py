@@ -1,7 +1,6 @@
 """The ekf filter's kernel (:mod:`.ekf`): predict, the gated accelerometer and heading updates and
-their timeouts as named routines, compiled by numba or run as plain Python (the conventions of
-:mod:`.kernels`). The matrices' scratch space is the record ``W`` (:data:`EKF_WORK`), so the
-loop allocates nothing per sample."""
+their timeouts as named routines. The matrices' scratch space is the record ``W`` (:data:`EKF_WORK`),
+so the loop allocates nothing per sample."""
 
 from __future__ import annotations
 
@@ -9,19 +8,19 @@ import math
 
 import numpy as np
 
-from .jit import BACKWARDS, DONE, I_ACC_BAD, I_MAG_BAD, decorator, entry, kernel_module
-from .records import PlainRecords
+from ..jit import PlainRecords, decorator, entry, kernel_module
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
 _jit_entry = entry(_PLAIN)
-Q = kernel_module("quat", _PLAIN)
+Q = kernel_module(".quat", _PLAIN, __package__)
 qmul, qnorm, qexp, to_earth, down_in_body = Q.qmul, Q.qnorm, Q.qexp, Q.to_earth, Q.down_in_body
-RULES = kernel_module("rules", _PLAIN)
-rules, after, STEP, I_REASON, R_NONE = RULES.rules, RULES.after, RULES.STEP, RULES.I_REASON, RULES.R_NONE
+RULES = kernel_module(".rules", _PLAIN, __package__)
+rules, after, STEP, BACKWARDS, DONE = RULES.rules, RULES.after, RULES.STEP, RULES.BACKWARDS, RULES.DONE
+I_ACC_BAD, I_MAG_BAD, I_REASON, R_NONE = RULES.I_ACC_BAD, RULES.I_MAG_BAD, RULES.I_REASON, RULES.R_NONE
 R_ACC_AGAIN, R_ACC_GATE = RULES.R_EKF_ACC_AGAIN, RULES.R_EKF_ACC_GATE
 R_MAG_RESET, R_MAG_GATE, R_MAG_DIST = RULES.R_EKF_MAG_RESET, RULES.R_EKF_MAG_GATE, RULES.R_EKF_MAG_DIST
-MC = kernel_module("mag_check", _PLAIN)
+MC = kernel_module(".mag_check", _PLAIN, __package__)
 mag_check = MC.mag_check
 
 EKF_STATE = np.dtype(

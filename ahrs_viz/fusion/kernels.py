@@ -1,15 +1,7 @@
-"""The kernels of the filters quaternion, tilt_compass, mahony and madgwick, as scalar code that
-numba compiles; the same source loads as plain Python too (:func:`.jit.load_plain`; and as the
-fallback without numba). The dcm's and the ekf's are :mod:`.dcm_kernel` and :mod:`.ekf_kernel`.
-
-A kernel module gives each filter ``<NAME>_STATE`` and ``<NAME>_PARAMS``, numpy record dtypes
-(:class:`~.compiled.KernelFilter` holds one-element record arrays ``S`` and ``P`` of them), one
-``<name>_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info)`` over sample ``i`` (``W``
-scratch space, ``v`` the forward speed in m/s) and one ``run_<name>`` loop that applies the shared
-input rules (:mod:`.rules`) around it: KernelFilter calls the step for ``update`` and the loop for
-``run``. The loops differ only in the step they call: numba caches neither closures nor functions
-passed as arguments, so each is written out. Functions compile on first call only (per filter) and
-are cached on disk, keyed by every kernel source (:mod:`.jit`).
+"""The kernels of the filters quaternion, tilt_compass, mahony and madgwick: each one's state and
+parameter records, its one-sample ``<name>_step`` and its ``run_<name>`` loop (docs/DESIGN.md,
+"The fusion core"). Each loop is written out since numba caches neither closures nor functions
+passed as arguments.
 """
 
 from __future__ import annotations
@@ -18,17 +10,18 @@ import math
 
 import numpy as np
 
-from .jit import BACKWARDS, DONE, I_ACC_BAD, I_MAG_BAD, decorator, entry, kernel_module
+from ..jit import decorator, entry, kernel_module
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
 _jit_entry = entry(_PLAIN)  # the one-sample steps: called from Python too
-Q = kernel_module("quat", _PLAIN)
+Q = kernel_module(".quat", _PLAIN, __package__)
 qmul, qnorm, qintegrate, to_earth, down_in_body = Q.qmul, Q.qnorm, Q.qintegrate, Q.to_earth, Q.down_in_body
 from_euler, tilt_compensated_heading = Q.from_euler, Q.tilt_compensated_heading
-RULES = kernel_module("rules", _PLAIN)
-rules, after, STEP = RULES.rules, RULES.after, RULES.STEP
-MC = kernel_module("mag_check", _PLAIN)
+RULES = kernel_module(".rules", _PLAIN, __package__)
+rules, after, STEP, BACKWARDS, DONE = RULES.rules, RULES.after, RULES.STEP, RULES.BACKWARDS, RULES.DONE
+I_ACC_BAD, I_MAG_BAD = RULES.I_ACC_BAD, RULES.I_MAG_BAD
+MC = kernel_module(".mag_check", _PLAIN, __package__)
 mag_check = MC.mag_check
 
 Q_FIELD = ("q", "f8", (4,))  # attitude body -> NED, [w, x, y, z]
@@ -180,7 +173,7 @@ def run_mahony(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, max_d
 
 @_jit
 def madgwick_gradient(qw, qx, qy, qz, a0, a1, a2, mag_ok, m0, m1, m2):
-    """Normalised gradient Jᵀ f / |Jᵀ f| of Madgwick 2010 eq. 34 (madgwick.madgwick_gradient)."""
+    """Normalised gradient Jᵀ f / |Jᵀ f| of Madgwick 2010 eq. 34 (25, 45-46 with the field)."""
     n = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
     ax, ay, az = -a0 / n, -a1 / n, -a2 / n
     f1 = 2.0 * (qx * qz - qw * qy) - ax
@@ -215,7 +208,7 @@ def madgwick_gradient(qw, qx, qy, qz, a0, a1, a2, mag_ok, m0, m1, m2):
 
 @_jit_entry
 def madgwick_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
-    """Madgwick 2010 eq. 42-44, and 47-49 when ζ > 0 (madgwick.madgwick_step)."""
+    """Madgwick 2010 eq. 42-44, and 47-49 when ζ > 0."""
     if dt <= 0.0:
         return
     s, p = S[0], P[0]

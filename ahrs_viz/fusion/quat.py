@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from .jit import decorator, entry
+from ..jit import decorator, entry
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _, COMPILED = decorator(_PLAIN)

@@ -8,26 +8,16 @@ compiled batch loops to every sample through its compiled form.
 - an accelerometer or magnetometer vector that is not finite or is zero is ignored for the sample;
 - a step that leaves the attitude non-finite or far from unit length is a broken state.
 
-The last sample's flags travel in a small ``info`` array (slots :data:`.jit.I_SKIPPED` ...
-:data:`I_REASON`), its reason as a code (``R_*``) the filter turns back into text.
+The last sample's flags travel in a small ``info`` array (slots :data:`I_SKIPPED` ...
+:data:`I_REASON`), its reason as a code (``R_*``) the filter turns back into text; a batch loop
+stops with a code (:data:`DONE`, :data:`BACKWARDS`, :data:`BROKEN`).
 """
 
 from __future__ import annotations
 
 import math
 
-from .jit import (
-    BACKWARDS,
-    BROKEN,
-    DONE,
-    I_ACC_BAD,
-    I_DT,
-    I_GAP,
-    I_MAG_BAD,
-    I_SKIPPED,
-    I_T_PREV,
-    decorator,
-)
+from ..jit import decorator
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _, COMPILED = decorator(_PLAIN)
@@ -37,7 +27,18 @@ SKIP = 0
 STEP = 1
 BACK = 2
 
-# info array: the last sample's flags (jit.I_SKIPPED ... I_T_PREV), then the reason code
+# a batch loop's stop codes
+DONE = 0
+BACKWARDS = 1  # time went backwards at the returned index: the caller re-initialises
+BROKEN = 2  # the state became broken after the returned index - 1
+
+# info array: the last sample's flags, then the reason code
+I_SKIPPED = 0
+I_GAP = 1
+I_ACC_BAD = 2
+I_MAG_BAD = 3
+I_DT = 4
+I_T_PREV = 5
 I_REASON = 6
 N_INFO = 7
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 
-from ...fusion.jit import decorator, entry, load_plain
+from ...jit import decorator, entry, load_plain
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...fusion.jit import decorator
+from ...jit import decorator
 
 _PLAIN = globals().get("_PLAIN", False)
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)

@@ -39,8 +39,8 @@ import math
 
 import numpy as np
 
-from .. import rotation as rot
-from . import create
+from . import rotation as rot
+from .fusion import create
 
 TAU_HEADING = 9.0  # s: the default filter's tau_mag, how fast a heading comes back after a disturbance
 START_S = 5.0  # s: a pass's staleness at its own first sample (it is converging)

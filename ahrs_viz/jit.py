@@ -1,5 +1,5 @@
-"""How the fusion kernels (:mod:`.decoupled_kernel`, :mod:`.kernels`, their helpers :mod:`.quat`
-and :mod:`.rules`) are compiled, or not.
+"""How the package's numba kernels (fusion's filters, the raw decoder, the bias learner) are
+compiled, or not.
 
 A kernel module is scalar code written once. Imported normally, its functions are compiled by
 numba (machine code, cached on disk); loaded again by :func:`load_plain`, the same source runs as
@@ -7,13 +7,10 @@ plain Python, sample by sample, for tests and debugging; without numba installed
 Python too (slow, still correct). A kernel module takes its helper modules through
 :func:`kernel_module`, so a plain module calls plain helpers and a compiled one compiled helpers.
 
-The on-disk cache is keyed by the sources of *all* the kernel modules (:data:`KERNEL_SOURCES`), not
-by the one file a function lives in as numba's own key is: a compiled function has its helpers
-from other files built into it, and numba would not notice an edit of a helper's file.
-
-Where compiled kernels are kept and found: :mod:`ahrs_viz.jitcache` (the user's numba cache,
-then the kernels the package build compiled into the package: an installed package's first run
-loads them instead of compiling).
+The on-disk cache is keyed by the sources of *all* the fusion kernel modules (:data:`KERNEL_SOURCES`)
+and the function's own file, not by the one file as numba's own key is: a compiled function has its
+helpers from other files built into it, and numba would not notice an edit of a helper's file.
+Where compiled kernels are kept and found: :mod:`ahrs_viz.jitcache`.
 """
 
 from __future__ import annotations
@@ -25,36 +22,22 @@ import os
 import sys
 import threading
 
-from ..jitcache import files_stamp, use_cache
+from .jitcache import files_stamp, use_cache
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-# every file whose code ends up inside a compiled kernel
+HERE = os.path.dirname(os.path.abspath(__file__))  # the package: KERNEL_SOURCES are relative to it
+# every file whose code ends up inside a compiled fusion kernel (their helpers included)
 KERNEL_SOURCES = (
     "jit.py",
-    "quat.py",
-    "rules.py",
-    "mag_check.py",
-    "kernels.py",
-    "dcm_kernel.py",
-    "ekf_kernel.py",
-    "decoupled_kernel.py",
-    "decoupled_clip.py",
-    "decoupled_bias.py",
+    "fusion/quat.py",
+    "fusion/rules.py",
+    "fusion/mag_check.py",
+    "fusion/kernels.py",
+    "fusion/dcm_kernel.py",
+    "fusion/ekf_kernel.py",
+    "fusion/decoupled_kernel.py",
+    "fusion/decoupled_clip.py",
+    "fusion/decoupled_bias.py",
 )
-
-
-# Shared by the kernel modules (kernels.py, decoupled_kernel.py) and their callers:
-# run() stop codes
-DONE = 0
-BACKWARDS = 1  # time went backwards at the returned index: the caller re-initialises
-BROKEN = 2  # the state became broken after the returned index - 1
-# the info array's slots for the last sample's flags (a module may add its own after these)
-I_SKIPPED = 0
-I_GAP = 1
-I_ACC_BAD = 2
-I_MAG_BAD = 3
-I_DT = 4
-I_T_PREV = 5
 
 
 def decorator(plain: bool):
@@ -150,13 +133,17 @@ def sources_stamp(own: str | None = None) -> str:
     return files_stamp(paths)
 
 
-def kernel_module(name: str, plain: bool):
-    """The helper module ``name`` of this package (``"quat"``, ``"rules"``), compiled or plain as the
-    kernel module asking for it is."""
-    full = f"{__package__}.{name}"
+def kernel_module(name: str, plain: bool, package: str | None = None):
+    """The kernel module ``name`` (relative to ``package`` when it starts with a dot, as for
+    ``importlib.import_module``: ``kernel_module(".quat", _PLAIN, __package__)``), compiled, or
+    loaded as plain Python with ``plain``, as the kernel module asking for it is."""
+    full = importlib.util.resolve_name(name, package)
     if not plain:
         return importlib.import_module(full)
-    return load_plain(full, os.path.join(HERE, name + ".py"))
+    spec = importlib.util.find_spec(full)
+    if spec is None or spec.origin is None:
+        raise ImportError(f"no kernel module {full}")
+    return load_plain(full, spec.origin)
 
 
 def load_plain(name: str, path: str):
@@ -172,6 +159,46 @@ def load_plain(name: str, path: str):
     sys.modules[plain] = mod
     spec.loader.exec_module(mod)
     return mod
+
+
+class PlainRecords:
+    """A one-element structured array (a kernel's state or parameter record) as its plain-Python
+    execution reads it, ``R[0].field``, where compiled code has numba's record access: through views
+    made once (numpy's record-array attribute access costs 1-3 µs a field, a kernel step reads
+    dozens: it made the reference 2-3 x slower). Array fields are their views, scalar fields read
+    and write through a (1,) view."""
+
+    def __init__(self, a) -> None:
+        self._record = _PlainRecord(a)
+
+    def __getitem__(self, i):
+        if i != 0:
+            raise IndexError(i)
+        return self._record
+
+
+class _PlainRecord:
+    __slots__ = ("_views",)
+
+    def __init__(self, a) -> None:
+        views = {n: (a[n][0], False) if a.dtype[n].shape else (a[n], True) for n in a.dtype.names or ()}
+        object.__setattr__(self, "_views", views)
+
+    def __getattr__(self, name):
+        if name == "_views":  # (not set yet: a copy being made)
+            raise AttributeError(name)
+        try:
+            view, scalar = self._views[name]
+        except KeyError:
+            raise AttributeError(name) from None
+        return view[0] if scalar else view
+
+    def __setattr__(self, name, value) -> None:
+        view, scalar = self._views[name]
+        if scalar:
+            view[0] = value
+        else:
+            view[...] = value
 
 
 class Warmer:
