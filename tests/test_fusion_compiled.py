@@ -229,9 +229,6 @@ def test_kernel_rotation_helpers_follow_rotation_py():
         p = rot.quat_normalize(rng.normal(size=4))
         assert np.allclose(quat.qmul(*p, *q), rot.quat_multiply(p, q), atol=1e-14)
         assert np.allclose(quat.qrot(*q, *v), rot.quat_rotate(q, v), atol=1e-12)
-        M = np.empty(9)
-        quat.rot_matrix(*q, M)
-        assert np.allclose(M.reshape(3, 3), rot.quat_to_dcm(q), atol=1e-14)
         a = rng.uniform(-20, 20)
         assert quat.wrap(a) == pytest.approx(float(rot.wrap_angle(a)), abs=1e-12)
         assert quat.tilt_compensated_heading(*v, e[0], e[1]) == pytest.approx(

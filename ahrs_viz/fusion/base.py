@@ -239,16 +239,7 @@ class Filter:
 
 def describe_params(params_cls) -> list[dict]:
     """Name, default, unit, meaning and range of every parameter (for docs, CLI and sliders)."""
-    out = []
-    for f in dataclasses.fields(params_cls):
-        md = f.metadata
-        out.append(
-            {
-                "name": f.name,
-                "default": f.default,
-                "unit": md.get("unit", ""),
-                "doc": md.get("doc", ""),
-                "range": md.get("range", (None, None)),
-            }
-        )
-    return out
+    return [
+        {"name": f.name, "default": f.default, "unit": "", "doc": "", "range": (None, None), **f.metadata}
+        for f in dataclasses.fields(params_cls)
+    ]

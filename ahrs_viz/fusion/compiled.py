@@ -73,10 +73,14 @@ class KernelFilter(Filter):
         max_dt = float(self.params.max_dt)
         out = np.empty((n, 4))
         info = np.zeros(R.N_INFO)
+
+        def one(j):  # through update(): the first usable sample, or a restart after time went back
+            return self.update(t[j], gyr[j], acc[j], mag[j] if has_mag else None, speed[j] if has_speed else None)
+
         i = 0
         while i < n:
             if not self.initialised:
-                out[i] = self._update_one(i, t, gyr, acc, mag if has_mag else None, speed if has_speed else None)
+                out[i] = one(i)
                 i += 1
                 continue
             info[R.I_T_PREV] = math.nan if self.t_prev is None else self.t_prev
@@ -86,9 +90,7 @@ class KernelFilter(Filter):
                 self._sync_flags(info)
             self.t_prev = None if math.isnan(info[R.I_T_PREV]) else float(info[R.I_T_PREV])
             if code == R.BACKWARDS:
-                out[j] = self._update_one(
-                    j, t, gyr, acc, mag if has_mag else None, speed if has_speed else None
-                )  # re-initialises
+                out[j] = one(j)
                 j += 1
             elif code == R.BROKEN:
                 self._restart(_broken(out[j - 1]) or "state became non-finite")
@@ -97,9 +99,6 @@ class KernelFilter(Filter):
         if has_speed and n:
             self.set_speed(speed[n - 1])
         return out
-
-    def _update_one(self, i, t, gyr, acc, mag, speed):
-        return self.update(t[i], gyr[i], acc[i], None if mag is None else mag[i], None if speed is None else speed[i])
 
     def _reason(self, code: int) -> str:
         shared = {R.R_NONE: "", R.R_SKIPPED: SKIPPED_REASON, R.R_ACC_UNUSABLE: ACC_UNUSABLE_REASON}

@@ -1,29 +1,10 @@
 """The seed's DCM filter: the Pololu MinIMU-9 + Arduino AHRS sketch (shared/seed, section 6.4).
 
 Premerlani and Bizard's direction cosine matrix filter with PI drift correction, one routine of the
-sketch per kernel function, in our conventions (specific force in, body FRD, earth NED); the
-equations are in docs/filters.md:
-
-- ``Matrix_update``: ``R ← R (I + [Ω dt]×)`` with ``Ω = ω_gyro + Ω_I + Ω_P``;
-- ``Normalize``: the first two rows' orthogonality error split between them, the third their cross
-  product, each rescaled by the Taylor step ``½ (3 − r·r)``;
-- ``Drift_correction``: roll/pitch error ``a × R₃`` in the sketch's accelerometer counts, weighted
-  by ``clamp(1 − 2·|1 − |a|/g|, 0, 1)``; yaw error from the tilt-compensated compass heading;
-  ``Ω_P = Kp e``, ``Ω_I += Ki e``;
-- ``Accel_adjust`` (centripetal): with a forward speed ``V`` (:meth:`DcmFilter.set_speed`, held;
-  or ``run(..., speed=array)``), ``a_y += V Ω_z``, ``a_z −= V Ω_y`` before the drift correction;
-- the startup gyro offset (the sketch's ``AN_OFFSET``, taken at power-up assuming the board lies
-  still): here the first still block of ``still_window`` seconds gives it, and ``Ω_I`` restarts
-  from zero (the sketch's accelerometer offsets, which assume a level board, are not copied). A
-  smooth turn about the vertical slower than ``still_max_offset``, without vibration, looks still
-  (as it does to the sketch).
-
-Two changes so it runs at any rate: the real dt of each sample, and the integral accumulates
-``Ki e · dt / 20 ms`` (the sketch's Ki means the same at 50 Hz as at 286 Hz); at 50 Hz both reduce
-to the sketch exactly.
-
-The arithmetic is :func:`ahrs_viz.fusion.dcm_kernel.dcm_step` and its named routines (``update``,
-``run`` and the plain reference all run it: :class:`~.compiled.KernelFilter`).
+sketch per kernel function (Matrix_update, Normalize, Drift_correction, Accel_adjust, the startup
+gyro offset from a detected still block), in our conventions and at any rate (the real dt; the
+integral scaled to the sketch's 20 ms). Equations and the changes: docs/filters.md, `dcm`; the
+arithmetic: :func:`.dcm_kernel.dcm_step`.
 """
 
 from __future__ import annotations

@@ -1,27 +1,10 @@
 """A quaternion extended Kalman filter with gyro-bias states (multiplicative, error-state form).
 
-The seed's Kalman filter (chapter 7: predict eq. 7.5, 7.6; correct 7.7-7.9) applied to attitude the
-standard way (F. L. Markley, "Attitude error representations for Kalman filtering", J. Guidance,
-Control, and Dynamics 26(2), 2003): the state is ``q`` (body → NED) and the gyro bias ``b``; P is
-the 6 × 6 covariance of the error ``δx = (δθ, δb)``, the true attitude ``q ⊗ exp(δθ/2)``, so the
-quaternion keeps its unit norm. docs/filters.md gives each equation and why; in short:
-
-- predict ``q ← q ⊗ exp((ω − b) dt / 2)``, ``A = [[Φ, −I dt], [0, I]]``, ``Φ = exp(−[(ω − b) dt]×)``,
-  ``Q = diag(σ_g² dt I, σ_b² dt I)``;
-- gravity-direction update ``H = [[u]×, 0]``, its noise the sensor's density over the bandwidth
-  plus the expected motion and the sample's own deviation from 1 g;
-- heading-only magnetometer update (a disturbed field cannot tilt the estimate), its noise in µT
-  at ``mag_field`` scaled by the learned field strength (the magnetometer's unit does not matter),
-  behind the default filter's disturbance check (``mag_check``) with ``mag_rejection``;
-- the bias only "considered" (Schmidt, Joseph form) off 1 g by ``bias_learn_g`` or turning faster
-  than ``bias_learn_rate``: a sustained acceleration or a fast turn's scale-factor error is not bias
-  (a z bias of −0.01…−0.02 rad/s was learnt on BROAD's fast trials before);
-- innovation gates, and after ``acc_timeout`` / ``mag_timeout`` of rejection the attitude variance
-  widened / the field taken as the new north (the filter admits it is lost and recovers at once);
-- P kept exactly symmetric (each update computes its upper half and mirrors it).
-
-The arithmetic is :func:`ahrs_viz.fusion.ekf_kernel.ekf_step` and its named routines (``update``,
-``run`` and the plain reference all run it: :class:`~.compiled.KernelFilter`).
+The seed's Kalman filter (chapter 7: predict eq. 7.5, 7.6; correct 7.7-7.9) applied to attitude as
+F. L. Markley, "Attitude error representations for Kalman filtering", J. Guidance, Control, and
+Dynamics 26(2), 2003: state ``q`` and gyro bias ``b``, P the 6 x 6 covariance of ``(δθ, δb)``;
+gated gravity-direction and heading-only updates, the bias only "considered" (Schmidt) off 1 g or
+in fast turns. Equations and why: docs/filters.md, `ekf`; the arithmetic: :func:`.ekf_kernel.ekf_step`.
 """
 
 from __future__ import annotations

@@ -1,31 +1,10 @@
 """Mahony's explicit complementary filter with an integral gyro-bias estimate.
 
 R. Mahony, T. Hamel, J.-M. Pflimlin, "Nonlinear complementary filters on the special orthogonal
-group", IEEE Trans. Automatic Control 53(5), 2008 (the "explicit complementary filter", eq. 32 on
-SO(3), here in its quaternion form). Per step, with unit measured directions and their
-predictions from the current attitude (both in body axes):
-
-- gravity: measured ``a = −f/|f|``, predicted ``v = Rᵀ (0, 0, 1)`` (down, NED);
-- field, heading only: the heading error ``δψ = atan2(−h_y, h_x)`` of the field ``h = R m`` in the
-  earth frame (0 when its horizontal part points to magnetic north), applied about the earth's
-  vertical ``v`` — as the seed's DCM does with its compass, and unlike the paper's full vector
-  term, which at a magnetic inclination of 60-70° (central Europe) puts most of a field
-  disturbance into roll and pitch;
-- error ``e = a × v + k_m δψ v`` — the paper's ``ω_mes``;
-- integral (bias) term ``b̂ ← b̂ − k_I e dt`` (clamped; frozen while ``|f|`` is more than
-  ``bias_learn_g`` off 1 g, so a turn or a shake does not wind it up), corrected rate
-  ``ω + k_P e − b̂``;
-- ``q ← q ⊗ exp(½ (ω + k_P e − b̂) dt)``, normalised.
-
-With ``mag_rejection`` (on by default) the field first passes the default filter's disturbance
-check (``mag_check``: norm and dip against a learned reference); a disturbed one gives no
-heading term (``flags.mag_disturbed``).
-
-It is the quaternion cousin of the seed's DCM filter (same PI structure), with gains in plain
-rad/s instead of accelerometer counts. The gyro-bias estimate is ``b̂``.
-
-The arithmetic is :func:`ahrs_viz.fusion.kernels.mahony_step` (``update``, ``run`` and the plain
-reference all run it: :class:`~.compiled.KernelFilter`).
+group", IEEE Trans. Automatic Control 53(5), 2008 (eq. 32 in quaternion form), with the field's
+heading only, about the vertical (as the seed's DCM does), and the default filter's disturbance
+check (``mag_check``). Equations and why: docs/filters.md, `mahony`; the arithmetic:
+:func:`.kernels.mahony_step`.
 """
 
 from __future__ import annotations

@@ -144,20 +144,6 @@ def qrot(w, x, y, z, vx, vy, vz):
 
 
 @_jit
-def rot_matrix(w, x, y, z, R):
-    """R(q) into R (9, row-major): v_E = R v_body (rotation.quat_to_dcm)."""
-    R[0] = 1.0 - 2.0 * (y * y + z * z)
-    R[1] = 2.0 * (x * y - w * z)
-    R[2] = 2.0 * (x * z + w * y)
-    R[3] = 2.0 * (x * y + w * z)
-    R[4] = 1.0 - 2.0 * (x * x + z * z)
-    R[5] = 2.0 * (y * z - w * x)
-    R[6] = 2.0 * (x * z - w * y)
-    R[7] = 2.0 * (y * z + w * x)
-    R[8] = 1.0 - 2.0 * (x * x + y * y)
-
-
-@_jit
 def wrap(a):
     """Wrap radians into [−π, π) (rotation.wrap_angle)."""
     b = a + math.pi

@@ -1,15 +1,6 @@
-"""Strapdown quaternion integration: the gyroscope alone (seed section 3.2.3).
-
-The quaternion kinematics of eq. 3.26, ``q̇ = ½ Ω(ω) q`` (``= ½ q ⊗ [0, ω]``), solved exactly over
-each step for the measured (constant over the step) body rate, ``q ← q ⊗ exp(ω dt / 2)``, and
-renormalised so the error of eq. 3.27, ``ε = 1 − |q|²``, stays at zero.
-
-No accelerometer or magnetometer correction: after the first usable sample sets the attitude, the
-estimate drifts with the gyroscope's bias and noise. It is the reference that shows why the other
-filters exist.
-
-The arithmetic is :func:`ahrs_viz.fusion.kernels.quaternion_step` (``update``, ``run`` and the plain
-reference all run it: :class:`~.compiled.KernelFilter`).
+"""Strapdown quaternion integration: the gyroscope alone (seed section 3.2.3, eq. 3.26, 3.27), no
+correction, so it shows the drift. Equations: docs/filters.md, `quaternion`; the arithmetic:
+:func:`.kernels.quaternion_step`.
 """
 
 from __future__ import annotations

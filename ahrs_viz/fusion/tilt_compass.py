@@ -1,21 +1,6 @@
-"""The tilt-compensated compass: attitude from the accelerometer and magnetometer alone (seed 6.3).
-
-Per sample, with no memory of the motion:
-
-- roll and pitch from gravity's direction in the body, ``d = −f/|f|`` (the DCM's third row
-  ``[−sin θ, sin φ cos θ, cos φ cos θ]``): ``φ = atan2(d_y, d_z)``, ``θ = asin(−d_x)``;
-- heading from the field rotated back into the horizontal plane with that roll and pitch (the
-  sketch's Compass_Heading): ``X_h = m_x cos θ + m_y sin φ sin θ + m_z cos φ sin θ``,
-  ``Y_h = m_y cos φ − m_z sin φ``, ``ψ = atan2(−Y_h, X_h)``.
-
-This is the full tilt compensation (both angles, any attitude short of pitch ±90°), and it gives
-the same attitude as :func:`ahrs_viz.rotation.attitude_from_acc_mag`, which initialises every
-filter. It is exact at rest and wrong by the ratio of linear to gravitational acceleration in
-motion; it is what the other filters' corrections pull towards. In 6-axis mode the heading is 0;
-a sample without a usable field keeps the last heading.
-
-The arithmetic is :func:`ahrs_viz.fusion.kernels.tilt_compass_step` (``update``, ``run`` and the plain
-reference all run it: :class:`~.compiled.KernelFilter`).
+"""The tilt-compensated compass (seed 6.3): attitude from the accelerometer and magnetometer alone,
+sample by sample, the attitude every filter starts from (:func:`ahrs_viz.rotation.attitude_from_acc_mag`).
+Equations: docs/filters.md, `tilt_compass`; the arithmetic: :func:`.kernels.tilt_compass_step`.
 """
 
 from __future__ import annotations
