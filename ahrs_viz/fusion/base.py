@@ -78,7 +78,6 @@ class Filter:
     name: ClassVar[str] = ""
     description: ClassVar[str] = ""
     Params: ClassVar[type]
-    supports_6axis: ClassVar[bool] = True  # can run without a magnetometer
     takes_speed: ClassVar[bool] = False  # uses the forward speed (centripetal correction)
 
     def __init__(self, params=None, **overrides) -> None:
