@@ -277,6 +277,7 @@ class DecoupledFilter(KernelFilter):
             gyro_saturated=bool(s.sat > 0.0),
             gyro_saturated_samples=int(s.sat_samples),
             since_saturated=float(s.sat_t),
+            gyro_hidden_turns_measured=int(s.sat_fits),
         )
         return out
 

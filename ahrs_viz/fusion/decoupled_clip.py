@@ -2,10 +2,13 @@
 
 A gyro axis at its limit reads the limit, not the rate: the turn beyond it is lost to the strapdown
 integration. This stage finds the clipped samples (at the known full scale, or a flat run at the
-largest rate seen), estimates the turn each clipped run hid and puts it back once the run is over,
-and tells the step how long to distrust the gyro (the inclination then re-acquires with ``sat_tau``
-and the bias is not estimated). State and parameters are the default filter's records
-(:data:`.decoupled_kernel.DECOUPLED_STATE`: ``g_prev``, ``g_prev2``, ``g_peak``, ``run*``, ``sat*``).
+largest rate seen), estimates the turn each clipped run hid and puts it back once the run is over
+(a parabola's excess over the limit, about the axis as it turned meanwhile), corrects that turn's
+angle right afterwards from the gravity and field directions when the two agree on it, and tells
+the step how long to distrust the gyro (the inclination then re-acquires with ``sat_tau`` and the
+bias is not estimated). State and parameters are the default filter's records
+(:data:`.decoupled_kernel.DECOUPLED_STATE`: ``g_prev``, ``g_prev2``, ``g_peak``, ``run*``,
+``hid*``, ``sat*``).
 
 Compiled or plain like the kernel module that asks for it (:func:`.jit.kernel_module`).
 """
@@ -20,7 +23,7 @@ _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this sourc
 _jit, _, COMPILED = decorator(_PLAIN)
 _jit_stage = inlined(_PLAIN)
 Q = kernel_module("quat", _PLAIN)
-qmul = Q.qmul
+qmul, down_in_body, to_earth, wrap = Q.qmul, Q.down_in_body, Q.to_earth, Q.wrap
 
 SAT_MIN_RATE = 1.0  # rad/s: a flat run below this is a slow turn, not a clipped gyro
 SAT_PEAK_SHARE = 0.999  # a component this close to the full scale (or to the peak seen) is at the limit
@@ -29,15 +32,17 @@ SAT_MIN_HIDDEN = 0.01  # rad: a hidden turn below this (0.6°) needs no recovery
 SAT_DIP_TH = 10.0 * math.pi / 180.0  # rad: the least dip threshold (VQF's) while re-acquiring after a clip
 SAT_MAX_HIDDEN = 0.5  # rad: the most one clipped run is taken to have hidden (slopes are noisy)
 SAT_EXCESS = 1.0  # rad/s: how much faster than the full scale the body may turn while clipped (heading allowance)
+SAT_AGREE = 2.0 * math.pi / 180.0  # rad: gravity's and the field's measure of the hidden turn must agree this well
 
 
 @_jit
 def clip_axis(s, p, k, g, top, dt):
     """One gyro axis's clipping. A clipped axis reads its limit: at the full scale (when known) or
-    flat (SAT_FLAT_RUN equal readings at the largest rate seen). Returns (clipped now, the turn the
-    limit hid, in rad, once the run ends: 0 otherwise). The hidden turn is the area above the limit
-    of a parabola through the run with the slopes the axis entered and left it with:
-    ω = lim + c t (T − t), c = (a + b) / 2T, area (a + b) T² / 12."""
+    flat (SAT_FLAT_RUN equal readings at the largest rate seen). Returns (clipped now, T, c): when
+    a clipped run ends, its length T (s) and the curvature c of the parabola through it with the
+    slopes a, b the axis entered and left it with, ω = lim + c t (T − t), c = (a + b) / 2T (T = 0:
+    none ended). While a run lasts, the moments Σ t e dt and Σ t² e dt of its samples (t from its
+    start, e the axis's signed unit vector) are kept in the body frame (:func:`turn_moments`)."""
     a = abs(g)
     lim = p.gyro_range * SAT_PEAK_SHARE
     prev = s.g_prev[k]
@@ -45,24 +50,32 @@ def clip_axis(s, p, k, g, top, dt):
     at = lim > 0.0 and a >= lim
     flat = g == prev and a >= top
     sign = 1.0 if g >= 0.0 else -1.0
-    hidden = 0.0
+    T = 0.0
+    c = 0.0
     run = s.run[k]
+    m1, m2 = s.hid1[k], s.hid2[k]
     if at or flat:
         if run == 0.0:
+            m1[0] = m1[1] = m1[2] = m2[0] = m2[1] = m2[2] = 0.0
             if flat:  # the previous reading was at the limit too: the slope into it is prev − prev2
                 run = 2.0
                 s.run_a[k] = max(sign * (prev - prev2) / dt, 0.0)
+                w1, w2 = 2.0 * dt * dt, 2.5 * dt * dt * dt  # its two samples, at t = dt/2 and 3 dt/2
             else:
                 run = 1.0
                 s.run_a[k] = max(sign * (g - prev) / dt, 0.0)
+                w1, w2 = 0.5 * dt * dt, 0.25 * dt * dt * dt
         else:
             run += 1.0
+            t = (run - 0.5) * dt
+            w1, w2 = t * dt, t * t * dt
+        m1[k] += sign * w1
+        m2[k] += sign * w2
     elif run > 0.0:
         if s.run_clip[k] > 0.0:
             sign = 1.0 if prev >= 0.0 else -1.0
-            out = max(sign * (prev - g) / dt, 0.0)
             T = run * dt
-            hidden = sign * min((s.run_a[k] + out) * T * T / 12.0, SAT_MAX_HIDDEN)
+            c = (s.run_a[k] + max(sign * (prev - g) / dt, 0.0)) / (2.0 * T)
         run = 0.0
     clipped = at or (flat and run >= SAT_FLAT_RUN)
     if run == 0.0:
@@ -72,7 +85,37 @@ def clip_axis(s, p, k, g, top, dt):
     s.run[k] = run
     s.g_prev2[k] = prev
     s.g_prev[k] = g
-    return clipped, hidden
+    return clipped, T, c
+
+
+@_jit
+def turn_body(v, w0, w1, w2, dt):
+    """A vector fixed in I, as the body sees it after turning by ω dt: v ← v − ω × v dt."""
+    x, y, z = v[0], v[1], v[2]
+    v[0] = x - (w1 * z - w2 * y) * dt
+    v[1] = y - (w2 * x - w0 * z) * dt
+    v[2] = z - (w0 * y - w1 * x) * dt
+
+
+@_jit
+def run_hidden(s, k, T, c):
+    """The turn (rotation vector, body, rad) axis k's ended run hid: the parabola's excess over the
+    limit, each instant's about the axis as it was then (the body turns meanwhile),
+    h = ∫ c t (T − t) e dt = c (T Σ t e dt − Σ t² e dt) (about a fixed axis: the area
+    (a + b) T² / 12), at most SAT_MAX_HIDDEN. Its unit axis and angle are kept for
+    :func:`hidden_from_vectors`."""
+    m1, m2 = s.hid1[k], s.hid2[k]
+    vx, vy, vz = T * m1[0] - m2[0], T * m1[1] - m2[1], T * m1[2] - m2[2]
+    vn = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if not vn > 0.0:
+        return 0.0, 0.0, 0.0
+    ang = min(c * vn, SAT_MAX_HIDDEN)
+    d = s.sat_axis[k]
+    d[0], d[1], d[2] = vx / vn, vy / vn, vz / vn
+    s.sat_h[k] = ang
+    s.sat_end[k] = 1.0
+    s.sat_check = 1.0
+    return ang * d[0], ang * d[1], ang * d[2]
 
 
 @_jit_stage
@@ -95,10 +138,21 @@ def saturation_update(s, p, dt, g0, g1, g2):
         s.sat = 0.0
         s.sat_t += dt
         return s.sat_t < p.sat_recovery_time
-    c0, h0 = clip_axis(s, p, 0, g0, top, dt)
-    c1, h1 = clip_axis(s, p, 1, g1, top, dt)
-    c2, h2 = clip_axis(s, p, 2, g2, top, dt)
-    clipped = c0 or c1 or c2
+    b = s.bias
+    w0, w1, w2 = g0 - b[0], g1 - b[1], g2 - b[2]
+    clipped = False
+    h0 = h1 = h2 = 0.0
+    for k, g in ((0, g0), (1, g1), (2, g2)):
+        ck, T, c = clip_axis(s, p, k, g, top, dt)
+        clipped = clipped or ck
+        if T > 0.0:
+            x, y, z = run_hidden(s, k, T, c)
+            h0 += x
+            h1 += y
+            h2 += z
+        elif run[k] > 0.0:  # the run's moments turn with the body (this sample's rate as measured)
+            turn_body(s.hid1[k], w0, w1, w2, dt)
+            turn_body(s.hid2[k], w0, w1, w2, dt)
     if h0 != 0.0 or h1 != 0.0 or h2 != 0.0:
         hn = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
         sh = math.sin(0.5 * hn) / hn
@@ -118,3 +172,63 @@ def saturation_update(s, p, dt, g0, g1, g2):
     if abs(h0) + abs(h1) + abs(h2) >= SAT_MIN_HIDDEN:
         s.sat_t = 0.0  # the clip hid a turn worth re-acquiring the inclination for
     return clipped or s.sat_t < p.sat_recovery_time
+
+
+@_jit
+def axis_fit(dx, dy, dz, ux, uy, uz, vx, vy, vz):
+    """(d·(u × v), u⊥·v⊥), ⊥ perpendicular to the unit axis d: sine and cosine (times |u⊥||v⊥|) of
+    the turn about d that takes u as near to v as any turn about d can."""
+    du = dx * ux + dy * uy + dz * uz
+    dv = dx * vx + dy * vy + dz * vz
+    return (
+        dx * (uy * vz - uz * vy) + dy * (uz * vx - ux * vz) + dz * (ux * vy - uy * vx),
+        ux * vx + uy * vy + uz * vz - du * dv,
+    )
+
+
+@_jit_stage
+def hidden_from_vectors(s, p, dt, w0, w1, w2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2):
+    """The first unclipped sample after a clipped run (this sample's strapdown done, ω = (w0, w1,
+    w2) bias-corrected): the turn about the hidden turn's axis d that takes the directions of
+    gravity and of the field the attitude predicts (in the body) onto the measured ones. A turn
+    θ about d turns predicted body vectors u by −θ, so each sensor says θ = −atan2(d·(u × v),
+    u⊥·v⊥) (Wahba's problem about one axis); when the two say the same within SAT_AGREE, their
+    joint estimate replaces the parabola's angle, kept ≥ 0 (the axis turned at least at its
+    limit). They disagree where the specific force is not gravity (a hand's acceleration) or the
+    field is disturbed or lags the gyro: then the parabola's turn stands."""
+    qa, qg = s.q_acc, s.q_gyr
+    wait = s.sat > 0.0  # another axis still clips: measure when it is over
+    s.sat_check = 1.0 if wait else 0.0
+    for k in range(3):
+        if s.sat_end[k] == 0.0:
+            continue
+        d = s.sat_axis[k]
+        turn_body(d, w0, w1, w2, dt)  # the axis after this sample's turn
+        n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        dx, dy, dz = d[0] / n, d[1] / n, d[2] / n
+        d[0], d[1], d[2] = dx, dy, dz
+        if wait:
+            continue
+        s.sat_end[k] = 0.0
+        if not acc_ok or not mag_ok or s.ref_norm == 0.0:
+            continue
+        na = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        nm = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
+        if not na > 0.0 or not abs(nm - s.ref_norm) < p.mag_norm_th * s.ref_norm:
+            continue
+        w, x, y, z = qmul(qa[0], qa[1], qa[2], qa[3], qg[0], qg[1], qg[2], qg[3])  # q6, body -> E
+        ux, uy, uz = down_in_body(w, x, y, z)  # the specific force at rest points up: −down
+        sa, ca = axis_fit(dx, dy, dz, -ux, -uy, -uz, a0 / na, a1 / na, a2 / na)
+        # the reference field in E: dip below the horizon, its horizontal part at −δ from north
+        cd, sd = math.cos(s.ref_dip), math.sin(s.ref_dip)
+        ux, uy, uz = to_earth(w, -x, -y, -z, cd * math.cos(s.delta), -cd * math.sin(s.delta), sd)
+        sm, cm = axis_fit(dx, dy, dz, ux, uy, uz, m0 / nm, m1 / nm, m2 / nm)
+        if not abs(wrap(math.atan2(sa, ca) - math.atan2(sm, cm))) < SAT_AGREE:
+            continue
+        h = s.sat_h[k]
+        th = max(h - math.atan2(sa + sm, ca + cm), 0.0)
+        c, sn = math.cos(0.5 * (th - h)), math.sin(0.5 * (th - h))
+        w, x, y, z = qmul(qg[0], qg[1], qg[2], qg[3], c, sn * dx, sn * dy, sn * dz)
+        n = math.sqrt(w * w + x * x + y * y + z * z)
+        qg[0], qg[1], qg[2], qg[3] = w / n, x / n, y / n, z / n
+        s.sat_fits += 1.0

@@ -49,6 +49,7 @@ R_NONE, R_SKIPPED, R_GAP, R_ACC_UNUSABLE = RULES.R_NONE, RULES.R_SKIPPED, RULES.
 qmul, qrot, to_earth, down_in_body, wrap = Q.qmul, Q.qrot, Q.to_earth, Q.down_in_body, Q.wrap
 BIAS = kernel_module("decoupled_bias", _PLAIN)  # the gyro-bias Kalman updates
 saturation_update, SAT_EXCESS, SAT_DIP_TH = CLIP.saturation_update, CLIP.SAT_EXCESS, CLIP.SAT_DIP_TH
+hidden_from_vectors = CLIP.hidden_from_vectors
 bias_rest_update, bias_motion_update = BIAS.bias_rest_update, BIAS.bias_motion_update
 bias_clip, N_WORK = BIAS.bias_clip, BIAS.N_WORK
 
@@ -145,6 +146,13 @@ DECOUPLED_STATE = np.dtype(
         ("run", "f8", (3,)),  # per axis, readings in the current run at the limit
         ("run_a", "f8", (3,)),  # rad/s², the slope with which the axis entered it
         ("run_clip", "f8", (3,)),  # 1 once the run counts as clipped
+        ("hid1", "f8", (3, 3)),  # per axis, Σ t e dt over the run's samples so far, body (s²)
+        ("hid2", "f8", (3, 3)),  # per axis, Σ t² e dt (s³)
+        ("sat_end", "f8", (3,)),  # per axis, 1: its clipped run ended, the hidden turn not yet measured
+        ("sat_h", "f8", (3,)),  # rad, the angle of the hidden turn put back for it
+        ("sat_axis", "f8", (3, 3)),  # the turn's unit axis, body
+        ("sat_check", "f8"),  # 1: some sat_end is set
+        ("sat_fits", "f8"),  # number of hidden turns measured by gravity and the field
         ("sat", "f8"),  # 1 while the gyro clips
         ("sat_t", "f8"),  # s since the last clip that hid a turn
         ("sat_samples", "f8"),  # number of clipped samples
@@ -608,6 +616,8 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
         qg = s.q_gyr
         w, x, y, z = qmul(qg[0], qg[1], qg[2], qg[3], ch, sh * w0, sh * w1, sh * w2)
         set_q(qg, w, x, y, z)
+    if s.sat_check > 0.0:  # *ours*: a clipped run just ended
+        hidden_from_vectors(s, p, dt, w0, w1, w2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2)
     # the bias is a random walk: its covariance grows, up to its initial value
     q = s.q_bias
     cap = p.bias_var_init
