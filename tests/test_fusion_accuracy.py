@@ -118,6 +118,52 @@ def test_default_filter_handles_a_clipped_gyro(clipped):
     assert err["on"] < 3.0 and err["on"] < 0.6 * err["off"], err
 
 
+def test_the_turn_a_clip_hid_is_measured_by_gravity_and_the_field(clipped):
+    """Right after each clipped run the angle of the turn it hid is measured from the directions of
+    gravity and of the field (here they agree on it), so on this tumble of rate steps the default
+    filter is well below Madgwick's gradient step, which the parabola alone was not (2.16° against
+    2.04°; benchmarks/clipped.py)."""
+    f = fusion.create("default")
+    q = f.run(clipped.t, clipped.gyr, clipped.acc, clipped.mag)
+    err = metrics.rmse_deg(q, clipped.ref_q)
+    qm = fusion.create("madgwick").run(clipped.t, clipped.gyr, clipped.acc, clipped.mag)
+    madgwick = metrics.rmse_deg(qm, clipped.ref_q)
+    assert f.state()["gyro_hidden_turns_measured"] >= 1
+    assert err["total_rmse_deg"] < 0.75 * madgwick["total_rmse_deg"], (err, madgwick)
+    assert err["inclination_rmse_deg"] < madgwick["inclination_rmse_deg"], (err, madgwick)
+
+
+def test_a_hidden_turn_is_not_measured_when_gravity_and_the_field_disagree(clipped):
+    """A hand's acceleration for 0.1 s after each clip: the specific force is not gravity, the two
+    sensors disagree on the hidden turn, and the parabola's turn stands."""
+    from ahrs_viz.samples import gyro_saturated
+
+    sat = gyro_saturated(clipped.gyr, np.radians(500.0))
+    ends = np.flatnonzero(sat[:-1] & ~sat[1:]) + 1
+    assert len(ends) == 2
+    acc = clipped.acc.copy()
+    for e in ends:
+        acc[e : e + 20] += [3.0, 3.0, 3.0]
+    f = fusion.create("default")
+    q = f.run(clipped.t, clipped.gyr, acc, clipped.mag)
+    assert f.state()["gyro_hidden_turns_measured"] == 0
+    tail = clipped.t >= clipped.t[-1] - 8.0
+    assert metrics.rmse_deg(q, clipped.ref_q, tail)["total_rmse_deg"] < 3.0
+
+
+@pytest.mark.parametrize("kw", [{}, {"gyro_range": 500.0}])
+def test_the_clip_handling_is_compiled_the_same(clipped, kw):
+    from ahrs_viz.fusion.decoupled import DecoupledFilter, DecoupledReference
+
+    ref = DecoupledReference(**kw)
+    expected = ref.run(clipped.t, clipped.gyr, clipped.acc, clipped.mag)
+    fast = DecoupledFilter(**kw)
+    got = fast.run(clipped.t, clipped.gyr, clipped.acc, clipped.mag)
+    assert np.abs(got - expected).max() < 1e-9
+    assert max(np.abs(fast.S[name] - ref.S[name]).max() for name in fast.S.dtype.names) < 1e-9
+    assert fast.state()["gyro_hidden_turns_measured"] >= 1
+
+
 @pytest.mark.parametrize("name, kw", [("mahony", {"mag_rejection": True}), ("ekf", {"mag_rejection": True})])
 def test_the_disturbance_check_is_compiled_the_same(name, kw):
     from test_fusion_compiled import TOL, assert_same_state, compiled, hard, reference
