@@ -33,6 +33,7 @@ SAT_DIP_TH = 10.0 * math.pi / 180.0  # rad: the least dip threshold (VQF's) whil
 SAT_MAX_HIDDEN = 0.5  # rad: the most one clipped run is taken to have hidden (slopes are noisy)
 SAT_EXCESS = 1.0  # rad/s: how much faster than the full scale the body may turn while clipped (heading allowance)
 SAT_AGREE = 2.0 * math.pi / 180.0  # rad: gravity's and the field's measure of the hidden turn must agree this well
+SAT_GRAVITY_SHARE = 0.05  # ... and the specific force be gravity's size within this share
 
 
 @_jit
@@ -194,8 +195,11 @@ def hidden_from_vectors(s, p, dt, w0, w1, w2, acc_ok, a0, a1, a2, mag_ok, m0, m1
     θ about d turns predicted body vectors u by −θ, so each sensor says θ = −atan2(d·(u × v),
     u⊥·v⊥) (Wahba's problem about one axis); when the two say the same within SAT_AGREE, their
     joint estimate replaces the parabola's angle, kept ≥ 0 (the axis turned at least at its
-    limit). They disagree where the specific force is not gravity (a hand's acceleration) or the
-    field is disturbed or lags the gyro: then the parabola's turn stands."""
+    limit), and the specific force must be gravity's size (within SAT_GRAVITY_SHARE of the
+    low-passed one's) and the field's norm its reference's. A hand's acceleration, a disturbed
+    field or one that lags the gyro (BROAD's, by about 10 ms: 11° at 18 rad/s) fail these, and
+    the parabola's turn stands: measured from one sensor alone, or later when the body turns
+    slower, the angle helped one BROAD trial and cost others (docs/default-filter.md)."""
     qa, qg = s.q_acc, s.q_gyr
     wait = s.sat > 0.0  # another axis still clips: measure when it is over
     s.sat_check = 1.0 if wait else 0.0
@@ -214,7 +218,9 @@ def hidden_from_vectors(s, p, dt, w0, w1, w2, acc_ok, a0, a1, a2, mag_ok, m0, m1
             continue
         na = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
         nm = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
-        if not na > 0.0 or not abs(nm - s.ref_norm) < p.mag_norm_th * s.ref_norm:
+        lp = s.acc_lp  # gravity's size, as the specific force low-passed in I has it
+        g = math.sqrt(lp[0] * lp[0] + lp[1] * lp[1] + lp[2] * lp[2])
+        if not abs(na - g) < SAT_GRAVITY_SHARE * g or not abs(nm - s.ref_norm) < p.mag_norm_th * s.ref_norm:
             continue
         w, x, y, z = qmul(qa[0], qa[1], qa[2], qa[3], qg[0], qg[1], qg[2], qg[3])  # q6, body -> E
         ux, uy, uz = down_in_body(w, x, y, z)  # the specific force at rest points up: −down
