@@ -31,12 +31,29 @@ SLOW_MODULES = {"test_dashboard_browser.py", "test_dashboard_layout.py", "test_r
 
 def pytest_collection_modifyitems(config, items):
     """The tests marked ``slow`` run last, so that a broken unit shows within the first minutes, and
-    of them the browser tests at the very end, together: the session's one Chromium (``chromium``
-    below) lives from the first to the end. The order within each group stays as collected."""
+    of them the browser tests at the very end, together, so that one Chromium (``chromium`` below)
+    serves them all; those on the still dashboard first, then the replay's, so that each dashboard
+    and its tab are made once and live only while used. The order within each group stays as
+    collected.
+
+    On pytest-xdist workers (addopts: ``--dist loadgroup``) the browser tests are one group, run by
+    one worker: one Chromium and each shared tab loaded once, not once per worker (a tab follows
+    its dashboard's updates, visible or not: a second worker's copies cost their CPU all along).
+    xdist hands out the largest group first, so that worker starts on them while the others run the
+    rest."""
     for item in items:
         if item.path.name in SLOW_MODULES:
             item.add_marker(pytest.mark.slow)
-    items.sort(key=lambda item: (item.get_closest_marker("slow") is not None, "chromium" in item.fixturenames))
+        if "chromium" in item.fixturenames:
+            item.add_marker(pytest.mark.xdist_group("browser"))
+    items.sort(
+        key=lambda item: (
+            item.get_closest_marker("slow") is not None,
+            "chromium" in item.fixturenames,
+            "replay_dashboard" in item.fixturenames,
+            "replay_page" in item.fixturenames,
+        )
+    )
 
 
 _warm_proc = None
@@ -63,6 +80,8 @@ def pytest_sessionstart(session):
 
 
 def pytest_sessionfinish(session, exitstatus):
+    while _KEPT:  # (an interrupted run: no teardown closed them)
+        _KEPT.popitem()[1][1]()
     if _warm_proc is not None and _warm_proc.poll() is None:
         _warm_proc.kill()
         _warm_proc.wait()
@@ -72,29 +91,61 @@ def pytest_sessionfinish(session, exitstatus):
 # Starting Chromium takes a second and loading the dashboard in a tab (viser's client, the 3D scene in
 # software WebGL) several: the browser tests share one browser, two served dashboards and a loaded tab
 # on each, set what they need (a replay's position, a viewport) and leave the settings as they found
-# them. A hidden tab draws nothing, so a loaded tab waiting for its next test costs nothing.
+# them. They are kept while the tests that follow use them and closed as soon as the next test does
+# not (``_KEPT``): a served dashboard and a tab on it cost CPU for as long as they live, visible or
+# not (a still dashboard's shown tab about a core of software rendering, a hidden one a third), and
+# on an xdist worker the browser tests run first, with the rest of the suite after them. Run in any
+# other order, a resource closed early is simply made again by the next test that asks for it.
+
+_KEPT: dict[str, tuple[object, object]] = {}  # fixture name -> (value, close), in the order they were made
 
 
-@pytest.fixture(scope="session")
-def chromium():
-    """One headless Chromium for the session (``chromium.tab(w, h)`` opens a tab closed after use); skips
-    saying why where Chromium is missing or cannot start."""
+def _kept(name: str, make):
+    """The value of ``make()`` (a ``(value, close)`` pair) kept across the tests that use ``name``."""
+    if name not in _KEPT:
+        _KEPT[name] = make()
+    value, _ = _KEPT[name]
+    if isinstance(value, pytest.skip.Exception):
+        raise value  # (Chromium missing: each browser test skips saying why, without retrying)
+    return value
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_runtest_teardown(item, nextitem):
+    """Close what the next test does not use: a tab before its dashboard and its browser."""
+    needed = set(nextitem.fixturenames) if nextitem is not None else set()
+    for name in reversed(list(_KEPT)):
+        if name not in needed:
+            _, close = _KEPT.pop(name)
+            close()
+
+
+def _nothing():
+    pass
+
+
+def _start_chromium():
     from headless import Chromium, ChromiumError, find_chromium
 
     if find_chromium() is None:
-        pytest.skip("chromium is not installed (Debian: apt-get install chromium; .ci/run does)")
+        why = "chromium is not installed (Debian: apt-get install chromium; .ci/run does)"
+        return pytest.skip.Exception(why), _nothing
     browser = Chromium(width=1600, height=1000)
     try:
         browser.__enter__()
     except ChromiumError as e:
-        pytest.skip(f"chromium cannot run here: {e}")
-    yield browser
-    browser.__exit__(None, None, None)
+        return pytest.skip.Exception(f"chromium cannot run here: {e}"), _nothing
+    return browser, lambda: browser.__exit__(None, None, None)
 
 
-@pytest.fixture(scope="session")
-def still_dashboard():
-    """The dashboard of a body held still at ``dashboard_data.STILL_DEG``, live through dcm."""
+@pytest.fixture
+def chromium():
+    """One headless Chromium for the browser tests (``chromium.tab(w, h)`` opens a tab closed after use);
+    skips saying why where Chromium is missing or cannot start."""
+    return _kept("chromium", _start_chromium)
+
+
+def _serve_still():
     import numpy as np
     from dashboard_data import STILL_DEG, still_data
 
@@ -102,42 +153,57 @@ def still_dashboard():
     from ahrs_viz.pipeline import Pipeline
     from ahrs_viz.sources.replay import ReplaySource
 
-    data = still_data(*np.deg2rad(STILL_DEG), n=100_000)  # 1000 s: longer than the session's browser tests
+    data = still_data(*np.deg2rad(STILL_DEG), n=100_000)  # 1000 s: longer than the browser tests
     p = Pipeline(ReplaySource(data), "dcm").start()
     dash = Dashboard(p, host="127.0.0.1", port=0).start()
-    yield dash
-    dash.stop()
-    p.stop()
+
+    def close():
+        dash.stop()
+        p.stop()
+
+    return dash, close
+
+
+@pytest.fixture
+def still_dashboard():
+    """The dashboard of a body held still at ``dashboard_data.STILL_DEG``, live through dcm."""
+    return _kept("still_dashboard", _serve_still)
 
 
 def _loaded_tab(chromium, url: str, width: int, height: int, *shown: str):
-    """A tab on ``url`` once each JavaScript condition of ``shown`` holds and the 3D model is drawn."""
+    """A tab on ``url`` once each JavaScript condition of ``shown`` holds and the 3D model is drawn,
+    and what closes it."""
     from headless import SCENE_DRAWN
 
-    with chromium.tab(width, height) as page:
+    tab = chromium.tab(width, height)
+    page = tab.__enter__()
+    try:
         page.open(url)
         for condition in (*shown, SCENE_DRAWN):
             page.wait_for(condition, timeout=60)
-        yield page
+    except BaseException:
+        tab.__exit__(None, None, None)
+        raise
+    return page, lambda: tab.__exit__(None, None, None)
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture
 def still_page(chromium, still_dashboard):
     """A 1600×1000 tab on ``still_dashboard``, its instruments, plots and 3D model drawn."""
-    yield from _loaded_tab(
-        chromium,
-        still_dashboard.url,
-        1600,
-        1000,
-        "document.getElementById('compass-heading') !== null",
-        "document.querySelectorAll('.uplot').length >= 5",
+    return _kept(
+        "still_page",
+        lambda: _loaded_tab(
+            chromium,
+            still_dashboard.url,
+            1600,
+            1000,
+            "document.getElementById('compass-heading') !== null",
+            "document.querySelectorAll('.uplot').length >= 5",
+        ),
     )
 
 
-@pytest.fixture(scope="session")
-def replay_dashboard():
-    """The dashboard of a replay (tests/replay_data.py's 20 s with a turn, rest and a gap), paused at
-    the start; ``.pipeline`` is its Player, which each test puts where it needs it."""
+def _serve_replay():
     from replay_data import events_data
 
     from ahrs_viz.dashboard.app import Dashboard
@@ -145,18 +211,27 @@ def replay_dashboard():
 
     dash = Dashboard(Player(session_from_data(events_data(), ["default"]), playing=False), host="127.0.0.1", port=0)
     dash.start()
-    yield dash
-    dash.stop()
+    return dash, dash.stop
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture
+def replay_dashboard():
+    """The dashboard of a replay (tests/replay_data.py's 20 s with a turn, rest and a gap), paused at
+    the start; ``.pipeline`` is its Player, which each test puts where it needs it."""
+    return _kept("replay_dashboard", _serve_replay)
+
+
+@pytest.fixture
 def replay_page(chromium, replay_dashboard):
     """A 1280×720 tab on ``replay_dashboard``, its timeline, instruments and 3D model drawn."""
-    yield from _loaded_tab(
-        chromium,
-        replay_dashboard.url,
-        1280,
-        720,
-        "document.getElementById('timeline-status') !== null",
-        "document.getElementById('compass-heading') !== null",
+    return _kept(
+        "replay_page",
+        lambda: _loaded_tab(
+            chromium,
+            replay_dashboard.url,
+            1280,
+            720,
+            "document.getElementById('timeline-status') !== null",
+            "document.getElementById('compass-heading') !== null",
+        ),
     )
