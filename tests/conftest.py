@@ -30,22 +30,26 @@ SLOW_MODULES = {"test_dashboard_browser.py", "test_dashboard_layout.py", "test_r
 
 
 def pytest_collection_modifyitems(config, items):
-    """The tests marked ``slow`` run last, so that a broken unit shows within the first minutes, and
-    of them the browser tests at the very end, together, so that one Chromium (``chromium`` below)
-    serves them all; those on the still dashboard first, then the replay's, so that each dashboard
-    and its tab are made once and live only while used. The order within each group stays as
-    collected.
+    """In one process the tests marked ``slow`` run last, so that a broken unit shows within the first
+    minutes, and of them the browser tests at the very end, together, so that one Chromium
+    (``chromium`` below) serves them all; those on the still dashboard first, then the replay's, so
+    that each dashboard and its tab are made once and live only while used. The order within each
+    group stays as collected.
 
     On pytest-xdist workers (addopts: ``--dist loadgroup``) the browser tests are one group, run by
     one worker: one Chromium and each shared tab loaded once, not once per worker (a tab follows
     its dashboard's updates, visible or not: a second worker's copies cost their CPU all along).
-    xdist hands out the largest group first, so that worker starts on them while the others run the
-    rest."""
+    The other slow tests are a second group. xdist hands out the largest groups first (the six
+    browser tests, then the three others), so each of two workers starts on one while the short
+    tests follow on whichever is free: a minute-long test left for the end would keep one worker
+    busy while the other has nothing left to do."""
     for item in items:
         if item.path.name in SLOW_MODULES:
             item.add_marker(pytest.mark.slow)
         if "chromium" in item.fixturenames:
             item.add_marker(pytest.mark.xdist_group("browser"))
+        elif item.get_closest_marker("slow") is not None:
+            item.add_marker(pytest.mark.xdist_group("slow"))
     items.sort(
         key=lambda item: (
             item.get_closest_marker("slow") is not None,
