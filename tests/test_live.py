@@ -189,7 +189,7 @@ def test_a_recording_replays_through_process_to_the_live_estimates(tmp_path, pro
     with live(tmp_path / "tty", data, protocol, record=rec, enc=encoder(protocol, **kw)) as (fake, source, pipeline):
         wait_for(lambda: pipeline.latest().samples > 60, what="samples")
         fake.unplug()  # a reconnection in the middle, to replay too
-        time.sleep(0.3)
+        wait_for(lambda: source.status()["state"].startswith("waiting for"), what="the unplug seen")
         fake.replug()
         n = pipeline.latest().samples
         wait_for(lambda: pipeline.latest().samples > n + 40, what="samples after the reconnection")
