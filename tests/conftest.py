@@ -29,35 +29,48 @@ def trial02() -> Path:
 SLOW_MODULES = {"test_dashboard_browser.py", "test_dashboard_layout.py", "test_replay_browser.py", "test_soak.py"}
 
 
-def pytest_collection_modifyitems(config, items):
-    """In one process the tests marked ``slow`` run last, so that a broken unit shows within the first
-    minutes, and of them the browser tests at the very end, together, so that one Chromium
-    (``chromium`` below) serves them all; those on the still dashboard first, then the replay's, so
-    that each dashboard and its tab are made once and live only while used. The order within each
-    group stays as collected.
+# On xdist workers the browser group is handed out when this share of the other tests is left: about a
+# minute of them on one worker, the time the browser tests take on another (2 busy cores).
+BROWSER_BEFORE_THE_END = 0.4
 
-    On pytest-xdist workers (addopts: ``--dist loadgroup``) the browser tests are one group, run by
-    one worker: one Chromium and each shared tab loaded once, not once per worker (a tab follows
-    its dashboard's updates, visible or not: a second worker's copies cost their CPU all along).
-    The other slow tests are a second group. xdist hands out the largest groups first (the six
-    browser tests, then the three others), so each of two workers starts on one while the short
-    tests follow on whichever is free: a minute-long test left for the end would keep one worker
-    busy while the other has nothing left to do."""
+
+def pytest_collection_modifyitems(config, items):
+    """The browser tests run last, together, so that one Chromium (``chromium`` below) serves them
+    all; those on the still dashboard first, then the replay's, so that each dashboard and its tab
+    are made once and live only while used. In one process the other tests marked ``slow`` run just
+    before them, so that a broken unit shows within the first minutes. The order within each group
+    stays as collected.
+
+    On pytest-xdist workers (addopts: ``--dist loadgroup --no-loadscope-reorder``: handed out in this
+    order) the browser tests are one group, run by one worker: one Chromium and each shared tab
+    loaded once, not once per worker. A tab costs CPU for as long as its dashboard sends it updates,
+    and more, the longer a busy machine makes it take: not at the start, beside the other slow
+    tests, the warm-up and the imports, but when ``BROWSER_BEFORE_THE_END`` of the short tests are
+    left, which the other worker runs meanwhile. The other slow tests go first, one per free
+    worker: a minute-long test left for the end would keep one worker busy while the other has
+    nothing left to do."""
+    on_workers = hasattr(config, "workerinput")
     for item in items:
         if item.path.name in SLOW_MODULES:
             item.add_marker(pytest.mark.slow)
         if "chromium" in item.fixturenames:
             item.add_marker(pytest.mark.xdist_group("browser"))
-        elif item.get_closest_marker("slow") is not None:
-            item.add_marker(pytest.mark.xdist_group("slow"))
-    items.sort(
-        key=lambda item: (
-            item.get_closest_marker("slow") is not None,
+
+    def order(item):
+        slow = item.get_closest_marker("slow") is not None
+        return (
             "chromium" in item.fixturenames,
+            not slow if on_workers else slow,
             "replay_dashboard" in item.fixturenames,
             "replay_page" in item.fixturenames,
         )
-    )
+
+    items.sort(key=order)
+    if on_workers:  # the browser group where the short tests left after it keep the other worker busy
+        browser = [item for item in items if "chromium" in item.fixturenames]
+        rest = items[: len(items) - len(browser)]
+        at = round(len(rest) * (1.0 - BROWSER_BEFORE_THE_END))
+        items[:] = rest[:at] + browser + rest[at:]
 
 
 _warm_proc = None
