@@ -43,7 +43,6 @@ class KernelFilter(Filter):
     derived_params: ClassVar[tuple[str, ...]] = ()  # params fields the subclass's _params sets
     has_bias: ClassVar[bool] = False  # a gyro-bias estimate, S.bias, reported as gyro_bias
     kernel_reasons: ClassVar[dict[str, str]] = {}  # kernel reason code name (rules.R_*) -> its text
-    n_work: ClassVar[str] = ""  # ... or the length of a float-array scratch space (the default filter's)
     plain: bool = False  # True: the plain-Python source for update and run (the reference)
 
     def __init__(self, params=None, **overrides) -> None:
@@ -150,8 +149,7 @@ class KernelFilter(Filter):
     def _reset_state(self) -> None:
         self._P = self._params()
         self.S = self._new_state(self._K)
-        W = _records(getattr(self._K, self.work_dtype)) if self.work_dtype else None
-        self._W = W if W is not None else np.zeros(getattr(self._K, self.n_work) if self.n_work else 1)
+        self._W = _records(getattr(self._K, self.work_dtype)) if self.work_dtype else np.zeros(1)
         self._bind()
 
     _DERIVED: ClassVar[tuple[str, ...]] = ("_K", "_nd", "_plain_records", "_q", "_disturbed", "_compiled_step")

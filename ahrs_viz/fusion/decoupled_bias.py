@@ -14,15 +14,11 @@ from ..jit import decorator
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _, COMPILED = decorator(_PLAIN)
 
-# scratch space (W) of the rest update, so the per-sample code allocates nothing
-W_K = 0  # 9: Kalman gain
-W_PN = 9  # 9: updated covariance
-N_WORK = 18
-
 
 @_jit
-def bias_rest_update(s, W, z0, z1, z2, r):
-    """Kalman update of the bias with a direct measurement z (H = I, variance r) [VQF rest bias]."""
+def bias_rest_update(s, w, z0, z1, z2, r):
+    """Kalman update of the bias with a direct measurement z (H = I, variance r) [VQF rest bias];
+    w: the work record (:data:`.decoupled_kernel.DECOUPLED_WORK`), so nothing is allocated."""
     P = s.bias_P
     # A = P + r I, symmetric 3x3; K = P A⁻¹
     a00 = P[0, 0] + r
@@ -39,24 +35,24 @@ def bias_rest_update(s, W, z0, z1, z2, r):
     c22 = a00 * a11 - a01 * a01
     det = a00 * c00 + a01 * c01 + a02 * c02
     inv = (c00 / det, c01 / det, c02 / det, c01 / det, c11 / det, c12 / det, c02 / det, c12 / det, c22 / det)
-    K = W[W_K : W_K + 9]
+    K = w.K
     for i in range(3):
         for j in range(3):
-            K[3 * i + j] = P[i, 0] * inv[j] + P[i, 1] * inv[3 + j] + P[i, 2] * inv[6 + j]
+            K[i, j] = P[i, 0] * inv[j] + P[i, 1] * inv[3 + j] + P[i, 2] * inv[6 + j]
     b = s.bias
     e0 = z0 - b[0]
     e1 = z1 - b[1]
     e2 = z2 - b[2]
     for i in range(3):
-        b[i] += K[3 * i] * e0 + K[3 * i + 1] * e1 + K[3 * i + 2] * e2
+        b[i] += K[i, 0] * e0 + K[i, 1] * e1 + K[i, 2] * e2
     # P ← (I − K) P
-    Pn = W[W_PN : W_PN + 9]
+    Pn = w.Pn
     for i in range(3):
         for j in range(3):
-            Pn[3 * i + j] = P[i, j] - (K[3 * i] * P[0, j] + K[3 * i + 1] * P[1, j] + K[3 * i + 2] * P[2, j])
+            Pn[i, j] = P[i, j] - (K[i, 0] * P[0, j] + K[i, 1] * P[1, j] + K[i, 2] * P[2, j])
     for i in range(3):
         for j in range(3):
-            P[i, j] = 0.5 * (Pn[3 * i + j] + Pn[3 * j + i])
+            P[i, j] = 0.5 * (Pn[i, j] + Pn[j, i])
 
 
 @_jit

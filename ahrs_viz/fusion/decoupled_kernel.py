@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from ..jit import decorator, entry, inlined, kernel_module, load_plain
+from ..jit import PlainRecords, decorator, entry, inlined, kernel_module, load_plain
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
@@ -44,7 +44,7 @@ BIAS = kernel_module(".decoupled_bias", _PLAIN, __package__)  # the gyro-bias Ka
 saturation_update, SAT_EXCESS, SAT_DIP_TH = CLIP.saturation_update, CLIP.SAT_EXCESS, CLIP.SAT_DIP_TH
 hidden_from_vectors = CLIP.hidden_from_vectors
 bias_rest_update, bias_motion_update = BIAS.bias_rest_update, BIAS.bias_motion_update
-bias_clip, N_WORK = BIAS.bias_clip, BIAS.N_WORK
+bias_clip = BIAS.bias_clip
 
 # The parameters, SI units. The names of decoupled.DecoupledParams' fields are filled from them
 # (degrees to radians) by KernelFilter._params; the rest are derived there (DecoupledFilter).
@@ -162,7 +162,15 @@ DECOUPLED_STATE = np.dtype(
     ],
     align=True,
 )
+# The step's scratch space: the rest bias update's Kalman gain and updated covariance (decoupled_bias).
+DECOUPLED_WORK = np.dtype([("K", "f8", (3, 3)), ("Pn", "f8", (3, 3))], align=True)
 
+
+def _new_work():
+    return np.zeros(1, DECOUPLED_WORK)
+
+
+new_work = _jit(_new_work) if COMPILED else lambda: PlainRecords(_new_work())  # plain: fields by attribute
 
 SQRT2 = math.sqrt(2.0)
 SMALL_SQ = 0.0025  # (rad)²: below this squared angle, sin and cos by their series (exact to rounding)
@@ -632,7 +640,7 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
         elif p.bias_sigma_rest > 0.0:
             rest_detect(s, p, dt, g0, g1, g2, a0, a1, a2)
             if s.rest > 0.0 and not recovering:
-                bias_rest_update(s, W, s.rest_gyr[0], s.rest_gyr[1], s.rest_gyr[2], s.r_rest)
+                bias_rest_update(s, W[0], s.rest_gyr[0], s.rest_gyr[1], s.rest_gyr[2], s.r_rest)
                 bias_clip(s, p)
         accel_update(s, p, dt, a0, a1, a2, recovering)
         s.seeded = 1.0
@@ -655,7 +663,7 @@ def run_decoupled(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, ma
     before the previous one (not consumed: the caller re-initialises with it); BROKEN after a step
     that made the state non-finite (index = the next sample).
     """
-    W = np.empty(N_WORK)
+    W = new_work()
     for i in range(start, t.shape[0]):
         code, dt, acc_ok, mag_ok = rules(t, gyr, acc, mag, i, has_mag, use_mag, max_dt, info)
         if code == STEP:
@@ -682,7 +690,7 @@ def warm(K) -> None:
     p.tau_acc = p.tau_mag = p.rest_tau = p.bias_forgetting_time = 1.0
     K.reset_state(S.view(np.recarray), P.view(np.recarray))  # (Python functions: fields by attribute)
     K.set_attitude(S.view(np.recarray), 1.0, 0.0, 0.0, 0.0)
-    K.step(S, P, np.zeros(K.N_WORK), 0.01, 0.0, 0.0, 0.0, True, 0.0, 0.0, -9.8, True, 20.0, 0.0, 40.0, 0.0)
+    K.step(S, P, np.zeros(1, K.DECOUPLED_WORK), 0.01, 0.0, 0.0, 0.0, True, 0.0, 0.0, -9.8, True, 20.0, 0.0, 40.0, 0.0)
     K.attitude(S)
 
 
