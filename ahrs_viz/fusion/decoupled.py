@@ -1,27 +1,9 @@
-"""The ``decoupled`` filter: inclination and heading corrected separately, after VQF.
-
+"""The ``decoupled`` filter (the default): inclination and heading corrected separately, after
 D. Laidig and T. Seel, "VQF: Highly Accurate IMU Orientation Estimation with Bias Estimation and
 Magnetic Disturbance Rejection", Information Fusion 91 (2023) 187-204 ([VQF]), rewritten for NED, real
-dt and this project's input rules, with additions of ours (see docs/default-filter.md):
-
-- the attitude is ``q = (δ about down) ⊗ q_acc ⊗ q_gyr``: ``q_gyr`` integrates the bias-corrected
-  gyro into an almost-inertial frame I; ``q_acc`` turns the specific force, low-passed *in I* (where
-  gravity stands still and a linear acceleration averages out), onto "up"; the scalar heading offset
-  δ follows the magnetometer's heading in the 6D frame with a first-order time constant [VQF Alg. 1];
-- gyro bias: a Kalman filter, updated at rest (detected from gyro and accelerometer deviations
-  over a window) from the low-passed gyro and during motion from the inclination correction;
-- magnetic disturbances: the field's norm and dip are compared with a learned reference; a
-  disturbed field is ignored for at most ``mag_max_rejection_time``;
-- ours: the first reference may be learned at rest (VQF waits for motion), and the heading gain falls
-  continuously to zero as the field's norm and dip near their thresholds (VQF: all or nothing); an
-  optional heading innovation gate; with a forward speed (:meth:`DecoupledFilter.set_speed` or
-  ``run(..., speed=)``), the centripetal ``ω × (v, 0, 0)`` is removed from the specific force first
-  (the seed sketch's Accel_adjust, as in the dcm).
-
-``run`` is a numba-compiled loop (:mod:`.decoupled_kernel`); ``update`` runs the same code compiled
-for one sample (as plain Python while the compiled step loads or, on the first run after an
-install, compiles in the background: :class:`~.jit.Warmer`). :class:`DecoupledReference` runs the
-identical source as plain Python: the reference the tests hold the compiled paths to.
+dt and this project's input rules, with additions of ours. Its idea, equations, parameters and the
+compiled and plain paths: docs/default-filter.md. The arithmetic is :mod:`.decoupled_kernel`;
+:class:`DecoupledReference` runs it as plain Python, the reference the tests hold the compiled paths to.
 """
 
 from __future__ import annotations
@@ -207,32 +189,14 @@ class DecoupledFilter(KernelFilter):
 
     def _step(self, dt, gyr, acc, mag) -> None:
         # the kernel's step takes scalars (the one-sample path of the live dashboard)
-        acc_ok = acc is not None
-        mag_ok = mag is not None
+        acc_ok, mag_ok = acc is not None, mag is not None
         a = acc if acc_ok else (0.0, 0.0, 0.0)
         m = mag if mag_ok else (0.0, 0.0, 0.0)
         K = self._live(start=True)
-        g0, g1, g2, a0, a1, a2 = float(gyr[0]), float(gyr[1]), float(gyr[2]), float(a[0]), float(a[1]), float(a[2])
-        m0, m1, m2 = float(m[0]), float(m[1]), float(m[2])
         S, P, W = self._arrays(K)
-        args = (
-            S,
-            P,
-            W,
-            float(dt),
-            g0,
-            g1,
-            g2,
-            acc_ok,
-            a0,
-            a1,
-            a2,
-            mag_ok,
-            m0,
-            m1,
-            m2,
-            float(self.speed),
-        )
+        args: tuple = (S, P, W, float(dt), float(gyr[0]), float(gyr[1]), float(gyr[2]), acc_ok)
+        args += (float(a[0]), float(a[1]), float(a[2]), mag_ok)
+        args += (float(m[0]), float(m[1]), float(m[2]), float(self.speed))
         self._entry(K, "step", args)(*args)
         self._state_flags(K)
 

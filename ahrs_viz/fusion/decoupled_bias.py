@@ -12,7 +12,7 @@ from __future__ import annotations
 from ..jit import decorator
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
-_jit, _, COMPILED = decorator(_PLAIN)
+_jit = decorator(_PLAIN)[0]
 
 
 @_jit

@@ -20,7 +20,7 @@ import math
 from ..jit import decorator, inlined, kernel_module
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
-_jit, _, COMPILED = decorator(_PLAIN)
+_jit = decorator(_PLAIN)[0]
 _jit_stage = inlined(_PLAIN)
 Q = kernel_module(".quat", _PLAIN, __package__)
 qmul, down_in_body, to_earth, wrap = Q.qmul, Q.down_in_body, Q.to_earth, Q.wrap
@@ -190,17 +190,11 @@ def axis_fit(dx, dy, dz, ux, uy, uz, vx, vy, vz):
 @_jit_stage
 def hidden_from_vectors(s, p, dt, w0, w1, w2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2):
     """The first unclipped sample after a clipped run (this sample's strapdown done, ω = (w0, w1,
-    w2) bias-corrected): the turn about the hidden turn's axis d that takes the directions of
-    gravity and of the field the attitude predicts (in the body) onto the measured ones. A turn
-    θ about d turns predicted body vectors u by −θ, so each sensor says θ = −atan2(d·(u × v),
-    u⊥·v⊥) (Wahba's problem about one axis) for what the parabola's turn left. When the two say
-    the same within SAT_AGREE, the specific force is gravity's size (within SAT_GRAVITY_SHARE of
-    the low-passed one's) and the field's norm its reference's, their joint estimate is added to
-    the parabola's angle, the total kept ≥ 0 (the axis turned at least at its limit). A hand's
-    acceleration, a disturbed field or one that lags the gyro (BROAD's, by about 10 ms: 10° or
-    more at 18 rad/s) fail these, and the parabola's turn stands: measured from one sensor alone,
-    or later when the body turns slower, the angle helped one BROAD trial and cost others
-    (docs/default-filter.md)."""
+    w2) bias-corrected): the turn θ about the hidden turn's axis d that takes the directions of
+    gravity and of the field the attitude predicts (body) onto the measured ones, each θ =
+    −atan2(d·(u × v), u⊥·v⊥) (Wahba's problem about one axis), added to the parabola's angle (kept
+    ≥ 0) when the two agree within SAT_AGREE and both sensors are undisturbed; otherwise the
+    parabola's turn stands (why: docs/default-filter.md, "A gyro that clips")."""
     qa, qg = s.q_acc, s.q_gyr
     wait = s.sat > 0.0  # another axis still clips: measure when it is over
     s.sat_check = 1.0 if wait else 0.0

@@ -1,24 +1,12 @@
-"""The arithmetic of the ``decoupled`` filter, as scalar code that numba compiles.
+"""The arithmetic of the ``decoupled`` filter (:mod:`.decoupled`): one scalar source, compiled by
+numba (:func:`run_decoupled` the batch loop, :func:`step` the one-sample path) or loaded by
+:func:`reference_module` as plain Python, the reference (docs/default-filter.md, "Compiled kernel").
 
-One source, two ways to run it:
-
-- imported normally, every function is compiled by numba (cached on disk): :func:`run_decoupled`
-  is the batch kernel (the whole loop over samples in machine code) and :func:`step` the one-sample path;
-- loaded by :func:`reference_module`, the very same source runs as plain Python, sample by sample:
-  the reference the compiled kernel is tested against (``tests/test_fusion_decoupled.py``);
-  also the fallback without numba (slow, still correct).
-
-The state is one record of :data:`DECOUPLED_STATE` and the parameters one of
-:data:`DECOUPLED_PARAMS` (SI units: rad, rad/s, s, m/s², µT), each held in a one-element record
-array ``S`` / ``P``; ``decoupled.py`` fills ``P`` from the filter's Params. Quaternion helpers
-(:mod:`.quat`) are scalar forms of :mod:`ahrs_viz.rotation`'s conventions (Hamilton ``[w, x, y, z]``,
-body -> earth, earth NED, body FRD); the tests check them against it. The gyro-clipping stage
+State, parameters and scratch space are the records :data:`DECOUPLED_STATE`, :data:`DECOUPLED_PARAMS`
+and :data:`DECOUPLED_WORK` (SI units). Equations are [VQF]'s (D. Laidig and T. Seel, Information
+Fusion 91 (2023) 187-204; "Alg. 1" its basic algorithm) for NED and real dt, our additions marked
+*ours*; each routine cites its step, docs/default-filter.md derives them. The gyro-clipping stage
 (ours) is :mod:`.decoupled_clip`, the gyro-bias Kalman updates :mod:`.decoupled_bias`.
-Equations are those of D. Laidig and T. Seel, "VQF: Highly Accurate IMU Orientation Estimation with
-Bias Estimation and Magnetic Disturbance Rejection", Information Fusion 91 (2023) 187-204 (cited as
-[VQF]; "Alg. 1" is its basic algorithm), written anew for NED, real dt and our additions (marked
-*ours*): the first magnetic reference may be learned at rest, a heading gain that falls
-continuously to zero near the disturbance thresholds, and an optional heading innovation gate.
 """
 
 from __future__ import annotations
@@ -37,8 +25,7 @@ Q = kernel_module(".quat", _PLAIN, __package__)  # the scalar quaternion helpers
 RULES = kernel_module(".rules", _PLAIN, __package__)  # the input rules every filter shares
 CLIP = kernel_module(".decoupled_clip", _PLAIN, __package__)  # the gyro-clipping stage (ours)
 BACKWARDS, DONE = RULES.BACKWARDS, RULES.DONE
-rules, after, STEP, N_INFO, I_REASON = RULES.rules, RULES.after, RULES.STEP, RULES.N_INFO, RULES.I_REASON
-R_NONE, R_SKIPPED, R_GAP, R_ACC_UNUSABLE = RULES.R_NONE, RULES.R_SKIPPED, RULES.R_GAP, RULES.R_ACC_UNUSABLE
+rules, after, STEP = RULES.rules, RULES.after, RULES.STEP
 qmul, qrot, to_earth, down_in_body, wrap = Q.qmul, Q.qrot, Q.to_earth, Q.down_in_body, Q.wrap
 BIAS = kernel_module(".decoupled_bias", _PLAIN, __package__)  # the gyro-bias Kalman updates
 saturation_update, SAT_EXCESS, SAT_DIP_TH = CLIP.saturation_update, CLIP.SAT_EXCESS, CLIP.SAT_DIP_TH
