@@ -290,7 +290,8 @@ def test_compiled_batch_equals_the_plain_python_reference():
     # one sample at a time through the compiled step, and in uneven chunks, give the same
     from ahrs_viz import jit
 
-    assert jit.warmer(kernel, kernel.reference_module(), kernel.warm, key="decoupled").wait(120)  # compiled step
+    warm = DecoupledFilter()._warm  # (the filter's own: its compiled step, decoupled_step)
+    assert jit.warmer(kernel, kernel.reference_module(), warm, key="decoupled").wait(120)  # compiled step
     one = DecoupledFilter()
     per_sample = np.array([one.update(t[i], gyr[i], acc[i], mag[i]) for i in range(len(t))])
     assert np.abs(per_sample - expected).max() < 1e-9

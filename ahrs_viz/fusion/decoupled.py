@@ -136,9 +136,6 @@ class DecoupledParams:
     max_dt: float = param(DEFAULT_MAX_DT, "s", "steps longer than this are not integrated", 0.01, 2.0)
 
 
-_ENTRIES: dict = {}  # (kernel module, function) -> the compiled entry point for the live path's types
-
-
 class DecoupledFilter(KernelFilter):
     name = "decoupled"
     description = (
@@ -166,9 +163,6 @@ class DecoupledFilter(KernelFilter):
     def _init_state(self, S) -> None:
         self._K.reset_state(S, self._P)
 
-    def _warm(self, K) -> None:
-        K.warm(K)
-
     def _gravity_for_init(self, gyr, acc):
         if self.speed != 0.0:  # a known speed corrects the very first attitude too (gyro bias unknown yet)
             v = self.speed
@@ -181,42 +175,6 @@ class DecoupledFilter(KernelFilter):
 
     def _set_attitude(self, q: np.ndarray) -> None:
         self._K.set_attitude(self._arrays(self._K)[0], float(q[0]), float(q[1]), float(q[2]), float(q[3]))
-
-    def _attitude(self) -> np.ndarray:
-        K = self._live()
-        S = self._arrays(K)[0]
-        return np.array(self._entry(K, "attitude", (S,))(S))
-
-    def _step(self, dt, gyr, acc, mag) -> None:
-        # the kernel's step takes scalars (the one-sample path of the live dashboard)
-        acc_ok, mag_ok = acc is not None, mag is not None
-        a = acc if acc_ok else (0.0, 0.0, 0.0)
-        m = mag if mag_ok else (0.0, 0.0, 0.0)
-        K = self._live(start=True)
-        S, P, W = self._arrays(K)
-        args: tuple = (S, P, W, float(dt), float(gyr[0]), float(gyr[1]), float(gyr[2]), acc_ok)
-        args += (float(a[0]), float(a[1]), float(a[2]), mag_ok)
-        args += (float(m[0]), float(m[1]), float(m[2]), float(self.speed))
-        self._entry(K, "step", args)(*args)
-        self._state_flags(K)
-
-    def _entry(self, K, name: str, args: tuple):
-        """K's function ``name`` for these arguments. Compiled: its machine code's own entry for their
-        types, found once. numba's dispatcher types a record-array argument afresh on every call
-        (5-8 µs each: the live step took 73 µs a sample, not 20); the entry takes them as they are.
-        The arguments' types never change (the records' dtypes, float64 scalars, bools)."""
-        entry = _ENTRIES.get((K.__name__, name))
-        if entry is not None:
-            return entry
-        fn = getattr(K, name)
-        overloads = getattr(fn, "overloads", None)
-        if overloads is None:  # the plain source
-            return fn
-        cres = overloads.get(tuple(fn.typeof_pyval(x) for x in args))
-        if cres is None:  # not compiled for these types yet: the dispatcher compiles it
-            return fn
-        entry = _ENTRIES[(K.__name__, name)] = cres.entry_point
-        return entry
 
     def _state_flags(self, K) -> None:
         s = self._plain_records[0][0]  # quick fields (np.record's own cost a microsecond each)

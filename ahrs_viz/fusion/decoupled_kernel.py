@@ -19,6 +19,7 @@ from ..jit import PlainRecords, decorator, entry, inlined, kernel_module, load_p
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
+_jit_entry = entry(_PLAIN)  # the one-sample step KernelFilter calls
 _jit_step = entry(_PLAIN, inline=True)  # called from Python, and inlined into the batch loop
 _jit_stage = inlined(_PLAIN)  # the step's stages, once per sample each: inlined where called
 Q = kernel_module(".quat", _PLAIN, __package__)  # the scalar quaternion helpers
@@ -79,6 +80,7 @@ DECOUPLED_PARAMS = np.dtype(
 # The state. Low-pass filter states are (channels, 2); Butterworth coefficients (b0, b1, b2, a1, a2).
 DECOUPLED_STATE = np.dtype(
     [
+        ("q", "f8", (4,)),  # the attitude (9D, body -> NED) after the last step: attitude()
         ("q_gyr", "f8", (4,)),  # body -> almost-inertial frame I (strapdown only)
         ("q_acc", "f8", (4,)),  # I -> 6D earth frame E (inclination correction)
         ("delta", "f8"),  # rad, heading offset δ, E -> NED, about down
@@ -176,14 +178,17 @@ def q6(s):
 
 @_jit_step
 def attitude(S):
-    """9D attitude (δ about down) ⊗ q6, with w ≥ 0 [VQF Alg. 1 step 21]."""
+    """9D attitude (δ about down) ⊗ q6, with w ≥ 0 [VQF Alg. 1 step 21], kept in s.q."""
     s = S[0]
     w, x, y, z = s.q6[0], s.q6[1], s.q6[2], s.q6[3]
     c, sn = s.delta_q[0], s.delta_q[1]
     # (c, 0, 0, sn) ⊗ q6, written out; a product of unit quaternions, unit to rounding
     if c * w - sn * z < 0.0:
         c, sn = -c, -sn
-    return c * w - sn * z, c * x - sn * y, c * y + sn * x, c * z + sn * w
+    w, x, y, z = c * w - sn * z, c * x - sn * y, c * y + sn * x, c * z + sn * w
+    q = s.q
+    q[0], q[1], q[2], q[3] = w, x, y, z
+    return w, x, y, z
 
 
 @_jit
@@ -300,6 +305,7 @@ def coefficients(s, p, dt):
 def reset_state(S, P):
     s, p = S[0], P[0]
     S[0] = 0.0  # every field
+    s.q[0] = 1.0
     s.q_gyr[0] = 1.0
     s.q6[0] = 1.0
     s.q_acc[0] = 1.0
@@ -324,6 +330,7 @@ def set_attitude(S, w, x, y, z):
     s.delta = 0.0
     s.delta_q[:] = (1.0, 0.0)
     s.seeded = 0.0
+    attitude(S)
 
 
 # ------------------------------------------------------------------ one sample
@@ -575,7 +582,7 @@ def mag_disturbance(s, p, dt, gyr_sq, norm, dip, e, w, x, y, z, k):
     return k
 
 
-@_jit_step
+@_jit_stage
 def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
     """Advance by dt (s) with one sample; acc_ok / mag_ok say which inputs are usable; v is the
     forward speed (m/s along body x, 0: unknown) for the centripetal correction."""
@@ -637,6 +644,18 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
         mag_update(s, p, dt, wn2, m0, m1, m2)
 
 
+@_jit_entry
+def decoupled_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
+    """KernelFilter's one-sample call: :func:`step` on sample i, then the attitude into s.q."""
+    a0 = a1 = a2 = m0 = m1 = m2 = 0.0
+    if acc_ok:
+        a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
+    if mag_ok:
+        m0, m1, m2 = mag[i, 0], mag[i, 1], mag[i, 2]
+    step(S, P, W, dt, gyr[i, 0], gyr[i, 1], gyr[i, 2], acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v)
+    attitude(S)
+
+
 # ------------------------------------------------------------------ the batch loop
 
 
@@ -666,19 +685,6 @@ def run_decoupled(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, ma
         if stop != DONE:
             return (i if stop == BACKWARDS else i + 1), stop
     return t.shape[0], DONE
-
-
-def warm(K) -> None:
-    """Call the per-sample functions of module K once with the types DecoupledFilter uses, so they
-    are loaded (or compiled) before the live path needs them (jit.Warmer)."""
-    S = np.zeros(1, K.DECOUPLED_STATE)  # plain structured arrays, as KernelFilter._arrays hands them
-    P = np.zeros(1, K.DECOUPLED_PARAMS)
-    p = P.view(np.recarray)[0]
-    p.tau_acc = p.tau_mag = p.rest_tau = p.bias_forgetting_time = 1.0
-    K.reset_state(S.view(np.recarray), P.view(np.recarray))  # (Python functions: fields by attribute)
-    K.set_attitude(S.view(np.recarray), 1.0, 0.0, 0.0, 0.0)
-    K.step(S, P, np.zeros(1, K.DECOUPLED_WORK), 0.01, 0.0, 0.0, 0.0, True, 0.0, 0.0, -9.8, True, 20.0, 0.0, 40.0, 0.0)
-    K.attitude(S)
 
 
 def reference_module():
