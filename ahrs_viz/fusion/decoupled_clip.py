@@ -1,16 +1,8 @@
-"""*Ours*: the default filter's handling of a clipping gyroscope, a stage of :func:`.decoupled_kernel.step`.
-
-A gyro axis at its limit reads the limit, not the rate: the turn beyond it is lost to the strapdown
-integration. This stage finds the clipped samples (at the known full scale, or a flat run at the
-largest rate seen), estimates the turn each clipped run hid and puts it back once the run is over
-(a parabola's excess over the limit, about the axis as it turned meanwhile), corrects that turn's
-angle right afterwards from the gravity and field directions when the two agree on it, and tells
-the step how long to distrust the gyro (the inclination then re-acquires with ``sat_tau`` and the
-bias is not estimated). State and parameters are the default filter's records
-(:data:`.decoupled_kernel.DECOUPLED_STATE`: ``g_prev``, ``g_prev2``, ``g_peak``, ``run*``,
-``hid*``, ``sat*``).
-
-Compiled or plain like the kernel module that asks for it (:func:`.jit.kernel_module`).
+"""*Ours*: the default filter's handling of a clipping gyroscope, a stage of :func:`.decoupled_kernel.step`
+on its records (``g_prev*``, ``g_peak``, ``run*``, ``hid*``, ``sat*``): find the clipped samples, put
+back the turn each clipped run hid, correct it from gravity and the field, and say how long to
+distrust the gyro. The method: docs/default-filter.md, "Equations" item 9; its figures and what was
+tried: "A gyro that clips".
 """
 
 from __future__ import annotations
@@ -194,7 +186,7 @@ def hidden_from_vectors(s, p, dt, w0, w1, w2, acc_ok, a0, a1, a2, mag_ok, m0, m1
     gravity and of the field the attitude predicts (body) onto the measured ones, each θ =
     −atan2(d·(u × v), u⊥·v⊥) (Wahba's problem about one axis), added to the parabola's angle (kept
     ≥ 0) when the two agree within SAT_AGREE and both sensors are undisturbed; otherwise the
-    parabola's turn stands (why: docs/default-filter.md, "A gyro that clips")."""
+    parabola's turn stands (why: docs/default-filter.md, "Equations" item 9)."""
     qa, qg = s.q_acc, s.q_gyr
     wait = s.sat > 0.0  # another axis still clips: measure when it is over
     s.sat_check = 1.0 if wait else 0.0
