@@ -147,7 +147,6 @@ class DecoupledFilter(KernelFilter):
     kernel_module = "decoupled_kernel"
     state_dtype = "DECOUPLED_STATE"
     params_dtype = "DECOUPLED_PARAMS"
-    work_dtype = "DECOUPLED_WORK"
     derived_params = ("bias_var_init", "rest_th_gyr_sq", "rest_th_acc_sq", "mag_new_min_gyr_sq")
     flags: DecoupledFlags  # (reset() makes them: the base flags and the clipped gyro)
 

@@ -1,7 +1,7 @@
 """The default filter's gyro-bias estimate: a Kalman filter on the bias b (body, rad/s) with
 covariance ``bias_P``, a random walk between samples, updated at rest from the low-passed gyro
 (H = I) and in motion from the inclination correction (H = the low-passed horizontal rows of
-R(q6)) [VQF rest and motion bias estimation]; stages of :func:`.decoupled_kernel.step`, on its
+R(q6)) [VQF rest and motion bias estimation]; stages of :func:`.decoupled_kernel.decoupled_step`, on its
 state and parameter records (:data:`.decoupled_kernel.DECOUPLED_STATE`).
 
 Compiled or plain like the kernel module that asks for it (:func:`.jit.kernel_module`).
@@ -16,9 +16,8 @@ _jit = decorator(_PLAIN)[0]
 
 
 @_jit
-def bias_rest_update(s, w, z0, z1, z2, r):
-    """Kalman update of the bias with a direct measurement z (H = I, variance r) [VQF rest bias];
-    w: the work record (:data:`.decoupled_kernel.DECOUPLED_WORK`), so nothing is allocated."""
+def bias_rest_update(s, z0, z1, z2, r):
+    """Kalman update of the bias with a direct measurement z (H = I, variance r) [VQF rest bias]."""
     P = s.bias_P
     # A = P + r I, symmetric 3x3; K = P A⁻¹
     a00 = P[0, 0] + r
@@ -35,24 +34,38 @@ def bias_rest_update(s, w, z0, z1, z2, r):
     c22 = a00 * a11 - a01 * a01
     det = a00 * c00 + a01 * c01 + a02 * c02
     inv = (c00 / det, c01 / det, c02 / det, c01 / det, c11 / det, c12 / det, c02 / det, c12 / det, c22 / det)
-    K = w.K
-    for i in range(3):
-        for j in range(3):
-            K[i, j] = P[i, 0] * inv[j] + P[i, 1] * inv[3 + j] + P[i, 2] * inv[6 + j]
+    K = (gain_row(P, inv, 0), gain_row(P, inv, 1), gain_row(P, inv, 2))
     b = s.bias
     e0 = z0 - b[0]
     e1 = z1 - b[1]
     e2 = z2 - b[2]
     for i in range(3):
-        b[i] += K[i, 0] * e0 + K[i, 1] * e1 + K[i, 2] * e2
-    # P ← (I − K) P
-    Pn = w.Pn
+        b[i] += K[i][0] * e0 + K[i][1] * e1 + K[i][2] * e2
+    # P ← (I − K) P, kept symmetric
+    Pn = (cov_row(P, K[0], 0), cov_row(P, K[1], 1), cov_row(P, K[2], 2))
     for i in range(3):
         for j in range(3):
-            Pn[i, j] = P[i, j] - (K[i, 0] * P[0, j] + K[i, 1] * P[1, j] + K[i, 2] * P[2, j])
-    for i in range(3):
-        for j in range(3):
-            P[i, j] = 0.5 * (Pn[i, j] + Pn[j, i])
+            P[i, j] = 0.5 * (Pn[i][j] + Pn[j][i])
+
+
+@_jit
+def gain_row(P, inv, i):
+    """Row i of K = P A⁻¹ (inv: A⁻¹ by rows)."""
+    return (
+        P[i, 0] * inv[0] + P[i, 1] * inv[3] + P[i, 2] * inv[6],
+        P[i, 0] * inv[1] + P[i, 1] * inv[4] + P[i, 2] * inv[7],
+        P[i, 0] * inv[2] + P[i, 1] * inv[5] + P[i, 2] * inv[8],
+    )
+
+
+@_jit
+def cov_row(P, k, i):
+    """Row i of (I − K) P, k: row i of K."""
+    return (
+        P[i, 0] - (k[0] * P[0, 0] + k[1] * P[1, 0] + k[2] * P[2, 0]),
+        P[i, 1] - (k[0] * P[0, 1] + k[1] * P[1, 1] + k[2] * P[2, 1]),
+        P[i, 2] - (k[0] * P[0, 2] + k[1] * P[1, 2] + k[2] * P[2, 2]),
+    )
 
 
 @_jit

@@ -1,9 +1,8 @@
 """The arithmetic of the ``decoupled`` filter (:mod:`.decoupled`): one scalar source, compiled by
-numba (:func:`run_decoupled` the batch loop, :func:`step` the one-sample path) or loaded by
+numba (:func:`run_decoupled` the batch loop, :func:`decoupled_step` the one-sample path) or loaded by
 :func:`reference_module` as plain Python, the reference (docs/default-filter.md, "Compiled kernel").
 
-State, parameters and scratch space are the records :data:`DECOUPLED_STATE`, :data:`DECOUPLED_PARAMS`
-and :data:`DECOUPLED_WORK` (SI units). Equations are [VQF]'s (D. Laidig and T. Seel, Information
+State and parameters are the records :data:`DECOUPLED_STATE` and :data:`DECOUPLED_PARAMS` (SI units). Equations are [VQF]'s (D. Laidig and T. Seel, Information
 Fusion 91 (2023) 187-204; "Alg. 1" its basic algorithm) for NED and real dt, our additions marked
 *ours*; each routine cites its step, docs/default-filter.md derives them. The gyro-clipping stage
 (ours) is :mod:`.decoupled_clip`, the gyro-bias Kalman updates :mod:`.decoupled_bias`.
@@ -15,7 +14,7 @@ import math
 
 import numpy as np
 
-from ..jit import PlainRecords, decorator, entry, inlined, kernel_module, load_plain
+from ..jit import decorator, entry, inlined, kernel_module, load_plain
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
@@ -151,15 +150,7 @@ DECOUPLED_STATE = np.dtype(
     ],
     align=True,
 )
-# The step's scratch space: the rest bias update's Kalman gain and updated covariance (decoupled_bias).
-DECOUPLED_WORK = np.dtype([("K", "f8", (3, 3)), ("Pn", "f8", (3, 3))], align=True)
 
-
-def _new_work():
-    return np.zeros(1, DECOUPLED_WORK)
-
-
-new_work = _jit(_new_work) if COMPILED else lambda: PlainRecords(_new_work())  # plain: fields by attribute
 
 SQRT2 = math.sqrt(2.0)
 SMALL_SQ = 0.0025  # (rad)²: below this squared angle, sin and cos by their series (exact to rounding)
@@ -582,13 +573,20 @@ def mag_disturbance(s, p, dt, gyr_sq, norm, dip, e, w, x, y, z, k):
     return k
 
 
-@_jit_stage
-def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
-    """Advance by dt (s) with one sample; acc_ok / mag_ok say which inputs are usable; v is the
-    forward speed (m/s along body x, 0: unknown) for the centripetal correction."""
+@_jit_step
+def decoupled_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
+    """Advance by dt (s) with sample i; acc_ok / mag_ok say which inputs are usable; v is the
+    forward speed (m/s along body x, 0: unknown) for the centripetal correction; the attitude
+    after it into s.q. (W, info: KernelFilter's interface; this step needs neither.)"""
     if not dt > 0.0:
         return
     s, p = S[0], P[0]
+    g0, g1, g2 = gyr[i, 0], gyr[i, 1], gyr[i, 2]
+    a0 = a1 = a2 = m0 = m1 = m2 = 0.0
+    if acc_ok:
+        a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
+    if mag_ok:
+        m0, m1, m2 = mag[i, 0], mag[i, 1], mag[i, 2]
     if abs(dt - s.last_dt) > 1e-6 * dt:  # timestamps jitter in the last digits: keep the coefficients
         coefficients(s, p, dt)
     recovering = False
@@ -634,7 +632,7 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
         elif p.bias_sigma_rest > 0.0:
             rest_detect(s, p, dt, g0, g1, g2, a0, a1, a2)
             if s.rest > 0.0 and not recovering:
-                bias_rest_update(s, W[0], s.rest_gyr[0], s.rest_gyr[1], s.rest_gyr[2], s.r_rest)
+                bias_rest_update(s, s.rest_gyr[0], s.rest_gyr[1], s.rest_gyr[2], s.r_rest)
                 bias_clip(s, p)
         accel_update(s, p, dt, a0, a1, a2, recovering)
         s.seeded = 1.0
@@ -642,17 +640,6 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
     s.q6[0], s.q6[1], s.q6[2], s.q6[3] = w, x, y, z
     if mag_ok:
         mag_update(s, p, dt, wn2, m0, m1, m2)
-
-
-@_jit_entry
-def decoupled_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
-    """KernelFilter's one-sample call: :func:`step` on sample i, then the attitude into s.q."""
-    a0 = a1 = a2 = m0 = m1 = m2 = 0.0
-    if acc_ok:
-        a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
-    if mag_ok:
-        m0, m1, m2 = mag[i, 0], mag[i, 1], mag[i, 2]
-    step(S, P, W, dt, gyr[i, 0], gyr[i, 1], gyr[i, 2], acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v)
     attitude(S)
 
 
@@ -661,7 +648,7 @@ def decoupled_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
 
 @_jit_loop
 def run_decoupled(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, max_dt, start, out, info):
-    """The shared input rules (:mod:`.rules`) and :func:`step` over samples ``start:``; writes the attitude
+    """The shared input rules (:mod:`.rules`) and :func:`decoupled_step` over samples ``start:``; writes the attitude
     after each into ``out`` and the last sample's flags into ``info``. With ``has_speed``,
     ``speed[i]`` (m/s, NaN: unknown) is the forward speed of sample i (the centripetal correction).
 
@@ -669,19 +656,14 @@ def run_decoupled(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, ma
     before the previous one (not consumed: the caller re-initialises with it); BROKEN after a step
     that made the state non-finite (index = the next sample).
     """
-    W = new_work()
     for i in range(start, t.shape[0]):
         code, dt, acc_ok, mag_ok = rules(t, gyr, acc, mag, i, has_mag, use_mag, max_dt, info)
         if code == STEP:
-            m0 = m1 = m2 = 0.0
-            if has_mag and use_mag:
-                m0, m1, m2 = mag[i, 0], mag[i, 1], mag[i, 2]
             v = 0.0
             if has_speed and math.isfinite(speed[i]):
                 v = speed[i]
-            g0, g1, g2, a0, a1, a2 = gyr[i, 0], gyr[i, 1], gyr[i, 2], acc[i, 0], acc[i, 1], acc[i, 2]
-            step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v)
-        stop = after(out, i, code, attitude(S), acc_ok, mag_ok, info)
+            decoupled_step(S, P, info, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info)  # (W: none needed)
+        stop = after(out, i, code, S[0].q, acc_ok, mag_ok, info)
         if stop != DONE:
             return (i if stop == BACKWARDS else i + 1), stop
     return t.shape[0], DONE
