@@ -1,7 +1,7 @@
 """The default filter's gyro-bias estimate: a Kalman filter on the bias b (body, rad/s) with
 covariance ``bias_P``, a random walk between samples, updated at rest from the low-passed gyro
 (H = I) and in motion from the inclination correction (H = the low-passed horizontal rows of
-R(q6)) [VQF rest and motion bias estimation]; stages of :func:`.decoupled_kernel.decoupled_step`, on its
+R(q6)) [VQF rest and motion bias estimation]; stages of :func:`.decoupled_kernel.step`, on its
 state and parameter records (:data:`.decoupled_kernel.DECOUPLED_STATE`).
 
 Compiled or plain like the kernel module that asks for it (:func:`.jit.kernel_module`).

@@ -1,4 +1,4 @@
-"""*Ours*: the default filter's handling of a clipping gyroscope, a stage of :func:`.decoupled_kernel.decoupled_step`
+"""*Ours*: the default filter's handling of a clipping gyroscope, a stage of :func:`.decoupled_kernel.step`
 on its records (``g_prev*``, ``g_peak``, ``run*``, ``hid*``, ``sat*``): find the clipped samples, put
 back the turn each clipped run hid, correct it from gravity and the field, and say how long to
 distrust the gyro. The method: docs/default-filter.md, "Equations" item 9; its figures and what was

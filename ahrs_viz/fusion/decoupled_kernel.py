@@ -1,5 +1,5 @@
 """The arithmetic of the ``decoupled`` filter (:mod:`.decoupled`): one scalar source, compiled by
-numba (:func:`run_decoupled` the batch loop, :func:`decoupled_step` the one-sample path) or loaded by
+numba (:func:`run_decoupled` the batch loop, :func:`step` the one-sample path) or loaded by
 :func:`reference_module` as plain Python, the reference (docs/default-filter.md, "Compiled kernel").
 
 State and parameters are the records :data:`DECOUPLED_STATE` and :data:`DECOUPLED_PARAMS` (SI units). Equations are [VQF]'s (D. Laidig and T. Seel, Information
@@ -573,20 +573,13 @@ def mag_disturbance(s, p, dt, gyr_sq, norm, dip, e, w, x, y, z, k):
     return k
 
 
-@_jit_step
-def decoupled_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
-    """Advance by dt (s) with sample i; acc_ok / mag_ok say which inputs are usable; v is the
-    forward speed (m/s along body x, 0: unknown) for the centripetal correction; the attitude
-    after it into s.q. (W, info: KernelFilter's interface; this step needs neither.)"""
+@_jit_stage
+def step(S, P, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
+    """Advance by dt (s) with one sample; acc_ok / mag_ok say which inputs are usable; v is the
+    forward speed (m/s along body x, 0: unknown) for the centripetal correction."""
     if not dt > 0.0:
         return
     s, p = S[0], P[0]
-    g0, g1, g2 = gyr[i, 0], gyr[i, 1], gyr[i, 2]
-    a0 = a1 = a2 = m0 = m1 = m2 = 0.0
-    if acc_ok:
-        a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
-    if mag_ok:
-        m0, m1, m2 = mag[i, 0], mag[i, 1], mag[i, 2]
     if abs(dt - s.last_dt) > 1e-6 * dt:  # timestamps jitter in the last digits: keep the coefficients
         coefficients(s, p, dt)
     recovering = False
@@ -640,6 +633,18 @@ def decoupled_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
     s.q6[0], s.q6[1], s.q6[2], s.q6[3] = w, x, y, z
     if mag_ok:
         mag_update(s, p, dt, wn2, m0, m1, m2)
+
+
+@_jit_entry
+def decoupled_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
+    """KernelFilter's one-sample call: :func:`step` on sample i, then the attitude into s.q (W: unused,
+    the step needs no scratch space)."""
+    a0 = a1 = a2 = m0 = m1 = m2 = 0.0
+    if acc_ok:
+        a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
+    if mag_ok:
+        m0, m1, m2 = mag[i, 0], mag[i, 1], mag[i, 2]
+    step(S, P, dt, gyr[i, 0], gyr[i, 1], gyr[i, 2], acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v)
     attitude(S)
 
 
@@ -648,7 +653,7 @@ def decoupled_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
 
 @_jit_loop
 def run_decoupled(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, max_dt, start, out, info):
-    """The shared input rules (:mod:`.rules`) and :func:`decoupled_step` over samples ``start:``; writes the attitude
+    """The shared input rules (:mod:`.rules`) and :func:`step` over samples ``start:``; writes the attitude
     after each into ``out`` and the last sample's flags into ``info``. With ``has_speed``,
     ``speed[i]`` (m/s, NaN: unknown) is the forward speed of sample i (the centripetal correction).
 
@@ -659,11 +664,15 @@ def run_decoupled(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, ma
     for i in range(start, t.shape[0]):
         code, dt, acc_ok, mag_ok = rules(t, gyr, acc, mag, i, has_mag, use_mag, max_dt, info)
         if code == STEP:
+            m0 = m1 = m2 = 0.0
+            if has_mag and use_mag:
+                m0, m1, m2 = mag[i, 0], mag[i, 1], mag[i, 2]
             v = 0.0
             if has_speed and math.isfinite(speed[i]):
                 v = speed[i]
-            decoupled_step(S, P, info, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info)  # (W: none needed)
-        stop = after(out, i, code, S[0].q, acc_ok, mag_ok, info)
+            g0, g1, g2, a0, a1, a2 = gyr[i, 0], gyr[i, 1], gyr[i, 2], acc[i, 0], acc[i, 1], acc[i, 2]
+            step(S, P, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v)
+        stop = after(out, i, code, attitude(S), acc_ok, mag_ok, info)
         if stop != DONE:
             return (i if stop == BACKWARDS else i + 1), stop
     return t.shape[0], DONE
