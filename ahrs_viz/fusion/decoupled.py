@@ -1,27 +1,9 @@
-"""The ``decoupled`` filter: inclination and heading corrected separately, after VQF.
-
+"""The ``decoupled`` filter (the default): inclination and heading corrected separately, after
 D. Laidig and T. Seel, "VQF: Highly Accurate IMU Orientation Estimation with Bias Estimation and
 Magnetic Disturbance Rejection", Information Fusion 91 (2023) 187-204 ([VQF]), rewritten for NED, real
-dt and this project's input rules, with additions of ours (see docs/default-filter.md):
-
-- the attitude is ``q = (δ about down) ⊗ q_acc ⊗ q_gyr``: ``q_gyr`` integrates the bias-corrected
-  gyro into an almost-inertial frame I; ``q_acc`` turns the specific force, low-passed *in I* (where
-  gravity stands still and a linear acceleration averages out), onto "up"; the scalar heading offset
-  δ follows the magnetometer's heading in the 6D frame with a first-order time constant [VQF Alg. 1];
-- gyro bias: a Kalman filter, updated at rest (detected from gyro and accelerometer deviations
-  over a window) from the low-passed gyro and during motion from the inclination correction;
-- magnetic disturbances: the field's norm and dip are compared with a learned reference; a
-  disturbed field is ignored for at most ``mag_max_rejection_time``;
-- ours: the first reference may be learned at rest (VQF waits for motion), and the heading gain falls
-  continuously to zero as the field's norm and dip near their thresholds (VQF: all or nothing); an
-  optional heading innovation gate; with a forward speed (:meth:`DecoupledFilter.set_speed` or
-  ``run(..., speed=)``), the centripetal ``ω × (v, 0, 0)`` is removed from the specific force first
-  (the seed sketch's Accel_adjust, as in the dcm).
-
-``run`` is a numba-compiled loop (:mod:`.decoupled_kernel`); ``update`` runs the same code compiled
-for one sample (as plain Python while the compiled step loads or, on the first run after an
-install, compiles in the background: :class:`~.jit.Warmer`). :class:`DecoupledReference` runs the
-identical source as plain Python: the reference the tests hold the compiled paths to.
+dt and this project's input rules, with additions of ours. Its idea, equations, parameters and the
+compiled and plain paths: docs/default-filter.md. The arithmetic is :mod:`.decoupled_kernel`;
+:class:`DecoupledReference` runs it as plain Python, the reference the tests hold the compiled paths to.
 """
 
 from __future__ import annotations
@@ -154,9 +136,6 @@ class DecoupledParams:
     max_dt: float = param(DEFAULT_MAX_DT, "s", "steps longer than this are not integrated", 0.01, 2.0)
 
 
-_ENTRIES: dict = {}  # (kernel module, function) -> the compiled entry point for the live path's types
-
-
 class DecoupledFilter(KernelFilter):
     name = "decoupled"
     description = (
@@ -168,7 +147,6 @@ class DecoupledFilter(KernelFilter):
     kernel_module = "decoupled_kernel"
     state_dtype = "DECOUPLED_STATE"
     params_dtype = "DECOUPLED_PARAMS"
-    n_work = "N_WORK"
     derived_params = ("bias_var_init", "rest_th_gyr_sq", "rest_th_acc_sq", "mag_new_min_gyr_sq")
     flags: DecoupledFlags  # (reset() makes them: the base flags and the clipped gyro)
 
@@ -184,9 +162,6 @@ class DecoupledFilter(KernelFilter):
     def _init_state(self, S) -> None:
         self._K.reset_state(S, self._P)
 
-    def _warm(self, K) -> None:
-        K.warm(K)
-
     def _gravity_for_init(self, gyr, acc):
         if self.speed != 0.0:  # a known speed corrects the very first attitude too (gyro bias unknown yet)
             v = self.speed
@@ -199,60 +174,6 @@ class DecoupledFilter(KernelFilter):
 
     def _set_attitude(self, q: np.ndarray) -> None:
         self._K.set_attitude(self._arrays(self._K)[0], float(q[0]), float(q[1]), float(q[2]), float(q[3]))
-
-    def _attitude(self) -> np.ndarray:
-        K = self._live()
-        S = self._arrays(K)[0]
-        return np.array(self._entry(K, "attitude", (S,))(S))
-
-    def _step(self, dt, gyr, acc, mag) -> None:
-        # the kernel's step takes scalars (the one-sample path of the live dashboard)
-        acc_ok = acc is not None
-        mag_ok = mag is not None
-        a = acc if acc_ok else (0.0, 0.0, 0.0)
-        m = mag if mag_ok else (0.0, 0.0, 0.0)
-        K = self._live(start=True)
-        g0, g1, g2, a0, a1, a2 = float(gyr[0]), float(gyr[1]), float(gyr[2]), float(a[0]), float(a[1]), float(a[2])
-        m0, m1, m2 = float(m[0]), float(m[1]), float(m[2])
-        S, P, W = self._arrays(K)
-        args = (
-            S,
-            P,
-            W,
-            float(dt),
-            g0,
-            g1,
-            g2,
-            acc_ok,
-            a0,
-            a1,
-            a2,
-            mag_ok,
-            m0,
-            m1,
-            m2,
-            float(self.speed),
-        )
-        self._entry(K, "step", args)(*args)
-        self._state_flags(K)
-
-    def _entry(self, K, name: str, args: tuple):
-        """K's function ``name`` for these arguments. Compiled: its machine code's own entry for their
-        types, found once. numba's dispatcher types a record-array argument afresh on every call
-        (5-8 µs each: the live step took 73 µs a sample, not 20); the entry takes them as they are.
-        The arguments' types never change (the records' dtypes, float64 scalars, bools)."""
-        entry = _ENTRIES.get((K.__name__, name))
-        if entry is not None:
-            return entry
-        fn = getattr(K, name)
-        overloads = getattr(fn, "overloads", None)
-        if overloads is None:  # the plain source
-            return fn
-        cres = overloads.get(tuple(fn.typeof_pyval(x) for x in args))
-        if cres is None:  # not compiled for these types yet: the dispatcher compiles it
-            return fn
-        entry = _ENTRIES[(K.__name__, name)] = cres.entry_point
-        return entry
 
     def _state_flags(self, K) -> None:
         s = self._plain_records[0][0]  # quick fields (np.record's own cost a microsecond each)

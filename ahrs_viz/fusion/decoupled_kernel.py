@@ -1,24 +1,11 @@
-"""The arithmetic of the ``decoupled`` filter, as scalar code that numba compiles.
+"""The arithmetic of the ``decoupled`` filter (:mod:`.decoupled`): one scalar source, compiled by
+numba (:func:`run_decoupled` the batch loop, :func:`step` the one-sample path) or loaded by
+:func:`reference_module` as plain Python, the reference (docs/default-filter.md, "Compiled kernel").
 
-One source, two ways to run it:
-
-- imported normally, every function is compiled by numba (cached on disk): :func:`run_decoupled`
-  is the batch kernel (the whole loop over samples in machine code) and :func:`step` the one-sample path;
-- loaded by :func:`reference_module`, the very same source runs as plain Python, sample by sample:
-  the reference the compiled kernel is tested against (``tests/test_fusion_decoupled.py``);
-  also the fallback without numba (slow, still correct).
-
-The state is one record of :data:`DECOUPLED_STATE` and the parameters one of
-:data:`DECOUPLED_PARAMS` (SI units: rad, rad/s, s, m/s², µT), each held in a one-element record
-array ``S`` / ``P``; ``decoupled.py`` fills ``P`` from the filter's Params. Quaternion helpers
-(:mod:`.quat`) are scalar forms of :mod:`ahrs_viz.rotation`'s conventions (Hamilton ``[w, x, y, z]``,
-body -> earth, earth NED, body FRD); the tests check them against it. The gyro-clipping stage
+State and parameters are the records :data:`DECOUPLED_STATE` and :data:`DECOUPLED_PARAMS` (SI units). Equations are [VQF]'s (D. Laidig and T. Seel, Information
+Fusion 91 (2023) 187-204; "Alg. 1" its basic algorithm) for NED and real dt, our additions marked
+*ours*; each routine cites its step, docs/default-filter.md derives them. The gyro-clipping stage
 (ours) is :mod:`.decoupled_clip`, the gyro-bias Kalman updates :mod:`.decoupled_bias`.
-Equations are those of D. Laidig and T. Seel, "VQF: Highly Accurate IMU Orientation Estimation with
-Bias Estimation and Magnetic Disturbance Rejection", Information Fusion 91 (2023) 187-204 (cited as
-[VQF]; "Alg. 1" is its basic algorithm), written anew for NED, real dt and our additions (marked
-*ours*): the first magnetic reference may be learned at rest, a heading gain that falls
-continuously to zero near the disturbance thresholds, and an optional heading innovation gate.
 """
 
 from __future__ import annotations
@@ -31,20 +18,20 @@ from ..jit import decorator, entry, inlined, kernel_module, load_plain
 
 _PLAIN = globals().get("_PLAIN", False)  # set by load_plain() before this source runs
 _jit, _jit_loop, COMPILED = decorator(_PLAIN)
+_jit_entry = entry(_PLAIN)  # the one-sample step KernelFilter calls
 _jit_step = entry(_PLAIN, inline=True)  # called from Python, and inlined into the batch loop
 _jit_stage = inlined(_PLAIN)  # the step's stages, once per sample each: inlined where called
 Q = kernel_module(".quat", _PLAIN, __package__)  # the scalar quaternion helpers
 RULES = kernel_module(".rules", _PLAIN, __package__)  # the input rules every filter shares
 CLIP = kernel_module(".decoupled_clip", _PLAIN, __package__)  # the gyro-clipping stage (ours)
 BACKWARDS, DONE = RULES.BACKWARDS, RULES.DONE
-rules, after, STEP, N_INFO, I_REASON = RULES.rules, RULES.after, RULES.STEP, RULES.N_INFO, RULES.I_REASON
-R_NONE, R_SKIPPED, R_GAP, R_ACC_UNUSABLE = RULES.R_NONE, RULES.R_SKIPPED, RULES.R_GAP, RULES.R_ACC_UNUSABLE
+rules, after, STEP = RULES.rules, RULES.after, RULES.STEP
 qmul, qrot, to_earth, down_in_body, wrap = Q.qmul, Q.qrot, Q.to_earth, Q.down_in_body, Q.wrap
 BIAS = kernel_module(".decoupled_bias", _PLAIN, __package__)  # the gyro-bias Kalman updates
 saturation_update, SAT_EXCESS, SAT_DIP_TH = CLIP.saturation_update, CLIP.SAT_EXCESS, CLIP.SAT_DIP_TH
 hidden_from_vectors = CLIP.hidden_from_vectors
 bias_rest_update, bias_motion_update = BIAS.bias_rest_update, BIAS.bias_motion_update
-bias_clip, N_WORK = BIAS.bias_clip, BIAS.N_WORK
+bias_clip = BIAS.bias_clip
 
 # The parameters, SI units. The names of decoupled.DecoupledParams' fields are filled from them
 # (degrees to radians) by KernelFilter._params; the rest are derived there (DecoupledFilter).
@@ -92,6 +79,7 @@ DECOUPLED_PARAMS = np.dtype(
 # The state. Low-pass filter states are (channels, 2); Butterworth coefficients (b0, b1, b2, a1, a2).
 DECOUPLED_STATE = np.dtype(
     [
+        ("q", "f8", (4,)),  # the attitude (9D, body -> NED) after the last step: attitude()
         ("q_gyr", "f8", (4,)),  # body -> almost-inertial frame I (strapdown only)
         ("q_acc", "f8", (4,)),  # I -> 6D earth frame E (inclination correction)
         ("delta", "f8"),  # rad, heading offset δ, E -> NED, about down
@@ -181,14 +169,17 @@ def q6(s):
 
 @_jit_step
 def attitude(S):
-    """9D attitude (δ about down) ⊗ q6, with w ≥ 0 [VQF Alg. 1 step 21]."""
+    """9D attitude (δ about down) ⊗ q6, with w ≥ 0 [VQF Alg. 1 step 21], kept in s.q."""
     s = S[0]
     w, x, y, z = s.q6[0], s.q6[1], s.q6[2], s.q6[3]
     c, sn = s.delta_q[0], s.delta_q[1]
     # (c, 0, 0, sn) ⊗ q6, written out; a product of unit quaternions, unit to rounding
     if c * w - sn * z < 0.0:
         c, sn = -c, -sn
-    return c * w - sn * z, c * x - sn * y, c * y + sn * x, c * z + sn * w
+    w, x, y, z = c * w - sn * z, c * x - sn * y, c * y + sn * x, c * z + sn * w
+    q = s.q
+    q[0], q[1], q[2], q[3] = w, x, y, z
+    return w, x, y, z
 
 
 @_jit
@@ -305,6 +296,7 @@ def coefficients(s, p, dt):
 def reset_state(S, P):
     s, p = S[0], P[0]
     S[0] = 0.0  # every field
+    s.q[0] = 1.0
     s.q_gyr[0] = 1.0
     s.q6[0] = 1.0
     s.q_acc[0] = 1.0
@@ -329,6 +321,7 @@ def set_attitude(S, w, x, y, z):
     s.delta = 0.0
     s.delta_q[:] = (1.0, 0.0)
     s.seeded = 0.0
+    attitude(S)
 
 
 # ------------------------------------------------------------------ one sample
@@ -580,8 +573,8 @@ def mag_disturbance(s, p, dt, gyr_sq, norm, dip, e, w, x, y, z, k):
     return k
 
 
-@_jit_step
-def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
+@_jit_stage
+def step(S, P, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
     """Advance by dt (s) with one sample; acc_ok / mag_ok say which inputs are usable; v is the
     forward speed (m/s along body x, 0: unknown) for the centripetal correction."""
     if not dt > 0.0:
@@ -632,7 +625,7 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
         elif p.bias_sigma_rest > 0.0:
             rest_detect(s, p, dt, g0, g1, g2, a0, a1, a2)
             if s.rest > 0.0 and not recovering:
-                bias_rest_update(s, W, s.rest_gyr[0], s.rest_gyr[1], s.rest_gyr[2], s.r_rest)
+                bias_rest_update(s, s.rest_gyr[0], s.rest_gyr[1], s.rest_gyr[2], s.r_rest)
                 bias_clip(s, p)
         accel_update(s, p, dt, a0, a1, a2, recovering)
         s.seeded = 1.0
@@ -640,6 +633,19 @@ def step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v):
     s.q6[0], s.q6[1], s.q6[2], s.q6[3] = w, x, y, z
     if mag_ok:
         mag_update(s, p, dt, wn2, m0, m1, m2)
+
+
+@_jit_entry
+def decoupled_step(S, P, W, dt, gyr, acc, mag, i, acc_ok, mag_ok, v, info):
+    """KernelFilter's one-sample call: :func:`step` on sample i, then the attitude into s.q (W: unused,
+    the step needs no scratch space)."""
+    a0 = a1 = a2 = m0 = m1 = m2 = 0.0
+    if acc_ok:
+        a0, a1, a2 = acc[i, 0], acc[i, 1], acc[i, 2]
+    if mag_ok:
+        m0, m1, m2 = mag[i, 0], mag[i, 1], mag[i, 2]
+    step(S, P, dt, gyr[i, 0], gyr[i, 1], gyr[i, 2], acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v)
+    attitude(S)
 
 
 # ------------------------------------------------------------------ the batch loop
@@ -655,7 +661,6 @@ def run_decoupled(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, ma
     before the previous one (not consumed: the caller re-initialises with it); BROKEN after a step
     that made the state non-finite (index = the next sample).
     """
-    W = np.empty(N_WORK)
     for i in range(start, t.shape[0]):
         code, dt, acc_ok, mag_ok = rules(t, gyr, acc, mag, i, has_mag, use_mag, max_dt, info)
         if code == STEP:
@@ -666,24 +671,11 @@ def run_decoupled(S, P, t, gyr, acc, mag, speed, has_mag, use_mag, has_speed, ma
             if has_speed and math.isfinite(speed[i]):
                 v = speed[i]
             g0, g1, g2, a0, a1, a2 = gyr[i, 0], gyr[i, 1], gyr[i, 2], acc[i, 0], acc[i, 1], acc[i, 2]
-            step(S, P, W, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v)
+            step(S, P, dt, g0, g1, g2, acc_ok, a0, a1, a2, mag_ok, m0, m1, m2, v)
         stop = after(out, i, code, attitude(S), acc_ok, mag_ok, info)
         if stop != DONE:
             return (i if stop == BACKWARDS else i + 1), stop
     return t.shape[0], DONE
-
-
-def warm(K) -> None:
-    """Call the per-sample functions of module K once with the types DecoupledFilter uses, so they
-    are loaded (or compiled) before the live path needs them (jit.Warmer)."""
-    S = np.zeros(1, K.DECOUPLED_STATE)  # plain structured arrays, as KernelFilter._arrays hands them
-    P = np.zeros(1, K.DECOUPLED_PARAMS)
-    p = P.view(np.recarray)[0]
-    p.tau_acc = p.tau_mag = p.rest_tau = p.bias_forgetting_time = 1.0
-    K.reset_state(S.view(np.recarray), P.view(np.recarray))  # (Python functions: fields by attribute)
-    K.set_attitude(S.view(np.recarray), 1.0, 0.0, 0.0, 0.0)
-    K.step(S, P, np.zeros(K.N_WORK), 0.01, 0.0, 0.0, 0.0, True, 0.0, 0.0, -9.8, True, 20.0, 0.0, 40.0, 0.0)
-    K.attitude(S)
 
 
 def reference_module():
