@@ -29,21 +29,25 @@ REST_WINDOW_S = 0.5
 REST_GYR_STD = 0.01  # rad/s (0.57 °/s)
 REST_ACC_STD = 0.1  # m/s²
 MIN_REST_S = 1.0
+ABSURD = 1e6  # rad/s or m/s²: past any gyro's or accelerometer's range, a damaged reading
 
 
 def _moving_std(x: np.ndarray, w: int) -> np.ndarray:
     """Largest per-axis standard deviation over the centred window of ``w`` samples (NaN -> inf)."""
     n = len(x)
-    bad = ~np.all(np.isfinite(x), axis=1)
+    # a reading no IMU gives (a damaged file's 1e308) is bad like NaN: in the running sums it would
+    # overflow and leave every later window NaN, i.e. never rest again
+    with np.errstate(invalid="ignore"):
+        bad = ~np.all(np.abs(x) < ABSURD, axis=1)
     x = np.where(bad[:, None], 0.0, x)
     x = x - np.median(x[~bad], axis=0) if np.any(~bad) else x  # keep the cumulative sums small
-    c1 = np.concatenate([np.zeros((1, x.shape[1])), np.cumsum(x, axis=0)])
-    c2 = np.concatenate([np.zeros((1, x.shape[1])), np.cumsum(x * x, axis=0)])
     cb = np.concatenate([[0], np.cumsum(bad)])
     lo = np.clip(np.arange(n) - w // 2, 0, None)
     hi = np.clip(lo + w, None, n)
     lo = np.clip(hi - w, 0, None)
     k = (hi - lo)[:, None].astype(float)
+    c1 = np.concatenate([np.zeros((1, x.shape[1])), np.cumsum(x, axis=0)])
+    c2 = np.concatenate([np.zeros((1, x.shape[1])), np.cumsum(x * x, axis=0)])
     mean = (c1[hi] - c1[lo]) / k
     var = np.maximum((c2[hi] - c2[lo]) / k - mean * mean, 0.0)
     std = np.sqrt(var).max(axis=1)
@@ -91,7 +95,8 @@ def detect_rest(
     )
     if max_rate < math.inf:
         g = np.asarray(gyr, dtype=float).reshape(n, 3)
-        still &= np.linalg.norm(np.where(np.isfinite(g), g, np.inf), axis=1) < max_rate
+        with np.errstate(over="ignore"):  # a norm past float's range is past max_rate too
+            still &= np.linalg.norm(np.where(np.isfinite(g), g, np.inf), axis=1) < max_rate
     for a, b in runs(still):
         if t[b - 1] - t[a] < min_rest_s:
             still[a:b] = False

@@ -62,3 +62,16 @@ def test_the_streaming_and_file_forms_agree_on_a_still_and_moving_recording():
     shifted = live[lag:]
     core = np.abs(t[:-lag] % 2.0 - 1.0) < 0.6  # away from the edges of the three parts
     assert np.array_equal(batch[:-lag][core], shifted[core])
+
+
+def test_an_absurd_reading_is_not_rest_and_warns_nothing():
+    """A damaged file's 1e308 overflows the window sums: that window is motion, the rest still rest,
+    and no numpy warning reaches the user's terminal (replay marks rest on every file it opens)."""
+    import warnings
+
+    t, gyr, acc = stream(6.0)
+    gyr[300] = [1e308, 0.0, 0.0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        still = detect_rest(t, gyr, acc)
+    assert not still[300] and still[:200].all() and still[-100:].all()
