@@ -76,8 +76,12 @@ def test_audience_page_has_no_control_and_follows_the_presenter(dash):
         # nothing a student could change: no control at all on the page
         types = {el["type"] for el in list(student.gui.values())}
         assert types & CONTROL_TYPES == set(), types & CONTROL_TYPES
-        # ...and the presenter's page has them (the same client code sees them there)
-        assert {el["type"] for el in presenter.gui.values()} & CONTROL_TYPES
+        # ...and the presenter's page has them (the same client code sees them there, once its page
+        # has arrived: the two connections are served side by side)
+        wait_for(
+            lambda: {el["type"] for el in list(presenter.gui.values())} & CONTROL_TYPES,
+            what="the presenter's controls",
+        )
 
         # A forged update from the audience page (the presenter's control ids, which a student
         # might learn) reaches nothing: the audience server has no such control.
