@@ -111,8 +111,8 @@ def pytest_sessionfinish(session, exitstatus):
 # them. They are kept while the tests that follow use them and closed as soon as the next test does
 # not (``_KEPT``): a served dashboard and a tab on it cost CPU for as long as they live, visible or
 # not (a still dashboard's shown tab about a core of software rendering, a hidden one a third), and
-# on an xdist worker the browser tests run first, with the rest of the suite after them. Run in any
-# other order, a resource closed early is simply made again by the next test that asks for it.
+# on an xdist worker other tests follow the browser group. Run in any other order, a resource closed
+# early is simply made again by the next test that asks for it.
 
 _KEPT: dict[str, tuple[object, object]] = {}  # fixture name -> (value, close), in the order they were made
 

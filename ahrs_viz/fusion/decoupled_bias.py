@@ -4,7 +4,7 @@ covariance ``bias_P``, a random walk between samples, updated at rest from the l
 R(q6)) [VQF rest and motion bias estimation]; stages of :func:`.decoupled_kernel.step`, on its
 state and parameter records (:data:`.decoupled_kernel.DECOUPLED_STATE`).
 
-Compiled or plain like the kernel module that asks for it (:func:`.jit.kernel_module`).
+Compiled or plain like the kernel module that asks for it (:func:`ahrs_viz.jit.kernel_module`).
 """
 
 from __future__ import annotations

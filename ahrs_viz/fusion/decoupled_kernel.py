@@ -1,11 +1,13 @@
 """The arithmetic of the ``decoupled`` filter (:mod:`.decoupled`): one scalar source, compiled by
-numba (:func:`run_decoupled` the batch loop, :func:`step` the one-sample path) or loaded by
-:func:`reference_module` as plain Python, the reference (docs/default-filter.md, "Compiled kernel").
+numba (:func:`run_decoupled` the batch loop, :func:`decoupled_step` the one-sample path, both around
+:func:`step`) or loaded by :func:`reference_module` as plain Python, the reference
+(docs/default-filter.md, "Compiled kernel").
 
-State and parameters are the records :data:`DECOUPLED_STATE` and :data:`DECOUPLED_PARAMS` (SI units). Equations are [VQF]'s (D. Laidig and T. Seel, Information
-Fusion 91 (2023) 187-204; "Alg. 1" its basic algorithm) for NED and real dt, our additions marked
-*ours*; each routine cites its step, docs/default-filter.md derives them. The gyro-clipping stage
-(ours) is :mod:`.decoupled_clip`, the gyro-bias Kalman updates :mod:`.decoupled_bias`.
+State and parameters are the records :data:`DECOUPLED_STATE` and :data:`DECOUPLED_PARAMS` (SI
+units). Equations are [VQF]'s (D. Laidig and T. Seel, Information Fusion 91 (2023) 187-204; "Alg. 1"
+its basic algorithm) for NED and real dt, our additions marked *ours*; each routine cites its step,
+docs/default-filter.md derives them. The gyro-clipping stage (ours) is :mod:`.decoupled_clip`, the
+gyro-bias Kalman updates :mod:`.decoupled_bias`.
 """
 
 from __future__ import annotations

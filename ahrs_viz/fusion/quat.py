@@ -3,7 +3,7 @@
 filter kernel. A quaternion is four scalars ``w, x, y, z`` (Hamilton, body -> NED), a matrix nine
 row-major entries of an array.
 
-Compiled or plain like the kernel module that asks for it (:func:`.jit.kernel_module`).
+Compiled or plain like the kernel module that asks for it (:func:`ahrs_viz.jit.kernel_module`).
 """
 
 from __future__ import annotations
