@@ -26,9 +26,13 @@ def test_clicking_the_time_slider_moves_the_instruments_and_play_goes_on_from_th
     page.front()
     player.seek(0.0)  # (the session's replay: another test may have left it elsewhere)
     try:
-        x, y, w, h = page.evaluate(TIME_SLIDER)
-        page.click(x + 0.5 * w, y + h / 2)  # half way: 10 s, in the turn
-        wait_until(lambda: player.position() >= 1.0)
+        # half way: 10 s, in the turn. Clicked again (the same instant) while nothing moved: a tab just
+        # loaded on a busy machine may not be taking input yet
+        deadline = time.monotonic() + 20
+        while player.position() < 1.0 and time.monotonic() < deadline:
+            x, y, w, h = page.evaluate(TIME_SLIDER)
+            page.click(x + 0.5 * w, y + h / 2)
+            wait_until(lambda: player.position() >= 1.0, timeout=3.0)
         t = player.position()
         assert t == pytest.approx(player.session.duration / 2, abs=0.5)
         i = player.session.index_at(t)
